@@ -544,7 +544,7 @@ class Executor:
         # a fraction of logging every tick
         if tick % 3 == 0:
             for a in world.arm_names:
-                tel.trajectory(a, world.robots.state(a).ee_pos)
+                tel.trajectory(a, world.ee_position(a))
         if tick % 6 == 0:
             for a in world.arm_names:
                 tel.robot(a, world.client, world.bodies[a])
@@ -563,9 +563,9 @@ class Executor:
         est, truth = {}, {}
         gt = world.ground_truth()
         for o in self.sc.world.objects:
-            e = perception.estimate(o.name)
+            e = perception.pose(o.name)
             if e is not None:
-                est[o.name] = (np.asarray(e.position), quat_from_yaw(e.yaw))
+                est[o.name] = (np.asarray(e[0]), quat_from_yaw(e[1]))
             truth[o.name] = gt.pose(o.name)
         self.telemetry.objects(est, truth)
         for node in self._running_reaches():
@@ -578,7 +578,12 @@ class Executor:
         tree = getattr(self, "_tree", None)
         if tree is None:
             return []
-        return [n for n in tree.root.iterate() if isinstance(n, Reach) and n.status == Status.RUNNING]
+        # the Reach nodes change only when a replan replaces part of the tree
+        key = (id(tree), len(self.report.replans))
+        if getattr(self, "_reaches_key", None) != key:
+            self._reaches_key = key
+            self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
+        return [n for n in self._reaches if n.status == Status.RUNNING]
 
     @staticmethod
     def _park_all(arms: list[str]) -> py_trees.behaviour.Behaviour:

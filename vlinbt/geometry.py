@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -12,6 +14,7 @@ __all__ = [
     "quat_from_yaw",
     "yaw_of_quat",
     "quat_angle_between",
+    "distance",
     "transform_to_frame",
     "TOP_DOWN_QUAT",
     "top_down_quat",
@@ -52,18 +55,29 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def quat_from_yaw(yaw: float) -> np.ndarray:
-    return np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
 
 
 def yaw_of_quat(q: np.ndarray) -> float:
-    x, y, z, w = q
-    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+    x, y, z, w = (float(v) for v in q)
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def quat_angle_between(a: np.ndarray, b: np.ndarray) -> float:
     """Smallest rotation angle (rad) taking orientation a to orientation b."""
-    d = abs(float(np.dot(a / np.linalg.norm(a), b / np.linalg.norm(b))))
-    return 2.0 * float(np.arccos(min(1.0, d)))
+    # scalar maths: called on every control tick by every motion leaf, where numpy's per-call cost dominates
+    ax, ay, az, aw = (float(v) for v in a)
+    bx, by, bz, bw = (float(v) for v in b)
+    na = math.sqrt(ax * ax + ay * ay + az * az + aw * aw)
+    nb = math.sqrt(bx * bx + by * by + bz * bz + bw * bw)
+    d = abs(ax * bx + ay * by + az * bz + aw * bw) / (na * nb)
+    return 2.0 * math.acos(min(1.0, d))
+
+
+def distance(a, b) -> float:
+    """Euclidean distance between two 3-vectors (scalar maths, for per-tick checks)."""
+    dx, dy, dz = float(a[0]) - float(b[0]), float(a[1]) - float(b[1]), float(a[2]) - float(b[2])
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 def transform_to_frame(

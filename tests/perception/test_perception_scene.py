@@ -251,6 +251,7 @@ def _hover(world: World, arm: str, xyz, yaw: float) -> None:
         body, panda.EE_LINK, list(xyz), top_down_quat(yaw).tolist(), physicsClientId=world.client
     )
     panda.reset_arm(world.client, body, np.array(q[:7]))
+    world.invalidate_state()
     world.robots.set_joint_targets(arm, np.array(q[:7]))
 
 
@@ -361,6 +362,24 @@ def test_estimates_and_events_are_on_the_blackboard(desk):
     assert events and all(isinstance(e, ChangeEvent) for e in events)
     assert Blackboard.get("/perception/last_event_id") == events[-1].id
     assert Blackboard.get("/perception/stamp") == pytest.approx(per.now)
+
+
+def test_revision_moves_only_with_news_and_the_blackboard_is_written_only_then(desk):
+    world, per = desk
+    world.step(8)
+    frames = per.update(world.sim_time)  # 1/30 s after the first frames: no camera is due yet
+    assert frames == []
+    rev, stamp = per.revision, Blackboard.get("/perception/stamp")
+    assert stamp < per.now  # nothing new: the blackboard keeps the time of the last news
+    assert per.estimate("remote") is per.estimate("remote")  # one snapshot per update, shared
+    for _ in range(3):
+        world.step(8)
+        frames = per.update(world.sim_time)
+        if frames:
+            break
+    assert frames and per.revision == rev + len(frames)
+    assert Blackboard.get("/perception/stamp") == pytest.approx(per.now) and per.now > stamp
+    assert per.pose("remote")[0] is per.tracks["remote"].position
 
 
 def test_cameras_run_at_their_own_rates(desk):

@@ -157,3 +157,25 @@ def test_restricted_faces_do_not_expose_ground_truth(dynamic_world):
     for face in (dynamic_world.robots, dynamic_world.cameras):
         public = [n for n in dir(face) if not n.startswith("_")]
         assert not any(n in public for n in ("pose", "bodies", "ground_truth", "client"))
+
+
+def test_arm_state_is_read_once_per_physics_step_and_cannot_be_changed_in_place(dynamic_world):
+    w = dynamic_world
+    a = w.robots.state("right")
+    assert w.robots.state("right") is a  # shared within the step: leaves, guards and the executor
+    with pytest.raises(ValueError):
+        a.q[0] += 0.1  # a consumer changing the shared reading would corrupt everyone else's
+    q = HOME_Q.copy()
+    q[0] += 0.2
+    w.robots.set_joint_targets("right", q)
+    w.step(24)
+    b = w.robots.state("right")
+    assert b is not a and abs(b.q[0] - a.q[0]) > 0.01  # a physics step gives a fresh reading
+    assert np.allclose(w.ee_position("right"), b.ee_pos)
+    # a reset outside step() is seen only after invalidate_state()
+    from vlinbt.sim.panda import reset_arm
+
+    reset_arm(w.client, w.bodies["right"], HOME_Q)
+    assert w.robots.state("right") is b
+    w.invalidate_state()
+    assert np.allclose(w.robots.state("right").q, HOME_Q, atol=1e-6)

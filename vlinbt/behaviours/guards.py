@@ -3,6 +3,10 @@
 When perception reports the watched object moved, the guard re-targets the running leaf in that same tick
 (no policy reset, no replanning) and counts a retarget. When the target has not been seen for longer than
 ``target_lost_s``, the guard fails the subtask, which escalates to VLIN.
+
+Perception changes only when it processes a camera frame (10 Hz against 30 Hz control by default): a guard
+re-reads estimates and events only when ``perception.revision`` moved, and between frames only advances the
+target-lost clock. A perception without ``revision`` is read every tick.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ class TargetGuard(py_trees.decorators.Decorator):
         self.reach = child
         self.watch = child.target.watch
         self._lost = False
+        self._revision = None
+        self._est = None
 
     def setup(self, **kwargs) -> None:
         self.ctx: RunContext = kwargs["context"]
@@ -34,9 +40,16 @@ class TargetGuard(py_trees.decorators.Decorator):
         events = self.ctx.perception.events_since(-1)
         self._last_event = max((e.id for e in events), default=-1)
         self._lost = False
+        self._revision = None
+        self._est = None
 
     def _check(self) -> None:
         ctx = self.ctx
+        revision = getattr(ctx.perception, "revision", None)
+        if revision is not None and revision == self._revision and self.reach.status == Status.RUNNING:
+            self._update_lost()  # nothing new seen since the last check
+            return
+        self._revision = revision if self.reach.status == Status.RUNNING else None
         moved = None
         for e in ctx.perception.events_since(self._last_event):
             self._last_event = max(self._last_event, e.id)
@@ -61,9 +74,13 @@ class TargetGuard(py_trees.decorators.Decorator):
             # between change events, follow perception's refining estimate (not counted as a retarget)
             self.reach.retarget(min_shift_m=0.002)
         if self.reach.target.kind == "handle":
-            est = ctx.perception.drawer(self.watch)
+            self._est = ctx.perception.drawer(self.watch)
         else:
-            est = ctx.perception.estimate(self.watch)
+            self._est = ctx.perception.estimate(self.watch)
+        self._update_lost()
+
+    def _update_lost(self) -> None:
+        est, ctx = self._est, self.ctx
         if est is not None and not getattr(est, "visible", True) and self.reach.status == Status.RUNNING:
             lost_for = ctx.clock() - est.stamp
             self._lost = lost_for > ctx.limits.get("target_lost_s", 2.0)

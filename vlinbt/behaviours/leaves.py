@@ -8,6 +8,7 @@ records why in ``context.fail(...)``: that reason is what escalation to VLIN rep
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -17,7 +18,7 @@ from py_trees.common import Status
 from vlinbt.behaviours.context import Grip, RunContext
 from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
-from vlinbt.geometry import quat_angle_between, yaw_of_quat
+from vlinbt.geometry import distance, quat_angle_between, yaw_of_quat
 
 __all__ = [
     "VlinbtBehaviour",
@@ -55,7 +56,7 @@ class VlinbtBehaviour(py_trees.behaviour.Behaviour):
 
 
 def _pose_error(state, goal: Pose) -> tuple[float, float]:
-    return float(np.linalg.norm(state.ee_pos - goal[0])), quat_angle_between(state.ee_quat, goal[1])
+    return distance(state.ee_pos, goal[0]), quat_angle_between(state.ee_quat, goal[1])
 
 
 @register("Reach")
@@ -101,10 +102,7 @@ class Reach(VlinbtBehaviour):
         new = self.target.resolve(self.ctx, self.arm, self.start)
         if new is None or self.goal is None:
             return False
-        if (
-            np.linalg.norm(new[0] - self.goal[0]) < min_shift_m
-            and quat_angle_between(new[1], self.goal[1]) < 0.02
-        ):
+        if distance(new[0], self.goal[0]) < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
             return False
         self.goal = new
         self.goal_changed_tick = self.ctx.tick()
@@ -143,7 +141,7 @@ class Reach(VlinbtBehaviour):
             )
         self._step_toward(self.goal)
         self.feedback_message = (
-            f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {np.degrees(do):.0f} deg to go"
+            f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
 

@@ -14,6 +14,7 @@ watched object moved. Kinds (one key each):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,14 +31,19 @@ TARGET_KINDS = ("grasp", "handle", "place_on", "put_in", "lift", "park", "pose")
 RELEASE_CLEARANCE_M = 0.012  # how far above its support a held item is let go
 
 
+def _wrap(a: float) -> float:
+    """An angle in (-pi, pi]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
 def nearest_equivalent_yaw(yaw: float, reference: float) -> float:
     """A two-finger grasp is symmetric under a half turn: pick yaw or yaw+pi, whichever is closer."""
     best = yaw
     for k in (-2, -1, 1, 2):
-        cand = yaw + k * np.pi
-        if abs(np.angle(np.exp(1j * (cand - reference)))) < abs(np.angle(np.exp(1j * (best - reference)))):
+        cand = yaw + k * math.pi
+        if abs(_wrap(cand - reference)) < abs(_wrap(best - reference)):
             best = cand
-    return float(np.angle(np.exp(1j * best)))
+    return _wrap(best)
 
 
 @dataclass

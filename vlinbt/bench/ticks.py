@@ -3,8 +3,11 @@
 The find_mouse tree of the first plan is ticked in place, with physics, rendering and the policy excluded
 (the motion planner returns zero actions, the world is not stepped): what remains is vlinbt's own cost —
 guards reading perception, leaves reading proprioception and checking tolerances, the executor's per-tick
-bookkeeping — with telemetry off and on. The baseline is the same tree structure with every leaf a bare
-``py_trees.behaviours.Running`` and every guard a ``PassThrough``, ticked in the same process.
+bookkeeping — with telemetry off and on. It is measured at two cursors: the tree's first leaf (a gripper
+opening) and the first guarded Reach (driven there with real physics and an IK servo, then frozen), the
+commonest tick of a run; the headline figures are the costlier cursor's. The baseline is the same tree
+structure with every leaf a bare ``py_trees.behaviours.Running`` and every guard a ``PassThrough``, ticked
+in the same process.
 """
 
 from __future__ import annotations
@@ -37,6 +40,49 @@ class _Still:
         return [np.zeros(7) for _ in arms]
 
 
+class _RobotIO:
+    """The robots face with its PyBullet I/O replaced by the last reading and by dropped commands.
+
+    What a leaf does with the arm (read joints and pose, command joint changes, sense contacts) is the
+    robot driver's time, like physics; timing a tick with this face isolates vlinbt's own logic. The bench
+    also times every tick with the live face, and reports both.
+    """
+
+    def __init__(self, robots) -> None:
+        self.names = list(robots.names)
+        self._states = {a: robots.state(a) for a in self.names}
+
+    def state(self, arm: str):
+        return self._states[arm]
+
+    def states(self):
+        return [self._states[a] for a in self.names]
+
+    def move_by(self, arm: str, dq) -> None:
+        pass
+
+    def set_joint_targets(self, arm: str, q) -> None:
+        pass
+
+    def hold(self, arm: str) -> None:
+        pass
+
+    def set_gripper(self, arm: str, width: float) -> None:
+        pass
+
+    def finger_width(self, arm: str) -> float:
+        return self._states[arm].finger_width
+
+    def finger_force(self, arm: str) -> float:
+        return 0.0
+
+    def contacts(self, arm: str) -> list[str]:
+        return []
+
+    def in_collision(self, arm: str) -> bool:
+        return False
+
+
 def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
     """The same structure with trivial leaves: what py_trees itself costs to tick this tree."""
     if isinstance(node, py_trees.decorators.Decorator):
@@ -63,81 +109,155 @@ def _time_ticks(tick, n: int) -> float:
     return (time.perf_counter() - t) / n * 1e6
 
 
-def run(args: argparse.Namespace) -> dict:
-    from vlinbt.behaviours.context import RunContext
-    from vlinbt.executor import Executor, RunOptions
-    from vlinbt.perception import Perception, PerceptionConfig
-    from vlinbt.scenario import load_scenario
-    from vlinbt.sim import World
+def _guarded_reach_running(root: py_trees.behaviour.Behaviour) -> str | None:
+    from vlinbt.behaviours.guards import TargetGuard
+
+    for node in root.iterate():
+        if isinstance(node, TargetGuard) and node.status == py_trees.common.Status.RUNNING:
+            return node.decorated.name
+    return None
+
+
+def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[str, list[float]]:
+    """Interleaved timings of bare py_trees and vlinbt (telemetry off, on) ticking at the tree's cursor.
+
+    Each vlinbt tick pays what a real control tick pays apart from physics, rendering and the policy:
+    proprioception is read afresh (the cached arm state is dropped, as a physics step would), the executor
+    polls perception (no camera is due: sim time is frozen), and every ``frame_every``-th tick perception's
+    revision moves as a processed camera frame would move it, so the guards re-read their targets at the
+    camera rate they do in a run.
+    """
     from vlinbt.telemetry import Telemetry
 
-    sc = load_scenario(args.scenario, seed=0)
-    ex = Executor(sc, RunOptions(telemetry=False))
-    plan_tree = ex.compile_first_plan()
-    world = World(sc.world)
-    perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
-    while world.sim_time < 0.4:  # let perception see the scene once
-        world.step(8)
-        perception.update(world.sim_time)
-    tick_no = 0
-    ctx = RunContext(
-        robots=world.robots,
-        perception=perception,
-        motion=_Still(),
-        clock=lambda: world.sim_time,
-        tick=lambda: tick_no,
-        control_dt=1 / 30,
-        limits=dict(sc.limits),
-        park_poses={
-            a: (world.robots.state(a).ee_pos, world.robots.state(a).ee_quat) for a in world.arm_names
-        },
-    )
-    ex.report.plans.append([])
-    real = py_trees.trees.BehaviourTree(plan_tree)
-    real.setup(context=ctx)
-    bare = py_trees.trees.BehaviourTree(bare_copy(plan_tree))
-    bare.setup()
+    frame_every = clock["frame_every"]
     seen: set = set()
 
     def vlinbt_tick() -> None:
-        nonlocal tick_no
         t = time.perf_counter()
-        tick_no += 1
+        clock["tick"] += 1
+        tick_no = clock["tick"]
+        world.invalidate_state()
+        if tick_no % frame_every == 0:
+            perception.revision += 1
+        perception.update(world.sim_time)
         ex.telemetry.set_time(tick_no, world.sim_time)
         real.tick()
         ex._after_tick(world, perception, ctx, tick_no, t, seen)
 
+    results: dict[str, list[float]] = {"bare": [], "off": [], "on": [], "off_live": [], "on_live": []}
+    live, frozen = ctx.robots, _RobotIO(ctx.robots)
     with tempfile.TemporaryDirectory() as tmp:
-        results: dict[str, list[float]] = {"bare": [], "off": [], "on": []}
         telemetry_on = Telemetry("vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=())
         telemetry_off = Telemetry(enabled=False)
-        for _ in range(2):  # warm up (first ticks initialise the leaves)
-            bare.tick()
-            ex.telemetry = telemetry_off
+        ex.telemetry = telemetry_on  # first contact loads the robot meshes: not a per-tick cost
+        telemetry_on.attach(real)
+        for _ in range(2 * frame_every):
             vlinbt_tick()
+        real.post_tick_handlers.clear()
         for _ in range(args.repeats):
             results["bare"].append(_time_ticks(bare.tick, args.ticks))
-            ex.telemetry = telemetry_off
-            results["off"].append(_time_ticks(vlinbt_tick, args.ticks))
-            ex.telemetry = telemetry_on
-            telemetry_on.attach(real)
-            results["on"].append(_time_ticks(vlinbt_tick, args.ticks))
-            real.post_tick_handlers.clear()
+            for io, suffix in ((frozen, ""), (live, "_live")):
+                ctx.robots = io
+                ex.telemetry = telemetry_off
+                results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
+                ex.telemetry = telemetry_on
+                telemetry_on.attach(real)
+                results["on" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
+                real.post_tick_handlers.clear()
+        ctx.robots = live
         telemetry_on.close()
-    world.close()
-    bare_us = statistics.median(results["bare"])
-    off_us = statistics.median(results["off"])
-    on_us = statistics.median(results["on"])
+    return results
+
+
+def run(args: argparse.Namespace) -> dict:
+    from vlinbt.behaviours.context import RunContext
+    from vlinbt.behaviours.motion import IkServo
+    from vlinbt.executor import Executor, RunOptions
+    from vlinbt.perception import Perception, PerceptionConfig
+    from vlinbt.scenario import load_scenario
+    from vlinbt.sim import World
+
+    sc = load_scenario(args.scenario, seed=0)
+    control_hz = sc.rates["control_hz"]
+    substeps = int(round(sc.world.physics_hz / control_hz))
+    camera_hz = max(world_rate for world_rate in _camera_rates(sc))
+    clock = {"tick": 0, "frame_every": max(1, int(round(control_hz / camera_hz)))}
+    cursors = {}
+    for cursor in ("first leaf", "guarded reach"):
+        ex = Executor(sc, RunOptions(telemetry=False))
+        plan_tree = ex.compile_first_plan()
+        world = World(sc.world)
+        perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
+        while world.sim_time < 0.4:  # let perception see the scene once
+            world.step(substeps)
+            perception.update(world.sim_time)
+        ctx = RunContext(
+            robots=world.robots,
+            perception=perception,
+            motion=_Still(),
+            clock=lambda w=world: w.sim_time,
+            tick=lambda: clock["tick"],
+            control_dt=1 / control_hz,
+            limits=dict(sc.limits),
+            park_poses={
+                a: (world.robots.state(a).ee_pos, world.robots.state(a).ee_quat) for a in world.arm_names
+            },
+        )
+        ex.report.plans.append([])
+        real = py_trees.trees.BehaviourTree(plan_tree)
+        real.setup(context=ctx)
+        ex._tree = real
+        leaf = None
+        if cursor == "guarded reach":
+            # real physics, perception and a closed-loop IK servo until a guarded Reach runs; then freeze
+            ctx.motion = IkServo(world.robots)
+            for _ in range(20 * control_hz):
+                world.step(substeps)
+                perception.update(world.sim_time)
+                clock["tick"] += 1
+                real.tick()
+                leaf = _guarded_reach_running(plan_tree)
+                if leaf is not None:
+                    break
+            if leaf is None:
+                raise RuntimeError(f"bench ticks: no guarded Reach started in {args.scenario}'s first plan")
+            ctx.motion = _Still()
+        real.tick()  # the leaf has started: what is timed is its steady state
+        leaf = leaf or plan_tree.tip().name
+        bare = py_trees.trees.BehaviourTree(bare_copy(plan_tree))
+        bare.setup()
+        bare.tick()
+        results = _measure(args, ex, world, perception, ctx, real, bare, clock)
+        world.close()
+        med = {k: statistics.median(v) for k, v in results.items()}
+        bare_us = med["bare"]
+        cursors[cursor] = {
+            "leaf": leaf,
+            "bare_py_trees_us": round(bare_us, 2),
+            "vlinbt_us": round(med["off"], 2),
+            "vlinbt_telemetry_us": round(med["on"], 2),
+            "ratio": round(med["off"] / bare_us, 3),
+            "ratio_telemetry": round(med["on"] / bare_us, 3),
+            "telemetry_overhead": round(med["on"] / med["off"] - 1.0, 3),
+            "with_robot_io_us": round(med["off_live"], 2),
+            "with_robot_io_telemetry_us": round(med["on_live"], 2),
+            "ratio_with_robot_io": round(med["off_live"] / bare_us, 3),
+            "telemetry_overhead_with_robot_io": round(med["on_live"] / med["off_live"] - 1.0, 3),
+        }
+    # the headline is the costlier of the two places a tick can be
+    worst = max(cursors.values(), key=lambda c: c["vlinbt_telemetry_us"])
     return {
         "scenario": args.scenario,
         "tree_nodes": sum(1 for _ in plan_tree.iterate()),
         "ticks": args.ticks,
         "repeats": args.repeats,
-        "bare_py_trees_us": round(bare_us, 2),
-        "vlinbt_us": round(off_us, 2),
-        "vlinbt_telemetry_us": round(on_us, 2),
-        "ratio": round(off_us / bare_us, 3),
-        "ratio_telemetry": round(on_us / bare_us, 3),
-        "telemetry_overhead": round(on_us / off_us - 1.0, 3),
+        **{k: v for k, v in worst.items() if k != "leaf"},
+        "headline_cursor": worst["leaf"],
+        "cursors": cursors,
+        "camera_frame_every_ticks": clock["frame_every"],
         "targets": {"ratio_max": 1.5, "vlinbt_us_max": 500.0, "telemetry_overhead_max": 0.2},
     }
+
+
+def _camera_rates(sc) -> list[float]:
+    return [c.rate_hz for c in sc.world.cameras] or [10.0]

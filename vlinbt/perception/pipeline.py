@@ -7,7 +7,12 @@ prior in ``PerceptionConfig``. Estimates and change events go to the py_trees bl
 - ``<ns>/drawers/<name>``  DrawerEstimate, or None until its handle has been seen
 - ``<ns>/events``          the most recent ChangeEvents (ids increase monotonically)
 - ``<ns>/last_event_id``   id of the newest event (0: none yet)
-- ``<ns>/stamp``           sim time of the last update
+- ``<ns>/stamp``           sim time of the update that last changed anything
+
+``revision`` counts changes to what perception knows (a processed frame, a track going stale). ``update``
+writes the blackboard only when it changed something (``publish`` is public for frames fed by hand through
+``process``), and consumers that poll every control tick (the guards) compare
+it to skip re-reading estimates between camera frames.
 """
 
 from __future__ import annotations
@@ -110,6 +115,9 @@ class Perception:
         self.events = EventLog(keep=config.max_events)
         self.timings: deque[FrameTiming] = deque(maxlen=2000)
         self.now = 0.0
+        self.revision = 0
+        self._published_revision = -1
+        self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
         self._labels = sorted(set(config.objects.values())) + [HANDLE_LABEL]
         self._bb = py_trees.blackboard.Client(name="perception")
         for key in self._keys():
@@ -119,6 +127,7 @@ class Perception:
     def update(self, sim_time: float) -> list[CameraFrame]:
         """Render the cameras that are due at ``sim_time``, process their frames and publish."""
         self.now = float(sim_time)
+        revision = self.revision
         frames = []
         for name in self.camera_names:
             # 1 us slack: sim time is a float sum of physics steps
@@ -139,7 +148,8 @@ class Perception:
             self.timings.append(FrameTiming(name, frame.time_s, 1e3 * (t1 - t0), 1e3 * (t2 - t1)))
             frames.append(frame)
         self._expire(self.now)
-        self.publish()
+        if self.revision != revision or self._published_revision < 0:  # only what changed is news
+            self.publish()
         return frames
 
     def estimate(self, name: str) -> ObjectEstimate | None:
@@ -147,14 +157,33 @@ class Perception:
         track = self.tracks.get(name)
         if track is None or track.position is None:
             return None
-        return self._snapshot(track)
+        return self._cached(("object", name), track, self._snapshot)
+
+    def pose(self, name: str) -> tuple[np.ndarray, float] | None:
+        """Just the estimated position and yaw of an object (no relations, no confidence): for displays
+        that poll often. None if it has never been seen."""
+        track = self.tracks.get(name)
+        if track is None or track.position is None:
+            return None
+        return track.position, track.yaw
 
     def drawer(self, name: str) -> DrawerEstimate | None:
         """The perceived state of a drawer, or None if its handle has never been seen."""
         track = self.drawer_tracks.get(name)
         if track is None or track.handle_position is None:
             return None
-        return self._drawer_snapshot(track)
+        return self._cached(("drawer", name), track, self._drawer_snapshot)
+
+    def _cached(self, key, track, make):
+        # A snapshot depends on the tracks (they change only with ``revision``) and on ``now`` (its
+        # confidence ages): within one update the guard, the leaf and the executor share one (frozen) copy.
+        stamp = (self.revision, self.now)
+        hit = self._snapshots.get(key)
+        if hit is not None and hit[0] == stamp:
+            return hit[1]
+        snap = make(track)
+        self._snapshots[key] = (stamp, snap)
+        return snap
 
     def events_since(self, event_id: int) -> list[ChangeEvent]:
         """Change events newer than ``event_id`` (0 gives every one still kept)."""
@@ -189,6 +218,10 @@ class Perception:
     # ------------------------------------------------------------------ processing
     def process(self, frame: CameraFrame) -> None:
         """Detect, localise and track in one frame (public so recorded or doctored frames can be fed)."""
+        self.revision += 1
+        self._process(frame)
+
+    def _process(self, frame: CameraFrame) -> None:
         dets = self.detector.detect(frame, self._labels)
         valid = valid_depth(frame)
         h, w = frame.depth.shape
@@ -338,11 +371,13 @@ class Perception:
         stale = self.config.stale_after_s
         for track in self.tracks.values():
             if track.visible and now - track.last_seen > stale:
+                self.revision += 1
                 track.visible = False
                 self.events.emit(track.name, "lost", now, track.position)
                 track.reported_position = None  # seen again -> "appeared"
         for d in self.drawer_tracks.values():
             if d.visible and now - d.last_seen > stale:
+                self.revision += 1
                 d.visible = False
                 d.open_frames = 0
 
@@ -438,6 +473,7 @@ class Perception:
 
     def publish(self) -> None:
         """Write every estimate, the recent events and the time stamp to the blackboard."""
+        self._published_revision = self.revision
         bb = self._bb
         for n in self.tracks:
             bb.set(f"{self.ns}/objects/{n}", self.estimate(n))

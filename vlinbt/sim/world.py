@@ -133,6 +133,7 @@ class World:
         self.step_count = 0
         self._collisions: list[Contact] = []
         self._collisions_at = -1
+        self._states: dict[str, tuple[int, panda.ArmState]] = {}  # arm -> (step_count, state)
         self.bodies: dict[str, int] = {}
         self._names: dict[int, str] = {}
 
@@ -208,9 +209,14 @@ class World:
             p.stepSimulation(physicsClientId=self.client)
             self.step_count += 1
 
-    def _apply_commands(self) -> None:
+    def invalidate_state(self) -> None:
+        """Forget the cached arm states and contacts: call after moving bodies outside ``step`` (a reset)."""
+        self._states.clear()
+        self._collisions_at = -1
+
+    def _apply_commands(self, arms: list[str] | None = None) -> None:
         c = self.client
-        for a in self.arm_names:
+        for a in arms if arms is not None else self.arm_names:
             body = self.bodies[a]
             p.setJointMotorControlArray(
                 body,
@@ -250,16 +256,27 @@ class World:
                 watched = d.trigger_body or d.body
                 if d.when_near is not None:
                     pos = self.pose(watched)[0]
-                    if any(
-                        np.linalg.norm(self.robots.state(a).ee_pos - pos) < d.when_near
-                        for a in self.arm_names
-                    ):
+                    if any(np.linalg.norm(self._ee_pos(a) - pos) < d.when_near for a in self.arm_names):
                         d.triggered_at = t
                 elif d.when_held and self.pose(watched)[0][2] > self._rest_z[watched] + 0.03:
                     d.triggered_at = t
             if d.triggered_at is not None and t >= d.triggered_at + d.delay_s:
                 self._fire(d)
                 d.fired_at = t
+
+    def ee_position(self, arm: str) -> np.ndarray:
+        """An arm's grasp-frame position: from the state already read this step, else one link read."""
+        cached = self._states.get(arm)
+        if cached is not None and cached[0] == self.step_count:
+            return cached[1].ee_pos
+        return self._ee_pos(arm)
+
+    def _ee_pos(self, arm: str) -> np.ndarray:
+        """Grasp-frame position only (checked every physics step while a when_near trigger waits)."""
+        ls = p.getLinkState(
+            self.bodies[arm], panda.EE_LINK, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return np.array(ls[4])
 
     def _fire(self, d: Disturbance) -> None:
         c, body = self.client, self.bodies[d.body]
@@ -319,14 +336,24 @@ class Robots:
         self.names = list(world.arm_names)
 
     def state(self, arm: str) -> panda.ArmState:
-        return panda.read_arm_state(self._w.client, self._w.bodies[arm])
+        """Joints, grasp-frame pose and link positions; read once per physics step and shared (read-only
+        arrays: a caller that wants to change one takes a copy)."""
+        w = self._w
+        cached = w._states.get(arm)
+        if cached is not None and cached[0] == w.step_count:
+            return cached[1]
+        s = panda.read_arm_state(w.client, w.bodies[arm])
+        for v in (s.base_pos, s.base_quat, s.q, s.ee_pos, s.ee_quat, s.link_positions):
+            v.setflags(write=False)
+        w._states[arm] = (w.step_count, s)
+        return s
 
     def states(self) -> list[panda.ArmState]:
         return [self.state(a) for a in self.names]
 
     def set_joint_targets(self, arm: str, q) -> None:
         self._w._q_target[arm] = np.clip(np.asarray(q, float), panda.JOINT_LOWER, panda.JOINT_UPPER)
-        self._w._apply_commands()
+        self._w._apply_commands([arm])
 
     def move_by(self, arm: str, dq) -> None:
         """Command the measured joints plus a bounded change (the policy's action)."""
@@ -342,7 +369,7 @@ class Robots:
     def set_gripper(self, arm: str, width: float) -> None:
         """Target opening between the fingers (0 closed .. 0.08 open)."""
         self._w._finger_target[arm] = float(np.clip(width / 2.0, 0.0, panda.FINGER_OPEN))
-        self._w._apply_commands()
+        self._w._apply_commands([arm])
 
     def finger_width(self, arm: str) -> float:
         return self.state(arm).finger_width

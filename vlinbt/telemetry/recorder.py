@@ -153,7 +153,9 @@ class Telemetry:
         spawn: also stream to a live viewer spawned on this machine.
         enabled: False makes every method a no-op and opens nothing.
         cameras: camera names to give their own panel in the default blueprint.
-        flush_every: ticks between batched sends of scalars, robot transforms and trajectories.
+        flush_every: ticks between batched sends of scalars, robot transforms and trajectories; by default
+            15 (half a second at 30 Hz) with a live viewer, 150 for a file, where latency does not matter
+            and each send has a fixed cost of some hundred microseconds.
         feedback_every: ticks between checks for feedback messages that changed without a status change.
         graph_every: least ticks between two graph re-logs (colours, labels); the status lanes are exact
             per tick whatever this is, and a change is never dropped, only shown up to this late.
@@ -167,7 +169,7 @@ class Telemetry:
         spawn: bool = False,
         enabled: bool = True,
         cameras: Sequence[str] = (),
-        flush_every: int = 30,
+        flush_every: int | None = None,
         feedback_every: int = 10,
         graph_every: int = 3,
     ) -> None:
@@ -181,6 +183,8 @@ class Telemetry:
             return
         if rrd_path is None and not spawn:
             raise ConfigError("Telemetry: give rrd_path=PATH or spawn=True (or enabled=False to log nothing)")
+        if flush_every is None:
+            flush_every = 15 if spawn else 150
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
         self._flush_every = flush_every
@@ -203,6 +207,7 @@ class Telemetry:
             self._rec.save(self.rrd_path, default_blueprint=blueprint)
         self._tick = 0
         self._sim: float | None = None
+        self._stream_time: tuple[int, float | None] | None = None
         self._auto_time = True  # until the executor calls set_time, the handler uses tree.count
         self._last_flush_tick = 0
         self._tree: py_trees.trees.BehaviourTree | None = None
@@ -242,13 +247,23 @@ class Telemetry:
         self._set_time(tick, sim_time_s)
 
     def _set_time(self, tick: int, sim_time_s: float | None) -> None:
+        # The stream's clock is set lazily, by _stream(), when something is logged row by row: most
+        # ticks log nothing directly (batched rows carry their own time columns), and two set_time
+        # calls per tick cost more than the rest of an idle tick's telemetry.
         self._tick = tick
         self._sim = sim_time_s
-        self._rec.set_time("tick", sequence=tick)
-        if sim_time_s is not None:
-            self._rec.set_time("sim_time", duration=sim_time_s)
         if abs(tick - self._last_flush_tick) >= self._flush_every:  # abs: a restarted clock still flushes
             self._flush_batches()
+
+    def _stream(self) -> rr.RecordingStream:
+        """The recording stream with its timelines at the current tick / sim time."""
+        now = (self._tick, self._sim)
+        if now != self._stream_time:
+            self._stream_time = now
+            self._rec.set_time("tick", sequence=now[0])
+            if now[1] is not None:
+                self._rec.set_time("sim_time", duration=now[1])
+        return self._rec
 
     # ------------------------------------------------------------------------------------------ tree
 
@@ -290,7 +305,7 @@ class Telemetry:
         self._lane_feedback = [""] * len(view.nodes)
         self._graph_colors_stale = self._graph_labels_stale = False
         self._last_graph_tick = self._tick
-        rec = self._rec
+        rec = self._stream()
         # Edges are logged at the tick the structure appeared (not static), so scrubbing back shows
         # the tree as it was before a replan replaced part of it.
         rec.log(
@@ -347,24 +362,22 @@ class Telemetry:
             if tuple(map(id, tree.root.iterate())) != self._view.ids:
                 self._log_structure(tree)
         statuses = self._statuses
-        colors = self._color_arr
-        lane_feedback = self._lane_feedback
-        rec = self._rec
-        changed = False
-        for i, node in enumerate(self._view.nodes):
-            status = node.status
+        now = [node.status for node in self._view.nodes]
+        changed = now != statuses  # one C-level list compare on the (usual) tick where nothing changed
+        for i in range(len(now)) if changed else ():
+            status = now[i]
             if status is statuses[i]:
                 continue
+            node = self._view.nodes[i]
             statuses[i] = status
-            colors[i] = self._color_of[status]
+            self._color_arr[i] = self._color_of[status]
             self.status_changes += 1
-            changed = True
             lane = self._lanes[i]
-            rec.log(lane, self._state_changes[status])
+            self._stream().log(lane, self._state_changes[status])
             self._lane_state[lane] = status
             fb = node.feedback_message
-            if fb != lane_feedback[i]:
-                lane_feedback[i] = fb
+            if fb != self._lane_feedback[i]:
+                self._lane_feedback[i] = fb
                 self._feedback_rows.append(
                     (self._tick, self._sim, f"{self._view.paths[i]} [{_STATUS_WORD[status]}]: {fb}")
                 )
@@ -392,7 +405,7 @@ class Telemetry:
             parts.append(rr.components.TextBatch(self._labels()).described(_GRAPH_LABELS))
         self._graph_colors_stale = self._graph_labels_stale = False
         self._last_graph_tick = self._tick
-        self._rec.log(TREE_GRAPH, parts)
+        self._stream().log(TREE_GRAPH, parts)
 
     # --------------------------------------------------------------------------------- text and data
 
@@ -405,7 +418,7 @@ class Telemetry:
         """
         if self._closed:
             return
-        self._rec.log(_entity(EVENTS, kind), rr.TextLog(redact(text), level=_level(level)))
+        self._stream().log(_entity(EVENTS, kind), rr.TextLog(redact(text), level=_level(level)))
 
     def document(self, name: str, text: str) -> None:
         """A text document (PDDL problem, plan) under ``documents/<name>``; a later call is a new version.
@@ -415,7 +428,7 @@ class Telemetry:
         if self._closed:
             return
         media = "text/markdown" if name.endswith(".md") else "text/plain"
-        self._rec.log(_entity(DOCUMENTS, name), rr.TextDocument(redact(text), media_type=media))
+        self._stream().log(_entity(DOCUMENTS, name), rr.TextDocument(redact(text), media_type=media))
 
     def scalars(self, values: Mapping[str, float]) -> None:
         """Queue named scalars for this tick (``metrics/<name>``); sent in batches every ``flush_every`` ticks.
@@ -472,13 +485,17 @@ class Telemetry:
 
     def _poses(self, entity: str, poses: Mapping[str, tuple], color: int, half: float) -> None:
         names = sorted(poses)
-        pos = np.array([np.asarray(poses[n][0], dtype=float) for n in names]).reshape(-1, 3)
-        quat = np.array([np.asarray(poses[n][1], dtype=float) for n in names]).reshape(-1, 4)
-        key = (tuple(names), np.round(pos, 4).tobytes(), np.round(quat, 3).tobytes())
+        # change test on rounded Python floats: cheaper than building arrays for a pose that did not move
+        key = tuple(
+            (n, *(round(float(v), 4) for v in poses[n][0]), *(round(float(v), 3) for v in poses[n][1]))
+            for n in names
+        )
         if self._last_logged.get(entity) == key:
             return
         self._last_logged[entity] = key
-        self._rec.log(
+        pos = np.array([np.asarray(poses[n][0], dtype=float) for n in names]).reshape(-1, 3)
+        quat = np.array([np.asarray(poses[n][1], dtype=float) for n in names]).reshape(-1, 4)
+        self._stream().log(
             entity,
             rr.Boxes3D(
                 centers=pos,
@@ -513,7 +530,7 @@ class Telemetry:
             return
         self._last_logged[entity] = key
         color = self._arm_color(arm)
-        self._rec.log(
+        self._stream().log(
             entity,
             rr.Transform3D(translation=p, quaternion=q),
             rr.TransformAxes3D(0.0 if quat is None else 0.08),
@@ -549,11 +566,11 @@ class Telemetry:
         )
         if self._last_logged.get(base + "#pose") != pose:
             self._last_logged[base + "#pose"] = pose
-            self._rec.log(base, rr.Transform3D(translation=cam_pos, quaternion=cam_quat))
+            self._stream().log(base, rr.Transform3D(translation=cam_pos, quaternion=cam_quat))
         intr = (np.asarray(K, float).tobytes(), w, h)
         if self._last_logged.get(base + "#K") != intr:
             self._last_logged[base + "#K"] = intr
-            self._rec.log(
+            self._stream().log(
                 base,
                 rr.Pinhole(
                     image_from_camera=np.asarray(K, float),
@@ -562,9 +579,9 @@ class Telemetry:
                     image_plane_distance=0.15,
                 ),
             )
-        self._rec.log(f"{base}/rgb", rr.Image(rgb).compress(jpeg_quality=80))
+        self._stream().log(f"{base}/rgb", rr.Image(rgb).compress(jpeg_quality=80))
         if depth is not None:
-            self._rec.log(f"{base}/depth", rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0))
+            self._stream().log(f"{base}/depth", rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0))
 
     def _arm_color(self, arm: str) -> int:
         keys = sorted(set(self._robots) | set(self._trajectories) | {arm})
@@ -576,7 +593,7 @@ class Telemetry:
         """Send every queued row: scalar series sharing their ticks in one record batch, feedback lines
         in another, one ``send_columns`` per robot, trajectories as line strips."""
         self._last_flush_tick = self._tick
-        rec = self._rec
+        rec = self._stream()
         if self._graph_colors_stale or self._graph_labels_stale:
             self._log_graph_update()
         groups: dict[tuple, list[str]] = {}
