@@ -179,3 +179,33 @@ def test_arm_state_is_read_once_per_physics_step_and_cannot_be_changed_in_place(
     assert w.robots.state("right") is b
     w.invalidate_state()
     assert np.allclose(w.robots.state("right").q, HOME_Q, atol=1e-6)
+
+
+def test_the_render_panda_has_the_stock_physics_and_light_visuals():
+    from vlinbt.sim.assets import make_panda
+    from vlinbt.sim.panda import RENDER_URDF, load_panda
+
+    # the committed file is what the generator makes from the installed pybullet_data
+    assert RENDER_URDF.read_text() == make_panda.render_urdf((make_panda.SOURCE / "panda.urdf").read_text())
+    cid = p.connect(p.DIRECT)
+    try:
+        fast = load_panda(cid, [0, 0, 0], [0, 0, 0, 1])
+        stock = load_panda(cid, [0, 1, 0], [0, 0, 0, 1], full_visuals=True)
+        n = p.getNumJoints(stock, physicsClientId=cid)
+        assert p.getNumJoints(fast, physicsClientId=cid) == n
+        for link in range(-1, n):
+            a = p.getDynamicsInfo(fast, link, physicsClientId=cid)
+            b = p.getDynamicsInfo(stock, link, physicsClientId=cid)
+            assert a[:3] == b[:3]  # mass, friction, inertia
+            ca = p.getCollisionShapeData(fast, link, physicsClientId=cid)
+            cb = p.getCollisionShapeData(stock, link, physicsClientId=cid)
+            assert [(s[2], s[3], s[5], s[6]) for s in ca] == [(s[2], s[3], s[5], s[6]) for s in cb]
+        for j in range(n):
+            assert (
+                p.getJointInfo(fast, j, physicsClientId=cid)[8:10]
+                == p.getJointInfo(stock, j, physicsClientId=cid)[8:10]
+            )  # joint limits
+        meshes = [v[4].decode() for v in p.getVisualShapeData(fast, physicsClientId=cid)]
+        assert meshes and all("collision" in m for m in meshes if m)
+    finally:
+        p.disconnect(cid)

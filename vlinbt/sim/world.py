@@ -159,7 +159,7 @@ class World:
 
         self.arm_names = [a.name for a in config.arms]
         for a in config.arms:
-            body = panda.load_panda(c, a.base, quat_from_yaw(a.yaw))
+            body = panda.load_panda(c, a.base, quat_from_yaw(a.yaw), full_visuals=gui)
             for f in panda.FINGER_JOINTS:
                 p.changeDynamics(body, f, lateralFriction=1.6, spinningFriction=0.01, physicsClientId=c)
             self._add(a.name, body)

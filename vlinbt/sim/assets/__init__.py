@@ -1,0 +1,1 @@
+"""Generated simulation assets (cabinet, render Panda) and the scripts that generate them."""
