@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import numpy as np
+import pybullet as p
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.dataset import TEST_SPLIT_PATH, WsReachConfig, generate, load_tasks
+from vlinbt.policy.dataset import (
+    DESK_PROBE_LINKS,
+    TEST_SPLIT_PATH,
+    WsReachConfig,
+    certainly_hits_desk,
+    generate,
+    load_tasks,
+)
 from vlinbt.policy.world import CollisionWorld
-from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, read_arm_state
+from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS, read_arm_state
 
 
 def test_start_and_target_configurations_are_jointly_collision_free(small_tasks):
@@ -75,3 +83,53 @@ def test_shipped_test_split_has_two_thousand_dual_arm_tasks():
     t = load_tasks(TEST_SPLIT_PATH)
     assert len(t) == 2000 and t.n_arms == 2
     assert TEST_SPLIT_PATH.stat().st_size < 2_000_000
+
+
+def test_generation_does_not_depend_on_worker_count_and_smaller_runs_are_prefixes():
+    cfg = WsReachConfig()
+    one = generate(cfg, 25, seed=4, split="train", workers=1, chunk=10)
+    two = generate(cfg, 25, seed=4, split="train", workers=2, chunk=10)
+    short = generate(cfg, 15, seed=4, split="train", workers=1, chunk=10)
+    for field in ("base_pos", "base_quat", "q_start", "q_target", "target_pos", "target_quat", "kind"):
+        np.testing.assert_array_equal(getattr(one, field), getattr(two, field))
+        np.testing.assert_array_equal(getattr(one, field)[:15], getattr(short, field))
+    other = generate(cfg, 10, seed=5, split="train", workers=1, chunk=10)
+    assert not np.array_equal(one.q_start[:10], other.q_start)
+
+
+def test_desk_prefilter_rejects_only_configurations_pybullet_calls_colliding():
+    world = CollisionWorld(1, 1)
+    try:
+        c, body = world.client, int(world.body[0])
+        world.set_bases(0, np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]]))
+        probe_shape = p.createCollisionShape(p.GEOM_SPHERE, radius=1e-4, physicsClientId=c)
+        probe = p.createMultiBody(0, probe_shape, basePosition=[5, 5, 5], physicsClientId=c)
+        rng = np.random.default_rng(3)
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (600, 7))
+        # The prefilter's premise: each probe link's frame origin lies inside that link's collision hull.
+        _, _, links = kin.fk_links(q[:10])
+        for k in range(10):
+            world.set_q(0, 0, q[k])
+            for link in DESK_PROBE_LINKS:
+                pos = links[k, LINK_POINTS.index(link)]
+                p.resetBasePositionAndOrientation(probe, pos.tolist(), [0, 0, 0, 1], physicsClientId=c)
+                d = [cp[8] for cp in p.getClosestPoints(probe, body, 0.1, -1, link, physicsClientId=c)]
+                assert d and min(d) < -1e-3, f"link {link} origin is not inside its hull"
+        p.removeBody(probe, physicsClientId=c)
+        flagged = certainly_hits_desk(q)
+        assert 5 <= flagged.sum() < len(q) // 2
+        for qk in q[flagged]:
+            world.set_q(0, 0, qk)
+            assert world.collisions()[0, 0]
+    finally:
+        world.close()
+
+
+def test_handle_targets_are_horizontal_at_handle_heights_and_kinds_are_recorded():
+    cfg = WsReachConfig(uniform_frac=0.0, topdown_frac=0.0)
+    tasks = generate(cfg, 6, seed=2, split="train", workers=1)
+    assert np.all(tasks.kind == 2)
+    rot = kin.quat_to_matrix_batch(tasks.target_quat.reshape(-1, 4))
+    assert np.all(np.abs(rot[:, 2, 2]) < 0.02)  # gripper z (approach) horizontal, within the IK tolerance
+    z = tasks.target_pos[..., 2]
+    assert np.all(z > cfg.handle_z[0] - 2e-3) and np.all(z < cfg.handle_z[1] + 2e-3)

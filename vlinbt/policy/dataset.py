@@ -15,13 +15,17 @@ office-like poses. Base poses cover the office layout: two bases 0.5-0.9 m apart
 
 CLI: ``python -m vlinbt.policy.dataset --split train --tasks 1000000 --seed 0 --out PATH``; tasks are made
 in fixed chunks seeded by (seed, split, chunk), so the result does not depend on the worker count and the
-first N tasks of a larger run equal a smaller run.
+first N tasks of a larger run equal a smaller run. Each worker process (default: one per CPU) keeps one
+PyBullet client for all its chunks; office configurations are IK-solved in batches of 1024, and sampled
+configurations whose probe links certainly penetrate the desk count as collisions without a PyBullet call
+(every accepted configuration was checked by PyBullet). Measured: ~2,600 tasks/s with 2 workers on 2 cores.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import os
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -30,10 +34,9 @@ from pathlib import Path
 import numpy as np
 
 from vlinbt.errors import ConfigError
-from vlinbt.geometry import quat_from_yaw
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.world import CollisionWorld
-from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER
+from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, LINK_POINTS
 
 __all__ = [
     "WsReachConfig",
@@ -43,13 +46,16 @@ __all__ = [
     "load_tasks",
     "save_tasks",
     "TEST_SPLIT_PATH",
+    "certainly_hits_desk",
+    "DESK_PROBE_LINKS",
+    "default_workers",
     "SPLITS",
     "main",
 ]
 
 SPLITS = {"train": 0, "val": 1, "test": 2}
 TEST_SPLIT_PATH = Path(__file__).parent / "data" / "wsreach_test_2000.npz"
-CHUNK = 500  # tasks per seeded chunk
+CHUNK = 2000  # tasks per seeded chunk
 TARGET_KINDS = ("uniform", "topdown", "handle")
 TASK_FIELDS = ("base_pos", "base_quat", "q_start", "q_target", "target_pos", "target_quat", "kind")
 
@@ -126,29 +132,95 @@ def asdict_arrays(t: Tasks) -> dict[str, np.ndarray]:
     }
 
 
-def _rot_y(a: float) -> np.ndarray:
-    return np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+def _rot(axis: int, a: np.ndarray) -> np.ndarray:
+    """(n,) angles to (n, 3, 3) rotations about coordinate axis 0 (x), 1 (y) or 2 (z)."""
+    a = np.asarray(a, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    m = np.zeros(a.shape + (3, 3))
+    m[..., axis, axis] = 1.0
+    m[..., i, i], m[..., i, j], m[..., j, i], m[..., j, j] = c, -s, s, c
+    return m
 
 
-def _rot_z(a: float) -> np.ndarray:
-    return np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+# Exact-rejection pre-filter against the desk. These PyBullet links' frame origins lie inside their own
+# convex collision hulls (depth to the hull surface, measured with a 0.1 mm probe sphere: link 1 1.7 cm,
+# 2 0.4 cm, 3 1.8 cm, 5 2.6 cm, hand 8 2.0 cm; tests/policy/test_dataset.py re-measures it), so an origin
+# more than _DESK_MARGIN below z = 0 means that link penetrates the desk: such a configuration is certainly
+# in collision and is rejected without asking PyBullet. Every accepted configuration is checked by PyBullet. Bases
+# stand on the desk (z = 0) and only yaw, so base-frame heights are world heights.
+DESK_PROBE_LINKS = (1, 2, 3, 5, 8)
+_DESK_PROBE_IDX = [LINK_POINTS.index(link) for link in DESK_PROBE_LINKS]
+_DESK_MARGIN = 0.005
+_POOL_BATCH = 1024  # configurations solved / drawn per pool refill
 
 
-def _rot_x(a: float) -> np.ndarray:
-    return np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+def certainly_hits_desk(q: np.ndarray) -> np.ndarray:
+    """(B,) bool for joint rows q (B, 7) of an arm standing on the desk: True only where a link surely
+    penetrates the desk plane (a probe-link origin lies more than 5 mm below it)."""
+    _, _, links = kin.fk_links(np.asarray(q, dtype=float))
+    return (links[:, _DESK_PROBE_IDX, 2] < -_DESK_MARGIN).any(axis=1)
+
+
+def _solve_ik(
+    p_t: np.ndarray,
+    r_t: np.ndarray,
+    q0: np.ndarray,
+    iters: int = 60,
+    damping: float = 0.02,
+    step: float = 0.4,
+    tol_pos: float = 1e-4,
+    tol_rot: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``kin.solve_ik(..., null_gain=0)`` that stops iterating a row once it is within (tol_pos, tol_rot).
+
+    Most office poses converge in under 10 of the 60 iterations; iterating only the rest is 2-3x cheaper.
+    Returns (q, position error norm, rotation error angle) per row, like ``kin.solve_ik``.
+    """
+    q = np.array(q0, dtype=float)
+    act = np.arange(q.shape[0])
+    eye6 = np.eye(6) * damping**2
+    for _ in range(iters):
+        jac, p, r = kin.jacobian(q[act])
+        ep, er = kin.pose_error(p, r, p_t[act], r_t[act])
+        keep = (np.einsum("ij,ij->i", ep, ep) >= tol_pos**2) | (np.einsum("ij,ij->i", er, er) >= tol_rot**2)
+        if not keep.all():
+            act, jac, ep, er = act[keep], jac[keep], ep[keep], er[keep]
+            if act.size == 0:
+                break
+        e = np.concatenate([ep, er], axis=1)
+        jt = jac.transpose(0, 2, 1)
+        x = np.linalg.solve(jac @ jt + eye6, e[..., None])
+        dq = (jt @ x)[..., 0]
+        n = np.abs(dq).max(axis=1, keepdims=True)
+        dq *= np.minimum(1.0, step / np.maximum(n, 1e-12))
+        q[act] = np.clip(q[act] + dq, JOINT_LOWER, JOINT_UPPER)
+    p, r = kin.fk(q)
+    ep, er = kin.pose_error(p, r, p_t, r_t)
+    return q, np.linalg.norm(ep, axis=1), np.linalg.norm(er, axis=1)
 
 
 class TaskGenerator:
-    """Draws tasks with one PyBullet client; keeps a pool of IK-solved office-region configurations."""
+    """Draws tasks with one PyBullet client; keeps pools of pre-drawn per-kind arm configurations.
 
-    def __init__(self, cfg: WsReachConfig, rng: np.random.Generator) -> None:
+    ``world`` (a ``CollisionWorld`` with ``cfg.n_arms`` arms) is borrowed when given, so one process can
+    reuse its client across many seeded chunks; otherwise the generator makes and closes its own.
+    """
+
+    def __init__(
+        self, cfg: WsReachConfig, rng: np.random.Generator, world: CollisionWorld | None = None
+    ) -> None:
         self.cfg = cfg
         self.rng = rng
-        self.world = CollisionWorld(cfg.n_arms, 1)
-        self._pool: dict[str, list[np.ndarray]] = {"topdown": [], "handle": []}
+        self._own_world = world is None
+        self.world = CollisionWorld(cfg.n_arms, 1) if world is None else world
+        if self.world.n_arms != cfg.n_arms:
+            raise ConfigError(f"TaskGenerator: world has {self.world.n_arms} arms, config {cfg.n_arms}")
+        self._pool: dict[str, list[tuple[np.ndarray, bool]]] = {k: [] for k in TARGET_KINDS}
 
     def close(self) -> None:
-        self.world.close()
+        if self._own_world:
+            self.world.close()
 
     def _office_poses(self, kind: str, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """n target poses of one office kind in the base frame, plus IK seeds near them."""
@@ -161,73 +233,89 @@ class TaskGenerator:
             ],
             axis=1,
         )
-        rots = np.empty((n, 3, 3))
-        seeds = np.tile(HOME_Q, (n, 1))
-        for i in range(n):
-            if kind == "topdown":
-                yaw = rng.uniform(-np.pi, np.pi)
-                tilt_dir = rng.uniform(-np.pi, np.pi)
-                tilt = rng.uniform(0, c.topdown_tilt)
-                # Straight down is a pi rotation about x; tilt about a random horizontal axis.
-                rots[i] = _rot_z(tilt_dir) @ _rot_x(tilt) @ _rot_z(-tilt_dir) @ _rot_z(yaw) @ _rot_x(np.pi)
-                seeds[i, 6] = np.clip(HOME_Q[6] - yaw + np.arctan2(pos[i, 1], pos[i, 0]), -2.9, 2.9)
-            else:
-                roll = rng.choice([0.0, np.pi / 2, -np.pi / 2]) + rng.uniform(-0.2, 0.2)
-                heading = rng.uniform(-0.5, 0.5)
-                rots[i] = _rot_z(heading) @ _rot_y(np.pi / 2) @ _rot_z(roll)
-                seeds[i] = [0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785]
-            seeds[i, 0] = np.arctan2(pos[i, 1], pos[i, 0])
+        if kind == "topdown":
+            yaw = rng.uniform(-np.pi, np.pi, n)
+            tilt_dir = rng.uniform(-np.pi, np.pi, n)
+            tilt = rng.uniform(0, c.topdown_tilt, n)
+            # Straight down is a pi rotation about x; tilt about a random horizontal axis.
+            rots = _rot(2, tilt_dir) @ _rot(0, tilt) @ _rot(2, yaw - tilt_dir) @ _rot(0, np.full(n, np.pi))
+            seeds = np.tile(HOME_Q, (n, 1))
+            seeds[:, 6] = np.clip(HOME_Q[6] - yaw + np.arctan2(pos[:, 1], pos[:, 0]), -2.9, 2.9)
+        else:
+            roll = rng.choice([0.0, np.pi / 2, -np.pi / 2], n) + rng.uniform(-0.2, 0.2, n)
+            heading = rng.uniform(-0.5, 0.5, n)
+            rots = _rot(2, heading) @ _rot(1, np.full(n, np.pi / 2)) @ _rot(2, roll)
+            seeds = np.tile([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.785], (n, 1))
+        seeds[:, 0] = np.arctan2(pos[:, 1], pos[:, 0])
         return pos, rots, seeds
 
     def _refill(self, kind: str) -> None:
-        """Solve a batch of office poses at once (batched IK is ~50x cheaper per pose than one by one)."""
-        n = 256
-        pos, rots, seeds = self._office_poses(kind, n)
-        seeds = seeds + self.rng.normal(0, 0.2, seeds.shape)
-        q, ep, er = kin.solve_ik(pos, rots, np.clip(seeds, JOINT_LOWER, JOINT_UPPER), iters=60, null_gain=0.0)
-        ok = (ep < 1e-3) & (er < 1e-2)
-        self._pool[kind].extend(q[ok])
-
-    def _draw_q(self, kind: str) -> np.ndarray:
+        """Draw a batch of one kind at once (batched IK is ~50x cheaper per pose than one by one) and
+        queue it in draw order, each configuration marked with ``certainly_hits_desk``."""
+        n = _POOL_BATCH
         if kind == "uniform":
-            return self.rng.uniform(JOINT_LOWER, JOINT_UPPER)
+            q = self.rng.uniform(JOINT_LOWER, JOINT_UPPER, (n, 7))
+        else:
+            pos, rots, seeds = self._office_poses(kind, n)
+            seeds = seeds + self.rng.normal(0, 0.2, seeds.shape)
+            q, ep, er = _solve_ik(pos, rots, np.clip(seeds, JOINT_LOWER, JOINT_UPPER))
+            q = q[(ep < 1e-3) & (er < 1e-2)]
+        self._pool[kind].extend(zip(q[::-1], certainly_hits_desk(q)[::-1]))  # pop() takes draw order
+
+    def _draw_q(self, kind: str) -> tuple[np.ndarray, bool]:
+        """The next configuration of a kind, and whether it certainly hits the desk."""
         pool = self._pool[kind]
         while not pool:
             self._refill(kind)
         return pool.pop()
 
-    def _kind(self) -> str:
-        u = self.rng.uniform()
-        if u < self.cfg.uniform_frac:
-            return "uniform"
-        return "topdown" if u < self.cfg.uniform_frac + self.cfg.topdown_frac else "handle"
+    def _kinds(self, n: int) -> np.ndarray:
+        u = self.rng.uniform(size=n)
+        c = self.cfg
+        return np.where(u < c.uniform_frac, 0, np.where(u < c.uniform_frac + c.topdown_frac, 1, 2)).astype(
+            np.int8
+        )
 
     def _bases(self) -> tuple[np.ndarray, np.ndarray]:
         c, rng, n = self.cfg, self.rng, self.cfg.n_arms
         pos = np.zeros((n, 3))
-        y = 0.0
-        for a in range(n):
-            pos[a, 1] = y
-            y -= rng.uniform(*c.base_sep)
+        pos[:, 1] = -np.concatenate([[0.0], np.cumsum(rng.uniform(*c.base_sep, n - 1))])
         pos[:, 1] -= pos[:, 1].mean()
         pos[:, :2] += rng.uniform(-c.base_jitter, c.base_jitter, (n, 2))
-        quat = np.stack([quat_from_yaw(rng.uniform(-c.base_yaw, c.base_yaw)) for _ in range(n)])
+        yaw = rng.uniform(-c.base_yaw, c.base_yaw, n)
+        quat = np.zeros((n, 4))
+        quat[:, 2], quat[:, 3] = np.sin(yaw / 2), np.cos(yaw / 2)
         return pos, quat
 
     def _joint_config(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """Jointly collision-free configurations of all arms: resample only the arms that collide."""
+        """Jointly collision-free configurations of all arms: resample only the arms that collide.
+
+        An arm whose configuration certainly hits the desk counts as colliding without a PyBullet call
+        (its kind is redrawn, exactly as if PyBullet had reported it); the other arms wait for the next
+        PyBullet check. Only a check with every arm's current configuration can accept.
+        """
         n = self.cfg.n_arms
-        kinds = [self._kind() for _ in range(n)]
-        q = np.stack([self._draw_q(k) for k in kinds])
+        kinds = self._kinds(n)
+        q = np.empty((n, 7))
+        desk = np.zeros(n, dtype=bool)
+        for a, k in enumerate(kinds):
+            q[a], desk[a] = self._draw_q(TARGET_KINDS[k])
+        dirty = np.ones(n, dtype=bool)  # joints not yet sent to the CollisionWorld
         for _ in range(self.cfg.max_tries):
-            for a in range(n):
-                self.world.set_q(0, a, q[a])
-            hit = self.world.collisions()[0]
-            if not hit.any():
-                return q, np.array([TARGET_KINDS.index(k) for k in kinds], dtype=np.int8)
-            for a in np.flatnonzero(hit):
-                kinds[a] = self._kind()
-                q[a] = self._draw_q(kinds[a])
+            if desk.any():
+                hit = desk
+            else:
+                for a in np.flatnonzero(dirty):
+                    self.world.set_q(0, a, q[a])
+                dirty[:] = False
+                hit = self.world.collisions()[0]
+                if not hit.any():
+                    return q, kinds
+            redo = np.flatnonzero(hit)
+            for a, k in zip(redo, self._kinds(len(redo))):
+                kinds[a] = k
+                q[a], desk[a] = self._draw_q(TARGET_KINDS[k])
+            dirty[redo] = True
         return None
 
     def task(self) -> dict[str, np.ndarray]:
@@ -239,6 +327,7 @@ class TaskGenerator:
 
         Collision sampling is per task (PyBullet); forward kinematics, quaternions and the start-target
         distance filter run once for the whole batch, which is what makes generation fast in numpy.
+        Candidates are consumed in draw order, so ``batch(m)`` is a prefix of ``batch(n)`` for m < n.
         """
         out: dict[str, list[np.ndarray]] = {k: [] for k in TASK_FIELDS}
         have = 0
@@ -271,22 +360,41 @@ class TaskGenerator:
         return {k: np.concatenate(v)[:n] for k, v in out.items()}
 
 
+# One CollisionWorld per process and arm count, reused by every chunk that process makes (loading the
+# Pandas costs ~0.25 s, a third of a 500-task chunk's work).
+_WORLDS: dict[int, CollisionWorld] = {}
+
+
+def _close_worlds() -> None:
+    while _WORLDS:
+        _WORLDS.popitem()[1].close()
+
+
 def _chunk(args: tuple[WsReachConfig, int, int, int, int]) -> dict[str, np.ndarray]:
     cfg, seed, split, chunk, n = args
+    world = _WORLDS.get(cfg.n_arms)
+    if world is None:
+        world = _WORLDS[cfg.n_arms] = CollisionWorld(cfg.n_arms, 1)
     rng = np.random.default_rng(np.random.SeedSequence([seed, split, chunk]))
-    gen = TaskGenerator(cfg, rng)
-    out = gen.batch(n)
-    gen.close()
+    out = TaskGenerator(cfg, rng, world).batch(n)  # fresh rng and pools per chunk: worker-count independent
     for k in ("base_pos", "base_quat", "q_start", "q_target", "target_pos", "target_quat"):
         out[k] = out[k].astype(np.float32)
     return out
 
 
-def _chunk_plan(tasks: int) -> list[int]:
-    sizes = [CHUNK] * (tasks // CHUNK)
-    if tasks % CHUNK:
-        sizes.append(tasks % CHUNK)
+def _chunk_plan(tasks: int, chunk: int = CHUNK) -> list[int]:
+    sizes = [chunk] * (tasks // chunk)
+    if tasks % chunk:
+        sizes.append(tasks % chunk)
     return sizes
+
+
+def default_workers() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def generate(
@@ -294,17 +402,23 @@ def generate(
     tasks: int,
     seed: int,
     split: str = "train",
-    workers: int = 2,
+    workers: int | None = None,
     progress: bool = False,
     shard_sink=None,
+    chunk: int = CHUNK,
 ) -> Tasks | None:
-    """Generate ``tasks`` tasks; returns them, or streams chunks to ``shard_sink(dict)`` and returns None."""
+    """Generate ``tasks`` tasks; returns them, or streams chunks to ``shard_sink(dict)`` and returns None.
+
+    ``workers`` processes (default: one per CPU) each make whole seeded chunks of ``chunk`` tasks, so the
+    result depends on (cfg, tasks, seed, split, chunk) only.
+    """
     if split not in SPLITS:
         raise ConfigError(f"dataset split {split!r}: expected one of {sorted(SPLITS)}")
-    jobs = [(cfg, seed, SPLITS[split], i, n) for i, n in enumerate(_chunk_plan(tasks))]
+    jobs = [(cfg, seed, SPLITS[split], i, n) for i, n in enumerate(_chunk_plan(tasks, chunk))]
+    workers = max(1, min(default_workers() if workers is None else workers, len(jobs)))
     from tqdm import tqdm
 
-    bar = tqdm(total=tasks, unit="task", disable=not progress, file=sys.stderr)
+    bar = tqdm(total=tasks, unit="task", disable=not progress, file=sys.stderr, smoothing=0.05)
     parts: list[dict[str, np.ndarray]] = []
     ctx = mp.get_context("spawn")
     pool = ctx.Pool(workers) if workers > 1 else None
@@ -321,6 +435,8 @@ def generate(
         if pool is not None:
             pool.close()
             pool.join()
+        else:
+            _close_worlds()
     if shard_sink is not None:
         return None
     return Tasks(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
@@ -357,7 +473,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--tasks", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--arms", type=int, default=2)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=None, help="worker processes (default: one per CPU)")
     ap.add_argument(
         "--shard-size", type=int, default=100_000, help="tasks per shard_*.npz when --out is a directory"
     )
