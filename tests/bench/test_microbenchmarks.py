@@ -15,6 +15,15 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
         assert out[key] > 0
     assert abs(out["ratio"] - out["vlinbt_us"] / out["bare_py_trees_us"]) < 0.01
     assert out["tree_nodes"] > 20
+    # timed at the first leaf and at a guarded Reach reached with real physics; the headline is the costlier
+    cursors = out["cursors"]
+    assert set(cursors) == {"first leaf", "guarded reach"}
+    assert cursors["first leaf"]["leaf"].startswith("0. Gripper")
+    assert cursors["guarded reach"]["leaf"] in ("above handle", "at handle")
+    assert out["headline_cursor"] in {c["leaf"] for c in cursors.values()}
+    assert out["vlinbt_telemetry_us"] == max(c["vlinbt_telemetry_us"] for c in cursors.values())
+    for c in cursors.values():
+        assert c["with_robot_io_us"] > 0 and c["with_robot_io_telemetry_us"] > 0
 
 
 def test_bare_copy_keeps_the_structure():
