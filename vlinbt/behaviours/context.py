@@ -36,12 +36,14 @@ class Failure:
 
 @dataclass
 class Grip:
-    """An item in a hand: how high the grasp frame sits above the item's bottom, and the item's yaw
-    relative to the hand's, both taken when the grasp was checked."""
+    """An item in a hand: how high the grasp frame sits above the item's bottom, the item's yaw relative to
+    the hand's, and where the item's centre sits from the grasp frame along the hand's x and y axes (closing
+    fingers do not centre an item: both push at their force limit), all taken when the grasp was checked."""
 
     item: str
     height_in_hand: float
     yaw_in_hand: float
+    offset_in_hand: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass

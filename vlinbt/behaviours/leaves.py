@@ -18,7 +18,7 @@ from py_trees.common import Status
 from vlinbt.behaviours.context import Grip, RunContext
 from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
-from vlinbt.geometry import distance, quat_angle_between, yaw_of_quat
+from vlinbt.geometry import distance, quat_angle_between, quat_rotate, yaw_of_quat
 
 __all__ = [
     "VlinbtBehaviour",
@@ -63,8 +63,10 @@ def _pose_error(state, goal: Pose) -> tuple[float, float]:
 class Reach(VlinbtBehaviour):
     """Bring one arm's grasp frame to a target pose with the motion planner (the RL policy by default).
 
-    SUCCESS within ``tolerance`` m and ``orient_tolerance`` rad; FAILURE on timeout, collision, lost
-    target or (with ``holding``) when the held item slips out. ``retarget()`` swaps the goal mid-motion
+    SUCCESS within ``tolerance`` m and ``orient_tolerance`` rad, or, with ``settle_tolerance``, within that
+    looser distance once the hand has stopped getting closer for ``settle_s`` (the policy has converged
+    short of the tight tolerance); FAILURE on timeout, collision, lost target or (with ``holding``) when the
+    held item slips out. ``retarget()`` swaps the goal mid-motion
     without resetting the policy: the guard calls it when perception reports the target moved.
     """
 
@@ -77,6 +79,8 @@ class Reach(VlinbtBehaviour):
         orient_tolerance: float = 0.1,
         timeout_s: float | None = None,
         holding: str | None = None,
+        settle_tolerance: float | None = None,
+        settle_s: float = 0.4,
     ):
         super().__init__(name)
         self.arm = arm
@@ -85,6 +89,11 @@ class Reach(VlinbtBehaviour):
         self.orient_tolerance = orient_tolerance
         self.timeout_s = timeout_s
         self.holding = holding
+        if settle_tolerance is not None and settle_tolerance < tolerance:
+            raise ValueError(f"{name}: settle_tolerance {settle_tolerance} is below tolerance {tolerance}")
+        self.settle_tolerance = settle_tolerance
+        self.settle_s = settle_s
+        self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.goal_changed_tick: int | None = None
         self.first_action_tick: int | None = None
@@ -94,6 +103,7 @@ class Reach(VlinbtBehaviour):
         self.start = self.ctx.robots.state(self.arm)
         self.t0 = self.now()
         self.goal = self.target.resolve(self.ctx, self.arm, self.start)
+        self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
 
@@ -105,6 +115,7 @@ class Reach(VlinbtBehaviour):
         if distance(new[0], self.goal[0]) < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
             return False
         self.goal = new
+        self._best = (float("inf"), self.now())
         self.goal_changed_tick = self.ctx.tick()
         self.first_action_tick = None
         return True
@@ -134,6 +145,18 @@ class Reach(VlinbtBehaviour):
             ctx.robots.hold(arm)
             self.feedback_message = f"{arm}: at {self.target.describe()} ({dp * 1000:.1f} mm)"
             return Status.SUCCESS
+        if self.settle_tolerance is not None:
+            now = self.now()
+            if dp < self._best[0] - 0.001:
+                self._best = (dp, now)
+            elif (
+                dp <= self.settle_tolerance
+                and do <= self.orient_tolerance
+                and now - self._best[1] >= self.settle_s
+            ):
+                ctx.robots.hold(arm)
+                self.feedback_message = f"{arm}: settled at {self.target.describe()} ({dp * 1000:.1f} mm)"
+                return Status.SUCCESS
         if self.now() - self.t0 > timeout:
             return self.failed(
                 "motion-timeout",
@@ -244,7 +267,19 @@ class CheckGrasp(VlinbtBehaviour):
         hand_yaw = yaw_of_quat(state.ee_quat)
         if est is not None:
             bottom = est.position[2] - est.size[2] / 2
-            grip = Grip(self.item, float(state.ee_pos[2] - bottom), float(est.yaw - hand_yaw))
+            offset = (0.0, 0.0)
+            fresh = est.visible and self.now() - est.stamp < 0.3
+            if fresh:
+                d = np.asarray(est.position, float) - state.ee_pos
+                hx, hy = (
+                    quat_rotate(state.ee_quat, [1.0, 0.0, 0.0]),
+                    quat_rotate(state.ee_quat, [0.0, 1.0, 0.0]),
+                )
+                offset = (float(d @ hx), float(d @ hy))
+                # farther than half the item's long side: that estimate is not of the item in this hand
+                if np.hypot(*offset) > est.size[0] / 2:
+                    offset = (0.0, 0.0)
+            grip = Grip(self.item, float(state.ee_pos[2] - bottom), float(est.yaw - hand_yaw), offset)
         else:
             grip = Grip(self.item, 0.02, 0.0)
         self.ctx.grips[self.arm] = grip

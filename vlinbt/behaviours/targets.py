@@ -21,14 +21,15 @@ from typing import Any
 import numpy as np
 
 from vlinbt.errors import ConfigError
-from vlinbt.geometry import top_down_quat, yaw_of_quat
+from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
 from vlinbt.sim.panda import ArmState
 
 __all__ = ["TargetSpec", "parse_target", "TARGET_KINDS", "Pose"]
 
 Pose = tuple[np.ndarray, np.ndarray]
 TARGET_KINDS = ("grasp", "handle", "place_on", "put_in", "lift", "park", "pose")
-RELEASE_CLEARANCE_M = 0.012  # how far above its support a held item is let go
+BOX_DROP_M = 0.03  # item bottom above the box's outer bottom when let go (its floor is ~6 mm thick)
+RELEASE_CLEARANCE_M = 0.006  # how far above its support a held item is let go (a drop shifts it)
 
 
 def _wrap(a: float) -> float:
@@ -112,9 +113,20 @@ class TargetSpec:
                 # align the held item's long side with the box's long side
                 yaw_t = nearest_equivalent_yaw(est.yaw + grip.yaw_in_hand, ref_yaw)
         z = top + RELEASE_CLEARANCE_M + height_in_hand
-        if self.kind == "put_in":
-            z += 0.02  # clear the rim
-        return np.array([centre[0], centre[1], z]) + self.offset, top_down_quat(yaw_t)
+        if self.kind == "put_in" and not self.subject.startswith("drawer"):
+            # into the box, not onto its rim: the item's bottom BOX_DROP_M above the box's bottom (a drop
+            # from rim height makes it bounce several cm); the hand's body stays above the rim
+            z = centre[2] - est.size[2] / 2 + BOX_DROP_M + height_in_hand
+        elif self.kind == "put_in":
+            z += 0.02  # clear the drawer's walls
+        quat = top_down_quat(yaw_t)
+        xy = centre[:2].copy()
+        if grip is not None and any(grip.offset_in_hand):
+            # put the item's centre, not the grasp frame, over the centre: the item sits off the fingers'
+            # centre by what CheckGrasp saw, in the hand's frame (the yaw changes between pick and place)
+            dx, dy = grip.offset_in_hand
+            xy -= dx * quat_rotate(quat, [1.0, 0.0, 0.0])[:2] + dy * quat_rotate(quat, [0.0, 1.0, 0.0])[:2]
+        return np.array([xy[0], xy[1], z]) + self.offset, quat
 
 
 def parse_target(raw: Any, where: str) -> TargetSpec:

@@ -41,7 +41,15 @@ def pick(name: str, arm: str, item: str, approach_m: float = 0.10, lift_m: float
                 "name": "above item",
             }
         },
-        {"Reach": {"arm": arm, "target": {"grasp": item}, "tolerance": 0.008, "name": "at grasp"}},
+        {
+            "Reach": {
+                "arm": arm,
+                "target": {"grasp": item},
+                "tolerance": 0.004,
+                "settle_tolerance": 0.008,
+                "name": "at grasp",
+            }
+        },
         {"Gripper": {"arm": arm, "width": 0.0, "name": "close on item"}},
         {"CheckGrasp": {"arm": arm, "item": item}},
         {
@@ -64,6 +72,7 @@ def _release(
     approach_m: float,
     tolerance: float,
     approach_tol: float = 0.02,
+    settle_tolerance: float | None = None,
 ) -> list[dict]:
     return [
         {
@@ -80,6 +89,7 @@ def _release(
                 "arm": arm,
                 "target": {kind: place, "item": item},
                 "tolerance": tolerance,
+                **({"settle_tolerance": settle_tolerance} if settle_tolerance is not None else {}),
                 "holding": item,
                 "name": f"at {place}",
             }
@@ -92,14 +102,15 @@ def _release(
 @register("Place")
 def place(name: str, arm: str, item: str, surface: str) -> list[dict]:
     """Carry the held item above a surface, lower it, let go, retreat and park."""
-    # a 22 x 18 cm pad needs no centimetre-exact approach; the descent is what places the item
-    return _release(arm, item, "place_on", surface, 0.06, 0.015, approach_tol=0.03)
+    # a 22 x 18 cm pad needs no centimetre-exact approach; the descent is what places the item: aim for
+    # 5 mm, accept up to 15 mm once the policy stops closing in
+    return _release(arm, item, "place_on", surface, 0.06, 0.005, approach_tol=0.03, settle_tolerance=0.015)
 
 
 @register("PutIn")
 def put_in(name: str, arm: str, item: str, container: str) -> list[dict]:
     """Carry the held item over a container (aligned with a box), drop it in, retreat and park."""
-    return _release(arm, item, "put_in", container, 0.05, 0.012)
+    return _release(arm, item, "put_in", container, 0.05, 0.005, settle_tolerance=0.012)
 
 
 def _drawer(arm: str, drawer: str, distance: float, check_open: bool) -> list[dict]:
