@@ -55,6 +55,11 @@ class VlinbtBehaviour(py_trees.behaviour.Behaviour):
         return Status.FAILURE
 
 
+def _within(pos, goal, xy: float, z: float) -> bool:
+    dx, dy, dz = float(pos[0] - goal[0]), float(pos[1] - goal[1]), float(pos[2] - goal[2])
+    return dx * dx + dy * dy <= xy * xy and abs(dz) <= z
+
+
 def _pose_error(state, goal: Pose) -> tuple[float, float]:
     return distance(state.ee_pos, goal[0]), quat_angle_between(state.ee_quat, goal[1])
 
@@ -64,8 +69,9 @@ class Reach(VlinbtBehaviour):
     """Bring one arm's grasp frame to a target pose with the motion planner (the RL policy by default).
 
     SUCCESS within ``tolerance`` m and ``orient_tolerance`` rad, or, with ``settle_tolerance``, within that
-    looser distance once the hand has stopped getting closer for ``settle_s`` (the policy has converged
-    short of the tight tolerance); FAILURE on timeout, collision, lost target or (with ``holding``) when the
+    looser horizontal distance (and ``settle_z`` vertically, default the same) once the hand has stopped
+    getting closer for ``settle_s`` (the policy has converged short of the tight tolerance, or something
+    below the hand stops it); FAILURE on timeout, collision, lost target or (with ``holding``) when the
     held item slips out. ``retarget()`` swaps the goal mid-motion
     without resetting the policy: the guard calls it when perception reports the target moved.
     """
@@ -81,6 +87,7 @@ class Reach(VlinbtBehaviour):
         holding: str | None = None,
         settle_tolerance: float | None = None,
         settle_s: float = 0.4,
+        settle_z: float | None = None,
     ):
         super().__init__(name)
         self.arm = arm
@@ -93,6 +100,7 @@ class Reach(VlinbtBehaviour):
             raise ValueError(f"{name}: settle_tolerance {settle_tolerance} is below tolerance {tolerance}")
         self.settle_tolerance = settle_tolerance
         self.settle_s = settle_s
+        self.settle_z = settle_z if settle_z is not None else settle_tolerance
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.goal_changed_tick: int | None = None
@@ -150,9 +158,9 @@ class Reach(VlinbtBehaviour):
             if dp < self._best[0] - 0.001:
                 self._best = (dp, now)
             elif (
-                dp <= self.settle_tolerance
+                now - self._best[1] >= self.settle_s
                 and do <= self.orient_tolerance
-                and now - self._best[1] >= self.settle_s
+                and _within(state.ee_pos, self.goal[0], self.settle_tolerance, self.settle_z)
             ):
                 ctx.robots.hold(arm)
                 self.feedback_message = f"{arm}: settled at {self.target.describe()} ({dp * 1000:.1f} mm)"

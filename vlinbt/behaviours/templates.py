@@ -73,6 +73,7 @@ def _release(
     tolerance: float,
     approach_tol: float = 0.02,
     settle_tolerance: float | None = None,
+    settle_z: float | None = None,
 ) -> list[dict]:
     return [
         {
@@ -90,6 +91,7 @@ def _release(
                 "target": {kind: place, "item": item},
                 "tolerance": tolerance,
                 **({"settle_tolerance": settle_tolerance} if settle_tolerance is not None else {}),
+                **({"settle_z": settle_z} if settle_z is not None else {}),
                 "holding": item,
                 "name": f"at {place}",
             }
@@ -110,7 +112,12 @@ def place(name: str, arm: str, item: str, surface: str) -> list[dict]:
 @register("PutIn")
 def put_in(name: str, arm: str, item: str, container: str) -> list[dict]:
     """Carry the held item over a container (aligned with a box), drop it in, retreat and park."""
-    return _release(arm, item, "put_in", container, 0.05, 0.005, settle_tolerance=0.012)
+    # into a box the release is low (targets.BOX_DROP_M above its bottom): the approach stays as high over
+    # the rim as before (a lower one let the held item drag across the rim and push the box away)
+    approach_m = 0.05 if container.startswith("drawer") else 0.12
+    # a low release can be stopped short by the box (hand on the rim, item on its floor): let go there when
+    # the item is over the box's centre, up to 4 cm higher than planned
+    return _release(arm, item, "put_in", container, approach_m, 0.005, settle_tolerance=0.012, settle_z=0.04)
 
 
 def _drawer(arm: str, drawer: str, distance: float, check_open: bool) -> list[dict]:

@@ -1,0 +1,101 @@
+"""Motion leaves in a real PyBullet world: the settle rule of Reach and where a held item is let go."""
+
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+import pytest
+
+from vlinbt.behaviours import Reach, TargetSpec
+from vlinbt.behaviours.context import Grip, RunContext
+from vlinbt.behaviours.motion import IkServo
+from vlinbt.geometry import quat_rotate
+from vlinbt.perception import Perception, PerceptionConfig
+from vlinbt.scenario import load_scenario
+from vlinbt.sim import World
+
+Status = py_trees.common.Status
+
+
+@pytest.fixture
+def office():
+    sc = load_scenario("dynamic_pick_place", seed=0)
+    world = World(sc.world)
+    per = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
+    ticks = {"n": 0}
+    ctx = RunContext(
+        robots=world.robots,
+        perception=per,
+        motion=IkServo(world.robots),
+        clock=lambda: world.sim_time,
+        tick=lambda: ticks["n"],
+        control_dt=1 / 30,
+        limits=dict(sc.limits),
+    )
+    while world.sim_time < 0.4:
+        world.step(8)
+        per.update(world.sim_time)
+    yield world, per, ctx, ticks
+    world.close()
+
+
+def _run(world, per, ctx, ticks, leaf, seconds: float) -> Status:
+    leaf.setup(context=ctx)
+    end = world.sim_time + seconds
+    while world.sim_time < end:
+        world.step(8)
+        per.update(world.sim_time)
+        ticks["n"] += 1
+        leaf.tick_once()
+        if leaf.status != Status.RUNNING:
+            break
+    return leaf.status
+
+
+def _goal_below_reach(world):
+    """A grasp frame 5 mm above the desk under the right hand: the fingertips touch the desk on the way
+    (fingers on the desk are contact, not a collision) and push the hand off the goal."""
+    s = world.robots.state("right")
+    return [float(s.ee_pos[0]), float(s.ee_pos[1]), 0.005, 0.0]
+
+
+def test_reach_settles_when_something_stops_the_hand_short(office):
+    world, per, ctx, ticks = office
+    goal = _goal_below_reach(world)
+    leaf = Reach(
+        "down", "right", TargetSpec("pose", goal), tolerance=0.002, settle_tolerance=0.01, settle_z=0.02
+    )
+    assert _run(world, per, ctx, ticks, leaf, 8.0) == Status.SUCCESS
+    assert "settled" in leaf.feedback_message
+    hand = world.robots.state("right").ee_pos
+    assert np.hypot(*(hand[:2] - goal[:2])) < 0.01 and abs(hand[2] - goal[2]) < 0.02
+    assert np.linalg.norm(hand - goal[:3]) > 0.002  # short of the tight tolerance: it settled
+    assert world.sim_time < 7.0  # settled, not timed out (reach_timeout_s 8)
+
+
+def test_reach_without_the_settle_rule_times_out_there(office):
+    world, per, ctx, ticks = office
+    leaf = Reach(
+        "down", "right", TargetSpec("pose", _goal_below_reach(world)), tolerance=0.002, timeout_s=3.0
+    )
+    assert _run(world, per, ctx, ticks, leaf, 5.0) == Status.FAILURE
+    assert ctx.failure is not None and ctx.failure.reason == "motion-timeout"
+
+
+def test_a_settle_tolerance_below_the_tolerance_is_refused():
+    with pytest.raises(ValueError, match="settle_tolerance"):
+        Reach("x", "right", TargetSpec("pose", [0.4, 0, 0.2, 0]), tolerance=0.01, settle_tolerance=0.005)
+
+
+def test_the_release_pose_puts_the_item_centre_over_the_target(office):
+    world, per, ctx, ticks = office
+    start = world.robots.state("right")
+    spec = TargetSpec("place_on", "box", item="remote")
+    plain = spec.resolve(ctx, "right", start)
+    ctx.grips["right"] = Grip("remote", 0.012, 0.0, offset_in_hand=(0.01, -0.02))
+    shifted = spec.resolve(ctx, "right", start)
+    q = shifted[1]
+    # the item centre = grasp frame + offset along the hand's x and y at the release orientation
+    item_centre = shifted[0] + 0.01 * quat_rotate(q, [1.0, 0.0, 0.0]) - 0.02 * quat_rotate(q, [0.0, 1.0, 0.0])
+    assert np.allclose(item_centre[:2], plain[0][:2], atol=1e-9)
+    assert np.allclose(q, plain[1])  # the offset moves the hand, it does not turn it
