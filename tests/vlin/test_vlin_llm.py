@@ -5,12 +5,11 @@ from __future__ import annotations
 import json
 import logging
 import socket
-import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import pytest
+from chat_server import ChatServer
 
 from vlinbt.errors import LLMError
 from vlinbt.vlin.llm import ENV_API_KEY, OpenAIInterpreter, build_messages, extract_problem
@@ -19,73 +18,6 @@ from vlinbt.vlin.problem_writer import write_problem
 
 DOMAIN = Path(__file__).resolve().parents[2] / "domains" / "office.pddl"
 SECRET = "sk-test-5ecret-d0-not-leak-42"
-
-
-class ChatServer:
-    """Answers POST /v1/chat/completions with scripted replies; records each request."""
-
-    def __init__(self, replies: list, delay_s: float = 0.0, status: int = 200) -> None:
-        self.replies = list(replies)
-        self.requests: list[dict] = []
-        self.headers: list[dict] = []
-        self.release = threading.Event()
-        server = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_POST(self):  # noqa: N802 (http.server's naming)
-                body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
-                server.requests.append(body)
-                server.headers.append({k.lower(): v for k, v in self.headers.items()})
-                if delay_s:
-                    server.release.wait(delay_s)
-                if status != 200:
-                    # A careless server that echoes the credentials it got.
-                    payload = {"error": {"message": f"bad auth header {self.headers.get('Authorization')}"}}
-                else:
-                    content = server.replies.pop(0) if server.replies else "(no more scripted replies)"
-                    payload = {
-                        "id": "chatcmpl-test",
-                        "object": "chat.completion",
-                        "created": 0,
-                        "model": body.get("model", "test"),
-                        "choices": [
-                            {
-                                "index": 0,
-                                "message": {"role": "assistant", "content": content},
-                                "finish_reason": "stop",
-                            }
-                        ],
-                        "usage": {"prompt_tokens": 1, "completion_tokens": 1, "total_tokens": 2},
-                    }
-                data = json.dumps(payload).encode()
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(data)))
-                    self.end_headers()
-                    self.wfile.write(data)
-                except (BrokenPipeError, ConnectionResetError):
-                    pass  # the client gave up (timeout test)
-
-            def log_message(self, *args):  # keep test output clean
-                pass
-
-        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.httpd.daemon_threads = True
-        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.httpd.server_address[1]}/v1"
-
-    def __enter__(self) -> ChatServer:
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.release.set()
-        self.httpd.shutdown()
-        self.httpd.server_close()
 
 
 @pytest.fixture(autouse=True)
@@ -169,7 +101,7 @@ def test_closed_port_gives_a_clear_error_quickly(find_mouse_scene, domain_text):
 
 
 def test_hanging_endpoint_times_out_within_its_limit(find_mouse_scene, domain_text):
-    with ChatServer([], delay_s=30) as srv:
+    with ChatServer(["(too late)"], delay_s=30) as srv:
         interp = OpenAIInterpreter(srv.url, "m", timeout_s=0.5, max_retries=0)
         t0 = time.perf_counter()
         with pytest.raises(LLMError, match="did not answer within 0.5 s") as exc:
@@ -182,14 +114,14 @@ def test_hanging_endpoint_times_out_within_its_limit(find_mouse_scene, domain_te
 def test_api_key_never_reaches_messages_or_logs(find_mouse_scene, domain_text, caplog, capsys):
     caplog.set_level(logging.DEBUG)  # every logger, openai's and httpx's included
     errors = []
-    with ChatServer([], status=401) as srv:
+    with ChatServer([(401, '{"error": {"message": "bad auth header {auth}"}}')]) as srv:
         try:
             OpenAIInterpreter(srv.url, "m", timeout_s=2, max_retries=0).interpret(
                 "find it", find_mouse_scene, domain_text
             )
         except LLMError as exc:
             errors.append(exc)
-    with ChatServer([], status=500) as srv:
+    with ChatServer([(500, '{"error": {"message": "bad auth header {auth}"}}')]) as srv:
         try:
             OpenAIInterpreter(srv.url, "m", timeout_s=2, max_retries=0).interpret(
                 "find it", find_mouse_scene, domain_text
