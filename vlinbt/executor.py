@@ -23,7 +23,7 @@ from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.geometry import quat_from_yaw, top_down_quat
+from vlinbt.geometry import distance, quat_from_yaw, top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import compile_plan, load_bindings
@@ -227,6 +227,7 @@ class Executor:
     def __init__(self, scenario: Scenario, options: RunOptions):
         self.sc = scenario
         self.opt = options
+        self._policy_logged = 0  # policy timings already sent to telemetry
         # an explicit --instruction "" is an empty instruction, not "use the scenario's"
         self.instruction = scenario.instruction if options.instruction is None else options.instruction
         if not self.instruction.strip():
@@ -545,6 +546,18 @@ class Executor:
         if tick % 3 == 0:
             for a in world.arm_names:
                 tel.trajectory(a, world.ee_position(a))
+            progress = {}
+            for node in self._running_reaches():
+                if node.goal is not None:
+                    progress[f"distance_to_goal/{node.arm}"] = distance(
+                        world.ee_position(node.arm), node.goal[0]
+                    )
+            new = ctx.stats.policy_ms[self._policy_logged :]
+            if new:  # the motion planner's time per call since the last sample
+                progress["policy_latency_ms"] = sum(new) / len(new)
+                self._policy_logged = len(ctx.stats.policy_ms)
+            if progress:
+                tel.scalars(progress)
         if tick % 6 == 0:
             for a in world.arm_names:
                 tel.robot(a, world.client, world.bodies[a])

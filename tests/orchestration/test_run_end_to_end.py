@@ -77,6 +77,11 @@ def test_dynamic_pick_place_retargets_without_replanning(tmp_path):
     rec = read_recording(rrd)
     assert len(rec.events("retarget")) == rep.retargets
     assert rec.events("result")
+    # progress scalars: the right arm closes in on its goals, and the policy's time per call is logged
+    dist = [v for _, v in rec.scalars("distance_to_goal/right")]
+    assert len(dist) > 10 and min(dist) < 0.02 < max(dist)
+    latency = [v for _, v in rec.scalars("policy_latency_ms")]
+    assert latency and all(0.0 < v < 1000.0 for v in latency)
 
 
 def test_injected_grasp_failure_gives_one_replan_then_success():
