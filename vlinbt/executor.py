@@ -423,10 +423,15 @@ class Executor:
                 events = perception.events_since(seen_event)
                 if events:
                     seen_event = max(e.id for e in events)
-                # only objects seen to move: appearing, going out of view or a drawer the robot opened itself
-                # are not changes a planner would be asked about
-                items = {o.name for o in sc.world.objects}
-                moved = [e for e in events if e.kind == "moved" and e.name in items]
+                # only objects seen to move: appearing, going out of view, a drawer the robot opened itself,
+                # the item in a hand or in a drawer moving with it are not changes a planner would be asked about
+                held = {g.item for g in ctx.grips.values()}
+                items = {o.name for o in sc.world.objects} - held
+                moved = [
+                    e
+                    for e in events
+                    if e.kind == "moved" and e.name in items and not _in_drawer(perception.estimate(e.name))
+                ]
             tree.tick()
             take = getattr(motion, "take_planning_time", None)
             delay = take() if take else 0.0
@@ -624,6 +629,11 @@ class Executor:
         if not result.ok:
             raise VlinbtError(f"planning failed ({result.category}): {result.message}")
         return py_trees.composites.Sequence("vlinbt", memory=True, children=[self._compile(result)])
+
+
+def _in_drawer(est) -> bool:
+    """Perceived inside a drawer (it moves when the drawer is pulled or pushed)."""
+    return est is not None and isinstance(est.inside, str) and est.inside.startswith("drawer")
 
 
 def _rot_to_quat(rot: np.ndarray) -> np.ndarray:

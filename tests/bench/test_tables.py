@@ -37,6 +37,7 @@ def bench(tmp_path_factory):
             "--motion-override", "ik",  # the harness under test, not the checkpoint of the day
             "--max-sim-s", "20",  # VLA-only's replans would otherwise run on for a minute
             "--no-progress",
+            "--records", str(out / "records.jsonl"),
             "--json", str(out / "tables.json"),
             "--markdown", str(out / "tables.md"),
         ]
@@ -127,3 +128,31 @@ def test_methods_configure_the_same_executor_differently():
     assert make_options("vlinbt", "find_mouse", 0, ik).motion == "ik"
     assert make_options("vlin_rrt", "find_mouse", 0, ik).motion == "rrt"
     assert statistics.fmean([opts[m].llm_latency_s for m in ("vlin_rrt", "vla_only", "vlinbt")]) > 0
+
+
+def test_reuse_takes_finished_runs_from_the_records_and_runs_only_the_rest(bench, tmp_path):
+    out, first = bench
+    args = ["tables", "--runs", "1", "--scenarios", "dynamic_pick_place", "--llm-latency-s", "2.0",
+            "--motion-override", "ik", "--max-sim-s", "20", "--no-progress"]  # fmt: skip
+    again = tmp_path / "again.jsonl"
+    rc = bench_main(
+        [*args, "--methods", "rl_only", "vla_only", "--reuse", str(out / "records.jsonl"),
+         "--records", str(again), "--json", str(tmp_path / "t.json"), "--markdown", str(tmp_path / "t.md")]
+    )  # fmt: skip
+    assert rc == 0
+    assert not again.exists() or again.read_text() == ""  # nothing was run again
+    second = json.loads((tmp_path / "t.json").read_text())
+    for m in ("rl_only", "vla_only"):
+        assert second["dynamic_pick_place"][m]["per_run"] == first["dynamic_pick_place"][m]["per_run"]
+    assert "were reused from an earlier run" in (tmp_path / "t.md").read_text()
+    # a run under other settings (here a lower sim-time limit) does not answer the task: it is made again
+    rc = bench_main(
+        [*args[:-2], "19", "--no-progress", "--methods", "rl_only", "--reuse", str(out / "records.jsonl"),
+         "--records", str(again), "--json", str(tmp_path / "t2.json")]
+    )  # fmt: skip
+    assert rc == 0
+    rerun = [json.loads(x) for x in again.read_text().splitlines()]
+    assert [(r["method"], r["max_sim_time_s"]) for r in rerun] == [("rl_only", 19.0)]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("not json\n")
+    assert bench_main([*args, "--methods", "rl_only", "--reuse", str(bad)]) == 2

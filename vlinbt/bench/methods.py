@@ -11,7 +11,8 @@
   it always opens the left drawer; for dynamic_pick_place it picks the remote with the right arm and puts
   it in the box.
 - ``vla_only`` (VLA-Only): VLIN plans and every perception change is escalated to a VLIN replan
-  (``RunOptions.escalate_on_move``); motion by open-loop joint waypoints planned once per goal.
+  (``RunOptions.escalate_on_move``: an object seen to move, other than the item in a hand or in a drawer,
+  which move because the robot carries them or pulls the drawer); motion by open-loop joint waypoints planned once per goal.
 - ``vlinbt`` (Ours): VLIN + RL leaves + guards (re-target without replanning) + escalation only when a
   subtask fails; the default ``RunOptions`` with ``motion="rl"``.
 

@@ -134,6 +134,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="stop after this much wall time; only seeds that every method finished are reported",
     )
     parser.add_argument("--records", type=Path, default=None, help="append each run's record here (JSONL)")
+    parser.add_argument(
+        "--reuse",
+        type=Path,
+        default=None,
+        help="records (JSONL, from --records) of an earlier run of the same code: tasks they hold are not run "
+        "again (a run whose motion, modelled LLM wait or sim-time limit differ is run again)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
 
 
@@ -287,6 +294,40 @@ def _run_all(
     return out, cut and len(out) < len(tasks)
 
 
+def _reusable(path: Path, tasks: list) -> list[dict[str, Any]]:
+    """Records in ``path`` that answer one of ``tasks`` under the same settings (motion, modelled LLM wait,
+    sim-time limit); the last record of a task wins. A missing or unreadable file is a ConfigError."""
+    from vlinbt.scenario import load_scenario
+
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise ConfigError(f"--reuse {path}: cannot read it ({exc.strerror or exc})") from None
+    wanted = {}
+    for sc, m, seed, settings, max_sim_s in tasks:
+        opt = make_options(m, sc, seed, settings)
+        limit = float(load_scenario(sc, seed=seed).limits["max_sim_time_s"])
+        if max_sim_s is not None:
+            limit = min(limit, max_sim_s)
+        wanted[(sc, m, seed)] = (opt.motion, float(opt.llm_latency_s), limit)
+    found: dict[tuple, dict[str, Any]] = {}
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+            key = (rec["scenario"], rec["method"], rec["seed"])
+        except (ValueError, KeyError, TypeError):
+            raise ConfigError(f"--reuse {path}: line {n} is not a tables record") from None
+        want = wanted.get(key)
+        if want is None or rec.get("error") is not None:
+            continue
+        have = (rec.get("motion"), float(rec.get("llm_latency_s", -1)), float(rec.get("max_sim_time_s", -1)))
+        if have == want:
+            found[key] = rec
+    return list(found.values())
+
+
 def complete_seeds(records: list[dict[str, Any]], scenarios: list[str], methods: list[str]) -> list[int]:
     """Seeds for which every scenario and method has a record (so every method is judged on the same)."""
     have = {(r["scenario"], r["method"], r["seed"]) for r in records}
@@ -313,9 +354,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for sc in args.scenarios
         for m in args.methods
     ]
+    reused = _reusable(args.reuse, tasks) if args.reuse is not None else []
+    done = {(r["scenario"], r["method"], r["seed"]) for r in reused}
+    tasks = [t for t in tasks if (t[0], t[1], t[2]) not in done]
     t0 = time.perf_counter()
     records, cut = _run_all(tasks, args.workers, not args.no_progress, args.time_budget_s, args.records)
     elapsed = time.perf_counter() - t0
+    records = reused + records
     seeds = complete_seeds(records, args.scenarios, args.methods)
     records = [r for r in records if r["seed"] in seeds]
     if cut:
@@ -337,6 +382,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             if sys.argv and sys.argv[0].endswith("__main__.py")
             else None,
             "elapsed_s": elapsed,
+            "reused": len([r for r in reused if r["seed"] in seeds]),
+            "reused_from": str(args.reuse) if args.reuse else None,
+            "reused_wall_s": sum(r.get("wall_time_s") or 0.0 for r in reused if r["seed"] in seeds),
             "workers": args.workers,
             "runs": len(seeds),
             "seeds": seeds,
@@ -377,6 +425,12 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
         f"(seeds {_seed_text(meta['seeds'])}, the same for every method), {meta['workers']} worker processes, "
         f"{meta['elapsed_s'] / 60:.1f} min wall in all" + (f"; {meta['cut']}." if meta.get("cut") else "."),
     ]
+    if meta.get("reused"):
+        lines[-1] += (
+            f" {meta['reused']} of the runs were reused from an earlier run of the same code "
+            f"(`--reuse {meta['reused_from']}`; their wall times add up to {meta['reused_wall_s'] / 60:.1f} min, "
+            f"about {meta['reused_wall_s'] / 60 / max(meta['workers'], 1):.1f} min on {meta['workers']} workers)."
+        )
     if meta.get("command"):
         lines += ["", "```", meta["command"], "```"]
     latency_for = ", ".join(sorted(s.llm_latency_for)) or "none"
