@@ -99,3 +99,47 @@ def test_the_release_pose_puts_the_item_centre_over_the_target(office):
     item_centre = shifted[0] + 0.01 * quat_rotate(q, [1.0, 0.0, 0.0]) - 0.02 * quat_rotate(q, [0.0, 1.0, 0.0])
     assert np.allclose(item_centre[:2], plain[0][:2], atol=1e-9)
     assert np.allclose(q, plain[1])  # the offset moves the hand, it does not turn it
+
+
+def _hide(world, name: str) -> None:
+    """Take an object out of every camera's view (under the floor, at rest)."""
+    import pybullet as p
+
+    body = world.bodies[name]
+    p.resetBasePositionAndOrientation(body, [0.4, 0.0, -1.0], [0, 0, 0, 1], physicsClientId=world.client)
+    p.changeDynamics(body, -1, mass=0.0, physicsClientId=world.client)  # stays there
+
+
+def _guarded_grasp(ctx):
+    from vlinbt.behaviours.guards import TargetGuard
+
+    guard = TargetGuard(Reach("at remote", "right", TargetSpec("grasp", "remote"), timeout_s=30.0))
+    guard.setup(context=ctx)
+    guard.decorated.setup(context=ctx)
+    return guard
+
+
+def test_a_guard_fails_target_lost_when_the_target_stays_out_of_view(office):
+    world, per, ctx, ticks = office
+    _hide(world, "remote")
+    guard = _guarded_grasp(ctx)
+    t0 = world.sim_time
+    assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
+    assert ctx.failure.reason == "target-lost"
+    lost_s = ctx.limits["target_lost_s"]
+    # stale after perception's expiry, then the allowance: never before the allowance from the start
+    assert lost_s < world.sim_time - t0 < lost_s + 1.5
+
+
+def test_a_target_last_seen_before_the_guard_started_gets_its_full_allowance(office):
+    world, per, ctx, ticks = office
+    _hide(world, "remote")
+    for _ in range(round(3.0 * 30)):  # out of view for 3 s before the subtask starts (a replan's wait)
+        world.step(8)
+        per.update(world.sim_time)
+    assert not per.estimate("remote").visible
+    guard = _guarded_grasp(ctx)
+    t0 = world.sim_time
+    assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
+    assert ctx.failure.reason == "target-lost"
+    assert world.sim_time - t0 >= ctx.limits["target_lost_s"]  # not at its first tick

@@ -2,7 +2,7 @@
 
 When perception reports the watched object moved, the guard re-targets the running leaf in that same tick
 (no policy reset, no replanning) and counts a retarget. When the target has not been seen for longer than
-``target_lost_s``, the guard fails the subtask, which escalates to VLIN.
+``target_lost_s`` while the guard watches, the guard fails the subtask, which escalates to VLIN.
 
 Perception changes only when it processes a camera frame (10 Hz against 30 Hz control by default): a guard
 re-reads estimates and events only when ``perception.revision`` moved, and between frames only advances the
@@ -32,6 +32,7 @@ class TargetGuard(py_trees.decorators.Decorator):
         self._lost = False
         self._revision = None
         self._est = None
+        self._t_start = 0.0
 
     def setup(self, **kwargs) -> None:
         self.ctx: RunContext = kwargs["context"]
@@ -42,6 +43,7 @@ class TargetGuard(py_trees.decorators.Decorator):
         self._lost = False
         self._revision = None
         self._est = None
+        self._t_start = self.ctx.clock()
 
     def _check(self) -> None:
         ctx = self.ctx
@@ -82,7 +84,9 @@ class TargetGuard(py_trees.decorators.Decorator):
     def _update_lost(self) -> None:
         est, ctx = self._est, self.ctx
         if est is not None and not getattr(est, "visible", True) and self.reach.status == Status.RUNNING:
-            lost_for = ctx.clock() - est.stamp
+            # counted from when this guard started watching at the earliest: a target last seen before a
+            # wait (a replan, the language model) gets its full allowance to come back into view
+            lost_for = ctx.clock() - max(est.stamp, self._t_start)
             self._lost = lost_for > ctx.limits.get("target_lost_s", 2.0)
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
