@@ -144,7 +144,7 @@ def test_reuse_takes_finished_runs_from_the_records_and_runs_only_the_rest(bench
     second = json.loads((tmp_path / "t.json").read_text())
     for m in ("rl_only", "vla_only"):
         assert second["dynamic_pick_place"][m]["per_run"] == first["dynamic_pick_place"][m]["per_run"]
-    assert "were reused from an earlier run" in (tmp_path / "t.md").read_text()
+    assert "were reused from earlier runs" in (tmp_path / "t.md").read_text()
     # a run under other settings (here a lower sim-time limit) does not answer the task: it is made again
     rc = bench_main(
         [*args[:-2], "19", "--no-progress", "--methods", "rl_only", "--reuse", str(out / "records.jsonl"),

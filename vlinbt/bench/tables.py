@@ -427,7 +427,7 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
     ]
     if meta.get("reused"):
         lines[-1] += (
-            f" {meta['reused']} of the runs were reused from an earlier run of the same code "
+            f" {meta['reused']} of the runs were reused from earlier runs "
             f"(`--reuse {meta['reused_from']}`; their wall times add up to {meta['reused_wall_s'] / 60:.1f} min, "
             f"about {meta['reused_wall_s'] / 60 / max(meta['workers'], 1):.1f} min on {meta['workers']} workers)."
         )
