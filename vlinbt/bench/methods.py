@@ -18,7 +18,7 @@
 
 Language-model latency. The rule-based interpreter answers in milliseconds and the executor does not
 advance sim time while it plans, so a language model's response time is *modelled*: ``llm_latency_s``
-sim seconds during which the arms hold still, per VLIN replan (``RunOptions.llm_latency_s``). It is a
+sim seconds during which the arms hold still, per VLIN call (``RunOptions.llm_latency_s``). It is a
 model, not a measurement. The presets are ``ttft_s + output_tokens / tokens_per_s`` for a PDDL problem of
 about 400 output tokens from a ~2k-token prompt:
 
@@ -34,8 +34,8 @@ about 400 output tokens from a ~2k-token prompt:
 
 The latency applies to every method that calls VLIN (``vlin_rrt``, ``vla_only``, ``vlinbt``): they share
 the interpreter, and what separates them is how often they call it (find_mouse's drawer search replans in
-all three). ``rl_only`` never calls it. The executor charges replans only, not the first plan, which every
-VLIN method makes exactly once. With a real endpoint (``llm="openai"``) the interpreter's own wall time is
+all three). ``rl_only`` never calls it. The executor charges the first plan (which every VLIN method makes
+once, so it is why RL-only's hand-written plan starts 5.3 s earlier) and every replan. With a real endpoint (``llm="openai"``) the interpreter's own wall time is
 what the model costs; it is reported per run (``planning_ms``) but not charged to sim time, so the modelled
 latency is set to 0 then unless given explicitly.
 """

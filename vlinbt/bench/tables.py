@@ -104,7 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--llm-latency-model",
         default="gpt-4o",
         choices=list(LLM_LATENCY_MODELS),
-        help="modelled language-model wait per VLIN replan (see vlinbt/bench/methods.py)",
+        help="modelled language-model wait per VLIN call: the first plan and each replan (vlinbt/bench/methods.py)",
     )
     parser.add_argument(
         "--llm-latency-s", type=float, default=None, help="override the modelled wait (sim s per replan)"
@@ -437,7 +437,7 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
     lines += [
         "",
         f"Interpreter: `{s.llm}`. Modelled language-model wait: {s.llm_latency_s:.1f} s of sim time per VLIN "
-        f"replan, for {latency_for} (a model, not a measurement: see `vlinbt/bench/methods.py`).",
+        f"call (the first plan and each replan), for {latency_for} (a model, not a measurement: see `vlinbt/bench/methods.py`).",
         "Each run stops at its scenario's sim-time limit"
         + (f", lowered to {meta['max_sim_s']:.0f} s here" if meta.get("max_sim_s") else "")
         + (f", or after {s.max_wall_s:.0f} s of wall time" if s.max_wall_s else "")
