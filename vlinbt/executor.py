@@ -633,7 +633,7 @@ class Executor:
 
 def _in_drawer(est) -> bool:
     """Perceived inside a drawer (it moves when the drawer is pulled or pushed)."""
-    return est is not None and isinstance(est.inside, str) and est.inside.startswith("drawer")
+    return est is not None and est.inside in DRAWER_NAMES
 
 
 def _rot_to_quat(rot: np.ndarray) -> np.ndarray:
