@@ -143,3 +143,18 @@ def test_a_target_last_seen_before_the_guard_started_gets_its_full_allowance(off
     assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
     assert ctx.failure.reason == "target-lost"
     assert world.sim_time - t0 >= ctx.limits["target_lost_s"]  # not at its first tick
+
+
+def test_placing_on_the_desk_picks_a_free_spot_between_the_arms(office):
+    world, per, ctx, ticks = office
+    ctx.grips["right"] = Grip("remote", 0.012, 0.0)
+    spec = TargetSpec("place_on", "desk", item="remote")
+    assert spec.watch is None  # no guard: the desk does not move
+    pose = spec.resolve(ctx, "right", world.robots.state("right"))
+    assert pose is not None  # it used to be "cannot locate desk", then target-lost
+    pos = pose[0]
+    bases = [world.robots.state(a).base_pos for a in ("left", "right")]
+    assert abs(pos[1] - np.mean([b[1] for b in bases])) <= 0.12 + 1e-9  # between the arms
+    assert 0.0 < pos[2] < 0.05  # just above the desk top
+    for name in ("box",):  # clear of what is on the desk (the held remote does not count)
+        assert np.hypot(*(pos[:2] - per.pose(name)[0][:2])) >= 0.14 - 1e-9

@@ -5,7 +5,8 @@ watched object moved. Kinds (one key each):
 
     {grasp: ITEM, offset: [dx, dy, dz]}     top-down antipodal grasp of a perceived item
     {handle: DRAWER, offset: [...]}         the drawer's pull tab
-    {place_on: SURFACE, item: ITEM}         release pose for the held item above a surface's centre
+    {place_on: SURFACE, item: ITEM}         release pose for the held item above a surface's centre (the
+                                            desk: a free spot between the arms, for a handover)
     {put_in: CONTAINER, item: ITEM}         release pose above a box (aligned with it) or an open drawer
     {lift: DZ}                              straight up from where the leaf started
     {park: true}                            the arm's parking pose, out of the overhead camera's way
@@ -29,6 +30,9 @@ __all__ = ["TargetSpec", "parse_target", "TARGET_KINDS", "Pose"]
 Pose = tuple[np.ndarray, np.ndarray]
 TARGET_KINDS = ("grasp", "handle", "place_on", "put_in", "lift", "park", "pose")
 BOX_DROP_M = 0.03  # item bottom above the box's outer bottom when let go (its floor is ~6 mm thick)
+DESK = "desk"
+HANDOVER_X = 0.40  # the desk handover spot: this far in front of the arms' bases (m)
+HANDOVER_CLEAR_M = 0.14  # and at least this far from any perceived object's centre
 RELEASE_CLEARANCE_M = 0.006  # how far above its support a held item is let go (a drop shifts it)
 
 
@@ -57,6 +61,8 @@ class TargetSpec:
     @property
     def watch(self) -> str | None:
         """The perceived object whose movement should re-target the motion (None: nothing to watch)."""
+        if self.kind == "place_on" and self.subject == DESK:
+            return None  # the desk does not move; the spot on it is chosen once, when the leaf starts
         return self.subject if self.kind in ("grasp", "handle", "place_on", "put_in") else None
 
     def describe(self) -> str:
@@ -102,6 +108,10 @@ class TargetSpec:
             if d is None or d.interior_center is None:
                 return None
             centre, top, yaw_t = np.asarray(d.interior_center, float), d.floor_z + 0.06, ref_yaw
+        elif self.kind == "place_on" and self.subject == DESK:
+            # the desk is no perceived object: set the item down between the arms, where either can pick
+            # it up (a handover), clear of what perception sees on the desk
+            centre, top, yaw_t = _free_desk_spot(ctx, p), 0.0, ref_yaw
         else:
             est = p.estimate(self.subject)
             if est is None:
@@ -127,6 +137,36 @@ class TargetSpec:
             dx, dy = grip.offset_in_hand
             xy -= dx * quat_rotate(quat, [1.0, 0.0, 0.0])[:2] + dy * quat_rotate(quat, [0.0, 1.0, 0.0])[:2]
         return np.array([xy[0], xy[1], z]) + self.offset, quat
+
+
+def _free_desk_spot(ctx, perception) -> np.ndarray:
+    """A point on the desk midway between the arms' bases, HANDOVER_X in front of them, moved along the
+    desk's x (then y) until no perceived object is within HANDOVER_CLEAR_M of it."""
+    bases = [ctx.robots.state(a).base_pos for a in ctx.arm_names]
+    mid_y = float(np.mean([b[1] for b in bases]))
+    x0 = float(np.mean([b[0] for b in bases])) + HANDOVER_X
+    held = {g.item for g in ctx.grips.values()}
+    seen = []
+    for name in getattr(perception, "tracks", {}):
+        if name in held:
+            continue  # what the hands carry is not on the desk
+        pose = perception.pose(name)
+        if pose is not None:
+            seen.append(np.asarray(pose[0][:2], float))
+    for dx, dy in (
+        (0, 0),
+        (-0.08, 0),
+        (0.08, 0),
+        (-0.16, 0),
+        (0, -0.12),
+        (0, 0.12),
+        (-0.08, -0.12),
+        (-0.08, 0.12),
+    ):
+        spot = np.array([x0 + dx, mid_y + dy])
+        if all(np.hypot(*(spot - q)) >= HANDOVER_CLEAR_M for q in seen):
+            return np.array([spot[0], spot[1], 0.0])
+    return np.array([x0, mid_y, 0.0])  # crowded: the first choice, as the planner asked for the desk
 
 
 def parse_target(raw: Any, where: str) -> TargetSpec:
