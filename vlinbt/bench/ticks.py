@@ -180,7 +180,7 @@ def run(args: argparse.Namespace) -> dict:
     sc = load_scenario(args.scenario, seed=0)
     control_hz = sc.rates["control_hz"]
     substeps = int(round(sc.world.physics_hz / control_hz))
-    camera_hz = max(world_rate for world_rate in _camera_rates(sc))
+    camera_hz = max(_camera_rates(sc))
     clock = {"tick": 0, "frame_every": max(1, int(round(control_hz / camera_hz)))}
     cursors = {}
     for cursor in ("first leaf", "guarded reach"):

@@ -266,10 +266,13 @@ class World:
 
     def ee_position(self, arm: str) -> np.ndarray:
         """An arm's grasp-frame position: from the state already read this step, else one link read."""
+        state = self._state_this_step(arm)
+        return state.ee_pos if state is not None else self._ee_pos(arm)
+
+    def _state_this_step(self, arm: str) -> panda.ArmState | None:
+        """The arm state already read since the last physics step, if any."""
         cached = self._states.get(arm)
-        if cached is not None and cached[0] == self.step_count:
-            return cached[1].ee_pos
-        return self._ee_pos(arm)
+        return cached[1] if cached is not None and cached[0] == self.step_count else None
 
     def _ee_pos(self, arm: str) -> np.ndarray:
         """Grasp-frame position only (checked every physics step while a when_near trigger waits)."""
@@ -339,9 +342,9 @@ class Robots:
         """Joints, grasp-frame pose and link positions; read once per physics step and shared (read-only
         arrays: a caller that wants to change one takes a copy)."""
         w = self._w
-        cached = w._states.get(arm)
-        if cached is not None and cached[0] == w.step_count:
-            return cached[1]
+        cached = w._state_this_step(arm)
+        if cached is not None:
+            return cached
         s = panda.read_arm_state(w.client, w.bodies[arm])
         for v in (s.base_pos, s.base_quat, s.q, s.ee_pos, s.ee_quat, s.link_positions):
             v.setflags(write=False)
