@@ -4,7 +4,11 @@
 (so its answer is the nearby branch, a function of the state), compared with the goal it held last tick;
 it keeps whichever converged solution is nearer the current joints, with random-restart and
 task-goal fallbacks when neither converges, and steps toward it by at most MAX_DELTA_Q on the largest
-joint (a straight line in joint space). It is the teacher for behaviour cloning and DAgger relabelling.
+joint (a straight line in joint space).
+
+``CollisionAwareExpert`` wraps it for whole episodes and is the teacher for behaviour cloning and DAgger
+relabelling: jointly collision-free goal branches, a straight-line collision lookahead with retract/hold
+fallbacks, and an OMPL RRT-Connect detour when the arms deadlock (see its docstring).
 
 ``DLSController`` (damped least squares on the pose error) and ``IKInterpController`` (PyBullet-style
 one-shot IK, then joint interpolation) are the two analytic baselines of the issue.
@@ -12,6 +16,8 @@ All work in each arm's base frame on batches of arms.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 
@@ -50,10 +56,14 @@ class ResolvingIKExpert:
         self.iters, self.pos_tol, self.rot_tol, self.restarts = iters, pos_tol, rot_tol, restarts
         self.goal = np.zeros((rows, 7))
         self.has_goal = np.zeros(rows, dtype=bool)
+        # Rows whose goal was chosen for a reason the local solve cannot see (a collision-free branch):
+        # they keep refining that goal instead of switching to the nearest branch.
+        self.locked = np.zeros(rows, dtype=bool)
         self.rng = rng or np.random.default_rng(0)
 
     def reset(self, rows: np.ndarray | slice, fallback: np.ndarray | None = None) -> None:
         """Forget the goals of some rows; ``fallback`` (len(rows), 7) seeds them (e.g. a task's target q)."""
+        self.locked[rows] = False
         if fallback is None:
             self.has_goal[rows] = False
         else:
@@ -75,9 +85,10 @@ class ResolvingIKExpert:
         ok_b = self._converged(epb, erb) & self.has_goal
         da = np.abs(qa - q).sum(axis=1)
         db = np.abs(qb - q).sum(axis=1)
-        take_a = ok_a & (~ok_b | (da < db - 0.05))
+        take_a = ok_a & (~ok_b | ((da < db - 0.05) & ~self.locked))
         goal = np.where(take_a[:, None], qa, qb)
         lost = ~ok_a & ~ok_b
+        self.locked &= ~take_a & ~lost
         if np.any(lost):
             idx = np.flatnonzero(lost)
             goal[idx] = self._restart(q[idx], p_t[idx], r_t[idx], qb[idx], ok_b[idx] | self.has_goal[idx])
@@ -152,11 +163,22 @@ class IKInterpController:
 
 
 # Lookahead distances (in MAX_DELTA_Q steps) at which a candidate motion is checked for collisions.
-LOOKAHEAD_STEPS = (2, 5, 10)
+LOOKAHEAD_STEPS = (1, 3, 6, 10)
 # Preference order of per-arm motion modes: D = straight to the IK goal, R = retract to a tucked pose
-# (keeping the base yaw), H = hold still. The first combination whose lookahead is collision-free wins.
-_MODES_1 = ("D", "R")
-_MODES_2 = ("DD", "DR", "RD", "DH", "HD", "RR", "RH", "HR")
+# (keeping the base yaw), H = hold still. The first combination whose lookahead is collision-free wins;
+# holding everything (always free: the current state is) comes last, so the expert never steers into a
+# collision it has seen coming.
+_MODES_1 = ("D", "R", "H")
+_MODES_2 = ("DD", "DR", "RD", "DH", "HD", "RR", "RH", "HR", "HH")
+# Ticks in a row without the all-straight combination before the expert plans a detour with RRT-Connect.
+STUCK_TICKS = 4
+# Ticks to wait after a failed plan before trying again.
+PLAN_COOLDOWN = 15
+# A plan is dropped when the arms are this far (rad, any joint) from its next waypoint (someone else is
+# driving, e.g. the student during DAgger) or when its end is this far from the current goals.
+PLAN_DEVIATION = 0.15
+# IK restarts per arm when looking for a jointly collision-free pair of goal configurations.
+GOAL_RESTARTS = 24
 
 
 def tucked(q: np.ndarray) -> np.ndarray:
@@ -168,23 +190,119 @@ def tucked(q: np.ndarray) -> np.ndarray:
 
 
 class CollisionAwareExpert:
-    """The demonstrator: ``ResolvingIKExpert`` goals, plus a collision lookahead on a ``VecReach``.
+    """The demonstrator: ``ResolvingIKExpert`` goals, made jointly collision-free, plus a collision
+    lookahead and an RRT-Connect detour on a ``VecReach``.
 
-    Each tick, for every episode, it tries per-arm mode combinations (straight to goal, retract, hold)
-    and takes the first whose next ``LOOKAHEAD_STEPS`` along the straight joint line stay collision-free
-    (checked in the env's own PyBullet world, which is restored afterwards). The decision is re-made from
-    the current state every tick, so the labels depend on the state, not on a stored plan.
+    Each tick, for every episode:
+
+    1. the goal configurations of all its arms are checked together (self, arm-arm, desk); when they
+       collide, IK restarts give other branches and the nearest collision-free combination becomes the
+       goal (and stays, refined, while it converges);
+    2. an episode following a detour plan steps along it;
+    3. otherwise it tries per-arm mode combinations (straight to goal, retract, hold) and takes the first
+       whose next ``LOOKAHEAD_STEPS`` along the straight joint line stay collision-free;
+    4. an episode that has not been able to go straight for ``STUCK_TICKS`` ticks (deadlock: one arm parked
+       in the other's way, or the straight line runs through the desk or the arm itself) plans a joint
+       path to the goals with OMPL RRT-Connect (``vlinbt.policy.rrt.plan_joint_path``) and follows it.
+
+    All checks run in the env's own PyBullet world, restored afterwards. Decisions are re-made from the
+    current state, except that a detour plan is followed while the arms stay on it.
     """
 
-    def __init__(self, n_envs: int, n_arms: int, **kw) -> None:
+    def __init__(self, n_envs: int, n_arms: int, *, plan_time: float = 0.5, plan: bool = True, **kw) -> None:
         self.n_envs, self.n_arms = n_envs, n_arms
         self.ik = ResolvingIKExpert(n_envs * n_arms, **kw)
+        self.plan_time, self.plan_enabled = plan_time, plan
+        self.paths: list[np.ndarray | None] = [None] * n_envs
+        self.cursor = np.zeros(n_envs, dtype=int)
+        self.blocked = np.zeros(n_envs, dtype=int)
+        self.cooldown = np.zeros(n_envs, dtype=int)
+        self.stats = {"plans": 0, "plan_failures": 0, "goal_repairs": 0, "plan_s": 0.0}
 
     def reset(self, envs: np.ndarray, fallback: np.ndarray | None = None) -> None:
         """Forget the goals of some episodes (``fallback`` (len(envs), n_arms, 7) seeds them)."""
-        rows = (np.asarray(envs)[:, None] * self.n_arms + np.arange(self.n_arms)[None]).ravel()
+        envs = np.asarray(envs)
+        rows = (envs[:, None] * self.n_arms + np.arange(self.n_arms)[None]).ravel()
         self.ik.reset(rows, None if fallback is None else np.asarray(fallback).reshape(-1, 7))
+        for i in envs:
+            self.paths[int(i)] = None
+        self.cursor[envs] = 0
+        self.blocked[envs] = 0
+        self.cooldown[envs] = 0
 
+    # -------------------------------------------------------------------------------------- helpers
+    @staticmethod
+    def _hit(env, i: int, q: np.ndarray) -> bool:
+        for a in range(q.shape[0]):
+            env.world.set_q(i, a, q[a])
+        return bool(env.world.collisions([i])[i].any())
+
+    def _free_goals(self, env, i: int, goal: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> bool:
+        """Replace episode i's goals by the nearest jointly collision-free IK branches; True if found."""
+        n = self.n_arms
+        q = env.q[i]
+        cands = []
+        for a in range(n):
+            seeds = np.concatenate(
+                [q[a][None], self.ik.rng.uniform(JOINT_LOWER, JOINT_UPPER, (GOAL_RESTARTS, 7))]
+            )
+            qs, ep, er = kin.solve_ik(
+                np.tile(p_t[a], (len(seeds), 1)),
+                np.tile(r_t[a], (len(seeds), 1, 1)),
+                seeds,
+                iters=60,
+                null_gain=0.0,
+            )
+            ok = self.ik._converged(ep, er)
+            c = np.concatenate([goal[a][None], qs[ok]])
+            cost = np.abs(c - q[a]).sum(axis=1)
+            cands.append((c[np.argsort(cost)], np.sort(cost)))
+        # Combinations in order of total joint distance (arms' candidate lists are short).
+        grids = np.meshgrid(*[np.arange(len(c[0])) for c in cands], indexing="ij")
+        combos = np.stack([g.ravel() for g in grids], axis=1)
+        total = sum(cands[a][1][combos[:, a]] for a in range(n))
+        for idx in combos[np.argsort(total)][1:41]:  # [0] is the current (colliding) goal set
+            trial = np.stack([cands[a][0][idx[a]] for a in range(n)])
+            if not self._hit(env, i, trial):
+                rows = i * n + np.arange(n)
+                self.ik.goal[rows] = trial
+                self.ik.locked[rows] = True
+                goal[:] = trial
+                return True
+        return False
+
+    def _plan(self, env, i: int, goal: np.ndarray) -> bool:
+        from vlinbt.policy.rrt import plan_joint_path
+
+        t0 = time.perf_counter()
+        path = plan_joint_path(env.world, i, env.q[i].copy(), goal.copy(), self.plan_time)
+        self.stats["plan_s"] += time.perf_counter() - t0
+        self.stats["plans"] += 1
+        if path is None:
+            self.stats["plan_failures"] += 1
+            self.cooldown[i] = PLAN_COOLDOWN
+            return False
+        self.paths[i], self.cursor[i] = path, 0
+        return True
+
+    def _follow(self, i: int, q: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
+        """The step along episode i's plan, or None (and the plan dropped) when it no longer applies."""
+        path = self.paths[i]
+        c = int(self.cursor[i])
+        while c < len(path) - 1 and np.abs(path[c] - q).max() < 1e-3:
+            c += 1
+        self.cursor[i] = c
+        done = c == len(path) - 1 and np.abs(path[c] - q).max() < 1e-3
+        if (
+            done
+            or np.abs(path[c] - q).max() > PLAN_DEVIATION + MAX_DELTA_Q
+            or np.abs(path[-1] - goal).max() > PLAN_DEVIATION
+        ):
+            self.paths[i] = None
+            return None
+        return scale_step(path[c] - q)
+
+    # ------------------------------------------------------------------------------------------ act
     def act(self, env) -> np.ndarray:
         """Joint steps (n_envs, n_arms, 7) for the env's current state."""
         e, n = self.n_envs, self.n_arms
@@ -192,14 +310,32 @@ class CollisionAwareExpert:
         p_t, r_t = env.targets_in_base()
         goal = self.ik.goals(q, p_t, r_t).reshape(e, n, 7)
         qe = env.q
+        p_t, r_t = p_t.reshape(e, n, 3), r_t.reshape(e, n, 3, 3)
+        out = np.zeros_like(qe)
+        # 1. jointly collision-free goals
+        for i in range(e):
+            if self._hit(env, i, goal[i]) and self._free_goals(env, i, goal[i], p_t[i], r_t[i]):
+                self.stats["goal_repairs"] += 1
+        # 2. detour plans
+        on_plan = np.zeros(e, dtype=bool)
+        for i in range(e):
+            if self.paths[i] is not None:
+                step = self._follow(i, qe[i], goal[i])
+                if step is not None:
+                    out[i], on_plan[i] = step, True
+        # 3. mode lookahead
         direction = {"D": goal - qe, "R": tucked(q).reshape(e, n, 7) - qe, "H": np.zeros_like(qe)}
         combos = _MODES_1 if n == 1 else _MODES_2
         if n > 2:
             combos = ("D" * n, "R" * n, "H" * n)
         chosen = np.full(e, -1)
+        chosen[on_plan] = len(combos)
         for ci, combo in enumerate(combos):
             todo = np.flatnonzero(chosen < 0)
             if len(todo) == 0:
+                break
+            if set(combo) == {"H"}:
+                chosen[todo] = ci  # the current state is collision-free (else the episode has ended)
                 break
             d = np.stack([direction[m][:, a] for a, m in enumerate(combo)], axis=1)
             free = np.ones(e, dtype=bool)
@@ -210,12 +346,22 @@ class CollisionAwareExpert:
                         env.world.set_q(i, a, look[i, a])
                 free &= ~env.world.collisions(todo).any(axis=1)
             chosen[todo[free[todo]]] = ci
+        chosen[chosen < 0] = len(combos) - 1
+        # 4. deadlock: plan a detour
+        moving = np.abs(goal - qe).max(axis=2).max(axis=1) > 1e-3
+        self.blocked = np.where(moving & (chosen > 0) & ~on_plan, self.blocked + 1, 0)
+        self.cooldown = np.maximum(self.cooldown - 1, 0)
+        if self.plan_enabled:
+            for i in np.flatnonzero((self.blocked >= STUCK_TICKS) & (self.cooldown == 0)):
+                if self._plan(env, i, goal[i]):
+                    step = self._follow(i, qe[i], goal[i])
+                    if step is not None:
+                        out[i], chosen[i] = step, len(combos)
+                self.blocked[i] = 0
         # Restore the world to the env's state (the env's next step sets it anyway; keep it consistent).
         for i in range(e):
             for a in range(n):
                 env.world.set_q(i, a, qe[i, a])
-        chosen[chosen < 0] = 0  # nothing is free: go straight (the episode will likely end in collision)
-        out = np.zeros_like(qe)
         for ci, combo in enumerate(combos):
             sel = chosen == ci
             if sel.any():

@@ -26,7 +26,83 @@ from vlinbt.policy.inference import base_link_origin
 from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q, ArmState
 
-__all__ = ["RRTConnectPlanner", "evaluate_rrt"]
+__all__ = ["RRTConnectPlanner", "evaluate_rrt", "plan_joint_path", "densify"]
+
+
+def densify(pts: np.ndarray, limit: float = MAX_DELTA_Q) -> np.ndarray:
+    """Interpolate a waypoint path (steps, ...) so consecutive points differ by at most ``limit`` per joint."""
+    dense = [pts[0]]
+    for p0, p1 in zip(pts[:-1], pts[1:]):
+        steps = max(1, int(np.ceil(np.abs(p1 - p0).max() / limit)))
+        dense.extend(p0 + (p1 - p0) * (i / steps) for i in range(1, steps + 1))
+    return np.array(dense)
+
+
+def plan_joint_path(
+    world: CollisionWorld,
+    copy: int,
+    start: np.ndarray,
+    goal: np.ndarray,
+    time_limit: float = 0.5,
+    resolution: float = 0.02,
+) -> np.ndarray | None:
+    """RRT-Connect in the joint space of all arms of one copy of ``world``, start/goal (n_arms, 7).
+
+    Returns the densified path (steps, n_arms, 7) from start to goal (consecutive points at most
+    MAX_DELTA_Q apart on every joint; segments checked every ``resolution`` rad of joint-space distance
+    by OMPL), or None when no exact solution is found in ``time_limit`` s. The copy's joints are restored
+    to ``start`` afterwards.
+    """
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    n = start.shape[0]
+    dim = 7 * n
+    space = ob.RealVectorStateSpace(dim)
+    bounds = ob.RealVectorBounds(dim)
+    for j in range(n):
+        for k in range(7):
+            bounds.setLow(7 * j + k, float(JOINT_LOWER[k]))
+            bounds.setHigh(7 * j + k, float(JOINT_UPPER[k]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+
+    def to_q(s) -> np.ndarray:
+        return np.array([s[i] for i in range(dim)]).reshape(n, 7)
+
+    def valid(s) -> bool:
+        q = to_q(s)
+        for a in range(n):
+            world.set_q(copy, a, q[a])
+        return not world.collisions([copy])[copy].any()
+
+    ss.setStateValidityChecker(valid)
+    space.setup()
+    ss.getSpaceInformation().setStateValidityCheckingResolution(resolution / space.getMaximumExtent())
+    s0, s1 = space.allocState(), space.allocState()
+    for i, v in enumerate(np.asarray(start, float).ravel()):
+        s0[i] = float(v)
+    for i, v in enumerate(np.asarray(goal, float).ravel()):
+        s1[i] = float(v)
+    ss.setStartAndGoalStates(s0, s1)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    try:
+        solved = ss.solve(time_limit)
+        out = None
+        if bool(solved) and str(solved) == "Exact solution":
+            path = ss.getSolutionPath()
+            ps = og.PathSimplifier(ss.getSpaceInformation())
+            # Two cheap shortcutting passes (simplifySolution's full loop costs ~5x the search here).
+            ps.reduceVertices(path)
+            ps.ropeShortcutPath(path)
+            pts = np.array([to_q(path.getState(i)) for i in range(path.getStateCount())])
+            out = densify(pts)
+    finally:
+        for a in range(n):
+            world.set_q(copy, a, start[a])
+    return out
 
 
 class RRTConnectPlanner:
@@ -153,11 +229,7 @@ class RRTConnectPlanner:
             path = ss.getSolutionPath()
             pts = np.array([to_q(path.getState(i)) for i in range(path.getStateCount())])
             # Densify so that consecutive points are at most MAX_DELTA_Q apart on every joint.
-            dense = [pts[0]]
-            for p0, p1 in zip(pts[:-1], pts[1:]):
-                steps = max(1, int(np.ceil(np.abs(p1 - p0).max() / MAX_DELTA_Q)))
-                dense.extend(p0 + (p1 - p0) * (i / steps) for i in range(1, steps + 1))
-            dense_arr = np.array(dense)
+            dense_arr = densify(pts)
             for a in moving:
                 self.paths[a], self.cursors[a] = dense_arr[:, a], 0
         else:

@@ -73,6 +73,10 @@ class TrainConfig:
     max_minutes: float = 80.0
     stop_at_utc: str = ""
     """HH:MM (UTC, today): hard stop, whichever comes first with max_minutes."""
+    init_sac: str = ""
+    """Warm start (new run): a run's ``last.pt`` whose actor, critics and optimisers start this run."""
+    init_actor: str = ""
+    """Warm start (new run): an actor checkpoint (``save_actor`` format) loaded over the actor."""
     sac: SACConfig = field(default_factory=SACConfig)
     net: NetConfig = field(default_factory=NetConfig)
     reach: ReachConfig = field(default_factory=ReachConfig)
@@ -264,6 +268,24 @@ def _plot(csv_path: Path, png_path: Path) -> None:
     plt.close(fig)
 
 
+def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
+    """Initialise a new run's networks from ``init_sac`` / ``init_actor`` (counters start at zero)."""
+    if cfg.init_sac:
+        path = Path(cfg.init_sac)
+        if not path.is_file():
+            raise ConfigError(f"init_sac: {path} not found")
+        blob = torch.load(path, map_location="cpu", weights_only=False)
+        sac.load_state_dict(blob["sac"])
+        print(f"warm start: SAC state from {path} ({blob.get('updates')} updates)", flush=True)
+    if cfg.init_actor:
+        from vlinbt.policy.model import load_actor
+
+        actor, meta = load_actor(cfg.init_actor)
+        sac.actor.load_state_dict(actor.state_dict())
+        sac.actor_opt = torch.optim.Adam(sac.actor.parameters(), lr=cfg.sac.actor_lr)
+        print(f"warm start: actor from {cfg.init_actor} ({meta.get('updates')} updates)", flush=True)
+
+
 def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path:
     """Run training until the time budget ends; returns the path of the best actor checkpoint."""
     torch.set_num_threads(1)
@@ -277,6 +299,8 @@ def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path
     sac = SAC(cfg.net, cfg.sac)
     updates, samples, best = 0, 0, (-1.0, -1.0)
     minutes_offset = 0.0
+    if not (resume and (run / "last.pt").is_file()):
+        _warm_start(sac, cfg)
     if resume and (run / "last.pt").is_file():
         blob = torch.load(run / "last.pt", map_location="cpu", weights_only=False)
         sac.load_state_dict(blob["sac"])
@@ -293,7 +317,7 @@ def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path
     t0_collector = t_start - minutes_offset * 60
     proc = ctx.Process(target=_collector, args=(cfg, data_q, weights_q, stop, t0_collector), daemon=True)
     proc.start()
-    if updates:
+    if updates or cfg.init_sac or cfg.init_actor:
         weights_q.put(sac.actor.state_dict())
     buf = Replay(cfg.buffer_size)
     csv_path = run / "curves.csv"

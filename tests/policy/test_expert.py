@@ -1,0 +1,122 @@
+"""The demonstration expert: jointly collision-free goals, RRT-Connect detours out of deadlocks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlinbt.policy.dataset import TEST_SPLIT_PATH, load_tasks
+from vlinbt.policy.env import VecReach
+from vlinbt.policy.expert import CollisionAwareExpert, scale_step
+from vlinbt.policy.rrt import plan_joint_path
+from vlinbt.policy.world import CollisionWorld
+from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
+
+# Shipped test-split tasks on which the expert of commit 57e4b26 (straight lines + retract/hold
+# lookahead only) timed out: 116 and 196 because the nearest IK branches of the two arms collide with each
+# other at the targets, 100/119/163 because one arm parks in the other's way (measured in this session).
+GOAL_CLASH_TASKS = (116, 196)
+DEADLOCK_TASKS = (100, 119, 163)
+
+
+@pytest.fixture(scope="module")
+def test_tasks():
+    return load_tasks(TEST_SPLIT_PATH)
+
+
+def _run(tasks, k: int, **kw):
+    """One episode of the expert on test task k; returns (success, collision, expert, goal_clashes)."""
+    env = VecReach(1, 2)
+    env.set_task(0, tasks, k)
+    ex = CollisionAwareExpert(1, 2, **kw)
+    ex.reset(np.arange(1))
+    check = CollisionWorld(2, 1)
+    check.set_bases(0, tasks.base_pos[k], tasks.base_quat[k])
+    clashes = 0
+    try:
+        for _ in range(env.cfg.max_steps):
+            dq = ex.act(env)
+            goal = ex.ik.goal.reshape(2, 7)
+            for a in range(2):
+                check.set_q(0, a, goal[a])
+            clashes += int(check.collisions()[0].any())
+            _, _, done, info = env.step(dq)
+            if done[0]:
+                break
+    finally:
+        env.close()
+        check.close()
+    return bool(info["success"][0]), bool(info["collision"][0]), ex, clashes
+
+
+@pytest.mark.parametrize("k", GOAL_CLASH_TASKS)
+def test_goals_are_replaced_by_jointly_collision_free_branches(test_tasks, k):
+    ok, hit, ex, clashes = _run(test_tasks, k)
+    assert ex.stats["goal_repairs"] >= 1  # the nearest branches did clash here
+    assert clashes == 0  # ... and no tick kept a clashing goal pair
+    assert ok and not hit
+
+
+@pytest.mark.parametrize("k", DEADLOCK_TASKS)
+def test_rrt_detour_resolves_deadlocks_the_lookahead_alone_cannot(test_tasks, k):
+    ok0, hit0, ex0, _ = _run(test_tasks, k, plan=False)
+    assert not ok0 and not hit0 and ex0.stats["plans"] == 0  # holds safely but never gets there
+    ok, hit, ex, _ = _run(test_tasks, k)
+    assert ex.stats["plans"] >= 1
+    assert ok and not hit
+
+
+def test_expert_never_steps_into_a_collision_it_can_see():
+    """Both arms' straight lines cross: the expert must hold or detour, never step into contact."""
+    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(0, 40))
+    env = VecReach(len(tasks), 2)
+    for i in range(len(tasks)):
+        env.set_task(i, tasks, i)
+    ex = CollisionAwareExpert(len(tasks), 2)
+    ex.reset(np.arange(len(tasks)))
+    hits = np.zeros(len(tasks), bool)
+    done_any = np.zeros(len(tasks), bool)
+    for _ in range(120):
+        dq = ex.act(env)
+        dq[done_any] = 0.0
+        _, _, done, info = env.step(dq)
+        hits |= info["collision"] & ~done_any
+        done_any |= done
+        if done_any.all():
+            break
+    env.close()
+    assert not hits.any()
+
+
+def test_plan_joint_path_goes_around_what_the_straight_line_hits():
+    world = CollisionWorld(1, 1)
+    rng = np.random.default_rng(3)
+    try:
+
+        def hit(q):
+            world.set_q(0, 0, q)
+            return bool(world.collisions()[0].any())
+
+        # Find free start/goal configurations whose straight joint line passes through a collision.
+        for _ in range(2000):
+            s, g = rng.uniform(JOINT_LOWER, JOINT_UPPER, (2, 7))
+            line = s + np.linspace(0, 1, 60)[:, None] * (g - s)
+            if not hit(s) and not hit(g) and any(hit(q) for q in line):
+                break
+        else:
+            pytest.fail("no blocked straight line found")
+        path = plan_joint_path(world, 0, s[None], g[None], time_limit=5.0)
+        assert path is not None
+        np.testing.assert_allclose(world._q[0, 0], s)  # the world's joints are restored to the start
+        np.testing.assert_allclose(path[0, 0], s)
+        np.testing.assert_allclose(path[-1, 0], g, atol=1e-9)
+        steps = np.abs(np.diff(path[:, 0], axis=0)).max(axis=1)
+        assert steps.max() <= MAX_DELTA_Q + 1e-9
+        assert not any(hit(q) for q in path[:, 0])
+        # Following it with bounded steps lands on the goal.
+        q = s.copy()
+        for wp in path[1:, 0]:
+            q = q + scale_step((wp - q)[None])[0]
+        np.testing.assert_allclose(q, g, atol=1e-9)
+    finally:
+        world.close()
