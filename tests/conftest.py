@@ -15,6 +15,7 @@ def _one_torch_thread():
         pass
     yield
 
+
 # Property tests explore a fixed sequence of examples, so a CI run is reproducible (set HYPOTHESIS_PROFILE=dev
 # to search afresh locally).
 from hypothesis import settings as _hyp_settings  # noqa: E402

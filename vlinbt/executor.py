@@ -20,13 +20,14 @@ import py_trees
 from py_trees.common import Status
 
 from vlinbt.behaviours.context import RunContext
+from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.geometry import distance, quat_from_yaw, top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
-from vlinbt.tree_builder import compile_plan, load_bindings
+from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
 from vlinbt.vlin.interpreter import make_interpreter
 from vlinbt.vlin.loop import PlanResult, plan_instruction
@@ -409,7 +410,7 @@ class Executor:
         root = py_trees.composites.Sequence(
             "vlinbt", memory=True, children=[self._park_all(world.arm_names), self._compile(result)]
         )
-        tree = py_trees.trees.BehaviourTree(root)
+        tree = ControlTree(root)
         self._tree = tree
         tree.setup(context=ctx)
         tel.attach(tree)
@@ -524,7 +525,7 @@ class Executor:
     def _back_off(self, world: World, step_world, lift_m: float = 0.05, ticks: int = 12) -> None:
         """After a collision, move each touching arm straight up a little so the next plan starts free."""
         r = world.robots
-        arms = {c.arm for c in world.collisions()}
+        arms = {c.arm for c in world.robots.collisions()}
         goals = {a: (r.state(a).ee_pos + np.array([0.0, 0.0, lift_m]), r.state(a).ee_quat) for a in arms}
         for _ in range(ticks):
             for a, (pos, quat) in goals.items():
@@ -538,7 +539,7 @@ class Executor:
     ) -> None:
         """Per-tick bookkeeping after the tree ticked: collision accounting and telemetry."""
         rep, tel = self.report, self.telemetry
-        for c in world.collisions():
+        for c in ctx.robots.collisions():  # contact sensing, through the robots' face
             key = (c.arm, c.link, c.other)
             if key not in collisions_seen:
                 collisions_seen.add(key)
@@ -547,33 +548,35 @@ class Executor:
         if not tel.enabled:
             return
         # 3D state at 5-10 Hz: the viewer interpolates nothing, but a few frames a second read well and cost
-        # a fraction of logging every tick
+        # a fraction of logging every tick. Everything is read from the arm state the leaves and the policy
+        # read this tick (cached per physics step), not from PyBullet again.
+        robots = ctx.robots
         if tick % 3 == 0:
             for a in world.arm_names:
-                tel.trajectory(a, world.ee_position(a))
-            progress = {}
+                tel.trajectory(a, robots.state(a).ee_pos)
+            progress = {"retargets": ctx.stats.retargets, "replans": len(rep.replans)}
             for node in self._running_reaches():
                 if node.goal is not None:
                     progress[f"distance_to_goal/{node.arm}"] = distance(
-                        world.ee_position(node.arm), node.goal[0]
+                        robots.state(node.arm).ee_pos, node.goal[0]
                     )
             new = ctx.stats.policy_ms[self._policy_logged :]
             if new:  # the motion planner's time per call since the last sample
                 progress["policy_latency_ms"] = sum(new) / len(new)
                 self._policy_logged = len(ctx.stats.policy_ms)
-            if progress:
-                tel.scalars(progress)
+            tel.scalars(progress)
         if tick % 6 == 0:
             for a in world.arm_names:
-                tel.robot(a, world.client, world.bodies[a])
+                st = robots.state(a)
+                tel.robot(
+                    a,
+                    world.client,
+                    world.bodies[a],
+                    joints=(*st.q, *st.finger_q),
+                    base=(st.base_pos, st.base_quat),
+                )
             self._log_objects(world, perception)
-        tel.scalars(
-            {
-                "tick_ms": (time.perf_counter() - t_tick) * 1000.0,
-                "retargets": ctx.stats.retargets,
-                "replans": len(rep.replans),
-            }
-        )
+        tel.scalar("tick_ms", (time.perf_counter() - t_tick) * 1000.0)
 
     def _log_objects(self, world: World, perception) -> None:
         """Estimated poses beside ground truth, and each arm's current goal (the executor may read ground
@@ -591,8 +594,6 @@ class Executor:
                 self.telemetry.target(node.arm, node.goal[0], node.goal[1])
 
     def _running_reaches(self):
-        from vlinbt.behaviours import Reach
-
         tree = getattr(self, "_tree", None)
         if tree is None:
             return []
@@ -601,6 +602,8 @@ class Executor:
         if getattr(self, "_reaches_key", None) != key:
             self._reaches_key = key
             self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
+        if len(self._reaches) == 1:  # the common case, without a list comprehension
+            return self._reaches if self._reaches[0].status == Status.RUNNING else []
         return [n for n in self._reaches if n.status == Status.RUNNING]
 
     @staticmethod

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 __all__ = [
+    "floats",
     "quat_multiply",
     "quat_conjugate",
     "quat_rotate",
@@ -58,16 +59,21 @@ def quat_from_yaw(yaw: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
 
 
+def floats(v) -> list[float]:
+    """Python floats of a short vector: ``tolist`` for an array (about 8x cheaper than float() per item)."""
+    return v.tolist() if type(v) is np.ndarray else [float(x) for x in v]
+
+
 def yaw_of_quat(q: np.ndarray) -> float:
-    x, y, z, w = (float(v) for v in q)
+    x, y, z, w = floats(q)
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def quat_angle_between(a: np.ndarray, b: np.ndarray) -> float:
     """Smallest rotation angle (rad) taking orientation a to orientation b."""
     # scalar maths: called on every control tick by every motion leaf, where numpy's per-call cost dominates
-    ax, ay, az, aw = (float(v) for v in a)
-    bx, by, bz, bw = (float(v) for v in b)
+    ax, ay, az, aw = floats(a)
+    bx, by, bz, bw = floats(b)
     na = math.sqrt(ax * ax + ay * ay + az * az + aw * aw)
     nb = math.sqrt(bx * bx + by * by + bz * bz + bw * bw)
     d = abs(ax * bx + ay * by + az * bz + aw * bw) / (na * nb)
@@ -76,7 +82,9 @@ def quat_angle_between(a: np.ndarray, b: np.ndarray) -> float:
 
 def distance(a, b) -> float:
     """Euclidean distance between two 3-vectors (scalar maths, for per-tick checks)."""
-    dx, dy, dz = float(a[0]) - float(b[0]), float(a[1]) - float(b[1]), float(a[2]) - float(b[2])
+    ax, ay, az = floats(a)[:3]
+    bx, by, bz = floats(b)[:3]
+    dx, dy, dz = ax - bx, ay - by, az - bz
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 

@@ -24,6 +24,9 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     assert out["vlinbt_telemetry_us"] == max(c["vlinbt_telemetry_us"] for c in cursors.values())
     for c in cursors.values():
         assert c["with_robot_io_us"] > 0 and c["with_robot_io_telemetry_us"] > 0
+        # py_trees' tick generator alone is the floor the BehaviourTree baseline sits on
+        assert 0 < c["bare_root_tick_us"] < c["bare_py_trees_us"]
+        assert abs(c["ratio_to_root_tick"] - c["vlinbt_us"] / c["bare_root_tick_us"]) < 0.01
 
 
 def test_bare_copy_keeps_the_structure():

@@ -63,12 +63,19 @@ def test_reach_settles_when_something_stops_the_hand_short(office):
     world, per, ctx, ticks = office
     goal = _goal_below_reach(world)
     leaf = Reach(
-        "down", "right", TargetSpec("pose", goal), tolerance=0.002, settle_tolerance=0.01, settle_z=0.02
+        "down",
+        "right",
+        TargetSpec("pose", goal),
+        tolerance=0.002,
+        settle_tolerance=0.03,
+        settle_z=0.02,
+        orient_tolerance=0.2,  # the desk tilts the hand by about 7 degrees
     )
     assert _run(world, per, ctx, ticks, leaf, 8.0) == Status.SUCCESS
     assert "settled" in leaf.feedback_message
     hand = world.robots.state("right").ee_pos
-    assert np.hypot(*(hand[:2] - goal[:2])) < 0.01 and abs(hand[2] - goal[2]) < 0.02
+    # the fingertips on the desk hold the hand about 2 cm off (stick-slip: it may break free later)
+    assert np.hypot(*(hand[:2] - goal[:2])) < 0.03 and abs(hand[2] - goal[2]) < 0.02
     assert np.linalg.norm(hand - goal[:3]) > 0.002  # short of the tight tolerance: it settled
     assert world.sim_time < 7.0  # settled, not timed out (reach_timeout_s 8)
 
@@ -88,17 +95,51 @@ def test_a_settle_tolerance_below_the_tolerance_is_refused():
 
 
 def test_the_release_pose_puts_the_item_centre_over_the_target(office):
+    """Along the fingers the offset CheckGrasp saw; across them where the fingers say the item is now."""
+    import pybullet as p
+
+    from vlinbt.sim.panda import FINGER_JOINTS
+
     world, per, ctx, ticks = office
     start = world.robots.state("right")
     spec = TargetSpec("place_on", "box", item="remote")
     plain = spec.resolve(ctx, "right", start)
     ctx.grips["right"] = Grip("remote", 0.012, 0.0, offset_in_hand=(0.01, -0.02))
+    body = world.bodies["right"]
+    for j, opening in zip(FINGER_JOINTS, (0.03, 0.01)):  # the item 1 cm off centre, along the hand's +y
+        p.resetJointState(body, j, opening, physicsClientId=world.client)
+    world.invalidate_state()
+    assert world.robots.state("right").grip_centre_y == pytest.approx(0.01)
     shifted = spec.resolve(ctx, "right", start)
     q = shifted[1]
     # the item centre = grasp frame + offset along the hand's x and y at the release orientation
-    item_centre = shifted[0] + 0.01 * quat_rotate(q, [1.0, 0.0, 0.0]) - 0.02 * quat_rotate(q, [0.0, 1.0, 0.0])
+    item_centre = shifted[0] + 0.01 * quat_rotate(q, [1.0, 0.0, 0.0]) + 0.01 * quat_rotate(q, [0.0, 1.0, 0.0])
     assert np.allclose(item_centre[:2], plain[0][:2], atol=1e-9)
     assert np.allclose(q, plain[1])  # the offset moves the hand, it does not turn it
+
+
+def test_a_descent_from_above_stays_high_until_over_the_goal(office):
+    """descend_lead: the hand crosses at its height and comes down over the goal, not on a diagonal."""
+    world, per, ctx, ticks = office
+    s = world.robots.state("right")
+    start = s.ee_pos.copy()
+    goal = [float(start[0]) + 0.06, float(start[1]) + 0.06, float(start[2]) - 0.12, 0.0]
+    leaf = Reach("down onto", "right", TargetSpec("pose", goal), tolerance=0.01, descend_lead=0.03)
+    path = []
+    orig = leaf._step_toward
+    leaf._step_toward = lambda g: (path.append(world.robots.state("right").ee_pos.copy()), orig(g))
+    assert _run(world, per, ctx, ticks, leaf, 8.0) == Status.SUCCESS
+    path = np.array(path)
+    off = np.hypot(path[:, 0] - goal[0], path[:, 1] - goal[1])
+    far = off > 0.025
+    assert far.sum() >= 2  # it did travel across first
+    assert (path[far, 2] > start[2] - 0.015).all()  # without descending while off to the side
+    assert path[:, 2].min() < start[2] - 0.08  # and then came down
+
+
+def test_descend_parameters_are_checked():
+    with pytest.raises(ValueError, match="descend_lead"):
+        Reach("x", "right", TargetSpec("pose", [0.4, 0, 0.2, 0]), descend_lead=0.0)
 
 
 def _hide(world, name: str) -> None:

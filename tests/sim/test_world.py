@@ -209,3 +209,27 @@ def test_the_render_panda_has_the_stock_physics_and_light_visuals():
         assert meshes and all("collision" in m for m in meshes if m)
     finally:
         p.disconnect(cid)
+
+
+def test_a_held_item_stays_centred_between_the_fingers_when_pushed_sideways(dynamic_world):
+    """The fingers are coupled (gear constraint), as the Panda's one-motor gripper is: a sideways push on a
+    held item, like the inertia of carrying it, does not slide it from finger to finger. With two free
+    finger motors at their force limit it slid 1-2 cm (one finger at its joint limit)."""
+    w, arm, c = dynamic_world, "right", dynamic_world.client
+    st = w.robots.state(arm)
+    hand_y = np.array(p.getMatrixFromQuaternion(st.ee_quat.tolist())).reshape(3, 3)[:, 1]
+    half = 0.02
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[half] * 3, physicsClientId=c)
+    item = p.createMultiBody(0.1, shape, basePosition=(st.ee_pos + 0.01 * hand_y).tolist(), physicsClientId=c)
+    w.robots.set_gripper(arm, 0.0)
+    w.step(240)
+    grasped = w.robots.state(arm)
+    assert grasped.finger_width == pytest.approx(2 * half, abs=3e-3)  # holding the cube
+    for _ in range(240):  # 8 N along the hand's y for a second
+        pos = p.getBasePositionAndOrientation(item, physicsClientId=c)[0]
+        p.applyExternalForce(item, -1, (8.0 * hand_y).tolist(), pos, p.WORLD_FRAME, physicsClientId=c)
+        w.step(1)
+    after = w.robots.state(arm)
+    assert after.finger_width == pytest.approx(2 * half, abs=3e-3)
+    assert abs(after.grip_centre_y - grasped.grip_centre_y) < 0.003
+    assert abs(after.finger_q[0] - after.finger_q[1]) < 0.006

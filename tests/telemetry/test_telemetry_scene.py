@@ -237,3 +237,40 @@ def test_a_slowly_drifting_joint_is_still_sent_once_it_adds_up(tmp_path, world):
         if r.data["Transform3D:child_frame"] == ["left/panda_link1"]
     ]
     assert ticks[0] == 0 and len(ticks) >= 3 and all(b - a >= 2 for a, b in zip(ticks, ticks[1:]))
+
+
+def test_joint_values_from_the_arm_state_draw_the_arm_as_pybullet_has_it(tmp_path, world):
+    """The executor passes the joints it read this tick: the URDF chain must land every link, the two
+    fingers apart, where PyBullet has them."""
+    from vlinbt.sim.panda import FINGER_JOINTS, read_arm_state
+
+    cid, arms = world
+    body = arms["right"]
+    rrd = tmp_path / "state.rrd"
+    tele = Telemetry(rrd_path=rrd, flush_every=3)
+    expected = {}
+    for t in range(3):
+        q = HOME_Q.copy()
+        q[1] -= 0.2 * t
+        q[5] += 0.15 * t
+        reset_arm(cid, body, q)
+        for f, opening in zip(FINGER_JOINTS, (0.01 + 0.005 * t, 0.03)):  # held off-centre
+            p.resetJointState(body, f, opening, physicsClientId=cid)
+        st = read_arm_state(cid, body)
+        tele.set_time(t, t / 30.0)
+        tele.robot("right", cid, body, joints=(*st.q, *st.finger_q), base=(st.base_pos, st.base_quat))
+        expected[t] = {
+            link: p.getLinkState(body, j, computeForwardKinematics=True, physicsClientId=cid)[4:6]
+            for link, j in (("panda_leftfinger", FINGER_JOINTS[0]), ("panda_rightfinger", FINGER_JOINTS[1]))
+        }
+        expected[t]["panda_grasptarget"] = (st.ee_pos, st.ee_quat)
+    tele.close()
+    rec = read_recording(rrd)
+    for t in range(3):
+        rows = _transforms_at(rec, "right", t)
+        for link, (pos, quat) in expected[t].items():
+            got_pos, got_quat = _world_pose(rows, f"right/{link}")
+            np.testing.assert_allclose(got_pos, pos, atol=1e-5, err_msg=f"{link} at tick {t}")
+            assert abs(float(np.dot(got_quat, quat))) == pytest.approx(1.0, abs=1e-5)
+    with pytest.raises(ValueError, match="7 joint values for 9 moving joints"):
+        Telemetry(enabled=True, rrd_path=tmp_path / "bad.rrd").robot("right", cid, body, joints=st.q)

@@ -18,7 +18,7 @@ from py_trees.common import Status
 from vlinbt.behaviours.context import Grip, RunContext
 from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
-from vlinbt.geometry import distance, quat_angle_between, quat_rotate, yaw_of_quat
+from vlinbt.geometry import distance, floats, quat_angle_between, quat_rotate, yaw_of_quat
 
 __all__ = [
     "VlinbtBehaviour",
@@ -56,7 +56,8 @@ class VlinbtBehaviour(py_trees.behaviour.Behaviour):
 
 
 def _within(pos, goal, xy: float, z: float) -> bool:
-    dx, dy, dz = float(pos[0] - goal[0]), float(pos[1] - goal[1]), float(pos[2] - goal[2])
+    (px, py, pz), (gx, gy, gz) = floats(pos)[:3], floats(goal)[:3]
+    dx, dy, dz = px - gx, py - gy, pz - gz
     return dx * dx + dy * dy <= xy * xy and abs(dz) <= z
 
 
@@ -74,6 +75,12 @@ class Reach(VlinbtBehaviour):
     below the hand stops it); FAILURE on timeout, collision, lost target or (with ``holding``) when the
     held item slips out. ``retarget()`` swaps the goal mid-motion
     without resetting the policy: the guard calls it when perception reports the target moved.
+
+    With ``descend_lead`` the goal is approached from straight above, as a carrot: the policy is given
+    the point over the goal at most ``descend_lead`` m below the hand, and no lower than the hand while
+    the hand is more than ``2 * descend_align`` m off the goal horizontally (full descent within
+    ``descend_align``, linear between). A held item then comes down onto its place instead of swinging
+    in on the policy's own path, which drags it across a box's rim or a pad's edge.
     """
 
     def __init__(
@@ -88,6 +95,8 @@ class Reach(VlinbtBehaviour):
         settle_tolerance: float | None = None,
         settle_s: float = 0.4,
         settle_z: float | None = None,
+        descend_lead: float | None = None,
+        descend_align: float = 0.01,
     ):
         super().__init__(name)
         self.arm = arm
@@ -101,6 +110,10 @@ class Reach(VlinbtBehaviour):
         self.settle_tolerance = settle_tolerance
         self.settle_s = settle_s
         self.settle_z = settle_z if settle_z is not None else settle_tolerance
+        if descend_lead is not None and (descend_lead <= 0 or descend_align <= 0):
+            raise ValueError(f"{name}: descend_lead and descend_align must be > 0 m")
+        self.descend_lead = descend_lead
+        self.descend_align = descend_align
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.goal_changed_tick: int | None = None
@@ -170,11 +183,22 @@ class Reach(VlinbtBehaviour):
                 "motion-timeout",
                 f"{arm}: {self.target.describe()} not reached in {timeout:.0f} s ({dp * 1000:.0f} mm off)",
             )
-        self._step_toward(self.goal)
+        self._step_toward(self.goal if self.descend_lead is None else self._carrot(state.ee_pos, self.goal))
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
+
+    def _carrot(self, ee, goal: Pose) -> Pose:
+        """The point the policy is sent to on a descent from above (see ``descend_lead``)."""
+        gx, gy, gz = floats(goal[0])[:3]
+        ex, ey, z = floats(ee)[:3]
+        if z <= gz:
+            return goal
+        off = math.hypot(ex - gx, ey - gy)
+        share = min(1.0, max(0.0, 2.0 - off / self.descend_align))  # 1 within align, 0 beyond twice it
+        cz = max(gz, z - share * self.descend_lead)
+        return (goal[0] if cz <= gz else np.array([gx, gy, cz])), goal[1]
 
     def _step_toward(self, goal: Pose) -> None:
         ctx = self.ctx

@@ -33,7 +33,7 @@ BOX_DROP_M = 0.03  # item bottom above the box's outer bottom when let go (its f
 DESK = "desk"
 HANDOVER_X = 0.40  # the desk handover spot: this far in front of the arms' bases (m)
 HANDOVER_CLEAR_M = 0.14  # and at least this far from any perceived object's centre
-RELEASE_CLEARANCE_M = 0.006  # how far above its support a held item is let go (a drop shifts it)
+RELEASE_CLEARANCE_M = 0.002  # how far above its support a held item is let go (a drop shifts it)
 
 
 def _wrap(a: float) -> float:
@@ -131,10 +131,13 @@ class TargetSpec:
             z += 0.02  # clear the drawer's walls
         quat = top_down_quat(yaw_t)
         xy = centre[:2].copy()
-        if grip is not None and any(grip.offset_in_hand):
-            # put the item's centre, not the grasp frame, over the centre: the item sits off the fingers'
-            # centre by what CheckGrasp saw, in the hand's frame (the yaw changes between pick and place)
-            dx, dy = grip.offset_in_hand
+        if grip is not None:
+            # put the item's centre, not the grasp frame, over the centre. Along the fingers (hand x) the
+            # item sits where CheckGrasp saw it; across them (hand y) where the fingers are now: the two
+            # finger joints are independent, so the item slides between them while it is carried (1-2 cm
+            # measured), and proprioception tracks that where a camera, the hand in the way, cannot
+            dx = grip.offset_in_hand[0]
+            dy = ctx.robots.state(arm).grip_centre_y
             xy -= dx * quat_rotate(quat, [1.0, 0.0, 0.0])[:2] + dy * quat_rotate(quat, [0.0, 1.0, 0.0])[:2]
         return np.array([xy[0], xy[1], z]) + self.offset, quat
 

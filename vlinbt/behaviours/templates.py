@@ -10,6 +10,8 @@ from vlinbt.behaviours.registry import register
 __all__ = ["pick", "place", "put_in", "open_drawer", "close_drawer"]
 
 OPEN = 0.08  # gripper fully open (m)
+# the release descent comes straight down over the place, a carrot at most this far below the hand
+DESCEND_LEAD_M = 0.03
 _PARK = {"tolerance": 0.05, "orient_tolerance": 0.3, "name": "park"}
 
 
@@ -81,6 +83,9 @@ def _release(
                 "arm": arm,
                 "target": {kind: place, "item": item, "offset": [0.0, 0.0, approach_m]},
                 "tolerance": approach_tol,
+                # carried across at the height it was lifted to, then down over the place: the policy's
+                # own diagonal path knocked the item against a drawer's front on the way out
+                "descend_lead": DESCEND_LEAD_M,
                 "holding": item,
                 "name": f"above {place}",
             }
@@ -90,6 +95,7 @@ def _release(
                 "arm": arm,
                 "target": {kind: place, "item": item},
                 "tolerance": tolerance,
+                "descend_lead": DESCEND_LEAD_M,
                 **({"settle_tolerance": settle_tolerance} if settle_tolerance is not None else {}),
                 **({"settle_z": settle_z} if settle_z is not None else {}),
                 "holding": item,

@@ -7,7 +7,13 @@ bookkeeping — with telemetry off and on. It is measured at two cursors: the tr
 opening) and the first guarded Reach (driven there with real physics and an IK servo, then frozen), the
 commonest tick of a run; the headline figures are the costlier cursor's. The baseline is the same tree
 structure with every leaf a bare ``py_trees.behaviours.Running`` and every guard a ``PassThrough``, ticked
-in the same process.
+by ``py_trees.trees.BehaviourTree.tick`` in the same process.
+
+vlinbt ticks its tree with ``ControlTree`` (``vlinbt.tree_builder.tree``), py_trees' ``BehaviourTree``
+without the walk over every node for visitors that are not there. On the find_mouse tree that walk is most
+of what the baseline costs, so the JSON also gives ``bare_root_tick_us``, py_trees' tick generator alone
+(no ``BehaviourTree`` around it), and ``ratio_to_root_tick``: vlinbt's logic against the least py_trees
+itself can cost.
 """
 
 from __future__ import annotations
@@ -75,6 +81,9 @@ class _RobotIO:
 
     def finger_force(self, arm: str) -> float:
         return 0.0
+
+    def collisions(self) -> list:
+        return []
 
     def contacts(self, arm: str) -> list[str]:
         return []
@@ -144,7 +153,12 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         real.tick()
         ex._after_tick(world, perception, ctx, tick_no, t, seen)
 
-    results: dict[str, list[float]] = {"bare": [], "off": [], "on": [], "off_live": [], "on_live": []}
+    def bare_root_tick() -> None:  # py_trees' tick generator alone, without BehaviourTree's visitor pass
+        for _ in bare.root.tick():
+            pass
+
+    variants = ("bare", "bare_root", "off", "on", "off_live", "on_live")
+    results: dict[str, list[float]] = {k: [] for k in variants}
     live, frozen = ctx.robots, _RobotIO(ctx.robots)
     with tempfile.TemporaryDirectory() as tmp:
         telemetry_on = Telemetry("vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=())
@@ -156,6 +170,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         real.post_tick_handlers.clear()
         for _ in range(args.repeats):
             results["bare"].append(_time_ticks(bare.tick, args.ticks))
+            results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks))
             for io, suffix in ((frozen, ""), (live, "_live")):
                 ctx.robots = io
                 ex.telemetry = telemetry_off
@@ -176,6 +191,7 @@ def run(args: argparse.Namespace) -> dict:
     from vlinbt.perception import Perception, PerceptionConfig
     from vlinbt.scenario import load_scenario
     from vlinbt.sim import World
+    from vlinbt.tree_builder import ControlTree
 
     sc = load_scenario(args.scenario, seed=0)
     control_hz = sc.rates["control_hz"]
@@ -204,7 +220,7 @@ def run(args: argparse.Namespace) -> dict:
             },
         )
         ex.report.plans.append([])
-        real = py_trees.trees.BehaviourTree(plan_tree)
+        real = ControlTree(plan_tree)  # the executor's tree class
         real.setup(context=ctx)
         ex._tree = real
         leaf = None
@@ -237,6 +253,8 @@ def run(args: argparse.Namespace) -> dict:
             "vlinbt_us": round(med["off"], 2),
             "vlinbt_telemetry_us": round(med["on"], 2),
             "ratio": round(med["off"] / bare_us, 3),
+            "bare_root_tick_us": round(med["bare_root"], 2),
+            "ratio_to_root_tick": round(med["off"] / med["bare_root"], 3),
             "ratio_telemetry": round(med["on"] / bare_us, 3),
             "telemetry_overhead": round(med["on"] / med["off"] - 1.0, 3),
             "with_robot_io_us": round(med["off_live"], 2),

@@ -63,6 +63,16 @@ class ArmState:
     ee_quat: np.ndarray
     link_positions: np.ndarray
     finger_width: float = 0.0
+    finger_q: tuple[float, float] = (0.0, 0.0)  # each finger joint's opening (m), FINGER_JOINTS order
+
+    @property
+    def grip_centre_y(self) -> float:
+        """Where the point midway between the finger pads is, along the hand's y axis (m; 0 centred).
+
+        The two finger joints move independently (each along its own axis, +y and -y of the hand), so a
+        held item can sit, and slide, off the hand's centre line; the fingers tell by how much.
+        """
+        return 0.5 * (self.finger_q[0] - self.finger_q[1])
 
 
 def load_panda(
@@ -88,6 +98,29 @@ def load_panda(
     return body
 
 
+def couple_fingers(client: int, body: int, max_force: float = 20.0) -> int:
+    """Make the two finger joints mirror each other, as the Panda's one-motor gripper does.
+
+    The URDF models two independent prismatic fingers: a closed grasp then holds the item between two
+    position motors at their force limit, where it sits wherever it was touched first and slides from
+    side to side while carried (1-2 cm measured on the remote, one finger ending at its joint limit). A
+    gear constraint (ratio -1) keeps the openings equal, so closing centres the item in the hand.
+    """
+    c = p.createConstraint(
+        body,
+        FINGER_JOINTS[0],
+        body,
+        FINGER_JOINTS[1],
+        jointType=p.JOINT_GEAR,
+        jointAxis=[1, 0, 0],
+        parentFramePosition=[0, 0, 0],
+        childFramePosition=[0, 0, 0],
+        physicsClientId=client,
+    )
+    p.changeConstraint(c, gearRatio=-1, erp=0.1, maxForce=max_force, physicsClientId=client)
+    return c
+
+
 def reset_arm(client: int, body: int, q, finger: float | None = None) -> None:
     """Teleport the arm joints (and optionally each finger) without physics."""
     for j, v in zip(ARM_JOINTS, q):
@@ -101,7 +134,7 @@ def read_arm_state(client: int, body: int) -> ArmState:
     """Read joints, grasp-frame pose and link positions (forward kinematics from the current joints)."""
     js = p.getJointStates(body, list(ARM_JOINTS) + list(FINGER_JOINTS), physicsClientId=client)
     q = np.array([s[0] for s in js[:7]])
-    fingers = sum(s[0] for s in js[7:])
+    finger_q = (float(js[7][0]), float(js[8][0]))
     links = p.getLinkStates(body, list(LINK_POINTS), computeForwardKinematics=True, physicsClientId=client)
     link_pos = np.array([ls[4] for ls in links])
     ee = links[LINK_POINTS.index(EE_LINK)]
@@ -113,5 +146,6 @@ def read_arm_state(client: int, body: int) -> ArmState:
         ee_pos=np.array(ee[4]),
         ee_quat=np.array(ee[5]),
         link_positions=link_pos,
-        finger_width=float(fingers),
+        finger_width=finger_q[0] + finger_q[1],
+        finger_q=finger_q,
     )

@@ -162,6 +162,7 @@ class World:
             body = panda.load_panda(c, a.base, quat_from_yaw(a.yaw), full_visuals=gui)
             for f in panda.FINGER_JOINTS:
                 p.changeDynamics(body, f, lateralFriction=1.6, spinningFriction=0.01, physicsClientId=c)
+            panda.couple_fingers(c, body)
             self._add(a.name, body)
         self._q_target = {a: panda.HOME_Q.copy() for a in self.arm_names}
         self._finger_target = {a: panda.FINGER_OPEN for a in self.arm_names}
@@ -406,6 +407,10 @@ class Robots:
             physicsClientId=w.client,
         )
         return np.clip(np.array(sol[:7]), panda.JOINT_LOWER, panda.JOINT_UPPER)
+
+    def collisions(self) -> list[Contact]:
+        """Contact sensing for every arm: the contacts that count as collisions (see World.collisions)."""
+        return self._w.collisions()
 
     def contacts(self, arm: str) -> list[str]:
         """Contact sensing: "link N - what" for each colliding contact of this arm (see World.collisions)."""

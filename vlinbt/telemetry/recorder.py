@@ -13,7 +13,8 @@ fraction of a millisecond, so:
 - feedback messages that change without a status change are looked at every ``feedback_every`` ticks;
 - scalars, feedback lines and robot link transforms are queued and sent every ``flush_every`` ticks
   (all scalar series in one Arrow record batch, one ``send_columns`` per arm); trajectories too;
-- object poses, targets and camera poses are logged only when they move.
+- object poses are queued too and sent when they moved; targets and camera poses are logged only
+  when they move.
 
 ``Telemetry(enabled=False)`` creates no recording stream and every method returns at once.
 ``close()`` flushes and finishes the file; it is idempotent and also runs at interpreter exit, so a run
@@ -23,6 +24,7 @@ that raises or is interrupted still leaves a complete, readable ``.rrd``.
 from __future__ import annotations
 
 import atexit
+import operator
 import time
 import warnings
 import weakref
@@ -74,6 +76,7 @@ _LABEL_MAX = 48
 _TRAJECTORY_MAX_POINTS = 5000
 _MIN_STEP_M = 1e-3  # trajectory points closer than this to the previous one are dropped
 _STATUS_WORD = STATUS_NAMES
+_STATUS_OF = operator.attrgetter("status")
 _GRAPH_COLORS = rr.GraphNodes.descriptor_colors()
 _GRAPH_LABELS = rr.GraphNodes.descriptor_labels()
 _SCALARS = rr.Scalars.descriptor_scalars()
@@ -90,6 +93,10 @@ def default_rrd_path(scenario: str, seed: int, root: Path | str = "runs") -> Pat
 def _entity(root: str, name: str) -> str:
     """``root/<name>`` with each ``/``-separated part of ``name`` sanitised."""
     return root + "/" + "/".join(sanitise(part) for part in name.split("/") if part)
+
+
+def _floats(v) -> list[float]:
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
 
 
 def _level(level: str) -> str:
@@ -112,36 +119,28 @@ class _Series:
 
 
 class _Path:
-    """An end-effector path in a growing numpy buffer (no per-flush stacking of point lists)."""
+    """An end-effector path: points as Python tuples (a cheap append per sample), sent as an array."""
 
-    __slots__ = ("buf", "n")
+    __slots__ = ("pts", "last")
 
     def __init__(self) -> None:
-        self.buf = np.empty((256, 3), dtype=np.float32)
-        self.n = 0
+        self.pts: list[tuple[float, float, float]] = []
+        self.last: tuple[float, float, float] | None = None
 
     def add(self, point: Sequence[float]) -> bool:
         """Append a point unless it is within ``_MIN_STEP_M`` of the last; True when appended."""
-        x, y, z = (float(v) for v in point)
-        if self.n:
-            lx, ly, lz = self.buf[self.n - 1]
-            if (x - lx) ** 2 + (y - ly) ** 2 + (z - lz) ** 2 < _MIN_STEP_M**2:
-                return False
-        if self.n == len(self.buf):
-            if self.n >= _TRAJECTORY_MAX_POINTS:  # keep the newest half
-                keep = self.n // 2
-                self.buf[:keep] = self.buf[self.n - keep : self.n]
-                self.n = keep
-            else:
-                grown = np.empty((min(2 * len(self.buf), _TRAJECTORY_MAX_POINTS), 3), dtype=np.float32)
-                grown[: self.n] = self.buf[: self.n]
-                self.buf = grown
-        self.buf[self.n] = (x, y, z)
-        self.n += 1
+        x, y, z = point.tolist() if isinstance(point, np.ndarray) else (float(v) for v in point)
+        last = self.last
+        if last is not None and (x - last[0]) ** 2 + (y - last[1]) ** 2 + (z - last[2]) ** 2 < _MIN_STEP_M**2:
+            return False
+        self.last = (x, y, z)
+        self.pts.append(self.last)
+        if len(self.pts) > _TRAJECTORY_MAX_POINTS:  # keep the newest half
+            del self.pts[: len(self.pts) - _TRAJECTORY_MAX_POINTS // 2]
         return True
 
     def points(self) -> np.ndarray:
-        return self.buf[: self.n]
+        return np.asarray(self.pts, dtype=np.float32).reshape(-1, 3)
 
 
 class Telemetry:
@@ -154,8 +153,10 @@ class Telemetry:
         enabled: False makes every method a no-op and opens nothing.
         cameras: camera names to give their own panel in the default blueprint.
         flush_every: ticks between batched sends of scalars, robot transforms and trajectories; by default
-            15 (half a second at 30 Hz) with a live viewer, 150 for a file, where latency does not matter
-            and each send has a fixed cost of some hundred microseconds.
+            15 (half a second at 30 Hz) with a live viewer, 600 for a file, where latency does not matter
+            and each send has a fixed cost of some hundred microseconds (a tick costs tens of µs: at 150
+            the flushes were a third of telemetry's cost per tick). ``close`` sends what is queued, also
+            after an exception or Ctrl-C.
         feedback_every: ticks between checks for feedback messages that changed without a status change.
         graph_every: least ticks between two graph re-logs (colours, labels); the status lanes are exact
             per tick whatever this is, and a change is never dropped, only shown up to this late.
@@ -184,7 +185,7 @@ class Telemetry:
         if rrd_path is None and not spawn:
             raise ConfigError("Telemetry: give rrd_path=PATH or spawn=True (or enabled=False to log nothing)")
         if flush_every is None:
-            flush_every = 15 if spawn else 150
+            flush_every = 15 if spawn else 600
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
         self._flush_every = flush_every
@@ -234,6 +235,7 @@ class Telemetry:
         self._trajectories: dict[str, _Path] = {}
         self._dirty_trajectories: set[str] = set()
         self._last_logged: dict[str, Any] = {}
+        self._pose_queue: dict[str, list[tuple[int, float | None, tuple[str, ...], list[tuple]]]] = {}
         self._ticks_since_structure_check = 0
         atexit.register(_close_at_exit, weakref.ref(self))
 
@@ -362,7 +364,7 @@ class Telemetry:
             if tuple(map(id, tree.root.iterate())) != self._view.ids:
                 self._log_structure(tree)
         statuses = self._statuses
-        now = [node.status for node in self._view.nodes]
+        now = list(map(_STATUS_OF, self._view.nodes))
         changed = now != statuses  # one C-level list compare on the (usual) tick where nothing changed
         for i in range(len(now)) if changed else ():
             status = now[i]
@@ -439,15 +441,21 @@ class Telemetry:
         if self._closed:
             return
         for name, value in values.items():
-            series = self._series.get(name)
-            if series is None:
-                series = self._series[name] = _Series()
-                path = self._metric_path(name)
-                self._series_fields[name] = component_field(path, _SCALARS, pa.float64())
-                self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
-            series.ticks.append(self._tick)
-            series.sims.append(self._sim)
-            series.values.append(float(value))
+            self.scalar(name, value)
+
+    def scalar(self, name: str, value: float) -> None:
+        """Queue one named scalar for this tick (see ``scalars``)."""
+        if self._closed:
+            return
+        series = self._series.get(name)
+        if series is None:
+            series = self._series[name] = _Series()
+            path = self._metric_path(name)
+            self._series_fields[name] = component_field(path, _SCALARS, pa.float64())
+            self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
+        series.ticks.append(self._tick)
+        series.sims.append(self._sim)
+        series.values.append(float(value))
 
     @staticmethod
     def _metric_path(name: str) -> str:
@@ -455,8 +463,23 @@ class Telemetry:
 
     # ------------------------------------------------------------------------------------------- 3D
 
-    def robot(self, arm: str, client: int, body: int, urdf: Path | None = None) -> None:
-        """Draw a PyBullet robot: the first call logs its meshes, every call queues its link transforms."""
+    def robot(
+        self,
+        arm: str,
+        client: int,
+        body: int,
+        urdf: Path | None = None,
+        *,
+        joints: Sequence[float] | None = None,
+        base: tuple | None = None,
+    ) -> None:
+        """Draw a PyBullet robot: the first call logs its meshes, every call queues its joint values.
+
+        ``joints`` are the values of the body's moving joints in joint-index order (the Panda: its seven
+        arm joints, then the two fingers) and ``base`` PyBullet's (pos, quat) of its base; a caller that
+        has them (the executor, from the arm state it read this tick) saves the PyBullet reads. The
+        link transforms are computed from the URDF when the batch is sent.
+        """
         if self._closed:
             return
         model = self._robots.get(arm)
@@ -467,7 +490,7 @@ class Telemetry:
             from vlinbt.telemetry.robot_model import RobotModel
 
             model = self._robots[arm] = RobotModel.load(self._rec, sanitise(arm), client, body, WORLD, urdf)
-        model.sample(self._tick, self._sim)
+        model.sample(self._tick, self._sim, joints, base)
         if first:
             model.flush(self._rec)  # show the arm at once, not a flush period later
 
@@ -476,35 +499,77 @@ class Telemetry:
         estimates: Mapping[str, tuple],
         truth: Mapping[str, tuple] | None = None,
     ) -> None:
-        """Estimated object poses beside ground truth: ``name -> (pos, quat xyzw)``; logged when they move."""
+        """Estimated object poses beside ground truth: ``name -> (pos, quat xyzw)``.
+
+        Queued, and sent every ``flush_every`` ticks as one ``send_columns`` per entity; a sample is sent
+        only when a pose moved (0.1 mm, about 0.001 in a quaternion component) or the set of names
+        changed since the last one sent.
+        """
         if self._closed:
             return
-        self._poses(f"{WORLD}/objects/estimated", estimates, _ESTIMATE_COLOR, 0.03)
+        self._queue_poses(f"{WORLD}/objects/estimated", estimates)
         if truth is not None:
-            self._poses(f"{WORLD}/objects/truth", truth, _TRUTH_COLOR, 0.033)
+            self._queue_poses(f"{WORLD}/objects/truth", truth)
 
-    def _poses(self, entity: str, poses: Mapping[str, tuple], color: int, half: float) -> None:
-        names = sorted(poses)
-        # change test on rounded Python floats: cheaper than building arrays for a pose that did not move
-        key = tuple(
-            (n, *(round(float(v), 4) for v in poses[n][0]), *(round(float(v), 3) for v in poses[n][1]))
-            for n in names
-        )
-        if self._last_logged.get(entity) == key:
-            return
-        self._last_logged[entity] = key
-        pos = np.array([np.asarray(poses[n][0], dtype=float) for n in names]).reshape(-1, 3)
-        quat = np.array([np.asarray(poses[n][1], dtype=float) for n in names]).reshape(-1, 4)
-        self._stream().log(
-            entity,
-            rr.Boxes3D(
-                centers=pos,
-                quaternions=quat,
-                half_sizes=np.full((len(names), 3), half),
-                labels=names,
-                colors=[color] * len(names),
-            ),
-        )
+    def _queue_poses(self, entity: str, poses: Mapping[str, tuple]) -> None:
+        names = tuple(sorted(poses))
+        rows = []
+        for n in names:
+            pos, quat = poses[n]
+            rows.append((*_floats(pos), *_floats(quat)))
+        queue = self._pose_queue.get(entity)
+        if queue is None:
+            queue = self._pose_queue[entity] = []
+        queue.append((self._tick, self._sim, names, rows))
+
+    def _flush_poses(self, rec: rr.RecordingStream) -> None:
+        styles = {
+            f"{WORLD}/objects/estimated": (_ESTIMATE_COLOR, 0.03),
+            f"{WORLD}/objects/truth": (_TRUTH_COLOR, 0.033),
+        }
+        for entity, queue in self._pose_queue.items():
+            if not queue:
+                continue
+            color, half = styles[entity]
+            self._pose_queue[entity] = []
+            sent = self._last_logged.get(entity)  # (names, rounded poses) of the last sample sent
+            keep: list[tuple[int, float | None, tuple[str, ...], np.ndarray]] = []
+            start = 0
+            while start < len(queue):  # runs of samples with the same names, compared at once
+                names = queue[start][2]
+                end = start
+                while end < len(queue) and queue[end][2] == names:
+                    end += 1
+                run = queue[start:end]
+                arr = np.asarray([r[3] for r in run], dtype=float).reshape(len(run), len(names), 7)
+                key = np.concatenate([np.round(arr[..., :3], 4), np.round(arr[..., 3:], 3)], axis=2)
+                same = np.zeros(len(run), dtype=bool)
+                same[1:] = (key[1:] == key[:-1]).all(axis=(1, 2))
+                if sent is not None and sent[0] == names:
+                    same[0] = bool(np.array_equal(sent[1], key[0]))
+                for i in np.flatnonzero(~same):
+                    keep.append((run[i][0], run[i][1], names, arr[i]))
+                sent = (names, key[-1])
+                start = end
+            self._last_logged[entity] = sent
+            if not keep:
+                continue
+            lengths = [len(k[2]) for k in keep]
+            if sum(lengths) == 0:
+                continue
+            arr = np.concatenate([k[3] for k in keep])
+            labels = [n for k in keep for n in k[2]]
+            columns = rr.Boxes3D.columns(
+                centers=arr[:, :3],
+                quaternions=arr[:, 3:],
+                half_sizes=np.full((len(labels), 3), half),
+                labels=labels,
+                colors=np.full(len(labels), color, dtype=np.uint32),
+            ).partition(lengths)
+            indexes = [rr.TimeColumn("tick", sequence=[k[0] for k in keep])]
+            if all(k[1] is not None for k in keep):
+                indexes.append(rr.TimeColumn("sim_time", duration=[k[1] for k in keep]))
+            rec.send_columns(entity, indexes=indexes, columns=columns)
 
     def trajectory(self, arm: str, ee_pos: Sequence[float]) -> None:
         """Extend an arm's end-effector path (a line strip, sent every ``flush_every`` ticks)."""
@@ -521,14 +586,18 @@ class Telemetry:
         """An arm's current goal pose (a point, and axes when the orientation matters); logged on change."""
         if self._closed:
             return
-        arm = sanitise(arm)
         entity = f"{WORLD}/targets/{arm}"
-        p = np.asarray(pos, dtype=float).reshape(3)
-        q = np.asarray(quat, dtype=float).reshape(4) if quat is not None else np.array([0.0, 0.0, 0.0, 1.0])
-        key = (np.round(p, 4).tobytes(), np.round(q, 3).tobytes(), quat is None)
+        # change test on rounded Python floats: cheaper than arrays for a goal that did not move
+        pf = _floats(pos)
+        qf = _floats(quat) if quat is not None else [0.0, 0.0, 0.0, 1.0]
+        key = (*(round(v, 4) for v in pf), *(round(v, 3) for v in qf), quat is None)
         if self._last_logged.get(entity) == key:
             return
         self._last_logged[entity] = key
+        arm = sanitise(arm)
+        entity = f"{WORLD}/targets/{arm}"
+        p = np.asarray(pf, dtype=float).reshape(3)
+        q = np.asarray(qf, dtype=float).reshape(4)
         color = self._arm_color(arm)
         self._stream().log(
             entity,
@@ -621,6 +690,7 @@ class Telemetry:
             )
         for model in self._robots.values():
             model.flush(rec)
+        self._flush_poses(rec)
         for arm in sorted(self._dirty_trajectories):
             pts = self._trajectories[arm].points()
             rec.log(

@@ -1,12 +1,12 @@
-"""A PyBullet robot as Rerun draws it: the URDF's meshes once, then one transform per joint per tick.
+"""A PyBullet robot as Rerun draws it: the URDF's meshes once, then one transform per moved joint per sample.
 
 Rerun 0.41's URDF importer attaches every mesh to a named transform frame (one per URDF link) and
 describes the kinematic chain as ``parent_frame -> child_frame`` transforms. We load the model with
 ``rerun.urdf.UrdfTree`` so that
 
 - frames get a per-arm prefix (``left/panda_link3``): two Pandas do not share frame names;
-- the static joint transforms are left out: the per-tick transforms computed here from
-  ``getLinkStates`` are then the only definition of each frame, so the arm moves (no static/temporal
+- the static joint transforms are left out: the sampled transforms computed here from the joint values
+  and the URDF's joints are then the only definition of each frame, so the arm moves (no static/temporal
   ambiguity);
 - entity paths are re-rooted under ``world/robots/<arm>`` ourselves, because ``UrdfTree`` escapes a
   multi-segment ``entity_path_prefix`` into one segment.
@@ -57,27 +57,33 @@ def resolved_urdf(urdf_path: Path) -> Path:
 
 @dataclass
 class RobotModel:
-    """One PyBullet body drawn in Rerun: its frames, its pending per-tick transforms.
+    """One PyBullet body drawn in Rerun: its frames, its joints' URDF kinematics, its pending samples.
 
-    ``frames`` and ``parent_frames`` are the child/parent frame names of the transforms logged for
-    each link (index 0 is the base: ``tf#/world`` -> ``<arm>/<root link>``).
+    Row 0 is the base (``tf#/world`` -> ``<arm>/<root link>``), row ``j + 1`` PyBullet joint ``j``
+    (``<arm>/<parent link>`` -> ``<arm>/<child link>``). A sample keeps only the joint values; the
+    transforms are computed at ``flush`` from the URDF joints (origin, then the joint's motion about or
+    along its axis), all samples at once in numpy, so sampling costs a few microseconds a tick.
     """
 
     arm: str
     client: int
     body: int
     entity: str
-    link_indices: list[int]
-    parent_indices: list[int]
     frames: list[str]
     parent_frames: list[str]
+    moving_rows: np.ndarray  # rows of the non-fixed joints, joint-index order
+    prismatic: np.ndarray  # per row: True for a prismatic joint
+    origin_t: np.ndarray  # (rows, 3) joint origin translation in the parent link frame
+    origin_q: np.ndarray  # (rows, 4) joint origin rotation (xyzw)
+    origin_r: np.ndarray  # (rows, 3, 3) the same rotation as a matrix
+    axes: np.ndarray  # (rows, 3) joint axis in the joint frame
     base_from_com: tuple[tuple[float, ...], tuple[float, ...]]
-    last: np.ndarray | None = None
-    moving_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    pending_times: list[tuple[int, float | None, int]] = field(default_factory=list)
-    pending_rows: list[np.ndarray] = field(default_factory=list)
-    pending_translations: list[np.ndarray] = field(default_factory=list)
-    pending_quaternions: list[np.ndarray] = field(default_factory=list)
+    last_values: np.ndarray | None = None  # each joint's last sent value
+    last_base: tuple[float, ...] | None = None
+    sent_fixed: bool = False
+    pending_times: list[tuple[int, float | None]] = field(default_factory=list)
+    pending_values: list[np.ndarray] = field(default_factory=list)
+    pending_bases: list[tuple[float, ...]] = field(default_factory=list)
 
     @classmethod
     def load(
@@ -105,91 +111,162 @@ class RobotModel:
             if path.startswith("/__") or "/collision_geometries" in path:
                 continue  # recording properties are ours to send; collision meshes double the file
             rec.send_chunks(chunk.with_entity_path(entity + path))
+        urdf_joints = {j.name: j for j in tree.joints()}
         n = p.getNumJoints(body, physicsClientId=client)
-        links = list(range(n))
-        parents, frames, parent_frames = [], [prefix + root_link], ["tf#/" + world_entity.strip("/")]
-        names = {-1: prefix + root_link}
-        for j in links:
+        rows = n + 1
+        frames, parent_frames = [prefix + root_link], ["tf#/" + world_entity.strip("/")]
+        origin_t, origin_q = np.zeros((rows, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (rows, 1))
+        axes, prismatic, moving = np.zeros((rows, 3)), np.zeros(rows, dtype=bool), []
+        for j in range(n):
             ji = p.getJointInfo(body, j, physicsClientId=client)
-            names[j] = prefix + ji[12].decode()
-        moving = []
-        for j in links:
-            ji = p.getJointInfo(body, j, physicsClientId=client)
-            parents.append(ji[16])
-            frames.append(names[j])
-            parent_frames.append(names[ji[16]])
+            name = ji[1].decode()
+            uj = urdf_joints.get(name)
+            if uj is None:
+                raise ConfigError(f"telemetry.robot: joint {name!r} of {arm}'s body is not in {urdf}")
+            frames.append(prefix + uj.child_link)
+            parent_frames.append(prefix + uj.parent_link)
+            origin_t[j + 1] = uj.origin_xyz
+            origin_q[j + 1] = p.getQuaternionFromEuler(uj.origin_rpy)
+            axes[j + 1] = uj.axis
             if ji[2] != p.JOINT_FIXED:
-                moving.append(j + 1)  # row j + 1: row 0 is the base
+                if ji[2] not in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
+                    raise ConfigError(
+                        f"telemetry.robot: joint {name!r} of {arm} is neither revolute nor prismatic"
+                    )
+                moving.append(j + 1)
+                prismatic[j + 1] = ji[2] == p.JOINT_PRISMATIC
+        origin_r = np.array([np.reshape(p.getMatrixFromQuaternion(q), (3, 3)) for q in origin_q])
         dyn = p.getDynamicsInfo(body, -1, physicsClientId=client)
         # PyBullet reports the base's centre of mass; the URDF root frame is that times inv(inertial).
         base_from_com = p.invertTransform(dyn[3], dyn[4])
-        model = cls(arm, client, body, entity, links, parents, frames, parent_frames, base_from_com)
-        model.moving_rows = np.asarray(moving, dtype=np.int64)
-        return model
-
-    def sample(self, tick: int, sim_time: float | None) -> bool:
-        """Read the link frames now and queue the transforms of the joints that moved; False if none did."""
-        cid = self.client
-        base_pos, base_quat = p.getBasePositionAndOrientation(self.body, physicsClientId=cid)
-        states = p.getLinkStates(
-            self.body, self.link_indices, computeForwardKinematics=True, physicsClientId=cid
+        return cls(
+            arm,
+            client,
+            body,
+            entity,
+            frames,
+            parent_frames,
+            np.asarray(moving, dtype=np.int64),
+            prismatic,
+            origin_t,
+            origin_q,
+            origin_r,
+            axes,
+            base_from_com,
         )
-        # URDF link frames (entries 4, 5), not the inertial frames PyBullet reports first.
-        raw = np.array([base_pos + base_quat] + [s[4] + s[5] for s in states])
-        first = self.last is None
-        if not first:
-            # Against the last *sent* poses, so a slow drift is sent once it adds up.
-            diff = np.abs(raw - self.last)
-            if float(diff.max()) < 1e-7:
-                return False
-            base_moved = float(diff[0].max()) >= 1e-7
-        self.last = raw
-        world = [p.multiplyTransforms(base_pos, base_quat, *self.base_from_com)]
-        world += [(st[4], st[5]) for st in states]
-        rel = [world[0]]
-        for k, parent in enumerate(self.parent_indices, start=1):
-            # PyBullet's own transform maths: ~0.7 us a link, far cheaper than numpy on 12 rows.
-            inv_pos, inv_quat = p.invertTransform(*world[parent + 1])
-            rel.append(p.multiplyTransforms(inv_pos, inv_quat, *world[k]))
-        trans = np.array([r[0] for r in rel])
-        quats = np.array([r[1] for r in rel])
-        # Only the joints that moved get a row: fixed joints (and a still base) are sent once.
-        if first:
-            rows = np.arange(len(rel))
-        elif base_moved:
-            rows = np.concatenate([[0], self.moving_rows])
-        else:
-            rows = self.moving_rows  # fixed joints never change: they were sent with the first sample
-        self.pending_times.append((tick, sim_time, len(rows)))
-        self.pending_rows.append(rows)
-        self.pending_translations.append(trans[rows])
-        self.pending_quaternions.append(quats[rows])
-        return True
+
+    @property
+    def moving_joints(self) -> list[int]:
+        """PyBullet indices of the joints ``sample`` takes values for, in order."""
+        return [int(r) - 1 for r in self.moving_rows]
+
+    def sample(self, tick: int, sim_time: float | None, joints=None, base=None) -> None:
+        """Queue the robot's pose now: ``joints`` (the moving joints' values, ``moving_joints`` order)
+        and ``base`` (PyBullet's base (pos, quat)); each read from PyBullet when not given."""
+        if joints is None:
+            js = p.getJointStates(self.body, self.moving_joints, physicsClientId=self.client)
+            joints = [s[0] for s in js]
+        if base is None:
+            base = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        values = np.array(joints, dtype=float)
+        if values.shape != (len(self.moving_rows),):
+            raise ValueError(
+                f"telemetry.robot({self.arm!r}): {values.shape[0] if values.ndim else 0} joint values for "
+                f"{len(self.moving_rows)} moving joints"
+            )
+        self.pending_times.append((tick, sim_time))
+        self.pending_values.append(values)
+        self.pending_bases.append((*base[0], *base[1]))
+
+    def _base_transform(self, base: tuple[float, ...]) -> tuple[tuple, tuple]:
+        return p.multiplyTransforms(base[:3], base[3:], *self.base_from_com)
 
     def flush(self, rec: rr.RecordingStream) -> None:
-        """Send all queued rows in one ``send_columns`` call (one row per moved link per sample)."""
+        """Send all queued samples in one ``send_columns`` call: per sample, a row for each joint that
+        moved since the sample before (the fixed joints once, the base when it moved)."""
         if not self.pending_times:
             return
-        counts = [n for _, _, n in self.pending_times]
-        ticks = np.repeat([t for t, _, _ in self.pending_times], counts)
+        values = np.stack(self.pending_values)  # (S, moving)
+        # against the last *sent* value of each joint, so a slow drift is sent once it adds up
+        sent = self.last_values if self.last_values is not None else np.full(values.shape[1], np.inf)
+        step = np.abs(values - np.vstack([sent, values[:-1]]))
+        if not ((step > 0) & (step < 1e-7)).any():
+            # every step is either none or a sent one: the last sent value is the previous sample's
+            changed = step >= 1e-7
+            sent = np.where(changed.any(axis=0), values[-1], sent)
+        else:
+            changed = np.zeros(values.shape, dtype=bool)
+            for k, row in enumerate(values):
+                changed[k] = np.abs(row - sent) >= 1e-7
+                sent = np.where(changed[k], row, sent)
+        sample_idx, col = np.nonzero(changed)
+        rows = self.moving_rows[col]
+        vals = values[sample_idx, col]
+        trans = self.origin_t[rows].copy()
+        quat = self.origin_q[rows].copy()
+        rev = ~self.prismatic[rows]
+        half = 0.5 * vals[rev]
+        motion = np.concatenate([self.axes[rows][rev] * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1)
+        quat[rev] = _quat_multiply(self.origin_q[rows][rev], motion)
+        pri = self.prismatic[rows]
+        trans[pri] += np.einsum(
+            "nij,nj->ni", self.origin_r[rows][pri], self.axes[rows][pri] * vals[pri, None]
+        )
+        extra_idx, extra_rows, extra_t, extra_q = [], [], [], []
+        if not self.sent_fixed:
+            fixed = [r for r in range(len(self.frames)) if r and r not in set(self.moving_rows.tolist())]
+            extra_idx += [0] * len(fixed)
+            extra_rows += fixed
+            extra_t += [self.origin_t[r] for r in fixed]
+            extra_q += [self.origin_q[r] for r in fixed]
+            self.sent_fixed = True
+        for s, base in enumerate(self.pending_bases):
+            if base != self.last_base:
+                self.last_base = base
+                bt = self._base_transform(base)
+                extra_idx.append(s)
+                extra_rows.append(0)
+                extra_t.append(bt[0])
+                extra_q.append(bt[1])
+        if extra_rows:
+            sample_idx = np.concatenate([sample_idx, np.asarray(extra_idx, dtype=np.int64)])
+            rows = np.concatenate([rows, np.asarray(extra_rows, dtype=np.int64)])
+            trans = np.vstack([trans, np.asarray(extra_t, float).reshape(-1, 3)])
+            quat = np.vstack([quat, np.asarray(extra_q, float).reshape(-1, 4)])
+        order = np.argsort(sample_idx, kind="stable")
+        sample_idx, rows, trans, quat = sample_idx[order], rows[order], trans[order], quat[order]
+        self.last_values = sent
+        times = self.pending_times
+        self.pending_times, self.pending_values, self.pending_bases = [], [], []
+        if not len(rows):
+            return
+        ticks = np.asarray([t for t, _ in times], dtype=np.int64)[sample_idx]
         indexes = [rr.TimeColumn("tick", sequence=ticks)]
-        sims = [s for _, s, _ in self.pending_times]
+        sims = [s for _, s in times]
         if all(s is not None for s in sims):
-            indexes.append(
-                rr.TimeColumn("sim_time", duration=np.repeat(np.asarray(sims, dtype=float), counts))
-            )
-        rows = np.concatenate(self.pending_rows)
+            indexes.append(rr.TimeColumn("sim_time", duration=np.asarray(sims, dtype=float)[sample_idx]))
         columns = rr.Transform3D.columns(
-            translation=np.concatenate(self.pending_translations),
-            quaternion=np.concatenate(self.pending_quaternions),
+            translation=trans,
+            quaternion=quat,
             parent_frame=[self.parent_frames[i] for i in rows],
             child_frame=[self.frames[i] for i in rows],
         )
         rec.send_columns(f"{self.entity}/joints", indexes=indexes, columns=columns)
-        self.pending_times.clear()
-        self.pending_rows.clear()
-        self.pending_translations.clear()
-        self.pending_quaternions.clear()
+
+
+def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise Hamilton product of (n, 4) xyzw quaternions."""
+    ax, ay, az, aw = a.T
+    bx, by, bz, bw = b.T
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=1,
+    )
 
 
 def _default_urdf(robot_name: str) -> Path:
