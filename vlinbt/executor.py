@@ -9,6 +9,7 @@ SUCCESS ends the run; the scenario's goal, checked on ground truth, decides succ
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -24,7 +25,7 @@ from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.geometry import distance, quat_from_yaw, top_down_quat
+from vlinbt.geometry import distance, top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
@@ -572,7 +573,7 @@ class Executor:
                     a,
                     world.client,
                     world.bodies[a],
-                    joints=(*st.q, *st.finger_q),
+                    joints=st.q.tolist() + list(st.finger_q),
                     base=(st.base_pos, st.base_quat),
                 )
             self._log_objects(world, perception)
@@ -586,8 +587,9 @@ class Executor:
         for o in self.sc.world.objects:
             e = perception.pose(o.name)
             if e is not None:
-                est[o.name] = (np.asarray(e[0]), quat_from_yaw(e[1]))
-            truth[o.name] = gt.pose(o.name)
+                half = 0.5 * float(e[1])
+                est[o.name] = (e[0], (0.0, 0.0, math.sin(half), math.cos(half)))  # quat_from_yaw, as a tuple
+            truth[o.name] = gt.pose_tuple(o.name)
         self.telemetry.objects(est, truth)
         for node in self._running_reaches():
             if node.goal is not None:

@@ -455,6 +455,11 @@ class GroundTruth:
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         return self._w.pose(name)
 
+    def pose_tuple(self, name: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """``pose`` as PyBullet gives it, (position, quaternion xyzw) tuples: for per-tick recording."""
+        w = self._w
+        return p.getBasePositionAndOrientation(w.bodies[name], physicsClientId=w.client)
+
     def drawer_opening(self, drawer: str) -> float:
         w = self._w
         return float(

@@ -176,7 +176,11 @@ class RobotModel:
             )
         self.pending_times.append((tick, sim_time))
         self.pending_values.append(values)
-        self.pending_bases.append((*base[0], *base[1]))
+        pos, quat = base
+        self.pending_bases.append(
+            tuple(pos.tolist() if isinstance(pos, np.ndarray) else pos)
+            + tuple(quat.tolist() if isinstance(quat, np.ndarray) else quat)
+        )
 
     def _base_transform(self, base: tuple[float, ...]) -> tuple[tuple, tuple]:
         return p.multiplyTransforms(base[:3], base[3:], *self.base_from_com)

@@ -8,6 +8,7 @@ the path of a node does not depend on uuids and stays the same from run to run.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -31,8 +32,10 @@ X_GAP = 150.0
 Y_GAP = 110.0
 
 
+@functools.lru_cache(maxsize=4096)
 def sanitise(name: str) -> str:
-    """One entity-path segment from a behaviour name: unsafe runs become ``_``; never empty."""
+    """One entity-path segment from a behaviour name: unsafe runs become ``_``; never empty (cached: the
+    same few names are sanitised on every tick)."""
     cleaned = _UNSAFE.sub("_", name).strip("_")
     return cleaned or "_"
 
