@@ -52,6 +52,8 @@ class TimedRRT:
     """OMPL RRT-Connect behind the MotionPlanner interface, charging its planning time to the robot:
     ``take_planning_time()`` says how long the arms must wait for the plans made since the last call."""
 
+    closed_loop = False  # plans once per goal: Reach gives it the goal, not a moving carrot
+
     def __init__(self, n_arms: int):
         from vlinbt.policy.rrt import RRTConnectPlanner
 

@@ -199,3 +199,28 @@ def test_placing_on_the_desk_picks_a_free_spot_between_the_arms(office):
     assert 0.0 < pos[2] < 0.05  # just above the desk top
     for name in ("box",):  # clear of what is on the desk (the held remote does not count)
         assert np.hypot(*(pos[:2] - per.pose(name)[0][:2])) >= 0.14 - 1e-9
+
+
+def test_an_open_loop_planner_is_given_the_goal_not_the_carrot(office):
+    """A planner that plans once per goal would re-plan on every carrot move: it gets the goal itself."""
+    world, per, ctx, ticks = office
+
+    class OpenLoop:
+        closed_loop = False
+
+        def __init__(self):
+            self.targets = []
+
+        def reset(self, arm=None):
+            pass
+
+        def act(self, arms, targets):
+            self.targets.append(targets[1])
+            return [np.zeros(7) for _ in arms]
+
+    ctx.motion = OpenLoop()
+    s = world.robots.state("right")
+    goal = [float(s.ee_pos[0]), float(s.ee_pos[1]), float(s.ee_pos[2]) - 0.12, 0.0]
+    leaf = Reach("down", "right", TargetSpec("pose", goal), descend_lead=0.03, timeout_s=0.5)
+    _run(world, per, ctx, ticks, leaf, 0.3)
+    assert ctx.motion.targets and all(np.allclose(t[0], goal[:3]) for t in ctx.motion.targets)

@@ -80,7 +80,9 @@ class Reach(VlinbtBehaviour):
     the point over the goal at most ``descend_lead`` m below the hand, and no lower than the hand while
     the hand is more than ``2 * descend_align`` m off the goal horizontally (full descent within
     ``descend_align``, linear between). A held item then comes down onto its place instead of swinging
-    in on the policy's own path, which drags it across a box's rim or a pad's edge.
+    in on the policy's own path, which drags it across a box's rim or a pad's edge. Only a closed-loop
+    motion planner gets the carrot: one that plans a path once per goal (``closed_loop = False``: the
+    open-loop baselines) is given the goal itself, as it was before.
     """
 
     def __init__(
@@ -183,7 +185,8 @@ class Reach(VlinbtBehaviour):
                 "motion-timeout",
                 f"{arm}: {self.target.describe()} not reached in {timeout:.0f} s ({dp * 1000:.0f} mm off)",
             )
-        self._step_toward(self.goal if self.descend_lead is None else self._carrot(state.ee_pos, self.goal))
+        carrot = self.descend_lead is not None and getattr(ctx.motion, "closed_loop", True)
+        self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )

@@ -18,6 +18,8 @@ __all__ = ["IkServo", "Waypoints"]
 class IkServo:
     """Closed-loop resolved IK: one IK solve per arm per tick, seeded at the current joints."""
 
+    closed_loop = True
+
     def __init__(self, robots):
         self.robots = robots
 
@@ -38,6 +40,8 @@ class IkServo:
 class Waypoints:
     """Open-loop joint interpolation toward a goal planned once (re-planned only when the goal changes
     by more than ``replan_m``, at a cost in planning time that the caller measures)."""
+
+    closed_loop = False  # plans once per goal: Reach gives it the goal, not a moving carrot
 
     def __init__(self, robots, replan_m: float = 0.005):
         self.robots = robots
