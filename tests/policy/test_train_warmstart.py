@@ -1,0 +1,32 @@
+"""A new training run can start from an earlier actor / SAC state (init_actor, init_sac)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from vlinbt.errors import ConfigError
+from vlinbt.policy.model import SAC, NetConfig, SACConfig, save_actor
+from vlinbt.policy.train import TrainConfig, _warm_start
+
+
+def _same(a: dict, b: dict) -> bool:
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_init_actor_and_init_sac_load_the_given_weights(tmp_path):
+    torch.manual_seed(0)
+    src = SAC(NetConfig(), SACConfig())
+    torch.save({"sac": src.state_dict(), "updates": 7}, tmp_path / "last.pt")
+    other = SAC(NetConfig(), SACConfig())
+    save_actor(tmp_path / "actor.pt", other.actor)
+    dst = SAC(NetConfig(), SACConfig())
+    assert not _same(dst.critic.state_dict(), src.critic.state_dict())
+    _warm_start(dst, TrainConfig(init_sac=str(tmp_path / "last.pt"), init_actor=str(tmp_path / "actor.pt")))
+    assert _same(dst.critic.state_dict(), src.critic.state_dict())
+    assert _same(dst.actor.state_dict(), other.actor.state_dict())  # init_actor is applied last
+
+
+def test_missing_init_sac_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError, match="init_sac"):
+        _warm_start(SAC(NetConfig(), SACConfig()), TrainConfig(init_sac=str(tmp_path / "nope.pt")))
