@@ -38,6 +38,22 @@ def densify(pts: np.ndarray, limit: float = MAX_DELTA_Q) -> np.ndarray:
     return np.array(dense)
 
 
+def _joint_space_setup(n_arms: int):
+    """OMPL's joint space of ``n_arms`` Pandas (7 joints each, within the joint limits) and a SimpleSetup."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    dim = 7 * n_arms
+    space = ob.RealVectorStateSpace(dim)
+    bounds = ob.RealVectorBounds(dim)
+    for j in range(n_arms):
+        for k in range(7):
+            bounds.setLow(7 * j + k, float(JOINT_LOWER[k]))
+            bounds.setHigh(7 * j + k, float(JOINT_UPPER[k]))
+    space.setBounds(bounds)
+    return space, og.SimpleSetup(space)
+
+
 def plan_joint_path(
     world: CollisionWorld,
     copy: int,
@@ -53,21 +69,13 @@ def plan_joint_path(
     by OMPL), or None when no exact solution is found in ``time_limit`` s. The copy's joints are restored
     to ``start`` afterwards.
     """
-    from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
     ou.setLogLevel(ou.LOG_WARN)
     n = start.shape[0]
     dim = 7 * n
-    space = ob.RealVectorStateSpace(dim)
-    bounds = ob.RealVectorBounds(dim)
-    for j in range(n):
-        for k in range(7):
-            bounds.setLow(7 * j + k, float(JOINT_LOWER[k]))
-            bounds.setHigh(7 * j + k, float(JOINT_UPPER[k]))
-    space.setBounds(bounds)
-    ss = og.SimpleSetup(space)
+    space, ss = _joint_space_setup(n)
 
     def to_q(s) -> np.ndarray:
         return np.array([s[i] for i in range(dim)]).reshape(n, 7)
@@ -175,7 +183,6 @@ class RRTConnectPlanner:
         """Plan joint paths for the arms that have a target, jointly; the others are static obstacles.
 
         Each planned arm's path replaces its previous one (None when planning failed)."""
-        from ompl import base as ob
         from ompl import geometric as og
 
         t0 = time.perf_counter()
@@ -195,15 +202,7 @@ class RRTConnectPlanner:
             goal[a] = g
         solved = None
         if ok:
-            dim = 7 * len(moving)
-            space = ob.RealVectorStateSpace(dim)
-            bounds = ob.RealVectorBounds(dim)
-            for j in range(len(moving)):
-                for k in range(7):
-                    bounds.setLow(7 * j + k, float(JOINT_LOWER[k]))
-                    bounds.setHigh(7 * j + k, float(JOINT_UPPER[k]))
-            space.setBounds(bounds)
-            ss = og.SimpleSetup(space)
+            space, ss = _joint_space_setup(len(moving))
 
             def to_q(s) -> np.ndarray:
                 q = start.copy()
