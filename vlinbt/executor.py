@@ -9,7 +9,6 @@ SUCCESS ends the run; the scenario's goal, checked on ground truth, decides succ
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -25,7 +24,7 @@ from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.geometry import distance, top_down_quat
+from vlinbt.geometry import distance, quat_from_yaw, top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
@@ -589,8 +588,7 @@ class Executor:
         for o in self.sc.world.objects:
             e = perception.pose(o.name)
             if e is not None:
-                half = 0.5 * float(e[1])
-                est[o.name] = (e[0], (0.0, 0.0, math.sin(half), math.cos(half)))  # quat_from_yaw, as a tuple
+                est[o.name] = (e[0], quat_from_yaw(e[1]))
             truth[o.name] = gt.pose_tuple(o.name)
         self.telemetry.objects(est, truth)
         for node in self._running_reaches():
@@ -606,8 +604,6 @@ class Executor:
         if getattr(self, "_reaches_key", None) != key:
             self._reaches_key = key
             self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
-        if len(self._reaches) == 1:  # the common case, without a list comprehension
-            return self._reaches if self._reaches[0].status == Status.RUNNING else []
         return [n for n in self._reaches if n.status == Status.RUNNING]
 
     @staticmethod

@@ -39,6 +39,7 @@ import pyarrow as pa
 import rerun as rr
 
 from vlinbt.errors import ConfigError
+from vlinbt.geometry import floats
 from vlinbt.telemetry.arrow_rows import component_field, send_rows
 from vlinbt.telemetry.blueprint import (
     DOCUMENTS,
@@ -95,10 +96,6 @@ def _entity(root: str, name: str) -> str:
     return root + "/" + "/".join(sanitise(part) for part in name.split("/") if part)
 
 
-def _floats(v) -> list[float]:
-    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
-
-
 def _level(level: str) -> str:
     up = level.upper()
     up = _LEVEL_ALIASES.get(up, up)
@@ -129,7 +126,7 @@ class _Path:
 
     def add(self, point: Sequence[float]) -> bool:
         """Append a point unless it is within ``_MIN_STEP_M`` of the last; True when appended."""
-        x, y, z = point.tolist() if isinstance(point, np.ndarray) else (float(v) for v in point)
+        x, y, z = floats(point)
         last = self.last
         if last is not None and (x - last[0]) ** 2 + (y - last[1]) ** 2 + (z - last[2]) ** 2 < _MIN_STEP_M**2:
             return False
@@ -516,7 +513,7 @@ class Telemetry:
         rows = []
         for n in names:
             pos, quat = poses[n]
-            rows.append((*_floats(pos), *_floats(quat)))
+            rows.append((*floats(pos), *floats(quat)))
         queue = self._pose_queue.get(entity)
         if queue is None:
             queue = self._pose_queue[entity] = []
@@ -588,8 +585,8 @@ class Telemetry:
             return
         entity = f"{WORLD}/targets/{arm}"
         # change test on rounded Python floats: cheaper than arrays for a goal that did not move
-        pf = _floats(pos)
-        qf = _floats(quat) if quat is not None else [0.0, 0.0, 0.0, 1.0]
+        pf = floats(pos)
+        qf = floats(quat) if quat is not None else [0.0, 0.0, 0.0, 1.0]
         key = (*(round(v, 4) for v in pf), *(round(v, 3) for v in qf), quat is None)
         if self._last_logged.get(entity) == key:
             return
