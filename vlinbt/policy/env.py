@@ -22,7 +22,7 @@ import numpy as np
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
-from vlinbt.policy.features import HISTORY, OBS_SHAPE, arm_frames
+from vlinbt.policy.features import HISTORY, OBS_SHAPE, GoalTracker, arm_frames
 from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
@@ -75,6 +75,7 @@ class VecReach:
         self.ee_pos = np.zeros((e, n, 3))
         self.ee_rot = np.tile(np.eye(3), (e, n, 1, 1))
         self.links = np.zeros((e, n, 9, 3))
+        self.goals = GoalTracker(e * n)
 
     def close(self) -> None:
         self.world.close()
@@ -90,6 +91,7 @@ class VecReach:
         self.t_pos[i] = tasks.target_pos[k]
         self.t_rot[i] = kin.quat_to_matrix_batch(tasks.target_quat[k])
         self.steps[i] = 0
+        self.goals.reset(np.arange(i * self.n_arms, (i + 1) * self.n_arms))
         self._kinematics(np.array([i]))
         f = self._frames(np.array([i]))
         self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
@@ -118,6 +120,10 @@ class VecReach:
                 [[b for b in range(n) if b != a][0] if n == 2 else (a + 1) % n for a in range(n)]
             )
             other = self.links[idx][:, order].reshape(-1, 9, 3)
+        rows = (idx[:, None] * n + np.arange(n)[None]).ravel()
+        q = self.q[idx].reshape(-1, 7)
+        p_t, r_t = self._targets_in_base(idx)
+        goal = self.goals.update(rows, q, p_t, r_t)
         f = arm_frames(
             self.base_pos[idx].reshape(-1, 3),
             self.base_rot[idx].reshape(-1, 3, 3),
@@ -128,14 +134,18 @@ class VecReach:
             self.t_pos[idx].reshape(-1, 3),
             self.t_rot[idx].reshape(-1, 3, 3),
             other,
+            (goal, self.goals.ok[rows]),
         )
         return f.reshape(e, n, -1)
 
+    def _targets_in_base(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rt = self.base_rot[idx].reshape(-1, 3, 3).transpose(0, 2, 1)
+        p = (rt @ (self.t_pos[idx] - self.base_pos[idx]).reshape(-1, 3, 1))[..., 0]
+        return p, rt @ self.t_rot[idx].reshape(-1, 3, 3)
+
     def targets_in_base(self) -> tuple[np.ndarray, np.ndarray]:
         """Targets in each arm's base frame, rows flattened over (env, arm): (E*n, 3), (E*n, 3, 3)."""
-        rt = self.base_rot.reshape(-1, 3, 3).transpose(0, 2, 1)
-        p = (rt @ (self.t_pos - self.base_pos).reshape(-1, 3, 1))[..., 0]
-        return p, rt @ self.t_rot.reshape(-1, 3, 3)
+        return self._targets_in_base(np.arange(self.n_envs))
 
     def obs(self) -> np.ndarray:
         """Observations (n_envs, n_arms, HISTORY, FRAME_DIM): oldest frame first."""

@@ -19,9 +19,20 @@ DLS step dir, fine          14    damped-least-squares joint step J^+ e: directi
 proximity                   9    closest own-to-other link pair (distance, vector), lowest link height
                                   above the desk, closest hand-to-upper-arm pair (distance, vector):
                                   the three ways an arm collides, made explicit
+IK goal step, far, flag    15    the joints of an IK solution for the target that ``GoalTracker`` keeps
+                                  per arm (seeded at the arm's joints, refined as the target moves):
+                                  the straight joint step toward it (largest joint = 1), clip((goal -
+                                  q) / 0.5, +-1), and 1 when the solve converged
+clearance ahead             9    along that straight joint line, 3 and 10 steps ahead and at the goal
+                                  (numpy FK): lowest link height above the desk, nearest distance to
+                                  the other arm's links (as they are now), nearest hand-to-upper-arm
+                                  distance — where the straight line would collide, before it does
 =========================  ====  =====================================================================
 
 The policy sees two frames (current and previous), so ``OBS_SHAPE = (2, FRAME_DIM)`` per arm.
+
+Blocks are only ever appended, so an actor trained on a shorter frame (``V1_FRAME_DIM``, before the IK
+goal block) reads the first ``frame_dim`` columns of the current layout and computes what it did.
 """
 
 from __future__ import annotations
@@ -29,18 +40,157 @@ from __future__ import annotations
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER
+from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
-__all__ = ["FRAME_DIM", "HISTORY", "OBS_SHAPE", "arm_frames", "pose_errors"]
+__all__ = [
+    "FRAME_DIM",
+    "V1_FRAME_DIM",
+    "FRAME_DIMS",
+    "HISTORY",
+    "OBS_SHAPE",
+    "GOAL_DIM",
+    "GoalTracker",
+    "arm_frames",
+    "pose_errors",
+]
 
 HISTORY = 2
-FRAME_DIM = 4 + 7 + 9 + 9 + 6 + 6 + 27 + 27 + 28 + 14 + 9
+V1_FRAME_DIM = 4 + 7 + 9 + 9 + 6 + 6 + 27 + 27 + 28 + 14 + 9
+GOAL_DIM = 15 + 9
+_LOOKAHEAD = (3, 10)  # steps of MAX_DELTA_Q along the straight joint line (then the goal itself)
+FRAME_DIM = V1_FRAME_DIM + GOAL_DIM
+FRAME_DIMS = (V1_FRAME_DIM, FRAME_DIM)
+"""Frame widths a checkpoint may have been trained on (each a prefix of the current layout)."""
+_EXACT_POS, _EXACT_ROT = 2e-4, 2e-3  # a goal this close to its target is not refined again
+_GOAL_FAR = 0.5  # rad: joint distance that saturates the coarse goal block
 _HAND_POINTS = [6, 7, 8]  # LINK_POINTS indices of the flange, hand and grasp frame
 _UPPER_POINTS = [0, 1, 2]  # shoulder, upper arm, elbow
 _DLS_DAMPING = 0.05
 OBS_SHAPE = (HISTORY, FRAME_DIM)
 _MID = (JOINT_UPPER + JOINT_LOWER) / 2
 _HALF = (JOINT_UPPER - JOINT_LOWER) / 2
+
+
+class GoalTracker:
+    """One IK goal (7 joints) per row, kept across control steps; what the IK goal block shows.
+
+    A row without a goal (new episode, ``reset``, a target that jumped) is solved from its current
+    joints — the nearby branch — with random restarts when that does not converge (the converged
+    solution nearest the joints wins). A row with a goal refines it for a few iterations toward the
+    (possibly moving) target and is re-solved from scratch only when the refinement stops converging.
+    Everything is in each row's base frame, batched; the env and ``ReachPolicy`` use this same class.
+    """
+
+    def __init__(
+        self,
+        rows: int,
+        *,
+        refine_iters: int = 3,
+        solve_iters: int = 30,
+        restarts: int = 8,
+        pos_tol: float = 2e-3,
+        rot_tol: float = 2e-2,
+        seed: int = 0,
+    ) -> None:
+        self.refine_iters, self.solve_iters, self.restarts = refine_iters, solve_iters, restarts
+        self.pos_tol, self.rot_tol = pos_tol, rot_tol
+        self.goal = np.zeros((rows, 7))
+        self.has = np.zeros(rows, dtype=bool)
+        self.ok = np.zeros(rows, dtype=bool)
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, rows: np.ndarray | slice | int | None = None) -> None:
+        """Forget the goals of some rows (None: all)."""
+        self.has[slice(None) if rows is None else rows] = False
+
+    def update(self, rows: np.ndarray, q: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> np.ndarray:
+        """Goals (len(rows), 7) of ``rows`` for joints q (len(rows), 7) and base-frame targets."""
+        rows = np.asarray(rows)
+        goal = self.goal[rows].copy()
+        ok = np.zeros(len(rows), dtype=bool)
+        old = self.has[rows]
+        if old.any():
+            i = np.flatnonzero(old)
+            p, r = kin.fk(goal[i])
+            ep, er = kin.pose_error(p, r, p_t[i], r_t[i])
+            exact = (np.linalg.norm(ep, axis=1) < _EXACT_POS) & (np.linalg.norm(er, axis=1) < _EXACT_ROT)
+            ok[i[exact]] = True  # a still target: the goal needs no work
+            i = i[~exact]
+            if len(i):
+                g, ep, er = kin.solve_ik(p_t[i], r_t[i], goal[i], iters=self.refine_iters, null_gain=0.0)
+                goal[i], ok[i] = g, (ep < self.pos_tol) & (er < self.rot_tol)
+        new = ~ok
+        if new.any():
+            i = np.flatnonzero(new)
+            goal[i], ok[i] = self._solve(q[i], p_t[i], r_t[i])
+        self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
+        return goal
+
+    def _solve(self, q, p_t, r_t) -> tuple[np.ndarray, np.ndarray]:
+        k, n = self.restarts + 1, q.shape[0]
+        seeds = np.concatenate([q[None], self.rng.uniform(JOINT_LOWER, JOINT_UPPER, (k - 1, n, 7))])
+        qs, ep, er = kin.solve_ik(
+            np.tile(p_t, (k, 1)),
+            np.tile(r_t, (k, 1, 1)),
+            seeds.reshape(-1, 7),
+            iters=self.solve_iters,
+            null_gain=0.0,
+        )
+        qs = qs.reshape(k, n, 7)
+        conv = ((ep < self.pos_tol) & (er < self.rot_tol)).reshape(k, n)
+        # The first seed (the current joints) wins when it converges; else the nearest converged one;
+        # else the first seed's best effort.
+        cost = np.abs(qs - q[None]).sum(axis=2) + np.where(conv, 0.0, 1e6)
+        cost[0] = np.where(conv[0], -1.0, cost[0])
+        best = np.argmin(cost, axis=0)
+        none = ~conv.any(axis=0)
+        best[none] = 0
+        return qs[best, np.arange(n)], conv[best, np.arange(n)]
+
+
+def _clearances(
+    links_b: np.ndarray, world_z: np.ndarray, height: np.ndarray, other_b: np.ndarray | None
+) -> np.ndarray:
+    """(B, 3): lowest link height above the desk, nearest other-arm distance (1 when none, capped at
+    1 m), nearest hand-to-upper-arm distance; links_b (B, 9, 3) in the base frame."""
+    b = links_b.shape[0]
+    low = (links_b[:, 1:] @ world_z[:, :, None])[..., 0].min(axis=1) + height[:, 0]
+    if other_b is None:
+        near = np.ones(b)
+    else:
+        d = np.linalg.norm(other_b[:, None] - links_b[:, :, None], axis=-1).reshape(b, -1)
+        near = np.where(np.isnan(d).all(axis=1), 1.0, np.nanmin(np.nan_to_num(d, nan=1.0), axis=1))
+    sd = links_b[:, _UPPER_POINTS][:, None] - links_b[:, _HAND_POINTS][:, :, None]
+    selfd = np.linalg.norm(sd, axis=-1).reshape(b, -1).min(axis=1)
+    return np.stack([low, np.minimum(near, 1.0), selfd], axis=1)
+
+
+def _goal_block(
+    q: np.ndarray,
+    goal: tuple[np.ndarray, np.ndarray],
+    world_z: np.ndarray,
+    height: np.ndarray,
+    other_b: np.ndarray | None,
+) -> np.ndarray:
+    """The IK goal block and the clearance lookahead along the straight joint line to the goal."""
+    b = q.shape[0]
+    g, ok = goal
+    d = g - q
+    big = np.abs(d).max(axis=1, keepdims=True)
+    step = d / np.maximum(big, MAX_DELTA_Q)
+    qs = [q + d * np.minimum(1.0, k * MAX_DELTA_Q / np.maximum(big, 1e-9)) for k in _LOOKAHEAD] + [g]
+    _, _, links = kin.fk_links(np.concatenate(qs))  # base frame
+    m = len(qs)
+    clear = _clearances(
+        links,
+        np.tile(world_z, (m, 1)),
+        np.tile(height, (m, 1)),
+        None if other_b is None else np.tile(other_b, (m, 1, 1)),
+    ).reshape(m, b, 3)
+    return np.concatenate(
+        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float)] + [clear[k] for k in range(m)],
+        axis=1,
+    )
 
 
 def _to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -68,12 +218,14 @@ def arm_frames(
     t_pos: np.ndarray,
     t_rot: np.ndarray,
     other_links: np.ndarray | None,
+    goal: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """One observation frame per row (B, FRAME_DIM); every pose input is world-frame.
 
     Shapes: base_pos (B, 3), base_rot (B, 3, 3), q (B, 7), ee_pos (B, 3), ee_rot (B, 3, 3),
     links (B, 9, 3), t_pos (B, 3), t_rot (B, 3, 3), other_links (B, 9, 3) or None (arm alone; rows of
-    NaN also count as absent).
+    NaN also count as absent), goal = (joints (B, 7), converged (B,)) from a ``GoalTracker``, or None
+    (the block is zeros: for actors trained on the V1 frame, which do not read it).
     """
     b = q.shape[0]
     rt = base_rot.transpose(0, 2, 1)
@@ -99,10 +251,12 @@ def arm_frames(
         other[absent] = 0.0
         flag = (~absent).astype(float)[:, None]
     # Proximity blocks (base frame vectors, world heights).
+    ob_or_none = None
     if other_links is None:
         near_d, near_v = np.ones((b, 1)), np.zeros((b, 3))
     else:
         ob = other.reshape(b, 9, 3)
+        ob_or_none = np.where(flag[:, :, None] > 0, ob, np.nan)
         diff = ob[:, None, :, :] - links_b[:, :, None, :]  # (B, 9 own, 9 other, 3)
         dist = np.linalg.norm(diff, axis=-1).reshape(b, -1)
         k = np.argmin(dist, axis=1)
@@ -138,6 +292,7 @@ def arm_frames(
             low,
             self_d,
             self_v,
+            np.zeros((b, GOAL_DIM)) if goal is None else _goal_block(q, goal, world_z, height, ob_or_none),
         ],
         axis=1,
     )

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.features import arm_frames
+from vlinbt.policy.features import OBS_SHAPE, V1_FRAME_DIM, GoalTracker, arm_frames
 from vlinbt.policy.model import Actor, load_actor
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -37,6 +37,7 @@ DEFAULT_CHECKPOINT = Path(__file__).parent / "checkpoints" / "reach_actor.pt"
 _SHOULDER_HEIGHT = 0.333  # panda_joint1 origin z in panda.urdf
 _RETARGET_POS = 0.05
 _RETARGET_ROT = 0.5
+_MAX_ARMS = 8  # arm indices a ReachPolicy keeps IK goals for
 
 Target = tuple[np.ndarray, np.ndarray] | None
 
@@ -94,13 +95,14 @@ class NumpyActor:
         self.layers = [(sd[f"body.{i}.weight"].T.copy(), sd[f"body.{i}.bias"]) for i in (0, 2, 4)]
         self.hidden = self.w_hh.shape[0]
         self.act_dim = actor.cfg.act_dim
+        self.frame_dim = actor.cfg.frame_dim
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
         b, t, _ = obs.shape
         h = np.zeros((b, self.hidden), np.float32)
         c = np.zeros((b, self.hidden), np.float32)
-        xs = obs @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
+        xs = obs[..., : self.frame_dim] @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
         for k in range(t):
             g = xs[:, k] + h @ self.w_hh
             i, f, gg, o = np.split(g, 4, axis=1)
@@ -128,6 +130,8 @@ class ReachPolicy:
         self.meta = meta or {}
         self._prev: dict[int, np.ndarray] = {}
         self._last_target: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
+        self.goals = GoalTracker(_MAX_ARMS) if actor.cfg.frame_dim > V1_FRAME_DIM else None
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> ReachPolicy:
@@ -145,6 +149,8 @@ class ReachPolicy:
         else:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
+        if self.goals is not None:
+            self.goals.reset(arm)
 
     def _retargeted(self, i: int, pos: np.ndarray, rot: np.ndarray) -> bool:
         last = self._last_target.get(i)
@@ -156,11 +162,22 @@ class ReachPolicy:
 
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
-        n = len(arms)
-        out = [np.zeros(7) for _ in range(n)]
-        live = [i for i in range(n) if targets[i] is not None]
+        out = [np.zeros(7) for _ in range(len(arms))]
+        live, obs = self.observe(arms, targets)
         if not live:
             return out
+        a = self.fast.mean_action(obs).astype(float) * MAX_DELTA_Q
+        a = np.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
+        for j, i in enumerate(live):
+            out[i] = a[j]
+        return out
+
+    def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
+        """The arms with a target and their observations (k, 2, FRAME_DIM), advancing the history."""
+        n = len(arms)
+        live = [i for i in range(n) if targets[i] is not None]
+        if not live:
+            return live, np.zeros((0,) + OBS_SHAPE, np.float32)
         k = len(live)
         base_rot = kin.quat_to_matrix_batch(np.stack([arms[i].base_quat for i in live]))
         base_pos = np.stack([base_link_origin(arms[i]) for i in live])
@@ -181,19 +198,23 @@ class ReachPolicy:
                 ]
                 others.append(arms[int(np.argmin(d))].link_positions)
             other = np.stack(others)
-        cur = arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other)
+        fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
+        goal = None
+        if self.goals is not None:
+            rows = np.array(live)
+            self.goals.reset(rows[np.array(fresh)])
+            t_b = ((t_pos - base_pos)[:, None] @ base_rot)[:, 0]
+            g = self.goals.update(rows, q, t_b, base_rot.transpose(0, 2, 1) @ t_rot)
+            goal = (g, self.goals.ok[rows])
+        cur = arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal)
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):
-            if i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]):
+            if fresh[j]:
                 self._prev[i] = cur[j]
                 self._last_target[i] = (t_pos[j].copy(), t_rot[j].copy())
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
-        a = self.fast.mean_action(obs).astype(float) * MAX_DELTA_Q
-        a = np.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
-        for j, i in enumerate(live):
-            out[i] = a[j]
-        return out
+        return live, obs
 
 
 def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:

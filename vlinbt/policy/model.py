@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from vlinbt.errors import CheckpointError
-from vlinbt.policy.features import FRAME_DIM, HISTORY
+from vlinbt.policy.features import FRAME_DIM, FRAME_DIMS, HISTORY
 
 __all__ = [
     "NetConfig",
@@ -64,14 +64,19 @@ class SACConfig:
 
 
 class Encoder(nn.Module):
-    """LSTM over an arm's frame history -> embedding (B, embed)."""
+    """LSTM over an arm's frame history -> embedding (B, embed).
+
+    It reads the first ``frame_dim`` columns of each frame: a network trained before blocks were
+    appended to the layout (``FRAME_DIMS``) takes current observations unchanged.
+    """
 
     def __init__(self, cfg: NetConfig) -> None:
         super().__init__()
+        self.frame_dim = cfg.frame_dim
         self.lstm = nn.LSTM(cfg.frame_dim, cfg.embed, batch_first=True)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        out, _ = self.lstm(obs)
+        out, _ = self.lstm(obs[..., : self.frame_dim])
         return out[:, -1]
 
 
@@ -242,10 +247,10 @@ def load_actor(path: str | Path) -> tuple[Actor, dict]:
         net = NetConfig(**blob["net"])
     except TypeError as exc:
         raise CheckpointError(f"{path}: bad 'net' config ({exc})") from None
-    if net.frame_dim != FRAME_DIM or net.history != HISTORY:
+    if net.frame_dim not in FRAME_DIMS or net.history != HISTORY:
         raise CheckpointError(
             f"{path}: observation shape ({net.history}, {net.frame_dim}) does not match this code's "
-            f"({HISTORY}, {FRAME_DIM}); retrain or use a matching checkpoint"
+            f"({HISTORY}, one of {FRAME_DIMS}, current {FRAME_DIM}); retrain or use a matching checkpoint"
         )
     actor = Actor(net)
     try:

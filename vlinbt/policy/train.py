@@ -34,7 +34,7 @@ from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
 from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.features import FRAME_DIM, HISTORY
-from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor
+from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs
 from vlinbt.sim.panda import MAX_DELTA_Q
 
 __all__ = ["TrainConfig", "load_config", "train", "ship", "main"]
@@ -281,7 +281,10 @@ def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
         from vlinbt.policy.model import load_actor
 
         actor, meta = load_actor(cfg.init_actor)
-        sac.actor.load_state_dict(actor.state_dict())
+        sd = actor.state_dict()
+        if widen_inputs(sd, sac.net.frame_dim):  # trained on a shorter frame: new blocks start at zero
+            print(f"warm start: actor inputs widened {actor.cfg.frame_dim} -> {sac.net.frame_dim}")
+        sac.actor.load_state_dict(sd)
         sac.actor_opt = torch.optim.Adam(sac.actor.parameters(), lr=cfg.sac.actor_lr)
         print(f"warm start: actor from {cfg.init_actor} ({meta.get('updates')} updates)", flush=True)
 

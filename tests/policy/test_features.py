@@ -1,0 +1,128 @@
+"""The IK goal block of the observation: GoalTracker, the clearance lookahead, train/deploy agreement."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlinbt.policy import kinematics as kin
+from vlinbt.policy.env import VecReach
+from vlinbt.policy.evaluate import split_tasks
+from vlinbt.policy.expert import scale_step
+from vlinbt.policy.features import FRAME_DIM, GOAL_DIM, V1_FRAME_DIM, GoalTracker, arm_frames
+from vlinbt.policy.inference import DEFAULT_CHECKPOINT, ReachPolicy, arm_state_from_arrays
+from vlinbt.policy.model import Actor, NetConfig, load_actor
+from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
+
+
+def _targets(rng, n):
+    q = rng.uniform(JOINT_LOWER * 0.8, JOINT_UPPER * 0.8, (n, 7))
+    p, r = kin.fk(q)
+    return q, p, r
+
+
+def test_tracker_goals_reach_their_targets_and_stay_on_the_nearby_branch():
+    rng = np.random.default_rng(0)
+    q_t, p, r = _targets(rng, 40)
+    q0 = np.clip(q_t + rng.uniform(-0.2, 0.2, q_t.shape), JOINT_LOWER, JOINT_UPPER)
+    tr = GoalTracker(40)
+    goal = tr.update(np.arange(40), q0, p, r)
+    gp, gr = kin.fk(goal)
+    ep, er = kin.pose_error(gp, gr, p, r)
+    assert tr.ok.mean() >= 0.95
+    assert np.linalg.norm(ep, axis=1)[tr.ok].max() < 2e-3
+    # Seeded 0.2 rad from a solution, the solve lands on that branch, not on a far-away one.
+    assert np.median(np.abs(goal - q_t).max(axis=1)[tr.ok]) < 0.1
+
+
+def test_tracker_follows_a_moving_target_without_jumping_branches():
+    rng = np.random.default_rng(1)
+    q_t, p, r = _targets(rng, 20)
+    tr = GoalTracker(20)
+    rows = np.arange(20)
+    g = tr.update(rows, q_t, p, r).copy()
+    assert tr.ok.all()
+    jumps = []
+    for _ in range(10):  # the object drifts 1 cm per step
+        p = p + np.array([0.01, 0.0, 0.0])
+        prev, g = g, tr.update(rows, q_t, p, r).copy()
+        jumps.append(np.abs(g - prev).max(axis=1))
+    gp, _ = kin.fk(g)
+    conv = tr.ok
+    assert conv.mean() >= 0.9
+    assert np.linalg.norm(gp - p, axis=1)[conv].max() < 2e-3
+    # Refined step by step (a 1 cm move is a small joint change), not re-solved onto other branches.
+    assert np.median(np.concatenate(jumps)) < 0.05
+    tr.reset(rows[:5])
+    assert not tr.has[:5].any() and tr.has[5:].all()
+
+
+def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
+    rng = np.random.default_rng(2)
+    n = 6
+    q = np.tile(HOME_Q, (n, 1)) + rng.uniform(-0.3, 0.3, (n, 7))
+    goal = q + rng.uniform(-1.0, 1.0, (n, 7))
+    base_pos = np.tile([0.0, 0.0, 0.1], (n, 1))  # bases 10 cm above the desk
+    base_rot = np.tile(np.eye(3), (n, 1, 1))
+    bm = kin.base_matrix(base_pos, np.tile([0, 0, 0, 1.0], (n, 1)))
+    ee, rot, links = kin.fk_links(q, bm)
+    _, _, other = kin.fk_links(
+        np.tile(HOME_Q, (n, 1)), kin.base_matrix(base_pos + [0, 0.7, 0], np.tile([0, 0, 0, 1.0], (n, 1)))
+    )
+    ok = np.ones(n, bool)
+    f = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other, (goal, ok))
+    block = f[:, V1_FRAME_DIM:]
+    assert block.shape == (n, GOAL_DIM) and f.shape[1] == FRAME_DIM
+    np.testing.assert_allclose(block[:, :7], scale_step(goal - q) / MAX_DELTA_Q, atol=1e-6)
+    assert (block[:, 14] == 1.0).all()
+    # At the goal: lowest link height (world z, links after the base), nearest other-arm link distance.
+    _, _, at_goal = kin.fk_links(goal, bm)
+    low = at_goal[:, 1:, 2].min(axis=1)
+    near = np.linalg.norm(at_goal[:, :, None] - other[:, None], axis=-1).reshape(n, -1).min(axis=1)
+    np.testing.assert_allclose(block[:, 15 + 6], low, atol=1e-5)
+    np.testing.assert_allclose(block[:, 15 + 7], np.minimum(near, 1.0), atol=1e-5)
+    # Alone, the other-arm clearance reads 1 everywhere; without a goal the block is zeros.
+    alone = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, None, (goal, ok))[:, V1_FRAME_DIM:]
+    assert (alone[:, [16, 19, 22]] == 1.0).all()
+    none = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other)[:, V1_FRAME_DIM:]
+    assert (none == 0).all()
+
+
+def test_the_env_and_the_deployed_policy_build_the_same_observation():
+    """Train/deploy agreement: ReachPolicy's frames for the env's arm states equal the env's frames."""
+    tasks = split_tasks("test", 3, 2)
+    env = VecReach(3, 2)
+    for i in range(3):
+        env.set_task(i, tasks, i)
+    policy = ReachPolicy(Actor(NetConfig(embed=16, hidden=16)))
+    assert policy.goals is not None
+    for i in range(3):
+        policy.reset()
+        arms = [
+            arm_state_from_arrays(
+                tasks.base_pos[i, a],
+                tasks.base_quat[i, a],
+                env.q[i, a],
+                env.ee_pos[i, a],
+                env.ee_rot[i, a],
+                env.links[i, a],
+            )
+            for a in range(2)
+        ]
+        targets = [(tasks.target_pos[i, a], tasks.target_quat[i, a]) for a in range(2)]
+        live, obs = policy.observe(arms, targets)
+        assert live == [0, 1]
+        np.testing.assert_allclose(obs[:, -1], env.obs()[i, :, -1], atol=2e-4)
+
+
+def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one():
+    actor, _ = load_actor(DEFAULT_CHECKPOINT)
+    if actor.cfg.frame_dim != V1_FRAME_DIM:
+        pytest.skip("the shipped actor is trained on the current frame")
+    policy = ReachPolicy(actor)
+    assert policy.goals is None  # it does not read the IK goal block: no IK per step
+    rng = np.random.default_rng(3)
+    obs = rng.normal(size=(4, 2, FRAME_DIM)).astype(np.float32)
+    junk = obs.copy()
+    junk[..., V1_FRAME_DIM:] = 99.0
+    np.testing.assert_array_equal(policy.fast.mean_action(obs), policy.fast.mean_action(junk))
