@@ -126,3 +126,22 @@ def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one():
     junk = obs.copy()
     junk[..., V1_FRAME_DIM:] = 99.0
     np.testing.assert_array_equal(policy.fast.mean_action(obs), policy.fast.mean_action(junk))
+
+
+def test_the_expert_steers_to_the_goal_the_observation_shows():
+    """The teacher's straight moves head for the env's GoalTracker goal, so its labels are learnable."""
+    from vlinbt.policy.expert import CollisionAwareExpert
+
+    tasks = split_tasks("test", 8, 1)
+    env = VecReach(8, 1)
+    for i in range(8):
+        env.set_task(i, tasks, i)
+    expert = CollisionAwareExpert(8, 1)
+    expert.reset(np.arange(8))
+    agree = []
+    for _ in range(5):
+        step = env.obs()[:, 0, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] * MAX_DELTA_Q
+        a = expert.act(env)[:, 0]
+        agree.append(np.abs(a - step).max(axis=1) < 1e-4)
+        env.step(a[:, None])
+    assert np.mean(agree) >= 0.75

@@ -195,7 +195,9 @@ class CollisionAwareExpert:
 
     Each tick, for every episode:
 
-    1. the goal configurations of all its arms are checked together (self, arm-arm, desk); when they
+    1. the goal configurations of all its arms — the env's ``GoalTracker`` goals, the IK solutions the
+       student's observation shows (``env_goals=False``: its own ``ResolvingIKExpert``'s) — are
+       checked together (self, arm-arm, desk); when they
        collide, IK restarts give other branches and the nearest collision-free combination becomes the
        goal (and stays, refined, while it converges);
     2. an episode following a detour plan steps along it;
@@ -209,8 +211,18 @@ class CollisionAwareExpert:
     current state, except that a detour plan is followed while the arms stay on it.
     """
 
-    def __init__(self, n_envs: int, n_arms: int, *, plan_time: float = 0.5, plan: bool = True, **kw) -> None:
+    def __init__(
+        self,
+        n_envs: int,
+        n_arms: int,
+        *,
+        plan_time: float = 0.5,
+        plan: bool = True,
+        env_goals: bool = True,
+        **kw,
+    ) -> None:
         self.n_envs, self.n_arms = n_envs, n_arms
+        self.env_goals = env_goals
         self.ik = ResolvingIKExpert(n_envs * n_arms, **kw)
         self.plan_time, self.plan_enabled = plan_time, plan
         self.paths: list[np.ndarray | None] = [None] * n_envs
@@ -303,12 +315,27 @@ class CollisionAwareExpert:
         return scale_step(path[c] - q)
 
     # ------------------------------------------------------------------------------------------ act
+    def _base_goals(self, env, q: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> np.ndarray:
+        """The goals before repair: the env's own ``GoalTracker`` goals (what the student's observation
+        shows), except rows holding a repaired branch, which keep refining it."""
+        if not self.env_goals:
+            return self.ik.goals(q, p_t, r_t)
+        goal = env.goals.goal.copy()
+        locked = np.flatnonzero(self.ik.locked)
+        if len(locked):
+            g, ep, er = kin.solve_ik(p_t[locked], r_t[locked], self.ik.goal[locked], iters=4, null_gain=0.0)
+            conv = self.ik._converged(ep, er)
+            goal[locked[conv]] = g[conv]
+            self.ik.goal[locked[conv]] = g[conv]
+            self.ik.locked[locked[~conv]] = False  # the target moved off this branch: back to the tracker
+        return goal
+
     def act(self, env) -> np.ndarray:
         """Joint steps (n_envs, n_arms, 7) for the env's current state."""
         e, n = self.n_envs, self.n_arms
         q = env.q.reshape(-1, 7)
         p_t, r_t = env.targets_in_base()
-        goal = self.ik.goals(q, p_t, r_t).reshape(e, n, 7)
+        goal = self._base_goals(env, q, p_t, r_t).reshape(e, n, 7)
         qe = env.q
         p_t, r_t = p_t.reshape(e, n, 3), r_t.reshape(e, n, 3, 3)
         out = np.zeros_like(qe)
