@@ -494,11 +494,16 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
         "- VLIN-RRT's collision world (`vlinbt/policy/world.py`) holds the arms and the desk plane only, not "
         "the cabinet: its joint-space paths into an open drawer clip the cabinet and the open-loop arm "
         "stalls there until the reach times out: a limit of this implementation, not of RRT-Connect.",
-        "- VLA-Only escalates every perception change event (an object appeared, moved or was lost; a "
-        "drawer opened, closed or moved), including those the robot causes itself, and the replan starts "
-        "from whatever perception believes at that tick; mid-way through opening a drawer that belief can "
-        "be one the planner cannot solve (the mouse seen in the drawer described as on the desk, out of "
-        "reach).",
+        "- VLA-Only escalates every object perception sees move, except the item in a hand or in a drawer "
+        "(they move because the robot carries them or pulls the drawer); objects appearing or going out of "
+        "view are not escalated. On the dynamic scenario the target moves again while the replan waits for "
+        "the language model, so its runs end in repeated target-moved replans or in motion timeouts of its "
+        "open-loop waypoints.",
+        "- RL-Only on the dynamic scenario runs the same RL leaves and guards as vlinbt on the plan vlinbt "
+        "finds (pick with the right arm, put in the box); its subtasks start and end at the same sim times "
+        "(seeds 0-2: every leaf ends within 0.1 s of its RL-Only twin, and the runs differ by 5.30-5.34 s). What separates the two is only vlinbt's first VLIN call, the "
+        "modelled language-model wait: RL-Only is the lower bound of any method that interprets the "
+        "instruction.",
     ]
     if png_name:
         lines += ["", f"![success, collisions and time per method]({png_name})"]
