@@ -58,11 +58,13 @@ HISTORY = 2
 V1_FRAME_DIM = 4 + 7 + 9 + 9 + 6 + 6 + 27 + 27 + 28 + 14 + 9
 GOAL_DIM = 15 + 9
 _LOOKAHEAD = (3, 10)  # steps of MAX_DELTA_Q along the straight joint line (then the goal itself)
+_LOOK_DQ = np.array([k * MAX_DELTA_Q for k in _LOOKAHEAD] + [np.inf])
 FRAME_DIM = V1_FRAME_DIM + GOAL_DIM
 FRAME_DIMS = (V1_FRAME_DIM, FRAME_DIM)
 """Frame widths a checkpoint may have been trained on (each a prefix of the current layout)."""
 _EXACT_POS, _EXACT_ROT = 2e-4, 2e-3  # a goal this close to its target is not refined again
-_GOAL_FAR = 0.5  # rad: joint distance that saturates the coarse goal block
+_GOAL_FAR = 0.5
+_FAR = 1e3  # m: where an absent other arm's points are put for the clearance block  # rad: joint distance that saturates the coarse goal block
 _HAND_POINTS = [6, 7, 8]  # LINK_POINTS indices of the flange, hand and grasp frame
 _UPPER_POINTS = [0, 1, 2]  # shoulder, upper arm, elbow
 _DLS_DAMPING = 0.05
@@ -151,17 +153,18 @@ class GoalTracker:
 def _clearances(
     links_b: np.ndarray, world_z: np.ndarray, height: np.ndarray, other_b: np.ndarray | None
 ) -> np.ndarray:
-    """(B, 3): lowest link height above the desk, nearest other-arm distance (1 when none, capped at
-    1 m), nearest hand-to-upper-arm distance; links_b (B, 9, 3) in the base frame."""
+    """(B, 3): lowest link height above the desk, nearest other-arm distance (capped at 1 m; 1 when
+    alone), nearest hand-to-upper-arm distance; links_b (B, 9, 3) and other_b (B, 9, 3) in the base
+    frame (an absent other arm: points far away)."""
     b = links_b.shape[0]
-    low = (links_b[:, 1:] @ world_z[:, :, None])[..., 0].min(axis=1) + height[:, 0]
+    low = np.einsum("bkj,bj->bk", links_b[:, 1:], world_z).min(axis=1) + height[:, 0]
     if other_b is None:
         near = np.ones(b)
     else:
-        d = np.linalg.norm(other_b[:, None] - links_b[:, :, None], axis=-1).reshape(b, -1)
-        near = np.where(np.isnan(d).all(axis=1), 1.0, np.nanmin(np.nan_to_num(d, nan=1.0), axis=1))
+        diff = other_b[:, None] - links_b[:, :, None]
+        near = np.sqrt(np.einsum("bijk,bijk->bij", diff, diff).reshape(b, -1).min(axis=1))
     sd = links_b[:, _UPPER_POINTS][:, None] - links_b[:, _HAND_POINTS][:, :, None]
-    selfd = np.linalg.norm(sd, axis=-1).reshape(b, -1).min(axis=1)
+    selfd = np.sqrt(np.einsum("bijk,bijk->bij", sd, sd).reshape(b, -1).min(axis=1))
     return np.stack([low, np.minimum(near, 1.0), selfd], axis=1)
 
 
@@ -176,11 +179,11 @@ def _goal_block(
     b = q.shape[0]
     g, ok = goal
     d = g - q
-    big = np.abs(d).max(axis=1, keepdims=True)
+    big = np.maximum(np.abs(d).max(axis=1, keepdims=True), 1e-9)
     step = d / np.maximum(big, MAX_DELTA_Q)
-    qs = [q + d * np.minimum(1.0, k * MAX_DELTA_Q / np.maximum(big, 1e-9)) for k in _LOOKAHEAD] + [g]
-    _, _, links = kin.fk_links(np.concatenate(qs))  # base frame
-    m = len(qs)
+    frac = np.minimum(1.0, _LOOK_DQ[:, None, None] / big[None])  # (m, B, 1); the last one is 1 (goal)
+    m = len(_LOOK_DQ)
+    _, _, links = kin.fk_links((q[None] + d[None] * frac).reshape(-1, 7))  # base frame
     clear = _clearances(
         links,
         np.tile(world_z, (m, 1)),
@@ -188,8 +191,7 @@ def _goal_block(
         None if other_b is None else np.tile(other_b, (m, 1, 1)),
     ).reshape(m, b, 3)
     return np.concatenate(
-        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float)] + [clear[k] for k in range(m)],
-        axis=1,
+        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float), *clear], axis=1
     )
 
 
@@ -256,7 +258,7 @@ def arm_frames(
         near_d, near_v = np.ones((b, 1)), np.zeros((b, 3))
     else:
         ob = other.reshape(b, 9, 3)
-        ob_or_none = np.where(flag[:, :, None] > 0, ob, np.nan)
+        ob_or_none = np.where(flag[:, :, None] > 0, ob, _FAR)
         diff = ob[:, None, :, :] - links_b[:, :, None, :]  # (B, 9 own, 9 other, 3)
         dist = np.linalg.norm(diff, axis=-1).reshape(b, -1)
         k = np.argmin(dist, axis=1)
