@@ -9,7 +9,15 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.evaluate import split_tasks
 from vlinbt.policy.expert import scale_step
-from vlinbt.policy.features import FRAME_DIM, GOAL_DIM, V1_FRAME_DIM, GoalTracker, arm_frames
+from vlinbt.policy.features import (
+    FRAME_DIM,
+    GOAL_DIM,
+    V1_FRAME_DIM,
+    V2_FRAME_DIM,
+    GoalTracker,
+    arm_frames,
+    links_ahead,
+)
 from vlinbt.policy.inference import DEFAULT_CHECKPOINT, ReachPolicy, arm_state_from_arrays
 from vlinbt.policy.model import Actor, NetConfig, load_actor
 from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
@@ -71,7 +79,7 @@ def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
     )
     ok = np.ones(n, bool)
     f = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other, (goal, ok))
-    block = f[:, V1_FRAME_DIM:]
+    block = f[:, V1_FRAME_DIM:V2_FRAME_DIM]
     assert block.shape == (n, GOAL_DIM) and f.shape[1] == FRAME_DIM
     np.testing.assert_allclose(block[:, :7], scale_step(goal - q) / MAX_DELTA_Q, atol=1e-6)
     assert (block[:, 14] == 1.0).all()
@@ -86,6 +94,17 @@ def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
     assert (alone[:, [16, 19, 22]] == 1.0).all()
     none = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other)[:, V1_FRAME_DIM:]
     assert (none == 0).all()
+    # Both arms moving: the other arm on its own straight line to its own goal.
+    other_q = np.tile(HOME_Q, (n, 1))
+    other_goal = other_q + rng.uniform(-1.0, 1.0, (n, 7))
+    other_bm = kin.base_matrix(base_pos + [0, 0.7, 0], np.tile([0, 0, 0, 1.0], (n, 1)))
+    ahead = links_ahead(other_q, other_goal, other_bm)
+    assert ahead.shape == (n, 3, 9, 3)
+    np.testing.assert_allclose(ahead[:, -1], kin.fk_links(other_goal, other_bm)[2], atol=1e-9)
+    both = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other, (goal, ok), ahead)
+    at_both = np.linalg.norm(at_goal[:, :, None] - ahead[:, -1][:, None], axis=-1).reshape(n, -1).min(axis=1)
+    np.testing.assert_allclose(both[:, V2_FRAME_DIM + 2], np.minimum(at_both, 1.0), atol=1e-5)
+    np.testing.assert_array_equal(both[:, :V2_FRAME_DIM], f[:, :V2_FRAME_DIM])
 
 
 def test_the_env_and_the_deployed_policy_build_the_same_observation():

@@ -113,3 +113,26 @@ def test_widening_the_observation_keeps_the_learned_function():
     new.load_state_dict(sd)
     obs = _batch(4)["obs"]
     assert torch.allclose(new.mean_action(obs), old.mean_action(obs[..., : FRAME_DIM - 5]), atol=1e-6)
+
+
+def test_off_line_labels_weigh_more_in_the_bc_loss():
+    """Labels that leave the observed straight goal step (the avoidance decisions) get bc_avoid_weight."""
+    from vlinbt.policy.features import V1_FRAME_DIM
+
+    b = _batch(32)
+    straight = b["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7].clamp(-1, 1)
+    b["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] = straight
+    b["expert"] = straight.clone()
+    b["expert"][:8] = -straight[:8]  # a quarter of the labels are decisions off the straight line
+    plain = SAC(NetConfig(embed=32, hidden=32), SACConfig())
+    weighted = SAC(NetConfig(embed=32, hidden=32), SACConfig(bc_avoid_weight=4.0))
+    weighted.actor.load_state_dict(plain.actor.state_dict())
+    with torch.no_grad():
+        mean = plain.actor.mean_action(b["obs"])
+    per = ((mean - b["expert"]) ** 2).sum(-1)
+    w = torch.ones(32)
+    w[:8] = 5.0
+    out = weighted.update(b, critic=False)
+    assert out["bc/off_line_share"] == pytest.approx(0.25)
+    assert out["loss/actor"] == pytest.approx(float((w * per).sum() / w.sum()), rel=1e-5)
+    assert out["loss/bc"] == pytest.approx(float(per.mean()), rel=1e-5)

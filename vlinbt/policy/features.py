@@ -27,6 +27,9 @@ clearance ahead             9    along that straight joint line, 3 and 10 steps 
                                   (numpy FK): lowest link height above the desk, nearest distance to
                                   the other arm's links (as they are now), nearest hand-to-upper-arm
                                   distance — where the straight line would collide, before it does
+both arms ahead             3    at the same three points, the nearest distance between this arm's
+                                  links and the other arm's links on *its* straight line to *its* goal
+                                  (``links_ahead``; capped at 1 m, 1 when alone): the two moving together
 =========================  ====  =====================================================================
 
 The policy sees two frames (current and previous), so ``OBS_SHAPE = (2, FRAME_DIM)`` per arm.
@@ -49,7 +52,10 @@ __all__ = [
     "HISTORY",
     "OBS_SHAPE",
     "GOAL_DIM",
+    "AHEAD_DIM",
+    "V2_FRAME_DIM",
     "GoalTracker",
+    "links_ahead",
     "arm_frames",
     "pose_errors",
 ]
@@ -59,8 +65,10 @@ V1_FRAME_DIM = 4 + 7 + 9 + 9 + 6 + 6 + 27 + 27 + 28 + 14 + 9
 GOAL_DIM = 15 + 9
 _LOOKAHEAD = (3, 10)  # steps of MAX_DELTA_Q along the straight joint line (then the goal itself)
 _LOOK_DQ = np.array([k * MAX_DELTA_Q for k in _LOOKAHEAD] + [np.inf])
-FRAME_DIM = V1_FRAME_DIM + GOAL_DIM
-FRAME_DIMS = (V1_FRAME_DIM, FRAME_DIM)
+AHEAD_DIM = 3
+V2_FRAME_DIM = V1_FRAME_DIM + GOAL_DIM
+FRAME_DIM = V2_FRAME_DIM + AHEAD_DIM
+FRAME_DIMS = (V1_FRAME_DIM, V2_FRAME_DIM, FRAME_DIM)
 """Frame widths a checkpoint may have been trained on (each a prefix of the current layout)."""
 _EXACT_POS, _EXACT_ROT = 2e-4, 2e-3  # a goal this close to its target is not refined again
 _GOAL_FAR = 0.5
@@ -168,30 +176,53 @@ def _clearances(
     return np.stack([low, np.minimum(near, 1.0), selfd], axis=1)
 
 
+def _ahead_q(q: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """(m, B, 7): the lookahead configurations on the straight joint line from q to g (last: g)."""
+    d = g - q
+    big = np.maximum(np.abs(d).max(axis=1, keepdims=True), 1e-9)
+    return q[None] + d[None] * np.minimum(1.0, _LOOK_DQ[:, None, None] / big[None])
+
+
+def links_ahead(q: np.ndarray, goal_q: np.ndarray, base_mat: np.ndarray | None = None) -> np.ndarray:
+    """(B, m, 9, 3) link points at the lookahead configurations toward goal_q (world frame with
+    ``base_mat`` (B, 4, 4), else base frame): what ``arm_frames`` takes as ``other_ahead``."""
+    m, b = len(_LOOK_DQ), q.shape[0]
+    qs = _ahead_q(q, goal_q).reshape(-1, 7)
+    _, _, links = kin.fk_links(qs, None if base_mat is None else np.tile(base_mat, (m, 1, 1)))
+    return links.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
+
+
 def _goal_block(
     q: np.ndarray,
     goal: tuple[np.ndarray, np.ndarray],
     world_z: np.ndarray,
     height: np.ndarray,
     other_b: np.ndarray | None,
+    other_ahead_b: np.ndarray | None,
 ) -> np.ndarray:
-    """The IK goal block and the clearance lookahead along the straight joint line to the goal."""
+    """The IK goal block, the clearance lookahead along the straight joint line to the goal, and the
+    distance to the other arm moving along its own line (other_ahead_b (B, m, 9, 3), base frame)."""
     b = q.shape[0]
     g, ok = goal
     d = g - q
-    big = np.maximum(np.abs(d).max(axis=1, keepdims=True), 1e-9)
-    step = d / np.maximum(big, MAX_DELTA_Q)
-    frac = np.minimum(1.0, _LOOK_DQ[:, None, None] / big[None])  # (m, B, 1); the last one is 1 (goal)
+    step = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
     m = len(_LOOK_DQ)
-    _, _, links = kin.fk_links((q[None] + d[None] * frac).reshape(-1, 7))  # base frame
+    _, _, links = kin.fk_links(_ahead_q(q, g).reshape(-1, 7))  # base frame, (m*B, 9, 3)
     clear = _clearances(
         links,
         np.tile(world_z, (m, 1)),
         np.tile(height, (m, 1)),
         None if other_b is None else np.tile(other_b, (m, 1, 1)),
     ).reshape(m, b, 3)
+    if other_ahead_b is None:
+        both = np.ones((b, m))
+    else:
+        own = links.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)  # (B, m, 9, 3)
+        diff = other_ahead_b[:, :, None] - own[:, :, :, None]  # (B, m, 9, 9, 3)
+        both = np.sqrt(np.einsum("bmijk,bmijk->bmij", diff, diff).reshape(b, m, -1).min(axis=2))
     return np.concatenate(
-        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float), *clear], axis=1
+        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float), *clear, np.minimum(both, 1.0)],
+        axis=1,
     )
 
 
@@ -221,13 +252,16 @@ def arm_frames(
     t_rot: np.ndarray,
     other_links: np.ndarray | None,
     goal: tuple[np.ndarray, np.ndarray] | None = None,
+    other_ahead: np.ndarray | None = None,
 ) -> np.ndarray:
     """One observation frame per row (B, FRAME_DIM); every pose input is world-frame.
 
     Shapes: base_pos (B, 3), base_rot (B, 3, 3), q (B, 7), ee_pos (B, 3), ee_rot (B, 3, 3),
     links (B, 9, 3), t_pos (B, 3), t_rot (B, 3, 3), other_links (B, 9, 3) or None (arm alone; rows of
     NaN also count as absent), goal = (joints (B, 7), converged (B,)) from a ``GoalTracker``, or None
-    (the block is zeros: for actors trained on the V1 frame, which do not read it).
+    (the block is zeros: for actors trained on the V1 frame, which do not read it), other_ahead
+    (B, m, 9, 3) the other arm's ``links_ahead`` in the world frame, or None (arm alone; NaN rows also
+    count as absent).
     """
     b = q.shape[0]
     rt = base_rot.transpose(0, 2, 1)
@@ -264,6 +298,11 @@ def arm_frames(
         k = np.argmin(dist, axis=1)
         near_d = np.where(flag > 0, dist[np.arange(b), k][:, None], 1.0)
         near_v = np.where(flag > 0, diff.reshape(b, -1, 3)[np.arange(b), k], 0.0)
+    ahead_b = None
+    if other_ahead is not None and other_links is not None:
+        gone = np.isnan(other_ahead).any(axis=(1, 2, 3)) | (flag[:, 0] == 0)
+        ahead_b = _to_base(base_rot, base_pos, np.nan_to_num(other_ahead))
+        ahead_b[gone] = _FAR
     low = links[:, 1:, 2].min(axis=1, keepdims=True)  # lowest link above the desk (world z)
     sd = links_b[:, _UPPER_POINTS][:, None] - links_b[:, _HAND_POINTS][:, :, None]  # (B, 3, 3, 3)
     sdist = np.linalg.norm(sd, axis=-1).reshape(b, -1)
@@ -294,7 +333,9 @@ def arm_frames(
             low,
             self_d,
             self_v,
-            np.zeros((b, GOAL_DIM)) if goal is None else _goal_block(q, goal, world_z, height, ob_or_none),
+            np.zeros((b, GOAL_DIM + AHEAD_DIM))
+            if goal is None
+            else _goal_block(q, goal, world_z, height, ob_or_none, ahead_b),
         ],
         axis=1,
     )

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.features import OBS_SHAPE, V1_FRAME_DIM, GoalTracker, arm_frames
+from vlinbt.policy.features import OBS_SHAPE, V1_FRAME_DIM, V2_FRAME_DIM, GoalTracker, arm_frames, links_ahead
 from vlinbt.policy.model import Actor, load_actor
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -188,25 +188,36 @@ class ReachPolicy:
         t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
         t_rot = kin.quat_to_matrix_batch(np.stack([np.asarray(targets[i][1], float) for i in live]))
         other = None
+        nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
-            others = []
             for i in live:
                 d = [
                     np.linalg.norm(arms[j].base_pos - arms[i].base_pos) if j != i else np.inf
                     for j in range(n)
                 ]
-                others.append(arms[int(np.argmin(d))].link_positions)
-            other = np.stack(others)
+                nearest.append(int(np.argmin(d)))
+            other = np.stack([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
-        goal = None
+        goal = ahead = None
         if self.goals is not None:
             rows = np.array(live)
             self.goals.reset(rows[np.array(fresh)])
             t_b = ((t_pos - base_pos)[:, None] @ base_rot)[:, 0]
             g = self.goals.update(rows, q, t_b, base_rot.transpose(0, 2, 1) @ t_rot)
             goal = (g, self.goals.ok[rows])
-        cur = arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal)
+            if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
+                mat = np.tile(np.eye(4), (k, 1, 1))
+                mat[:, :3, :3], mat[:, :3, 3] = base_rot, base_pos
+                fut = links_ahead(q, g, mat)
+                # An other arm with a target moves along its line; one without holds still.
+                ahead = np.stack(
+                    [
+                        fut[live.index(j)] if j in live else np.repeat(other[jj][None], len(fut[0]), 0)
+                        for jj, j in enumerate(nearest)
+                    ]
+                )
+        cur = arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead)
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):
             if fresh[j]:

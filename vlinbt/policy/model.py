@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from vlinbt.errors import CheckpointError
-from vlinbt.policy.features import FRAME_DIM, FRAME_DIMS, HISTORY
+from vlinbt.policy.features import FRAME_DIM, FRAME_DIMS, HISTORY, V1_FRAME_DIM
 
 __all__ = [
     "NetConfig",
@@ -32,6 +32,7 @@ __all__ = [
 
 CHECKPOINT_FORMAT = "vlinbt-reach-actor-v1"
 LOG_STD_MIN, LOG_STD_MAX = -6.0, 1.0
+_OFF_LINE = 0.05  # normalised joint step: a label this far from the straight goal step is a decision
 
 
 @dataclass
@@ -61,6 +62,9 @@ class SACConfig:
     """Weight of the MSE between the actor's mean and the expert label."""
     q_weight: float = 0.0
     """Weight of the normalised SAC objective in the actor loss (0 = pure BC/DAgger)."""
+    bc_avoid_weight: float = 0.0
+    """Extra BC weight on labels that leave the straight line to the observed IK goal (retract, hold,
+    detour: the rare decisions that avoid collisions); 0 = every label counts the same."""
 
 
 class Encoder(nn.Module):
@@ -161,8 +165,16 @@ class SAC:
                     pt.mul_(1 - c.tau).add_(p, alpha=c.tau)
             out["loss/critic"] = float(lc)
         a, logp, mean = self.actor.sample(batch["obs"])
-        bc = ((mean - batch["expert"]) ** 2).sum(-1).mean()
-        loss = c.bc_weight * bc
+        per = ((mean - batch["expert"]) ** 2).sum(-1)
+        bc = per.mean()
+        if c.bc_avoid_weight > 0 and self.net.frame_dim > V1_FRAME_DIM:
+            straight = batch["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7]
+            off = ((batch["expert"] - straight).abs().amax(-1) > _OFF_LINE).float()
+            w = 1.0 + c.bc_avoid_weight * off
+            loss = c.bc_weight * (w * per).sum() / w.sum()
+            out["bc/off_line_share"] = float(off.mean())
+        else:
+            loss = c.bc_weight * bc
         if qw > 0:
             q1, q2 = self.critic(batch["obs"], a)
             q = torch.min(q1, q2)
