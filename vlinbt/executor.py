@@ -24,7 +24,7 @@ from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.geometry import distance, quat_from_yaw, top_down_quat
+from vlinbt.geometry import distance, top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
@@ -35,6 +35,8 @@ from vlinbt.vlin.pddl_reader import read_domain
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 __all__ = ["RunOptions", "RunReport", "Executor", "describe_scene", "MOTION_PLANNERS"]
+
+_RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
 
 MAX_TOP_DOWN_REACH_M = (
     0.60  # horizontal distance from a Panda base within which it grasps top-down near the desk
@@ -231,6 +233,7 @@ class Executor:
         self.sc = scenario
         self.opt = options
         self._policy_logged = 0  # policy timings already sent to telemetry
+        self._goals_logged: tuple[Any, dict[str, Any]] = (None, {})  # (telemetry, arm -> goal it was given)
         # an explicit --instruction "" is an empty instruction, not "use the scenario's"
         self.instruction = scenario.instruction if options.instruction is None else options.instruction
         if not self.instruction.strip():
@@ -551,49 +554,54 @@ class Executor:
             return
         # 3D state at 5-10 Hz: the viewer interpolates nothing, but a few frames a second read well and cost
         # a fraction of logging every tick. Everything is read from the arm state the leaves and the policy
-        # read this tick (cached per physics step), not from PyBullet again.
+        # read this tick (cached per physics step, read-only arrays), not from PyBullet again, and handed
+        # over as it is: telemetry keeps the references and converts them when it sends a batch.
         robots = ctx.robots
         if tick % 3 == 0:
-            for a in world.arm_names:
-                tel.trajectory(a, robots.state(a).ee_pos)
+            states = [(a, robots.state(a)) for a in world.arm_names]
+            for a, st in states:
+                tel.trajectory(a, st.ee_pos)
             progress = {"retargets": ctx.stats.retargets, "replans": len(rep.replans)}
-            for node in self._running_reaches():
+            reaches = self._running_reaches()
+            for node in reaches:
                 if node.goal is not None:
                     progress[f"distance_to_goal/{node.arm}"] = distance(
                         robots.state(node.arm).ee_pos, node.goal[0]
                     )
-            new = ctx.stats.policy_ms[self._policy_logged :]
-            if new:  # the motion planner's time per call since the last sample
+            if len(ctx.stats.policy_ms) > self._policy_logged:  # the planner's time per call since the last
+                new = ctx.stats.policy_ms[self._policy_logged :]
                 progress["policy_latency_ms"] = sum(new) / len(new)
                 self._policy_logged = len(ctx.stats.policy_ms)
             tel.scalars(progress)
-        if tick % 6 == 0:
-            for a in world.arm_names:
-                st = robots.state(a)
-                tel.robot(
-                    a,
-                    world.client,
-                    world.bodies[a],
-                    joints=st.q.tolist() + list(st.finger_q),
-                    base=(st.base_pos, st.base_quat),
-                )
-            self._log_objects(world, perception)
+            if tick % 6 == 0:
+                for a, st in states:
+                    joints = st.q.tolist() + list(st.finger_q)
+                    tel.robot(
+                        a, world.client, world.bodies[a], joints=joints, base=(st.base_pos, st.base_quat)
+                    )
+                self._log_objects(world, perception, reaches)
         tel.scalar("tick_ms", (time.perf_counter() - t_tick) * 1000.0)
 
-    def _log_objects(self, world: World, perception) -> None:
-        """Estimated poses beside ground truth, and each arm's current goal (the executor may read ground
-        truth for the recording; the leaves never do)."""
+    def _log_objects(self, world: World, perception, reaches: list) -> None:
+        """Estimated poses (position, yaw) beside ground truth, and each running Reach's goal (the executor
+        may read ground truth for the recording; the leaves never do)."""
+        tel = self.telemetry
         est, truth = {}, {}
         gt = world.ground_truth()
         for o in self.sc.world.objects:
             e = perception.pose(o.name)
             if e is not None:
-                est[o.name] = (e[0], quat_from_yaw(e[1]))
+                est[o.name] = e
             truth[o.name] = gt.pose_tuple(o.name)
-        self.telemetry.objects(est, truth)
-        for node in self._running_reaches():
-            if node.goal is not None:
-                self.telemetry.target(node.arm, node.goal[0], node.goal[1])
+        tel.objects(est, truth)
+        # A Reach replaces its goal tuple when it retargets: an unchanged one needs no new look.
+        logged = self._goals_logged if self._goals_logged[0] is tel else (tel, {})
+        self._goals_logged = logged
+        for node in reaches:
+            goal = node.goal
+            if goal is not None and logged[1].get(node.arm) is not goal:
+                logged[1][node.arm] = goal
+                tel.target(node.arm, goal[0], goal[1])
 
     def _running_reaches(self):
         tree = getattr(self, "_tree", None)
@@ -604,7 +612,7 @@ class Executor:
         if getattr(self, "_reaches_key", None) != key:
             self._reaches_key = key
             self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
-        return [n for n in self._reaches if n.status == Status.RUNNING]
+        return [n for n in self._reaches if n.status is _RUNNING]
 
     @staticmethod
     def _park_all(arms: list[str]) -> py_trees.behaviour.Behaviour:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+import pytest
+
 from vlinbt.bench import all as bench_all
 from vlinbt.bench import ticks
 
@@ -13,7 +15,8 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     out = ticks.run(argparse.Namespace(ticks=50, repeats=1, scenario="find_mouse"))
     for key in ("bare_py_trees_us", "vlinbt_us", "vlinbt_telemetry_us", "ratio", "ratio_telemetry"):
         assert out[key] > 0
-    assert abs(out["ratio"] - out["vlinbt_us"] / out["bare_py_trees_us"]) < 0.01
+    # the ratios come from unrounded medians, the microseconds beside them are rounded to 0.01
+    assert out["ratio"] == pytest.approx(out["vlinbt_us"] / out["bare_py_trees_us"], rel=2e-3, abs=0.01)
     assert out["tree_nodes"] > 20
     # timed at the first leaf and at a guarded Reach reached with real physics; the headline is the costlier
     cursors = out["cursors"]
@@ -26,7 +29,9 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
         assert c["with_robot_io_us"] > 0 and c["with_robot_io_telemetry_us"] > 0
         # py_trees' tick generator alone is the floor the BehaviourTree baseline sits on
         assert 0 < c["bare_root_tick_us"] < c["bare_py_trees_us"]
-        assert abs(c["ratio_to_root_tick"] - c["vlinbt_us"] / c["bare_root_tick_us"]) < 0.01
+        assert c["ratio_to_root_tick"] == pytest.approx(
+            c["vlinbt_us"] / c["bare_root_tick_us"], rel=2e-3, abs=0.01
+        )
 
 
 def test_bare_copy_keeps_the_structure():

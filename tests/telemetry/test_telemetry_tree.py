@@ -58,6 +58,36 @@ def test_node_statuses_read_back_per_tick(tmp_path, tree):
     assert row.times["tick"] == 4 and row.times["sim_time"] == pytest.approx(4 / 30.0)
 
 
+@pytest.mark.parametrize("shape", ["reactive, 1-tick moves", "reactive, 4-tick moves", "memory"])
+def test_lanes_from_the_ticked_nodes_hold_every_change_a_full_scan_sees(tmp_path, shape):
+    """ControlTree tells telemetry which nodes a tick visited, and telemetry skips reading every node's
+    status when those ended as last time: the lanes must still hold every change, at its tick."""
+    from vlinbt.telemetry.cost import build_mission_tree
+    from vlinbt.tree_builder import ControlTree
+
+    if shape == "memory":  # a memory selector resets its failed first choice a tick after it failed
+        tree = ControlTree(mission_tree().root)
+    else:  # reactive subtasks (guards re-ticked, selectors pre-empting, leaves stopped) run through twice
+        tree = ControlTree(build_mission_tree(subtasks=4, move_ticks=1 if "1-tick" in shape else 4).root)
+    view = TreeView.of(tree.root)
+    rrd = tmp_path / "ticked.rrd"
+    tele = Telemetry(rrd_path=rrd)
+    tele.attach(tree)
+    expected = {p: [(0, "INVALID")] for p in view.paths}
+    for t in range(120):
+        tele.set_time(t, t / 30.0)
+        tree.tick()
+        for node, path in zip(view.nodes, view.paths):
+            if expected[path][-1][1] != node.status.name:
+                expected[path].append((t, node.status.name))
+    tele.close()
+    assert tree.ticked is not None
+    rec = read_recording(rrd)
+    assert sum(len(v) for v in expected.values()) > (10 if shape == "memory" else 100)
+    for path in view.paths:
+        assert rec.status_changes(path) == expected[path], path
+
+
 def test_status_lanes_are_configured_with_status_colours(tmp_path, tree):
     rrd = tmp_path / "run.rrd"
     with Telemetry(rrd_path=rrd) as tele:
@@ -209,6 +239,25 @@ def test_a_status_change_in_the_tick_of_a_structure_change_is_not_lost(tmp_path,
     assert rec.status_at("mission/grasp", 3) == "RUNNING"
 
 
+def test_an_unannounced_replacement_is_logged_in_the_tick_its_new_node_first_ticks(tmp_path):
+    """Under ControlTree a ticked node the view does not know triggers the structure check at once."""
+    from vlinbt.tree_builder import ControlTree
+
+    tree = ControlTree(mission_tree().root)
+    rrd = tmp_path / "run.rrd"
+    tele = Telemetry(rrd_path=rrd, flush_every=1000)  # the periodic check stays far away
+    tele.attach(tree)
+    _run(tree, tele, 3)
+    tree.replace_subtree(tree.root.children[1].id, FinishAfter("place cup", 5))
+    tele.set_time(3, 0.1)
+    tree.tick()
+    tele.close()
+
+    rec = read_recording(rrd)
+    assert rec.status_changes("mission/place_cup") == [(3, "RUNNING")]
+    assert rec.status_changes("mission/fetch/reach_cup")[-1] == (3, "SUCCESS")
+
+
 def test_events_keep_text_and_level(tmp_path, tree):
     rrd = tmp_path / "run.rrd"
     tele = Telemetry(rrd_path=rrd)
@@ -273,6 +322,34 @@ def test_scalars_are_batched_and_complete_after_close(tmp_path):
     assert all("log_time" not in r.times for r in rows)
     names = rec.rows("metrics/distance_to_goal/left", "SeriesLines:names")
     assert names[0].static and names[0].data["SeriesLines:names"] == ["distance_to_goal/left"]
+
+
+def test_scalars_at_different_rates_read_back_each_at_its_own_ticks(tmp_path):
+    """One record batch carries every series: one sampled every third tick has no data in between,
+    one that restarts its clock goes in a batch of its own."""
+    rrd = tmp_path / "rates.rrd"
+    tele = Telemetry(rrd_path=rrd, flush_every=12)
+    for t in range(30):
+        tele.set_time(t, t / 30.0)
+        tele.scalar("tick_ms", 0.1 * t)
+        if t % 3 == 0:
+            tele.scalars({"replans": t // 3, "distance_to_goal/left": 1.0 / (t + 1)})
+        if t % 5 == 0:
+            tele.scalar("policy_latency_ms", 0.5)
+    for t in (3, 1):  # a clock that went back: not the ticks of tick_ms' rows
+        tele.set_time(t, t / 30.0)
+        tele.scalar("restarted", float(t))
+    tele.close()
+    ok, said = verify_recording(rrd)
+    assert ok, said
+    rec = read_recording(rrd)
+    assert [t for t, _ in rec.scalars("tick_ms")] == list(range(30))
+    assert rec.scalars("replans") == [(t, t // 3) for t in range(0, 30, 3)]
+    assert [t for t, _ in rec.scalars("distance_to_goal/left")] == list(range(0, 30, 3))
+    assert rec.scalars("policy_latency_ms") == [(t, 0.5) for t in range(0, 30, 5)]
+    assert sorted(rec.scalars("restarted")) == [(1, 1.0), (3, 3.0)]
+    row = rec.rows("metrics/replans", "Scalars:scalars")[1]
+    assert row.times["sim_time"] == pytest.approx(3 / 30.0)
 
 
 def test_disabled_telemetry_opens_nothing_and_leaves_the_tree_alone(tmp_path, tree):

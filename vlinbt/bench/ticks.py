@@ -19,6 +19,7 @@ itself can cost.
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import tempfile
 import time
@@ -111,10 +112,13 @@ def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviou
     return py_trees.behaviours.Running(name=node.name)
 
 
-def _time_ticks(tick, n: int) -> float:
+def _time_ticks(tick, n: int, then=None) -> float:
+    """Microseconds per call of ``tick`` over ``n`` calls, ``then()`` (once, after them) included."""
     t = time.perf_counter()
     for _ in range(n):
         tick()
+    if then is not None:
+        then()
     return (time.perf_counter() - t) / n * 1e6
 
 
@@ -177,7 +181,10 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
                 results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
                 ex.telemetry = telemetry_on
                 telemetry_on.attach(real)
-                results["on" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
+                # the run's batched rows are sent inside the timed region: every tick pays its share of
+                # the sends, whatever the flush period and wherever the run starts in it
+                send = functools.partial(telemetry_on.flush, wait=False)
+                results["on" + suffix].append(_time_ticks(vlinbt_tick, args.ticks, send))
                 real.post_tick_handlers.clear()
         ctx.robots = live
         telemetry_on.close()

@@ -47,23 +47,23 @@ def component_field(entity: str, descriptor: object, value_type: pa.DataType) ->
 
 def send_rows(
     rec: rr.RecordingStream,
-    ticks: Sequence[int],
-    sims: Sequence[float | None],
+    ticks: Sequence[int] | np.ndarray,
+    sims: Sequence[float | None] | np.ndarray,
     columns: Sequence[tuple[pa.Field, pa.Array]],
 ) -> None:
     """Send ``len(ticks)`` rows; each column is a flat array with one value per row.
 
-    ``sim_time`` is included only when every row has one.
+    ``sim_time`` (seconds; None or NaN where a row has none) is included only when every row has one.
     """
     n = len(ticks)
     if n == 0 or not columns:
         return
     fields = [_TICK]
     arrays: list[pa.Array] = [pa.array(np.asarray(ticks, dtype=np.int64), type=pa.int64())]
-    if all(s is not None for s in sims):
+    seconds = np.asarray(sims, dtype=np.float64)  # None -> NaN
+    if not np.isnan(seconds).any():
         fields.append(_SIM)
-        ns = np.round(np.asarray(sims, dtype=np.float64) * 1e9).astype(np.int64)
-        arrays.append(pa.array(ns, type=pa.duration("ns")))
+        arrays.append(pa.array(np.round(seconds * 1e9).astype(np.int64), type=pa.duration("ns")))
     offsets = pa.array(np.arange(n + 1, dtype=np.int32), type=pa.int32())
     for f, values in columns:
         fields.append(f)

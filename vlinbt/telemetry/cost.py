@@ -92,6 +92,21 @@ def build_mission_tree(subtasks: int = 10, move_ticks: int = 4) -> py_trees.tree
     return py_trees.trees.BehaviourTree(root)
 
 
+class _TimedHandler:
+    """A post-tick handler with the wall time it took counted."""
+
+    def __init__(self, handler) -> None:
+        self.handler = handler
+        self.seconds = 0.0
+        self.calls = 0
+
+    def __call__(self, tree) -> None:
+        t = time.perf_counter()
+        self.handler(tree)
+        self.seconds += time.perf_counter() - t
+        self.calls += 1
+
+
 def _per_tick(samples: list[float]) -> dict[str, float]:
     return {
         "mean_us": round(1e6 * statistics.fmean(samples), 2),
@@ -134,13 +149,15 @@ def _case(tmpdir: Path, label: str, n: int, move_ticks: int, scalars: bool, repe
         tree = build_mission_tree(move_ticks=move_ticks)
         tele = Telemetry(rrd_path=tmpdir / f"{label}-{r}.rrd")
         tele.attach(tree)
+        timed = _TimedHandler(tree.post_tick_handlers.pop())
+        tree.add_post_tick_handler(timed)
         cpu1, wall1, proc1 = _ticks(tree, tele, n, scalars)
         tele.close()
         bare_cpu.append(statistics.fmean(cpu0))
         added_cpu.append(statistics.fmean(cpu1) - statistics.fmean(cpu0))
         added_wall.append(statistics.median(wall1) - statistics.median(wall0))
         background.append((proc1 - sum(cpu1)) / n)
-        handler.append(tele.handler_seconds / max(1, tele.handler_calls))
+        handler.append(timed.seconds / max(1, timed.calls))
         changes = tele.status_changes / n
     added = statistics.median(added_cpu)
     return {

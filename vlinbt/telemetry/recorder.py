@@ -4,17 +4,20 @@ The executor owns the clock: it calls ``set_time(tick, sim_time_s)`` before each
 post-tick handler added by ``attach`` logs what changed in the tree at that time. Everything else
 (events, documents, scalars, robots, objects, cameras) is called by the executor when it has data.
 
-Cost is kept to what changed. One ``rr.log`` costs tens of microseconds, a 60-node tree ticks in a
-fraction of a millisecond, so:
+Cost is kept to what changed, and a tick does as little as it can: one ``rr.log`` costs tens of
+microseconds, a 40-node tree ticks in some tens, so:
 
-- node statuses are compared in Python each tick; a lane is logged only when its status changes,
-  with prebuilt ``StateChange`` objects; the graph re-logs only its colours (and labels) when anything
-  changed, at most every ``graph_every`` ticks;
+- the post-tick handler looks at the nodes the tick visited (``ControlTree.ticked``): when they are the
+  ones of the last tick and ended as they did, nothing in the tree changed and the handler is done;
+  otherwise (and for a plain ``BehaviourTree``) every node's status is compared, and a lane is logged
+  only when its status changed, with prebuilt ``StateChange`` objects; the graph re-logs only its
+  colours (and labels) when anything changed, at most every ``graph_every`` ticks;
 - feedback messages that change without a status change are looked at every ``feedback_every`` ticks;
-- scalars, feedback lines and robot link transforms are queued and sent every ``flush_every`` ticks
-  (all scalar series in one Arrow record batch, one ``send_columns`` per arm); trajectories too;
-- object poses are queued too and sent when they moved; targets and camera poses are logged only
-  when they move.
+- scalars, feedback lines, robot joint values, object poses and end-effector points are queued as they
+  come (a sample equal to the one before is dropped at once: an arm or an object at rest costs a
+  compare) and converted and sent every ``flush_every`` ticks: scalar series in Arrow record batches
+  (C arrays until then), one ``send_columns`` per arm and per object entity, trajectories as strips;
+- targets and camera poses are logged only when they move.
 
 ``Telemetry(enabled=False)`` creates no recording stream and every method returns at once.
 ``close()`` flushes and finishes the file; it is idempotent and also runs at interpreter exit, so a run
@@ -24,10 +27,11 @@ that raises or is interrupted still leaves a complete, readable ``.rrd``.
 from __future__ import annotations
 
 import atexit
+import math
 import operator
-import time
 import warnings
 import weakref
+from array import array
 from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
@@ -105,39 +109,67 @@ def _level(level: str) -> str:
 
 
 class _Series:
-    """One scalar series' queued rows."""
+    """One scalar series' queued rows, in flat C arrays (no Python object kept a row; numpy reads them
+    without a copy). A row without sim time has NaN there."""
 
     __slots__ = ("ticks", "sims", "values")
 
     def __init__(self) -> None:
-        self.ticks: list[int] = []
-        self.sims: list[float | None] = []
-        self.values: list[float] = []
+        self.ticks = array("q")
+        self.sims = array("d")
+        self.values = array("d")
 
 
 class _Path:
-    """An end-effector path: points as Python tuples (a cheap append per sample), sent as an array."""
+    """An end-effector path: points as Python tuples, sent as an array; samples are queued as they come
+    and thinned when the batch is sent."""
 
-    __slots__ = ("pts", "last")
+    __slots__ = ("pts", "last", "samples", "last_sample")
 
     def __init__(self) -> None:
         self.pts: list[tuple[float, float, float]] = []
         self.last: tuple[float, float, float] | None = None
+        self.samples: list[list[float]] = []
+        self.last_sample: list[float] | None = None
 
-    def add(self, point: Sequence[float]) -> bool:
-        """Append a point unless it is within ``_MIN_STEP_M`` of the last; True when appended."""
-        x, y, z = floats(point)
-        last = self.last
-        if last is not None and (x - last[0]) ** 2 + (y - last[1]) ** 2 + (z - last[2]) ** 2 < _MIN_STEP_M**2:
+    def take_samples(self) -> bool:
+        """Append the queued samples, each unless within ``_MIN_STEP_M`` of the last point; True when any was."""
+        samples, self.samples = self.samples, []
+        if not samples:
             return False
-        self.last = (x, y, z)
-        self.pts.append(self.last)
-        if len(self.pts) > _TRAJECTORY_MAX_POINTS:  # keep the newest half
-            del self.pts[: len(self.pts) - _TRAJECTORY_MAX_POINTS // 2]
-        return True
+        added = False
+        last, pts, min_sq = self.last, self.pts, _MIN_STEP_M**2
+        for x, y, z in samples:
+            if last is not None and (x - last[0]) ** 2 + (y - last[1]) ** 2 + (z - last[2]) ** 2 < min_sq:
+                continue
+            last = (x, y, z)
+            pts.append(last)
+            added = True
+        self.last = last
+        if len(pts) > _TRAJECTORY_MAX_POINTS:  # keep the newest half
+            del pts[: len(pts) - _TRAJECTORY_MAX_POINTS // 2]
+        return added
 
     def points(self) -> np.ndarray:
         return np.asarray(self.pts, dtype=np.float32).reshape(-1, 3)
+
+
+def _equal(a: Mapping[str, tuple] | None, b: Mapping[str, tuple] | None) -> bool:
+    """``a == b`` for two pose samples, as one C-level compare; False (only "maybe not") where that
+    would compare two different arrays."""
+    try:
+        return a is b or bool(a == b)
+    except ValueError:  # array == array: the batch compares the values when it is sent
+        return False
+
+
+def _pose_row(pose: tuple) -> list[float]:
+    """``(pos, quat xyzw)`` or ``(pos, yaw)`` as seven floats."""
+    pos, orientation = pose
+    if isinstance(orientation, (int, float, np.floating)):
+        half = 0.5 * float(orientation)
+        return [*floats(pos), 0.0, 0.0, math.sin(half), math.cos(half)]
+    return [*floats(pos), *floats(orientation)]
 
 
 class Telemetry:
@@ -173,8 +205,6 @@ class Telemetry:
     ) -> None:
         self.enabled = enabled
         self.rrd_path = Path(rrd_path) if rrd_path is not None else None
-        self.handler_seconds = 0.0  # time spent in the post-tick handler, for cost reports
-        self.handler_calls = 0
         self.status_changes = 0  # lane rows logged by the handler
         self._closed = not enabled
         if not enabled:
@@ -186,6 +216,7 @@ class Telemetry:
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
         self._flush_every = flush_every
+        self._structure_every = min(flush_every, 600)  # ticks between safety-net structure checks
         self._feedback_every = feedback_every
         self._graph_every = graph_every
         self._graph_colors_stale = self._graph_labels_stale = False
@@ -205,6 +236,7 @@ class Telemetry:
             self._rec.save(self.rrd_path, default_blueprint=blueprint)
         self._tick = 0
         self._sim: float | None = None
+        self._sim_or_nan = math.nan  # the same, as a float for the C arrays of _Series
         self._stream_time: tuple[int, float | None] | None = None
         self._auto_time = True  # until the executor calls set_time, the handler uses tree.count
         self._last_flush_tick = 0
@@ -216,6 +248,11 @@ class Telemetry:
         self._feedback_rows: list[tuple[int, float | None, str]] = []
         self._color_arr = np.zeros(0, dtype=np.uint32)
         self._last_feedback_check = 0
+        self._calls = 0  # handler calls, and the one of the last structure check
+        self._last_structure_check = 0
+        self._countdown = 0  # ticks with nothing changed until the handler looks at more than that
+        self._last_ticked: list[py_trees.behaviour.Behaviour] | None = None  # and how they ended:
+        self._last_ticked_statuses: list[Status] = []
         self._lanes: list[str] = []
         self._lane_state: dict[str, Status] = {}  # the status last logged to each lane
         self._configured_lanes: set[str] = set()
@@ -229,11 +266,15 @@ class Telemetry:
         self._series: dict[str, _Series] = {}
         self._series_fields: dict[str, pa.Field] = {}
         self._robots: dict[str, RobotModel] = {}
-        self._trajectories: dict[str, _Path] = {}
-        self._dirty_trajectories: set[str] = set()
+        self._trajectories: dict[str, _Path] = {}  # by the arm name as given
         self._last_logged: dict[str, Any] = {}
-        self._pose_queue: dict[str, list[tuple[int, float | None, tuple[str, ...], list[tuple]]]] = {}
-        self._ticks_since_structure_check = 0
+        # "estimated" / "truth" -> (tick, sim_time, poses) as given to objects(), and the last one queued
+        self._pose_samples: dict[str, list[tuple[int, float | None, Mapping]]] = {
+            "estimated": [],
+            "truth": [],
+        }
+        self._last_poses: dict[str, Mapping] = {}
+        self._scalar_maps: list[tuple[int, float | None, Mapping[str, float]]] = []
         atexit.register(_close_at_exit, weakref.ref(self))
 
     # ----------------------------------------------------------------------------------------- time
@@ -251,6 +292,7 @@ class Telemetry:
         # calls per tick cost more than the rest of an idle tick's telemetry.
         self._tick = tick
         self._sim = sim_time_s
+        self._sim_or_nan = math.nan if sim_time_s is None else sim_time_s
         if abs(tick - self._last_flush_tick) >= self._flush_every:  # abs: a restarted clock still flushes
             self._flush_batches()
 
@@ -296,7 +338,9 @@ class Telemetry:
     def _log_structure(self, tree: py_trees.trees.BehaviourTree) -> None:
         view = TreeView.of(tree.root)
         old_lanes = set(self._lanes)
+        self._last_ticked = None  # the next tick compares every node
         self._view = view
+        self._view_ids = set(view.ids)
         self._lanes = [f"{TREE_STATUS}/{p}" for p in view.paths]
         self._statuses = [n.status for n in view.nodes]
         self._feedback = [n.feedback_message for n in view.nodes]
@@ -351,49 +395,83 @@ class Telemetry:
         """
         if self._closed:
             return
-        t0 = time.perf_counter()
         if self._auto_time:
             self._set_time(tree.count, None)
-        self._ticks_since_structure_check += 1
-        if tree.root is not self._view.nodes[0] or self._ticks_since_structure_check >= self._flush_every:
-            # Safety net for a replace_subtree the executor did not announce; cheap at this cadence.
-            self._ticks_since_structure_check = 0
-            if tuple(map(id, tree.root.iterate())) != self._view.ids:
+        self._calls += 1
+        ticked = getattr(tree, "ticked", None)  # ControlTree's: the nodes this tick visited
+        if ticked is not None:
+            # The same nodes ticked as last time, ending as they did: no node changed (a node that is not
+            # ticked changes only when a ticked one stops it, which changes what ticked or how it ended;
+            # see ControlTree). Two C-level list compares, not every node's status: most ticks end here.
+            ticked_now = list(map(_STATUS_OF, ticked))
+            if ticked == self._last_ticked and ticked_now == self._last_ticked_statuses:
+                self._countdown -= 1
+                if self._countdown > 0:
+                    return
+                self._periodic(tree, full=False)
+                return
+            self._last_ticked, self._last_ticked_statuses = ticked, ticked_now
+        self._periodic(tree, full=True, ticked=ticked)
+
+    def _periodic(self, tree: py_trees.trees.BehaviourTree, full: bool, ticked: list | None = None) -> None:
+        """What the handler does on a tick where something may have changed (``full``: compare every
+        node) and every ``feedback_every`` ticks: the structure check when a node ticked that the view
+        does not know, and now and then anyway (a safety net for a replace_subtree the executor did not
+        announce, and for statuses changed outside a tick), the feedback messages, a graph row when due."""
+        view = self._view
+        known = self._view_ids
+        if (
+            tree.root is not view.nodes[0]
+            or self._calls - self._last_structure_check >= self._structure_every
+            or (ticked is not None and not all(id(n) in known for n in ticked))
+        ):
+            self._last_structure_check = self._calls
+            full = True
+            if tuple(map(id, tree.root.iterate())) != view.ids:
                 self._log_structure(tree)
-        statuses = self._statuses
-        now = list(map(_STATUS_OF, self._view.nodes))
-        changed = now != statuses  # one C-level list compare on the (usual) tick where nothing changed
-        for i in range(len(now)) if changed else ():
+                view = self._view
+        if full:
+            now = list(map(_STATUS_OF, view.nodes))
+            if now != self._statuses:  # one C-level list compare on a tick where nothing changed
+                self._log_status_changes(now)
+        if abs(self._tick - self._last_feedback_check) >= self._feedback_every:
+            self._check_feedback()
+        wait = self._feedback_every - abs(self._tick - self._last_feedback_check)
+        if self._graph_colors_stale or self._graph_labels_stale:
+            due = self._graph_every - abs(self._tick - self._last_graph_tick)
+            if due <= 0:
+                self._log_graph_update()
+            else:
+                wait = min(wait, due)
+        self._countdown = max(1, wait)  # handler calls until this runs again, if nothing changes
+
+    def _log_status_changes(self, now: list[Status]) -> None:
+        view, statuses = self._view, self._statuses
+        for i in range(len(now)):
             status = now[i]
             if status is statuses[i]:
                 continue
-            node = self._view.nodes[i]
             statuses[i] = status
             self._color_arr[i] = self._color_of[status]
             self.status_changes += 1
             lane = self._lanes[i]
             self._stream().log(lane, self._state_changes[status])
             self._lane_state[lane] = status
-            fb = node.feedback_message
+            fb = view.nodes[i].feedback_message
             if fb != self._lane_feedback[i]:
                 self._lane_feedback[i] = fb
                 self._feedback_rows.append(
-                    (self._tick, self._sim, f"{self._view.paths[i]} [{_STATUS_WORD[status]}]: {fb}")
+                    (self._tick, self._sim, f"{view.paths[i]} [{_STATUS_WORD[status]}]: {fb}")
                 )
-        if changed:
-            self._graph_colors_stale = True
-        if self._tick - self._last_feedback_check >= self._feedback_every:
-            self._last_feedback_check = self._tick
-            fresh = [n.feedback_message for n in self._view.nodes]
-            if fresh != self._feedback:
-                self._feedback = fresh
-                self._graph_labels_stale = True
-        if (self._graph_colors_stale or self._graph_labels_stale) and (
-            self._tick - self._last_graph_tick >= self._graph_every
-        ):
-            self._log_graph_update()
-        self.handler_seconds += time.perf_counter() - t0
-        self.handler_calls += 1
+        self._graph_colors_stale = True
+
+    def _check_feedback(self) -> None:
+        """Feedback messages that changed without a status change go to the graph labels."""
+        self._last_feedback_check = self._tick
+        fresh = [n.feedback_message for n in self._view.nodes]
+        if fresh != self._feedback:
+            self._feedback = fresh
+            self._graph_labels_stale = True
 
     def _log_graph_update(self) -> None:
         """Send the graph's colours and/or labels that changed since the last graph row."""
@@ -433,12 +511,12 @@ class Telemetry:
         """Queue named scalars for this tick (``metrics/<name>``); sent in batches every ``flush_every`` ticks.
 
         A name may contain ``/`` to group series. Names the executor uses: ``tick_ms``,
-        ``distance_to_goal/<arm>``, ``policy_latency_ms``, ``replans``, ``retargets``.
+        ``distance_to_goal/<arm>``, ``policy_latency_ms``, ``replans``, ``retargets``. The mapping itself
+        is kept until it is sent (one append a call): pass a new one each tick, do not change it after.
         """
         if self._closed:
             return
-        for name, value in values.items():
-            self.scalar(name, value)
+        self._scalar_maps.append((self._tick, self._sim, values))
 
     def scalar(self, name: str, value: float) -> None:
         """Queue one named scalar for this tick (see ``scalars``)."""
@@ -446,13 +524,55 @@ class Telemetry:
             return
         series = self._series.get(name)
         if series is None:
-            series = self._series[name] = _Series()
-            path = self._metric_path(name)
-            self._series_fields[name] = component_field(path, _SCALARS, pa.float64())
-            self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
+            series = self._new_series(name)
         series.ticks.append(self._tick)
-        series.sims.append(self._sim)
-        series.values.append(float(value))
+        series.sims.append(self._sim_or_nan)
+        series.values.append(value)
+
+    def _new_series(self, name: str) -> _Series:
+        series = self._series[name] = _Series()
+        path = self._metric_path(name)
+        self._series_fields[name] = component_field(path, _SCALARS, pa.float64())
+        self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
+        return series
+
+    def _send_scalars(self, rec: rr.RecordingStream) -> None:
+        """Queued scalars as record batches: the series ``scalar`` queued that share their ticks in one,
+        and each run of ``scalars`` mappings with the same names in one (a column a name)."""
+        groups: dict[tuple, list[str]] = {}
+        for name, series in self._series.items():
+            if series.ticks:
+                groups.setdefault((series.ticks.tobytes(), series.sims.tobytes()), []).append(name)
+        for names in groups.values():
+            first = self._series[names[0]]
+            ticks, sims = np.frombuffer(first.ticks, dtype=np.int64), np.frombuffer(first.sims)
+            columns = []
+            for name in names:
+                series = self._series[name]
+                columns.append((self._series_fields[name], pa.array(np.frombuffer(series.values))))
+            send_rows(rec, ticks, sims, columns)
+            for name in names:
+                self._series[name] = _Series()
+        maps, self._scalar_maps = self._scalar_maps, []
+        keys = [tuple(m) for _, _, m in maps]  # in order: names pair with values by position
+        start, n = 0, len(maps)
+        while start < n:
+            names = keys[start]
+            end = start + 1
+            while end < n and keys[end] == names:
+                end += 1
+            run = maps[start:end]
+            columns = [
+                (self._field_of(name), pa.array(values, type=pa.float64()))
+                for name, values in zip(names, zip(*(r[2].values() for r in run)))
+            ]
+            send_rows(rec, [r[0] for r in run], [r[1] for r in run], columns)
+            start = end
+
+    def _field_of(self, name: str) -> pa.Field:
+        if name not in self._series:
+            self._new_series(name)
+        return self._series_fields[name]
 
     @staticmethod
     def _metric_path(name: str) -> str:
@@ -496,88 +616,93 @@ class Telemetry:
         estimates: Mapping[str, tuple],
         truth: Mapping[str, tuple] | None = None,
     ) -> None:
-        """Estimated object poses beside ground truth: ``name -> (pos, quat xyzw)``.
+        """Estimated object poses beside ground truth: ``name -> (pos, quat xyzw)`` or ``(pos, yaw)``.
 
-        Queued, and sent every ``flush_every`` ticks as one ``send_columns`` per entity; a sample is sent
-        only when a pose moved (0.1 mm, about 0.001 in a quaternion component) or the set of names
-        changed since the last one sent.
+        A mapping equal to the last one is dropped at once; a new one is kept as given (pass new mappings
+        each time, of arrays that are not changed in place) and sent every ``flush_every`` ticks as one
+        ``send_columns`` per entity, each sample only when a pose moved (0.1 mm, about 0.001 in a
+        quaternion component) or the set of names changed since the last one sent. A yaw (radians about
+        z) becomes a quaternion then.
         """
         if self._closed:
             return
-        self._queue_poses(f"{WORLD}/objects/estimated", estimates)
-        if truth is not None:
-            self._queue_poses(f"{WORLD}/objects/truth", truth)
-
-    def _queue_poses(self, entity: str, poses: Mapping[str, tuple]) -> None:
-        names = tuple(sorted(poses))
-        rows = []
-        for n in names:
-            pos, quat = poses[n]
-            rows.append((*floats(pos), *floats(quat)))
-        queue = self._pose_queue.get(entity)
-        if queue is None:
-            queue = self._pose_queue[entity] = []
-        queue.append((self._tick, self._sim, names, rows))
+        # A sample exactly like the last one queued adds nothing: most are, between camera frames.
+        for kind, poses in (("estimated", estimates), ("truth", truth)):
+            if poses is not None and not _equal(poses, self._last_poses.get(kind)):
+                self._last_poses[kind] = poses
+                self._pose_samples[kind].append((self._tick, self._sim, poses))
 
     def _flush_poses(self, rec: rr.RecordingStream) -> None:
-        styles = {
-            f"{WORLD}/objects/estimated": (_ESTIMATE_COLOR, 0.03),
-            f"{WORLD}/objects/truth": (_TRUTH_COLOR, 0.033),
-        }
-        for entity, queue in self._pose_queue.items():
-            if not queue:
+        for kind, color, half in (("estimated", _ESTIMATE_COLOR, 0.03), ("truth", _TRUTH_COLOR, 0.033)):
+            samples = self._pose_samples[kind]
+            if not samples:
                 continue
-            color, half = styles[entity]
-            self._pose_queue[entity] = []
-            sent = self._last_logged.get(entity)  # (names, rounded poses) of the last sample sent
-            keep: list[tuple[int, float | None, tuple[str, ...], np.ndarray]] = []
-            start = 0
-            while start < len(queue):  # runs of samples with the same names, compared at once
-                names = queue[start][2]
-                end = start
-                while end < len(queue) and queue[end][2] == names:
-                    end += 1
-                run = queue[start:end]
-                arr = np.asarray([r[3] for r in run], dtype=float).reshape(len(run), len(names), 7)
-                key = np.concatenate([np.round(arr[..., :3], 4), np.round(arr[..., 3:], 3)], axis=2)
-                same = np.zeros(len(run), dtype=bool)
-                same[1:] = (key[1:] == key[:-1]).all(axis=(1, 2))
-                if sent is not None and sent[0] == names:
-                    same[0] = bool(np.array_equal(sent[1], key[0]))
-                for i in np.flatnonzero(~same):
-                    keep.append((run[i][0], run[i][1], names, arr[i]))
-                sent = (names, key[-1])
-                start = end
-            self._last_logged[entity] = sent
-            if not keep:
-                continue
-            lengths = [len(k[2]) for k in keep]
-            if sum(lengths) == 0:
-                continue
-            arr = np.concatenate([k[3] for k in keep])
-            labels = [n for k in keep for n in k[2]]
-            columns = rr.Boxes3D.columns(
-                centers=arr[:, :3],
-                quaternions=arr[:, 3:],
-                half_sizes=np.full((len(labels), 3), half),
-                labels=labels,
-                colors=np.full(len(labels), color, dtype=np.uint32),
-            ).partition(lengths)
-            indexes = [rr.TimeColumn("tick", sequence=[k[0] for k in keep])]
-            if all(k[1] is not None for k in keep):
-                indexes.append(rr.TimeColumn("sim_time", duration=[k[1] for k in keep]))
-            rec.send_columns(entity, indexes=indexes, columns=columns)
+            self._pose_samples[kind] = []
+            queue = []
+            for tick, sim, poses in samples:
+                names = tuple(sorted(poses))
+                queue.append((tick, sim, names, [_pose_row(poses[n]) for n in names]))
+            self._send_poses(rec, f"{WORLD}/objects/{kind}", queue, color, half)
+
+    def _send_poses(
+        self,
+        rec: rr.RecordingStream,
+        entity: str,
+        queue: list[tuple[int, float | None, tuple[str, ...], list[list[float]]]],
+        color: int,
+        half: float,
+    ) -> None:
+        sent = self._last_logged.get(entity)  # (names, rounded poses) of the last sample sent
+        keep: list[tuple[int, float | None, tuple[str, ...], np.ndarray]] = []
+        start = 0
+        while start < len(queue):  # runs of samples with the same names, compared at once
+            names = queue[start][2]
+            end = start
+            while end < len(queue) and queue[end][2] == names:
+                end += 1
+            run = queue[start:end]
+            arr = np.asarray([r[3] for r in run], dtype=float).reshape(len(run), len(names), 7)
+            key = np.concatenate([np.round(arr[..., :3], 4), np.round(arr[..., 3:], 3)], axis=2)
+            same = np.zeros(len(run), dtype=bool)
+            same[1:] = (key[1:] == key[:-1]).all(axis=(1, 2))
+            if sent is not None and sent[0] == names:
+                same[0] = bool(np.array_equal(sent[1], key[0]))
+            for i in np.flatnonzero(~same):
+                keep.append((run[i][0], run[i][1], names, arr[i]))
+            sent = (names, key[-1])
+            start = end
+        self._last_logged[entity] = sent
+        lengths = [len(k[2]) for k in keep]
+        if sum(lengths) == 0:
+            return
+        arr = np.concatenate([k[3] for k in keep])
+        labels = [n for k in keep for n in k[2]]
+        columns = rr.Boxes3D.columns(
+            centers=arr[:, :3],
+            quaternions=arr[:, 3:],
+            half_sizes=np.full((len(labels), 3), half),
+            labels=labels,
+            colors=np.full(len(labels), color, dtype=np.uint32),
+        ).partition(lengths)
+        indexes = [rr.TimeColumn("tick", sequence=[k[0] for k in keep])]
+        if all(k[1] is not None for k in keep):
+            indexes.append(rr.TimeColumn("sim_time", duration=[k[1] for k in keep]))
+        rec.send_columns(entity, indexes=indexes, columns=columns)
 
     def trajectory(self, arm: str, ee_pos: Sequence[float]) -> None:
-        """Extend an arm's end-effector path (a line strip, sent every ``flush_every`` ticks)."""
+        """Extend an arm's end-effector path (a line strip, sent every ``flush_every`` ticks).
+
+        A point exactly like the last one is dropped at once; the rest are thinned when sent.
+        """
         if self._closed:
             return
-        arm = sanitise(arm)
         path = self._trajectories.get(arm)
         if path is None:
             path = self._trajectories[arm] = _Path()
-        if path.add(ee_pos):
-            self._dirty_trajectories.add(arm)
+        point = floats(ee_pos)
+        if point != path.last_sample:  # a hand at rest gives the same point again and again
+            path.last_sample = point
+            path.samples.append(point)
 
     def target(self, arm: str, pos: Sequence[float], quat: Sequence[float] | None = None) -> None:
         """An arm's current goal pose (a point, and axes when the orientation matters); logged on change."""
@@ -650,7 +775,7 @@ class Telemetry:
             self._stream().log(f"{base}/depth", rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0))
 
     def _arm_color(self, arm: str) -> int:
-        keys = sorted(set(self._robots) | set(self._trajectories) | {arm})
+        keys = sorted({sanitise(k) for k in (*self._robots, *self._trajectories)} | {arm})
         return _ARM_COLORS[keys.index(arm) % len(_ARM_COLORS)]
 
     # ------------------------------------------------------------------------------------ batching
@@ -662,17 +787,7 @@ class Telemetry:
         rec = self._stream()
         if self._graph_colors_stale or self._graph_labels_stale:
             self._log_graph_update()
-        groups: dict[tuple, list[str]] = {}
-        for name, series in self._series.items():
-            if series.ticks:
-                groups.setdefault((tuple(series.ticks), tuple(series.sims)), []).append(name)
-        for (ticks, sims), names in groups.items():
-            columns = []
-            for name in names:
-                series = self._series[name]
-                columns.append((self._series_fields[name], pa.array(series.values, type=pa.float64())))
-                series.ticks, series.sims, series.values = [], [], []
-            send_rows(rec, ticks, sims, columns)
+        self._send_scalars(rec)
         if self._feedback_rows:
             rows = self._feedback_rows
             self._feedback_rows = []
@@ -688,20 +803,22 @@ class Telemetry:
         for model in self._robots.values():
             model.flush(rec)
         self._flush_poses(rec)
-        for arm in sorted(self._dirty_trajectories):
-            pts = self._trajectories[arm].points()
-            rec.log(
-                f"{WORLD}/trajectories/{arm}",
-                rr.LineStrips3D([pts], radii=0.003, colors=[self._arm_color(arm)], labels=[arm]),
-            )
-        self._dirty_trajectories.clear()
+        for arm in sorted(self._trajectories):
+            path = self._trajectories[arm]
+            if path.take_samples():
+                name = sanitise(arm)
+                strip = rr.LineStrips3D(
+                    [path.points()], radii=0.003, colors=[self._arm_color(name)], labels=[name]
+                )
+                rec.log(f"{WORLD}/trajectories/{name}", strip)
 
-    def flush(self) -> None:
-        """Send queued batches now and wait until the sinks have the data."""
+    def flush(self, wait: bool = True) -> None:
+        """Send queued batches now; with ``wait``, also wait until the sinks have the data."""
         if self._closed:
             return
         self._flush_batches()
-        self._rec.flush()
+        if wait:
+            self._rec.flush()
 
     def close(self) -> None:
         """Flush and finish the recording; safe to call twice, from ``finally`` or after Ctrl-C."""

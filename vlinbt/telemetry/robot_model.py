@@ -29,6 +29,7 @@ import rerun as rr
 import rerun.urdf as rru
 
 from vlinbt.errors import ConfigError
+from vlinbt.geometry import floats
 
 __all__ = ["RobotModel", "resolved_urdf"]
 
@@ -81,9 +82,9 @@ class RobotModel:
     last_values: np.ndarray | None = None  # each joint's last sent value
     last_base: tuple[float, ...] | None = None
     sent_fixed: bool = False
-    pending_times: list[tuple[int, float | None]] = field(default_factory=list)
-    pending_values: list[np.ndarray] = field(default_factory=list)
-    pending_bases: list[tuple[float, ...]] = field(default_factory=list)
+    last_sample: tuple | None = None  # (joints, base) of the last sample queued
+    # queued samples: (tick, sim_time, joint values as given, base as 7 floats)
+    pending: list[tuple[int, float | None, object, tuple]] = field(default_factory=list)
 
     @classmethod
     def load(
@@ -162,25 +163,27 @@ class RobotModel:
 
     def sample(self, tick: int, sim_time: float | None, joints=None, base=None) -> None:
         """Queue the robot's pose now: ``joints`` (the moving joints' values, ``moving_joints`` order)
-        and ``base`` (PyBullet's base (pos, quat)); each read from PyBullet when not given."""
+        and ``base`` (PyBullet's base (pos, quat)); each read from PyBullet when not given.
+
+        A sample exactly like the one before adds nothing and is dropped at once (an arm at rest); what
+        is given is kept as it is until ``flush`` (arrays are not copied, so they must not change in
+        place; the executor's arm states are read-only).
+        """
         if joints is None:
             js = p.getJointStates(self.body, self.moving_joints, physicsClientId=self.client)
             joints = [s[0] for s in js]
-        if base is None:
-            base = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        values = np.array(joints, dtype=float)
-        if values.shape != (len(self.moving_rows),):
+        elif len(joints) != len(self.moving_rows):
             raise ValueError(
-                f"telemetry.robot({self.arm!r}): {values.shape[0] if values.ndim else 0} joint values for "
+                f"telemetry.robot({self.arm!r}): {len(joints)} joint values for "
                 f"{len(self.moving_rows)} moving joints"
             )
-        self.pending_times.append((tick, sim_time))
-        self.pending_values.append(values)
-        pos, quat = base
-        self.pending_bases.append(
-            tuple(pos.tolist() if isinstance(pos, np.ndarray) else pos)
-            + tuple(quat.tolist() if isinstance(quat, np.ndarray) else quat)
-        )
+        if base is None:
+            base = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        base = (*floats(base[0]), *floats(base[1]))
+        if self.last_sample is not None and _equal(self.last_sample, (joints, base)):
+            return  # the arm stands exactly as in the last sample: it would add no row
+        self.last_sample = (joints, base)
+        self.pending.append((tick, sim_time, joints, base))
 
     def _base_transform(self, base: tuple[float, ...]) -> tuple[tuple, tuple]:
         return p.multiplyTransforms(base[:3], base[3:], *self.base_from_com)
@@ -188,9 +191,10 @@ class RobotModel:
     def flush(self, rec: rr.RecordingStream) -> None:
         """Send all queued samples in one ``send_columns`` call: per sample, a row for each joint that
         moved since the sample before (the fixed joints once, the base when it moved)."""
-        if not self.pending_times:
+        pending, self.pending = self.pending, []
+        if not pending:
             return
-        values = np.stack(self.pending_values)  # (S, moving)
+        values = np.array([s[2] for s in pending], dtype=float).reshape(len(pending), -1)  # (S, moving)
         # against the last *sent* value of each joint, so a slow drift is sent once it adds up
         sent = self.last_values if self.last_values is not None else np.full(values.shape[1], np.inf)
         step = np.abs(values - np.vstack([sent, values[:-1]]))
@@ -203,6 +207,13 @@ class RobotModel:
             for k, row in enumerate(values):
                 changed[k] = np.abs(row - sent) >= 1e-7
                 sent = np.where(changed[k], row, sent)
+        bases = np.array([s[3] for s in pending], dtype=float).reshape(-1, 7)
+        last = np.full(7, np.nan) if self.last_base is None else np.asarray(self.last_base)
+        # exact: a base is placed, not simulated
+        moved = (bases != np.vstack([last, bases[:-1]])).any(axis=1)
+        self.last_values = sent
+        if self.sent_fixed and not changed.any() and not moved.any():
+            return  # the arm stood still: nothing to send
         sample_idx, col = np.nonzero(changed)
         rows = self.moving_rows[col]
         vals = values[sample_idx, col]
@@ -224,14 +235,14 @@ class RobotModel:
             extra_t += [self.origin_t[r] for r in fixed]
             extra_q += [self.origin_q[r] for r in fixed]
             self.sent_fixed = True
-        for s, base in enumerate(self.pending_bases):
-            if base != self.last_base:
-                self.last_base = base
-                bt = self._base_transform(base)
-                extra_idx.append(s)
-                extra_rows.append(0)
-                extra_t.append(bt[0])
-                extra_q.append(bt[1])
+        for s in np.flatnonzero(moved).tolist():
+            base = tuple(bases[s].tolist())
+            bt = self._base_transform(base)
+            extra_idx.append(s)
+            extra_rows.append(0)
+            extra_t.append(bt[0])
+            extra_q.append(bt[1])
+        self.last_base = tuple(bases[-1].tolist())
         if extra_rows:
             sample_idx = np.concatenate([sample_idx, np.asarray(extra_idx, dtype=np.int64)])
             rows = np.concatenate([rows, np.asarray(extra_rows, dtype=np.int64)])
@@ -239,15 +250,12 @@ class RobotModel:
             quat = np.vstack([quat, np.asarray(extra_q, float).reshape(-1, 4)])
         order = np.argsort(sample_idx, kind="stable")
         sample_idx, rows, trans, quat = sample_idx[order], rows[order], trans[order], quat[order]
-        self.last_values = sent
-        times = self.pending_times
-        self.pending_times, self.pending_values, self.pending_bases = [], [], []
         if not len(rows):
             return
-        ticks = np.asarray([t for t, _ in times], dtype=np.int64)[sample_idx]
+        ticks = np.asarray([s[0] for s in pending], dtype=np.int64)[sample_idx]
         indexes = [rr.TimeColumn("tick", sequence=ticks)]
-        sims = [s for _, s in times]
-        if all(s is not None for s in sims):
+        sims = [s[1] for s in pending]
+        if None not in sims:
             indexes.append(rr.TimeColumn("sim_time", duration=np.asarray(sims, dtype=float)[sample_idx]))
         columns = rr.Transform3D.columns(
             translation=trans,
@@ -256,6 +264,14 @@ class RobotModel:
             child_frame=[self.frames[i] for i in rows],
         )
         rec.send_columns(f"{self.entity}/joints", indexes=indexes, columns=columns)
+
+
+def _equal(a: tuple, b: tuple) -> bool:
+    """``a == b`` as one C-level compare; False (only "maybe not") where it would compare arrays."""
+    try:
+        return bool(a == b)
+    except ValueError:
+        return False
 
 
 def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
