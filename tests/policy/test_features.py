@@ -164,3 +164,29 @@ def test_the_expert_steers_to_the_goal_the_observation_shows():
         agree.append(np.abs(a - step).max(axis=1) < 1e-4)
         env.step(a[:, None])
     assert np.mean(agree) >= 0.75
+
+
+def test_an_arm_without_a_target_counts_as_holding_still_in_the_ahead_block():
+    tasks = split_tasks("test", 1, 2)
+    env = VecReach(1, 2)
+    env.set_task(0, tasks, 0)
+    arms = [
+        arm_state_from_arrays(
+            tasks.base_pos[0, a],
+            tasks.base_quat[0, a],
+            env.q[0, a],
+            env.ee_pos[0, a],
+            env.ee_rot[0, a],
+            env.links[0, a],
+        )
+        for a in range(2)
+    ]
+    policy = ReachPolicy(Actor(NetConfig(embed=16, hidden=16)))
+    live, obs = policy.observe(arms, [(tasks.target_pos[0, 0], tasks.target_quat[0, 0]), None])
+    assert live == [0]
+    ahead = obs[0, -1, V2_FRAME_DIM:]
+    goal = policy.goals.goal[0]
+    own = links_ahead(env.q[0, 0][None], goal[None], env.base_mat[0, 0][None])[0]  # world frame
+    other_now = env.links[0, 1]
+    want = [np.linalg.norm(own[k][:, None] - other_now[None], axis=-1).min() for k in range(3)]
+    np.testing.assert_allclose(ahead, np.minimum(want, 1.0), atol=1e-5)
