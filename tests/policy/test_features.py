@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
+import torch
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.env import VecReach
@@ -18,7 +18,7 @@ from vlinbt.policy.features import (
     arm_frames,
     links_ahead,
 )
-from vlinbt.policy.inference import DEFAULT_CHECKPOINT, ReachPolicy, arm_state_from_arrays
+from vlinbt.policy.inference import ReachPolicy, arm_state_from_arrays
 from vlinbt.policy.model import Actor, NetConfig, load_actor
 from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
@@ -134,10 +134,13 @@ def test_the_env_and_the_deployed_policy_build_the_same_observation():
         np.testing.assert_allclose(obs[:, -1], env.obs()[i, :, -1], atol=2e-4)
 
 
-def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one():
-    actor, _ = load_actor(DEFAULT_CHECKPOINT)
-    if actor.cfg.frame_dim != V1_FRAME_DIM:
-        pytest.skip("the shipped actor is trained on the current frame")
+def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one(tmp_path):
+    """Checkpoints of the 146-wide frame still load and see exactly what they were trained on."""
+    from vlinbt.policy.model import save_actor
+
+    path = tmp_path / "v1.pt"
+    save_actor(path, Actor(NetConfig(frame_dim=V1_FRAME_DIM, embed=16, hidden=16)))
+    actor, _ = load_actor(path)
     policy = ReachPolicy(actor)
     assert policy.goals is None  # it does not read the IK goal block: no IK per step
     rng = np.random.default_rng(3)
@@ -145,6 +148,9 @@ def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one():
     junk = obs.copy()
     junk[..., V1_FRAME_DIM:] = 99.0
     np.testing.assert_array_equal(policy.fast.mean_action(obs), policy.fast.mean_action(junk))
+    np.testing.assert_allclose(
+        policy.fast.mean_action(obs), actor.mean_action(torch.from_numpy(obs)).detach().numpy(), atol=1e-5
+    )
 
 
 def test_the_expert_steers_to_the_goal_the_observation_shows():
