@@ -113,13 +113,13 @@ def render_markdown(out: dict) -> str:
         lines.append(
             f"| tick overhead vs bare py_trees {v.get('bare_py_trees_us', 0):.0f} µs at `{v.get('headline_cursor', '?')}` "
             f"(telemetry off / on; robot I/O stubbed) | {v['vlinbt_us']:.0f} µs ({v['ratio']:.2f}×) / "
-            f"{v['vlinbt_telemetry_us']:.0f} µs (+{100 * v.get('telemetry_overhead', 0):.0f}%) | ≤ 1.5×, ≤ 500 µs, "
+            f"{v['vlinbt_telemetry_us']:.0f} µs ({100 * v.get('telemetry_overhead', 0):+.0f}%) | ≤ 1.5×, ≤ 500 µs, "
             "telemetry ≤ +20% | `python -m vlinbt.bench ticks` |"
         )
         if "with_robot_io_us" in v:
             lines.append(
                 f"| the same tick with live PyBullet robot I/O (telemetry off / on) | {v['with_robot_io_us']:.0f} µs / "
-                f"{v['with_robot_io_telemetry_us']:.0f} µs (+{100 * v['telemetry_overhead_with_robot_io']:.0f}%) | | |"
+                f"{v['with_robot_io_telemetry_us']:.0f} µs ({100 * v['telemetry_overhead_with_robot_io']:+.0f}%) | | |"
             )
     if "retarget" in r:
         v = r["retarget"]
