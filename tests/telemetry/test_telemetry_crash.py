@@ -19,8 +19,13 @@ HERE = Path(__file__).resolve().parent
 # The producer: the mission tree from conftest, ticked with telemetry, scalars and events each tick.
 PRODUCER = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
     from pathlib import Path
+    # Ctrl-C as a shell delivers it, whatever SIGINT disposition the child inherited (an ignored one
+    # would mean no KeyboardInterrupt). Two full CI runs once hung here until the 60 s timeout with no
+    # output; the inherited disposition is printed so a recurrence says whether that was the cause.
+    print("inherited SIGINT:", signal.getsignal(signal.SIGINT), file=sys.stderr, flush=True)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.path.insert(0, {here!r})
     from conftest import mission_tree
     from vlinbt.telemetry import Telemetry
