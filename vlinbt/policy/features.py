@@ -226,7 +226,7 @@ def _goal_block(
     )
 
 
-def _to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
+def to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Points x (B, ..., 3) in world -> base frames (rotations r_b (B, 3, 3), origins p_b (B, 3))."""
     shape = x.shape
     xb = x.reshape(shape[0], -1, 3) - p_b[:, None]
@@ -267,11 +267,11 @@ def arm_frames(
     rt = base_rot.transpose(0, 2, 1)
     world_z = rt[:, :, 2]  # the desk normal in the base frame
     height = base_pos[:, 2:3]  # base height above the desk plane z = 0
-    ee_b = _to_base(base_rot, base_pos, ee_pos)
+    ee_b = to_base(base_rot, base_pos, ee_pos)
     ee_rb = rt @ ee_rot
-    t_b = _to_base(base_rot, base_pos, t_pos)
+    t_b = to_base(base_rot, base_pos, t_pos)
     t_rb = rt @ t_rot
-    links_b = _to_base(base_rot, base_pos, links)
+    links_b = to_base(base_rot, base_pos, links)
     ep, er = kin.pose_error(ee_b, ee_rb, t_b, t_rb)
     err = np.concatenate([ep, er], axis=1)
     jac, _, _ = kin.jacobian(q)  # base frame, from the joints alone
@@ -283,7 +283,7 @@ def arm_frames(
         flag = np.zeros((b, 1))
     else:
         absent = np.isnan(other_links).any(axis=(1, 2))
-        other = _to_base(base_rot, base_pos, np.nan_to_num(other_links)).reshape(b, 27)
+        other = to_base(base_rot, base_pos, np.nan_to_num(other_links)).reshape(b, 27)
         other[absent] = 0.0
         flag = (~absent).astype(float)[:, None]
     # Proximity blocks (base frame vectors, world heights).
@@ -301,7 +301,7 @@ def arm_frames(
     ahead_b = None
     if other_ahead is not None and other_links is not None:
         gone = np.isnan(other_ahead).any(axis=(1, 2, 3)) | (flag[:, 0] == 0)
-        ahead_b = _to_base(base_rot, base_pos, np.nan_to_num(other_ahead))
+        ahead_b = to_base(base_rot, base_pos, np.nan_to_num(other_ahead))
         ahead_b[gone] = _FAR
     low = links[:, 1:, 2].min(axis=1, keepdims=True)  # lowest link above the desk (world z)
     sd = links_b[:, _UPPER_POINTS][:, None] - links_b[:, _HAND_POINTS][:, :, None]  # (B, 3, 3, 3)

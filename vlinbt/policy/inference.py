@@ -18,7 +18,15 @@ import numpy as np
 import torch
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.features import OBS_SHAPE, V1_FRAME_DIM, V2_FRAME_DIM, GoalTracker, arm_frames, links_ahead
+from vlinbt.policy.features import (
+    OBS_SHAPE,
+    V1_FRAME_DIM,
+    V2_FRAME_DIM,
+    GoalTracker,
+    arm_frames,
+    links_ahead,
+    to_base,
+)
 from vlinbt.policy.model import Actor, load_actor
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -203,7 +211,7 @@ class ReachPolicy:
         if self.goals is not None:
             rows = np.array(live)
             self.goals.reset(rows[np.array(fresh)])
-            t_b = ((t_pos - base_pos)[:, None] @ base_rot)[:, 0]
+            t_b = to_base(base_rot, base_pos, t_pos)
             g = self.goals.update(rows, q, t_b, base_rot.transpose(0, 2, 1) @ t_rot)
             goal = (g, self.goals.ok[rows])
             if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
