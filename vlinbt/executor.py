@@ -24,7 +24,7 @@ from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.geometry import distance, top_down_quat
+from vlinbt.geometry import top_down_quat
 from vlinbt.scenario import Scenario
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
@@ -232,7 +232,7 @@ class Executor:
     def __init__(self, scenario: Scenario, options: RunOptions):
         self.sc = scenario
         self.opt = options
-        self._policy_logged = 0  # policy timings already sent to telemetry
+        self._trace = None  # the telemetry's TickTrace for this run's ticks
         self._goals_logged: tuple[Any, dict[str, Any]] = (None, {})  # (telemetry, arm -> goal it was given)
         # an explicit --instruction "" is an empty instruction, not "use the scenario's"
         self.instruction = scenario.instruction if options.instruction is None else options.instruction
@@ -380,8 +380,8 @@ class Executor:
             },
         )
         self.ctx = ctx
-        for a in world.arm_names:
-            tel.robot(a, world.client, world.bodies[a])
+        # draws the robots now
+        self._trace = tel.tick_trace(world.arm_names, world.client, world.bodies, ctx.stats.policy_ms)
 
         def step_world() -> None:
             nonlocal tick
@@ -552,35 +552,32 @@ class Executor:
                 tel.event("collision", f"{c.arm} link {c.link} touched {c.other}", "WARN")
         if not tel.enabled:
             return
-        # 3D state at 5-10 Hz: the viewer interpolates nothing, but a few frames a second read well and cost
-        # a fraction of logging every tick. Everything is read from the arm state the leaves and the policy
-        # read this tick (cached per physics step, read-only arrays), not from PyBullet again, and handed
-        # over as it is: telemetry keeps the references and converts them when it sends a batch.
-        robots = ctx.robots
+        trace = self._trace
+        if trace is None or trace.telemetry is not tel or trace.policy_ms is not ctx.stats.policy_ms:
+            trace = self._trace = tel.tick_trace(
+                world.arm_names, world.client, world.bodies, ctx.stats.policy_ms
+            )
+        sim_time = world.sim_time
+        # Progress and 3D state at 10 Hz, robots and objects at 5: the viewer interpolates nothing, but a
+        # few frames a second read well. The trace keeps what this tick has as it is (the arm states the
+        # leaves and the policy read, cached per physics step, read-only arrays; each running Reach's
+        # goal, a tuple it replaces when it retargets) and derives every series when telemetry sends.
         if tick % 3 == 0:
-            states = [(a, robots.state(a)) for a in world.arm_names]
-            for a, st in states:
-                tel.trajectory(a, st.ee_pos)
-            progress = {"retargets": ctx.stats.retargets, "replans": len(rep.replans)}
+            robots = ctx.robots
             reaches = self._running_reaches()
-            for node in reaches:
-                if node.goal is not None:
-                    progress[f"distance_to_goal/{node.arm}"] = distance(
-                        robots.state(node.arm).ee_pos, node.goal[0]
-                    )
-            if len(ctx.stats.policy_ms) > self._policy_logged:  # the planner's time per call since the last
-                new = ctx.stats.policy_ms[self._policy_logged :]
-                progress["policy_latency_ms"] = sum(new) / len(new)
-                self._policy_logged = len(ctx.stats.policy_ms)
-            tel.scalars(progress)
-            if tick % 6 == 0:
-                for a, st in states:
-                    joints = st.q.tolist() + list(st.finger_q)
-                    tel.robot(
-                        a, world.client, world.bodies[a], joints=joints, base=(st.base_pos, st.base_quat)
-                    )
+            draw = tick % 6 == 0
+            trace.sample(
+                tick,
+                sim_time,
+                [robots.state(a) for a in world.arm_names],
+                [(node.arm, node.goal) for node in reaches],
+                ctx.stats.retargets,
+                len(rep.replans),
+                draw,
+            )
+            if draw:
                 self._log_objects(world, perception, reaches)
-        tel.scalar("tick_ms", (time.perf_counter() - t_tick) * 1000.0)
+        trace.tick(tick, sim_time, t_tick)
 
     def _log_objects(self, world: World, perception, reaches: list) -> None:
         """Estimated poses (position, yaw) beside ground truth, and each running Reach's goal (the executor

@@ -4,6 +4,8 @@
 this machine, one call per entity. A record batch whose columns carry Rerun's field metadata
 (``rerun:kind``, ``rerun:entity_path``, ``rerun:component``...) is split into one chunk per entity by
 Rerun itself, so many series sharing their ticks go out in a single ``send_record_batch`` call.
+``row_chunks`` builds those chunks without sending them: one ``send_chunks`` call can then take every
+batch of a flush (each call has a fixed cost of some hundred microseconds once the caches are cold).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk
 
-__all__ = ["component_field", "send_rows"]
+__all__ = ["component_field", "send_rows", "row_chunks"]
 
 _TICK = pa.field(
     "tick", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"tick"}
@@ -55,9 +57,21 @@ def send_rows(
 
     ``sim_time`` (seconds; None or NaN where a row has none) is included only when every row has one.
     """
+    chunks = row_chunks(ticks, sims, columns)
+    if chunks:
+        # Chunk.from_record_batch + send_chunks is about 3x cheaper than send_record_batch for small batches.
+        rec.send_chunks(chunks)
+
+
+def row_chunks(
+    ticks: Sequence[int] | np.ndarray,
+    sims: Sequence[float | None] | np.ndarray,
+    columns: Sequence[tuple[pa.Field, pa.Array]],
+) -> list[Chunk]:
+    """The chunks ``send_rows`` sends (one per entity), for a caller that sends many batches at once."""
     n = len(ticks)
     if n == 0 or not columns:
-        return
+        return []
     fields = [_TICK]
     arrays: list[pa.Array] = [pa.array(np.asarray(ticks, dtype=np.int64), type=pa.int64())]
     seconds = np.asarray(sims, dtype=np.float64)  # None -> NaN
@@ -69,5 +83,4 @@ def send_rows(
         fields.append(f)
         arrays.append(pa.ListArray.from_arrays(offsets, values, type=f.type))
     batch = pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
-    # Chunk.from_record_batch + send_chunks is about 3x cheaper than send_record_batch for small batches.
-    rec.send_chunks(Chunk.from_record_batch(batch))
+    return Chunk.from_record_batch(batch)

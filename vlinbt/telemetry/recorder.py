@@ -44,7 +44,7 @@ import rerun as rr
 
 from vlinbt.errors import ConfigError
 from vlinbt.geometry import floats
-from vlinbt.telemetry.arrow_rows import component_field, send_rows
+from vlinbt.telemetry.arrow_rows import component_field, row_chunks
 from vlinbt.telemetry.blueprint import (
     DOCUMENTS,
     EVENTS,
@@ -56,6 +56,7 @@ from vlinbt.telemetry.blueprint import (
     default_blueprint,
 )
 from vlinbt.telemetry.redact import redact
+from vlinbt.telemetry.tick_trace import TickTrace
 from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 
 if TYPE_CHECKING:
@@ -275,6 +276,9 @@ class Telemetry:
         }
         self._last_poses: dict[str, Mapping] = {}
         self._scalar_maps: list[tuple[int, float | None, Mapping[str, float]]] = []
+        # _add_scalar_columns' blocks (TickTrace's): (ticks, sim times (NaN: none), [(name, values)])
+        self._scalar_blocks: list[tuple[np.ndarray, np.ndarray, list[tuple[str, np.ndarray]]]] = []
+        self._traces: list[TickTrace] = []
         atexit.register(_close_at_exit, weakref.ref(self))
 
     # ----------------------------------------------------------------------------------------- time
@@ -529,6 +533,16 @@ class Telemetry:
         series.sims.append(self._sim_or_nan)
         series.values.append(value)
 
+    def _add_scalar_columns(
+        self, ticks: np.ndarray, sim_times: np.ndarray | None, columns: Mapping[str, np.ndarray]
+    ) -> None:
+        """Queue many rows of named scalars at once (for ``TickTrace``): ``columns`` maps a name to one
+        value per tick, ``sim_times`` in seconds (NaN or None where there is none)."""
+        if not len(ticks):
+            return
+        sims = np.full(len(ticks), math.nan) if sim_times is None else np.asarray(sim_times, dtype=float)
+        self._scalar_blocks.append((np.asarray(ticks, dtype=np.int64), sims, list(columns.items())))
+
     def _new_series(self, name: str) -> _Series:
         series = self._series[name] = _Series()
         path = self._metric_path(name)
@@ -536,9 +550,11 @@ class Telemetry:
         self._rec.log(path, rr.SeriesLines(names=[name]), static=True)
         return series
 
-    def _send_scalars(self, rec: rr.RecordingStream) -> None:
-        """Queued scalars as record batches: the series ``scalar`` queued that share their ticks in one,
-        and each run of ``scalars`` mappings with the same names in one (a column a name)."""
+    def _scalar_chunks(self) -> list:
+        """Queued scalars as record batches, returned as chunks to be sent: the series ``scalar`` queued
+        that share their ticks in one, each block of ``_add_scalar_columns`` in one, and each run of
+        ``scalars`` mappings with the same names in one (a column a name)."""
+        chunks: list = []
         groups: dict[tuple, list[str]] = {}
         for name, series in self._series.items():
             if series.ticks:
@@ -550,9 +566,13 @@ class Telemetry:
             for name in names:
                 series = self._series[name]
                 columns.append((self._series_fields[name], pa.array(np.frombuffer(series.values))))
-            send_rows(rec, ticks, sims, columns)
+            chunks += row_chunks(ticks, sims, columns)
             for name in names:
                 self._series[name] = _Series()
+        blocks, self._scalar_blocks = self._scalar_blocks, []
+        for ticks, sims, named in blocks:
+            columns = [(self._field_of(name), pa.array(values, type=pa.float64())) for name, values in named]
+            chunks += row_chunks(ticks, sims, columns)
         maps, self._scalar_maps = self._scalar_maps, []
         keys = [tuple(m) for _, _, m in maps]  # in order: names pair with values by position
         start, n = 0, len(maps)
@@ -566,8 +586,9 @@ class Telemetry:
                 (self._field_of(name), pa.array(values, type=pa.float64()))
                 for name, values in zip(names, zip(*(r[2].values() for r in run)))
             ]
-            send_rows(rec, [r[0] for r in run], [r[1] for r in run], columns)
+            chunks += row_chunks([r[0] for r in run], [r[1] for r in run], columns)
             start = end
+        return chunks
 
     def _field_of(self, name: str) -> pa.Field:
         if name not in self._series:
@@ -704,6 +725,22 @@ class Telemetry:
             path.last_sample = point
             path.samples.append(point)
 
+    def _add_trajectory_points(self, arm: str, points: np.ndarray) -> None:
+        """Extend an arm's end-effector path by many points ((S, 3), in order; for ``TickTrace``)."""
+        if not len(points):
+            return
+        path = self._trajectories.get(arm)
+        if path is None:
+            path = self._trajectories[arm] = _Path()
+        new = np.ones(len(points), dtype=bool)  # exact repeats of the point before are dropped at once
+        new[1:] = (points[1:] != points[:-1]).any(axis=1)
+        pts = points[new].tolist()
+        if pts and pts[0] == path.last_sample:
+            del pts[0]
+        if pts:
+            path.last_sample = pts[-1]
+            path.samples.extend(pts)
+
     def target(self, arm: str, pos: Sequence[float], quat: Sequence[float] | None = None) -> None:
         """An arm's current goal pose (a point, and axes when the orientation matters); logged on change."""
         if self._closed:
@@ -780,19 +817,35 @@ class Telemetry:
 
     # ------------------------------------------------------------------------------------ batching
 
+    def tick_trace(
+        self,
+        arms: Sequence[str],
+        client: int,
+        bodies: Mapping[str, int],
+        policy_ms: list[float] | None = None,
+    ) -> TickTrace | None:
+        """A control loop's per-tick hand-over (see ``vlinbt.telemetry.tick_trace``), flushed with the
+        batches; its robots are drawn now. None when this telemetry logs nothing."""
+        if self._closed:
+            return None
+        trace = TickTrace(self, arms, client, bodies, policy_ms)
+        self._traces.append(trace)
+        return trace
+
     def _flush_batches(self) -> None:
         """Send every queued row: scalar series sharing their ticks in one record batch, feedback lines
         in another, one ``send_columns`` per robot, trajectories as line strips."""
         self._last_flush_tick = self._tick
-        rec = self._stream()
+        for trace in self._traces:  # first: it queues scalars, robot poses and trajectory points
+            trace.flush()
+        rec = self._rec  # its clock is set (by _stream) only for what is logged row by row
         if self._graph_colors_stale or self._graph_labels_stale:
             self._log_graph_update()
-        self._send_scalars(rec)
+        chunks = self._scalar_chunks()
         if self._feedback_rows:
             rows = self._feedback_rows
             self._feedback_rows = []
-            send_rows(
-                rec,
+            chunks += row_chunks(
                 [t for t, _, _ in rows],
                 [s for _, s, _ in rows],
                 [
@@ -800,6 +853,8 @@ class Telemetry:
                     (_FEEDBACK_LEVEL, pa.array(["DEBUG"] * len(rows), type=pa.string())),
                 ],
             )
+        if chunks:
+            rec.send_chunks(chunks)
         for model in self._robots.values():
             model.flush(rec)
         self._flush_poses(rec)
@@ -810,7 +865,7 @@ class Telemetry:
                 strip = rr.LineStrips3D(
                     [path.points()], radii=0.003, colors=[self._arm_color(name)], labels=[name]
                 )
-                rec.log(f"{WORLD}/trajectories/{name}", strip)
+                self._stream().log(f"{WORLD}/trajectories/{name}", strip)
 
     def flush(self, wait: bool = True) -> None:
         """Send queued batches now; with ``wait``, also wait until the sinks have the data."""

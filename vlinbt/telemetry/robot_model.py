@@ -63,7 +63,8 @@ class RobotModel:
     Row 0 is the base (``tf#/world`` -> ``<arm>/<root link>``), row ``j + 1`` PyBullet joint ``j``
     (``<arm>/<parent link>`` -> ``<arm>/<child link>``). A sample keeps only the joint values; the
     transforms are computed at ``flush`` from the URDF joints (origin, then the joint's motion about or
-    along its axis), all samples at once in numpy, so sampling costs a few microseconds a tick.
+    along its axis), all samples at once in numpy, so sampling costs a few microseconds a tick, and a
+    block of samples (``sample_block``) one append.
     """
 
     arm: str
@@ -83,8 +84,9 @@ class RobotModel:
     last_base: tuple[float, ...] | None = None
     sent_fixed: bool = False
     last_sample: tuple | None = None  # (joints, base) of the last sample queued
-    # queued samples: (tick, sim_time, joint values as given, base as 7 floats)
-    pending: list[tuple[int, float | None, object, tuple]] = field(default_factory=list)
+    # queued blocks of samples: (ticks, sim times or None, joint values (S, moving), bases (S, 7)), each
+    # as given (a one-sample block holds sequences of one)
+    pending: list[tuple] = field(default_factory=list)
 
     @classmethod
     def load(
@@ -183,7 +185,21 @@ class RobotModel:
         if self.last_sample is not None and _equal(self.last_sample, (joints, base)):
             return  # the arm stands exactly as in the last sample: it would add no row
         self.last_sample = (joints, base)
-        self.pending.append((tick, sim_time, joints, base))
+        self.pending.append(((tick,), None if sim_time is None else (sim_time,), (joints,), (base,)))
+
+    def sample_block(
+        self, ticks: np.ndarray, sim_times: np.ndarray | None, joints: np.ndarray, bases: np.ndarray
+    ) -> None:
+        """Queue S samples at once: ``joints`` (S, moving joints) in ``moving_joints`` order, ``bases``
+        (S, 7) as position and quaternion xyzw; the arrays are kept as given."""
+        if joints.shape[1:] != (len(self.moving_rows),) or bases.shape[1:] != (7,):
+            raise ValueError(
+                f"telemetry.robot({self.arm!r}): samples of {joints.shape[1:]} joint values and "
+                f"{bases.shape[1:]} base values for {len(self.moving_rows)} moving joints and 7"
+            )
+        if len(ticks):
+            self.pending.append((ticks, sim_times, joints, bases))
+            self.last_sample = None  # the single-sample repeat check compares against what it queued
 
     def _base_transform(self, base: tuple[float, ...]) -> tuple[tuple, tuple]:
         return p.multiplyTransforms(base[:3], base[3:], *self.base_from_com)
@@ -194,7 +210,9 @@ class RobotModel:
         pending, self.pending = self.pending, []
         if not pending:
             return
-        values = np.array([s[2] for s in pending], dtype=float).reshape(len(pending), -1)  # (S, moving)
+        n = len(self.moving_rows)
+        # (S, moving) and (S, 7), all blocks in order
+        values = np.concatenate([np.asarray(b[2], dtype=float).reshape(-1, n) for b in pending])
         # against the last *sent* value of each joint, so a slow drift is sent once it adds up
         sent = self.last_values if self.last_values is not None else np.full(values.shape[1], np.inf)
         step = np.abs(values - np.vstack([sent, values[:-1]]))
@@ -207,7 +225,7 @@ class RobotModel:
             for k, row in enumerate(values):
                 changed[k] = np.abs(row - sent) >= 1e-7
                 sent = np.where(changed[k], row, sent)
-        bases = np.array([s[3] for s in pending], dtype=float).reshape(-1, 7)
+        bases = np.concatenate([np.asarray(b[3], dtype=float).reshape(-1, 7) for b in pending])
         last = np.full(7, np.nan) if self.last_base is None else np.asarray(self.last_base)
         # exact: a base is placed, not simulated
         moved = (bases != np.vstack([last, bases[:-1]])).any(axis=1)
@@ -252,11 +270,11 @@ class RobotModel:
         sample_idx, rows, trans, quat = sample_idx[order], rows[order], trans[order], quat[order]
         if not len(rows):
             return
-        ticks = np.asarray([s[0] for s in pending], dtype=np.int64)[sample_idx]
+        ticks = np.concatenate([np.asarray(b[0], dtype=np.int64) for b in pending])[sample_idx]
         indexes = [rr.TimeColumn("tick", sequence=ticks)]
-        sims = [s[1] for s in pending]
-        if None not in sims:
-            indexes.append(rr.TimeColumn("sim_time", duration=np.asarray(sims, dtype=float)[sample_idx]))
+        if all(b[1] is not None for b in pending):
+            sims = np.concatenate([np.asarray(b[1], dtype=float) for b in pending])
+            indexes.append(rr.TimeColumn("sim_time", duration=sims[sample_idx]))
         columns = rr.Transform3D.columns(
             translation=trans,
             quaternion=quat,
