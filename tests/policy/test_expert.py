@@ -120,3 +120,72 @@ def test_plan_joint_path_goes_around_what_the_straight_line_hits():
         np.testing.assert_allclose(q, g, atol=1e-9)
     finally:
         world.close()
+
+
+def _swap_arms(tasks):
+    """The same tasks with the two arms listed in the other order."""
+    import dataclasses
+
+    return dataclasses.replace(
+        tasks, **{f.name: getattr(tasks, f.name)[:, ::-1].copy() for f in dataclasses.fields(tasks)}
+    )
+
+
+def _labels(tasks, steps: int, **kw) -> np.ndarray:
+    """Expert labels (steps, episodes, 2, 7) while the expert drives (no RRT: plans are timing-dependent)."""
+    env = VecReach(len(tasks), 2)
+    env.goals.restarts = 0  # random IK restarts draw per row: the arm order would change the goals
+    for i in range(len(tasks)):
+        env.set_task(i, tasks, i)
+    ex = CollisionAwareExpert(len(tasks), 2, plan=False, repair=False, **kw)
+    ex.reset(np.arange(len(tasks)))
+    out = []
+    try:
+        for _ in range(steps):
+            dq = ex.act(env)
+            out.append(dq)
+            env.step(dq)
+    finally:
+        env.close()
+    return np.array(out)
+
+
+def test_right_of_way_by_distance_does_not_depend_on_which_arm_is_listed_first():
+    """With ``yield_rule="farther"`` the labels are a function of the two arms' states, not their order: a
+    policy shared by both arms can learn them. With ``"index"`` arm 0 always has the right of way, so the
+    same situation listed the other way round gets other labels."""
+    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(0, 40))
+    swapped = _swap_arms(tasks)
+    a = _labels(tasks, 60, yield_rule="farther")
+    b = _labels(swapped, 60, yield_rule="farther")
+    np.testing.assert_allclose(a, b[:, :, ::-1], atol=1e-9)
+    ai = _labels(tasks, 60, yield_rule="index")
+    bi = _labels(swapped, 60, yield_rule="index")
+    assert np.abs(ai - bi[:, :, ::-1]).max() > 1e-3  # the index rule is not symmetric on these tasks
+    assert (np.abs(a).max(axis=3) < 1e-12).any()  # some arm did yield (held still) on these tasks
+
+
+def test_farther_rule_gives_the_first_mode_to_the_arm_with_more_joint_distance_left():
+    ex = CollisionAwareExpert(2, 2, yield_rule="farther")
+    q = np.zeros((2, 2, 7))
+    goal = q.copy()
+    goal[0, 1, 3] = 0.8  # episode 0: arm 1 is farther
+    goal[1, 0, 2] = 0.5  # episode 1: arm 0 is farther
+    np.testing.assert_array_equal(ex._first_arm(goal, q), [1, 0])
+    order = np.array([[1, 0], [0, 1]])
+    direction = {"D": goal - q, "H": np.zeros_like(q), "R": -np.ones_like(q)}
+    steps = ex._combo_steps(direction, "DH", order)
+    np.testing.assert_array_equal(steps[0, 1], goal[0, 1])  # the farther arm goes straight
+    np.testing.assert_array_equal(steps[0, 0], 0.0)  # the other holds
+    np.testing.assert_array_equal(steps[1, 0], goal[1, 0])
+    np.testing.assert_array_equal(steps[1, 1], 0.0)
+    np.testing.assert_array_equal(CollisionAwareExpert(2, 2)._first_arm(goal, q), [0, 0])  # "index"
+
+
+def test_expert_rejects_unknown_yield_rules_and_mode_lists():
+    with pytest.raises(ValueError, match="yield_rule"):
+        CollisionAwareExpert(1, 2, yield_rule="oldest")
+    with pytest.raises(ValueError, match="modes"):
+        CollisionAwareExpert(1, 2, modes=("DD", "DX", "HH"))
+    with pytest.raises(ValueError, match="modes"):
+        CollisionAwareExpert(1, 2, modes=("DD", "DH"))  # no all-hold fallback

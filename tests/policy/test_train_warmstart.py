@@ -30,3 +30,17 @@ def test_init_actor_and_init_sac_load_the_given_weights(tmp_path):
 def test_missing_init_sac_is_a_config_error(tmp_path):
     with pytest.raises(ConfigError, match="init_sac"):
         _warm_start(SAC(NetConfig(), SACConfig()), TrainConfig(init_sac=str(tmp_path / "nope.pt")))
+
+
+def test_expert_options_reach_the_teacher_and_unknown_ones_name_the_file(tmp_path):
+    import json
+
+    from vlinbt.policy.train import load_config
+
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"expert": {"plan": False, "repair": False, "yield_rule": "farther"}}))
+    assert load_config(good).expert == {"plan": False, "repair": False, "yield_rule": "farther"}
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"expert": {"plan": False, "detour": True}}))
+    with pytest.raises(ConfigError, match=r"bad\.json: expert: unknown option\(s\) detour"):
+        load_config(bad)

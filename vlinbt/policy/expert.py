@@ -179,6 +179,8 @@ PLAN_COOLDOWN = 15
 PLAN_DEVIATION = 0.15
 # IK restarts per arm when looking for a jointly collision-free pair of goal configurations.
 GOAL_RESTARTS = 24
+# Who gets the right of way when only one arm can go straight (``CollisionAwareExpert._first_arm``).
+YIELD_RULES = ("index", "farther", "nearer")
 
 
 def tucked(q: np.ndarray) -> np.ndarray:
@@ -219,10 +221,18 @@ class CollisionAwareExpert:
         plan_time: float = 0.5,
         plan: bool = True,
         env_goals: bool = True,
+        repair: bool = True,
+        yield_rule: str = "index",
+        modes: tuple[str, ...] | None = None,
         **kw,
     ) -> None:
+        if yield_rule not in YIELD_RULES:
+            raise ValueError(f"yield_rule {yield_rule!r}: expected one of {', '.join(YIELD_RULES)}")
         self.n_envs, self.n_arms = n_envs, n_arms
-        self.env_goals = env_goals
+        self.env_goals, self.repair, self.yield_rule = env_goals, repair, yield_rule
+        self.modes = tuple(modes) if modes else (_MODES_1 if n_arms == 1 else _MODES_2)
+        if any(len(m) != n_arms or set(m) - set("DRH") for m in self.modes) or "H" * n_arms not in self.modes:
+            raise ValueError(f"modes {self.modes}: combinations of D/R/H, one letter per arm, with all-H")
         self.ik = ResolvingIKExpert(n_envs * n_arms, **kw)
         self.plan_time, self.plan_enabled = plan_time, plan
         self.paths: list[np.ndarray | None] = [None] * n_envs
@@ -340,7 +350,7 @@ class CollisionAwareExpert:
         p_t, r_t = p_t.reshape(e, n, 3), r_t.reshape(e, n, 3, 3)
         out = np.zeros_like(qe)
         # 1. jointly collision-free goals
-        for i in range(e):
+        for i in range(e) if self.repair else ():
             if self._hit(env, i, goal[i]) and self._free_goals(env, i, goal[i], p_t[i], r_t[i]):
                 self.stats["goal_repairs"] += 1
         # 2. detour plans
@@ -352,9 +362,11 @@ class CollisionAwareExpert:
                     out[i], on_plan[i] = step, True
         # 3. mode lookahead
         direction = {"D": goal - qe, "R": tucked(q).reshape(e, n, 7) - qe, "H": np.zeros_like(qe)}
-        combos = _MODES_1 if n == 1 else _MODES_2
+        combos = self.modes
         if n > 2:
             combos = ("D" * n, "R" * n, "H" * n)
+        first = self._first_arm(goal, qe)  # (e,) the arm whose mode is the combination's first letter
+        order = np.where(first[:, None] == 0, np.arange(n)[None], np.arange(n)[None, ::-1])
         chosen = np.full(e, -1)
         chosen[on_plan] = len(combos)
         for ci, combo in enumerate(combos):
@@ -364,7 +376,7 @@ class CollisionAwareExpert:
             if set(combo) == {"H"}:
                 chosen[todo] = ci  # the current state is collision-free (else the episode has ended)
                 break
-            d = np.stack([direction[m][:, a] for a, m in enumerate(combo)], axis=1)
+            d = self._combo_steps(direction, combo, order)
             free = np.ones(e, dtype=bool)
             for k in LOOKAHEAD_STEPS:
                 look = np.clip(qe + scale_step(d, MAX_DELTA_Q * k), JOINT_LOWER, JOINT_UPPER)
@@ -392,6 +404,28 @@ class CollisionAwareExpert:
         for ci, combo in enumerate(combos):
             sel = chosen == ci
             if sel.any():
-                for a, m in enumerate(combo):
-                    out[sel, a] = scale_step(direction[m][sel, a])
+                out[sel] = scale_step(self._combo_steps(direction, combo, order)[sel])
+        return out
+
+    def _first_arm(self, goal: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Per episode, the arm that gets the first letter of each mode combination (the right of way).
+
+        ``index``: arm 0 (what the first demonstrations used; a policy shared by both arms cannot see it).
+        ``farther`` / ``nearer``: the arm with the larger / smaller remaining joint distance to its goal,
+        which both arms can evaluate from what they observe (their own and the other's straight line).
+        """
+        e = goal.shape[0]
+        if self.n_arms != 2 or self.yield_rule == "index":
+            return np.zeros(e, dtype=int)
+        far = np.abs(goal - q).max(axis=2)  # (e, 2)
+        return np.argmax(far, axis=1) if self.yield_rule == "farther" else np.argmin(far, axis=1)
+
+    @staticmethod
+    def _combo_steps(direction: dict, combo: str, order: np.ndarray) -> np.ndarray:
+        """(e, n, 7) directions when arm ``order[i, k]`` takes mode ``combo[k]`` in episode i."""
+        e, n = order.shape
+        out = np.empty(direction["D"].shape)
+        rows = np.arange(e)
+        for k, m in enumerate(combo):
+            out[rows, order[:, k]] = direction[m][rows, order[:, k]]
         return out

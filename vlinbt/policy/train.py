@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import csv
 import datetime as dt
+import inspect
 import json
 import multiprocessing as mp
 import queue
@@ -32,7 +33,7 @@ from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.policy.dataset import TaskGenerator, WsReachConfig, generate
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
-from vlinbt.policy.expert import CollisionAwareExpert
+from vlinbt.policy.expert import CollisionAwareExpert, ResolvingIKExpert
 from vlinbt.policy.features import FRAME_DIM, HISTORY
 from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs
 from vlinbt.sim.panda import MAX_DELTA_Q
@@ -77,6 +78,9 @@ class TrainConfig:
     """Warm start (new run): a run's ``last.pt`` whose actor, critics and optimisers start this run."""
     init_actor: str = ""
     """Warm start (new run): an actor checkpoint (``save_actor`` format) loaded over the actor."""
+    expert: dict = field(default_factory=dict)
+    """Keyword options of the teacher, ``CollisionAwareExpert`` (e.g. ``{"plan": false, "repair": false,
+    "yield_rule": "farther"}``: no RRT detours, no repaired goal branches, right of way by distance)."""
     sac: SACConfig = field(default_factory=SACConfig)
     net: NetConfig = field(default_factory=NetConfig)
     reach: ReachConfig = field(default_factory=ReachConfig)
@@ -108,7 +112,20 @@ def load_config(path: str | Path) -> TrainConfig:
         raise ConfigError(f"{path}: config file not found") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{path}: not valid JSON ({exc})") from None
-    return _fill(TrainConfig, data, str(path))
+    cfg = _fill(TrainConfig, data, str(path))
+    known = set(inspect.signature(CollisionAwareExpert.__init__).parameters) - {
+        "self",
+        "n_envs",
+        "n_arms",
+        "kw",
+    }
+    known |= set(inspect.signature(ResolvingIKExpert.__init__).parameters) - {"self", "rows", "rng"}
+    bad = sorted(set(cfg.expert) - known)
+    if bad:
+        raise ConfigError(
+            f"{path}: expert: unknown option(s) {', '.join(bad)} (expected some of {sorted(known)})"
+        )
+    return cfg
 
 
 def _deadline(cfg: TrainConfig, start: float) -> float:
@@ -136,7 +153,7 @@ def _collector(cfg: TrainConfig, data_q: mp.Queue, weights_q: mp.Queue, stop: mp
     groups = []
     for n, e in ((2, cfg.dual_envs), (1, cfg.single_envs)):
         if e > 0:
-            groups.append((n, VecReach(e, n, cfg.reach), CollisionAwareExpert(e, n, rng=rng)))
+            groups.append((n, VecReach(e, n, cfg.reach), CollisionAwareExpert(e, n, rng=rng, **cfg.expert)))
     actor = Actor(cfg.net)
     actor.eval()
     expert_ep = {}
