@@ -604,12 +604,15 @@ class Executor:
         tree = getattr(self, "_tree", None)
         if tree is None:
             return []
-        # the Reach nodes change only when a replan replaces part of the tree
-        key = (id(tree), len(self.report.replans))
+        # Reach nodes change only when a replan replaces part of the tree, and which of them run only
+        # when the telemetry handler sees the tree's statuses change
+        key = (id(tree), len(self.report.replans), self.telemetry.tree_revision)
         if getattr(self, "_reaches_key", None) != key:
+            if getattr(self, "_reaches_key", (None, None))[:2] != key[:2]:
+                self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
             self._reaches_key = key
-            self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
-        return [n for n in self._reaches if n.status is _RUNNING]
+            self._running = [n for n in self._reaches if n.status is _RUNNING]
+        return self._running
 
     @staticmethod
     def _park_all(arms: list[str]) -> py_trees.behaviour.Behaviour:

@@ -33,6 +33,9 @@ def test_trace_rows_become_tick_ms_progress_paths_and_robot_poses(tmp_path, arms
     calls: list[float] = []
     trace = tele.tick_trace(["left", "right"], cid, bodies, calls)
     goal = (np.array([0.5, 0.3, 0.3]), np.array([1.0, 0.0, 0.0, 0.0]))
+    right_goal = (np.array([0.5, -0.3, 0.3]), np.array([1.0, 0.0, 0.0, 0.0]))
+    right = read_arm_state(cid, bodies["right"])  # at rest: one state object, sampled again and again
+    right_dist = float(np.linalg.norm(right.ee_pos - right_goal[0]))
     expected_ee, expected_dist = {}, {}
     for t in range(15):
         q = HOME_Q.copy()
@@ -42,9 +45,9 @@ def test_trace_rows_become_tick_ms_progress_paths_and_robot_poses(tmp_path, arms
         if t in (2, 4, 5):
             calls.append(float(t))
         if t % 3 == 0:
-            states = [read_arm_state(cid, bodies[a]) for a in ("left", "right")]
+            states = [read_arm_state(cid, bodies["left"]), right]
             expected_ee[t] = states[0].ee_pos
-            goals = [("left", goal), ("right", None)] if t < 9 else []
+            goals = [("left", goal), ("right", None)] if t < 9 else [("right", right_goal)]
             if t < 9:
                 expected_dist[t] = float(np.linalg.norm(states[0].ee_pos - goal[0]))
             trace.sample(t, t / 30.0, states, goals, t // 6, 0, t % 6 == 0)
@@ -60,7 +63,11 @@ def test_trace_rows_become_tick_ms_progress_paths_and_robot_poses(tmp_path, arms
     row = rec.rows("metrics/tick_ms", "Scalars:scalars")[4]
     assert row.times["sim_time"] == pytest.approx(4 / 30.0)
     assert rec.scalars("distance_to_goal/left") == [(t, pytest.approx(d)) for t, d in expected_dist.items()]
-    assert rec.scalars("distance_to_goal/right") == []  # its Reach had no goal yet
+    # its Reach had a goal from tick 9 on, its arm stood still (flushed at 7: the state of the batch before)
+    assert rec.scalars("distance_to_goal/right") == [
+        (9, pytest.approx(right_dist)),
+        (12, pytest.approx(right_dist)),
+    ]
     assert rec.scalars("retargets") == [(t, t // 6) for t in range(0, 15, 3)]
     assert rec.scalars("replans") == [(t, 0) for t in range(0, 15, 3)]
     # the mean of the policy calls since the sample before: (2) at 3, (4, 5) at 6

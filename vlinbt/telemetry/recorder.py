@@ -207,6 +207,10 @@ class Telemetry:
         self.enabled = enabled
         self.rrd_path = Path(rrd_path) if rrd_path is not None else None
         self.status_changes = 0  # lane rows logged by the handler
+        # ticks after which the handler found the tree perhaps changed (visited other nodes, or they
+        # ended otherwise): between two such ticks every node has the status it had, so a caller may
+        # keep what it derived from the statuses (the executor its running Reaches) until this moves
+        self.tree_revision = 0
         self._closed = not enabled
         if not enabled:
             return
@@ -288,7 +292,12 @@ class Telemetry:
         if self._closed:
             return
         self._auto_time = False
-        self._set_time(tick, sim_time_s)
+        # _set_time's body, inline: this runs every tick
+        self._tick = tick
+        self._sim = sim_time_s
+        self._sim_or_nan = math.nan if sim_time_s is None else sim_time_s
+        if abs(tick - self._last_flush_tick) >= self._flush_every:
+            self._flush_batches()
 
     def _set_time(self, tick: int, sim_time_s: float | None) -> None:
         # The stream's clock is set lazily, by _stream(), when something is logged row by row: most
@@ -415,6 +424,7 @@ class Telemetry:
                 self._periodic(tree, full=False)
                 return
             self._last_ticked, self._last_ticked_statuses = ticked, ticked_now
+        self.tree_revision += 1
         self._periodic(tree, full=True, ticked=ticked)
 
     def _periodic(self, tree: py_trees.trees.BehaviourTree, full: bool, ticked: list | None = None) -> None:

@@ -17,6 +17,7 @@ What is derived is what the executor used to log call by call; a tick now costs 
 
 from __future__ import annotations
 
+import math
 import time
 from array import array
 from collections.abc import Mapping, Sequence
@@ -56,7 +57,13 @@ class TickTrace:
         self._column = {a: i for i, a in enumerate(self.arms)}
         # per tick, in flat C arrays (read at flush without a Python object a row)
         self._tick_no, self._tick_sim, self._tick_s = array("q"), array("d"), array("d")
-        self._samples: list[tuple] = []
+        # per sample: (tick, sim time, retargets, replans, policy latency or NaN, robots drawn), the arm
+        # states and the running Reaches' goals
+        self._rows: list[tuple[int, float, int, int, int, bool]] = []
+        self._states: list[Sequence[Any]] = []
+        self._goals: list[Sequence[tuple[str, tuple | None]]] = []
+        self._last_state: list[Any] = [None] * len(self.arms)  # each arm's last state sampled, and
+        self._last_drawn: list[Any] = [None] * len(self.arms)  # drawn
         self._policy_seen = 0  # calls already averaged into a sample
         for arm in self.arms:
             telemetry.robot(arm, client, bodies[arm])
@@ -80,93 +87,132 @@ class TickTrace:
         """The tick's arm states (``arms`` order), ``(arm, goal pose or None)`` of each running Reach,
         the counters, and whether the robots are drawn at this sample. Nothing given may change in place
         afterwards."""
-        self._samples.append((tick, sim_time, states, goals, retargets, replans, len(self.policy_ms), robots))
+        # the policy's mean time since the sample before, now: its list's floats are in the cache now,
+        # not when the batch is sent
+        calls, seen = self.policy_ms, self._policy_seen
+        latency = math.nan
+        if len(calls) > seen:
+            latency = sum(calls[seen:]) / (len(calls) - seen)
+            self._policy_seen = len(calls)
+        self._rows.append((tick, sim_time, retargets, replans, latency, robots))
+        self._states.append(states)
+        self._goals.append(goals)
 
     def flush(self) -> None:
         """Derive the series of every queued row and hand them to the telemetry (which sends them)."""
+        tel = self.telemetry
         if self._tick_no:
             ticks = np.frombuffer(self._tick_no, dtype=np.int64)
             sims = np.frombuffer(self._tick_sim, dtype=float)
             ms = np.frombuffer(self._tick_s, dtype=float) * 1000.0
             self._tick_no, self._tick_sim, self._tick_s = array("q"), array("d"), array("d")
-            self.telemetry._add_scalar_columns(ticks, sims, {"tick_ms": ms})
-        samples, self._samples = self._samples, []
-        if samples:
-            self._flush_samples(samples)
+            tel._add_scalar_columns(ticks, sims, {"tick_ms": ms})
+        if self._rows:
+            rows = np.array(self._rows, dtype=float)
+            states, goals = self._states, self._goals
+            self._rows, self._states, self._goals = [], [], []
+            ticks, sims = rows[:, 0].astype(np.int64), rows[:, 1]
+            every: dict[str, np.ndarray] = {}
+            # a series with values at only some samples goes in a batch of its own rows
+            for name, (values, at) in self._flush_samples(rows, states, goals).items():
+                if at is None or len(at) == len(rows):
+                    every[name] = values
+                else:
+                    tel._add_scalar_columns(ticks[at], sims[at], {name: values})
+            tel._add_scalar_columns(ticks, sims, every)
 
-    def _flush_samples(self, samples: list[tuple]) -> None:
-        tel, n = self.telemetry, len(samples)
-        ticks = np.fromiter((s[0] for s in samples), dtype=np.int64, count=n)
-        sims = np.fromiter((s[1] for s in samples), dtype=float, count=n)
-        counts = np.array([(s[4], s[5]) for s in samples], dtype=float).reshape(n, 2)
-        every: dict[str, np.ndarray] = {"retargets": counts[:, 0], "replans": counts[:, 1]}
-        ee = np.array([[st.ee_pos for st in s[2]] for s in samples], dtype=float).reshape(
-            n, len(self.arms), 3
-        )
-
-        # series with a value at only some samples go in blocks of their own rows
-        partial: list[tuple[str, np.ndarray, np.ndarray]] = []
-        for arm, (at, goal_pos) in self._goal_rows(samples).items():
-            i = self._column[arm]
-            d = np.linalg.norm(ee[at, i] - np.asarray(goal_pos, dtype=float).reshape(-1, 3), axis=1)
-            partial.append((f"distance_to_goal/{arm}", np.asarray(at), d))
-        at, latency = self._policy_latency(samples)
+    def _flush_samples(
+        self, rows: np.ndarray, states: list[Sequence[Any]], goals: list[Sequence]
+    ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
+        """Queue the samples' trajectory points and robot poses; return their scalar series, each as
+        (values, the samples they are at or None for all)."""
+        tel = self.telemetry
+        ticks, sims = rows[:, 0].astype(np.int64), rows[:, 1]
+        series: dict[str, tuple[np.ndarray, np.ndarray | None]] = {
+            "retargets": (rows[:, 2], None),
+            "replans": (rows[:, 3], None),
+        }
+        by_arm = [self._distinct(i, [s[i] for s in states]) for i in range(len(self.arms))]
+        for arm, (at, goal_pos) in self._goal_rows(goals).items():
+            before, distinct, owner = by_arm[self._column[arm]]
+            known = distinct if before is None else [before, *distinct]  # no -1 owner without one before
+            ee = np.array([st.ee_pos for st in known], dtype=float).reshape(-1, 3)
+            ee = ee[owner[at] + (before is not None)]
+            d = np.linalg.norm(ee - _stack(goal_pos), axis=1)
+            series[f"distance_to_goal/{arm}"] = (d, np.asarray(at, dtype=np.int64))
+        at = np.flatnonzero(~np.isnan(rows[:, 4]))
         if len(at):
-            partial.append(("policy_latency_ms", at, latency))
-        for name, at, values in partial:
-            if len(at) == n:
-                every[name] = values
-            else:
-                tel._add_scalar_columns(ticks[at], sims[at], {name: values})
-        tel._add_scalar_columns(ticks, sims, every)
+            series["policy_latency_ms"] = (rows[at, 4], at)
 
+        for arm, (_, distinct, _) in zip(self.arms, by_arm):
+            if distinct:  # else every sample repeats the state the last flush ended with
+                points = np.array([st.ee_pos for st in distinct], dtype=float).reshape(-1, 3)
+                tel._add_trajectory_points(arm, points)
+        drawn = np.flatnonzero(rows[:, 5] != 0).tolist()
         for i, arm in enumerate(self.arms):
-            tel._add_trajectory_points(arm, ee[:, i])
-        drawn = [k for k, s in enumerate(samples) if s[7]]
-        if drawn:
-            for i, arm in enumerate(self.arms):
-                states = [samples[k][2][i] for k in drawn]
-                joints = np.concatenate(
-                    [
-                        np.array([st.q for st in states], dtype=float),
-                        np.array([st.finger_q for st in states], dtype=float),
-                    ],
-                    axis=1,
-                )
-                bases = np.concatenate(
-                    [
-                        np.array([st.base_pos for st in states], dtype=float),
-                        np.array([st.base_quat for st in states], dtype=float),
-                    ],
-                    axis=1,
-                )
-                tel._robots[arm].sample_block(ticks[drawn], sims[drawn], joints, bases)
+            keep, last = [], self._last_drawn[i]
+            for k in drawn:  # a drawn state like the one drawn before adds no row
+                if states[k][i] is not last:
+                    last = states[k][i]
+                    keep.append(k)
+            self._last_drawn[i] = last
+            if keep:
+                self._draw(arm, [states[k][i] for k in keep], ticks[keep], sims[keep])
+        return series
 
-    def _goal_rows(self, samples: list[tuple]) -> dict[str, tuple[list[int], list]]:
+    def _draw(self, arm: str, states: list[Any], ticks: np.ndarray, sims: np.ndarray) -> None:
+        joints = np.concatenate(
+            [
+                np.array([st.q for st in states], dtype=float),
+                np.array([st.finger_q for st in states], dtype=float),
+            ],
+            axis=1,
+        )
+        bases = np.concatenate(
+            [
+                np.array([st.base_pos for st in states], dtype=float),
+                np.array([st.base_quat for st in states], dtype=float),
+            ],
+            axis=1,
+        )
+        self.telemetry._robots[arm].sample_block(ticks, sims, joints, bases)
+
+    def _distinct(self, i: int, states: list[Any]) -> tuple[Any, list[Any], np.ndarray]:
+        """Arm ``i``'s states without repeats: a sample with the state object of the one before (no
+        physics step between them) holds the same values. Returns the last flush's last state, the new
+        distinct states, and per sample the index of its state among them (-1: that last state)."""
+        prev = self._last_state[i]
+        new = [st is not before for st, before in zip(states, [prev, *states[:-1]])]
+        self._last_state[i] = states[-1]
+        owner = np.cumsum(new) - 1
+        return prev, [st for st, is_new in zip(states, new) if is_new], owner
+
+    @staticmethod
+    def _goal_rows(goals: list[Sequence]) -> dict[str, tuple[list[int], list]]:
         """arm -> the samples where it has a running Reach with a goal, and that goal's position (the
         last such Reach's, where two run)."""
         out: dict[str, tuple[list[int], list]] = {}
-        for k, s in enumerate(samples):
-            for arm, goal in s[3]:
+        for k, running in enumerate(goals):
+            for arm, goal in running:
                 if goal is None:
                     continue
-                at, pos = out.setdefault(arm, ([], []))
-                if at and at[-1] == k:
-                    pos[-1] = goal[0]
+                rows = out.get(arm)
+                if rows is None:
+                    rows = out[arm] = ([], [])
+                if rows[0] and rows[0][-1] == k:
+                    rows[1][-1] = goal[0]
                 else:
-                    at.append(k)
-                    pos.append(goal[0])
+                    rows[0].append(k)
+                    rows[1].append(goal[0])
         return out
 
-    def _policy_latency(self, samples: list[tuple]) -> tuple[np.ndarray, np.ndarray]:
-        """The samples after which the policy was called, and the mean time of those calls (ms)."""
-        counts = np.fromiter((s[6] for s in samples), dtype=np.int64, count=len(samples))
-        seen = self._policy_seen
-        self._policy_seen = int(counts[-1])
-        prev = np.concatenate([[seen], counts[:-1]])
-        at = np.flatnonzero(counts > prev)
-        if not len(at):
-            return at, np.zeros(0)
-        total = np.concatenate([[0.0], np.cumsum(self.policy_ms[seen : counts[-1]])])
-        new = counts[at] - prev[at]
-        return at, (total[counts[at] - seen] - total[prev[at] - seen]) / new
+
+def _stack(points: list) -> np.ndarray:
+    """``points`` (3-vectors) as an (n, 3) array, converting each distinct object once: a goal stays
+    the same object for as long as its Reach does not retarget."""
+    distinct, index = [], []
+    for pt in points:
+        if not distinct or pt is not distinct[-1]:
+            distinct.append(pt)
+        index.append(len(distinct) - 1)
+    return np.asarray(distinct, dtype=float).reshape(-1, 3)[index]
