@@ -16,7 +16,8 @@ from vlinbt.telemetry import read_recording, verify_recording
 REPO = Path(vlinbt.__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent
 
-# The producer: the mission tree from conftest, ticked with telemetry, scalars and events each tick.
+# The producer: the mission tree from conftest, ticked with telemetry, scalars, a tick trace (as the
+# executor hands its ticks over) and events each tick.
 PRODUCER = textwrap.dedent(
     """
     import signal, sys, time
@@ -34,12 +35,14 @@ PRODUCER = textwrap.dedent(
     tree = mission_tree()
     tele = Telemetry(rrd_path=rrd, flush_every=100)  # nothing batched is sent before the crash
     tele.attach(tree)
+    trace = tele.tick_trace([], 0, {{}})  # no robots to draw
 
     def run():
         for t in range(10_000):
             tele.set_time(t, t / 30.0)
             tree.tick()
             tele.scalars({{"tick_ms": 0.3 + t}})
+            trace.sample(t, t / 30.0, [], [], t, 0, False)  # (tick_ms comes from the scalars above)
             if t == 2:
                 tele.event("replan", "grasp slipped; replanning", "WARN")
                 if mode == "raise":
@@ -91,6 +94,9 @@ def _assert_complete(rrd: Path, last_tick: int) -> None:
     # The batched scalars were still queued at the crash: close() sent them.
     ticks = [t for t, _ in rec.scalars("tick_ms")]
     assert ticks[:3] == [0, 1, 2] and ticks[-1] >= last_tick
+    # and so were the tick trace's rows (its series are derived when they are sent)
+    retargets = rec.scalars("retargets")
+    assert retargets[:3] == [(0, 0.0), (1, 1.0), (2, 2.0)] and retargets[-1][0] >= last_tick - 1
 
 
 def test_recording_is_complete_after_the_producer_raised(tmp_path):

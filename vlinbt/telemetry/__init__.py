@@ -2,7 +2,9 @@
 
 ``Telemetry`` logs the tree (graph + per-node status lanes) from a post-tick handler, events and
 documents, batched scalars, the robots, objects, targets, trajectories and camera frames, under the
-entity layout in ``vlinbt.telemetry.blueprint``. ``read_recording`` reads a file back for tests and tools.
+entity layout in ``vlinbt.telemetry.blueprint``; ``TickTrace`` is a control loop's per-tick hand-over
+(raw rows, turned into series when the batch is sent). ``robot``, ``trajectory``, ``scalar(s)``
+remain for callers without a trace. ``read_recording`` reads a file back for tests and tools.
 No behaviour imports this package.
 
 How an executor drives it::
@@ -10,13 +12,14 @@ How an executor drives it::
     tele = Telemetry(rrd_path=default_rrd_path(scenario, seed), spawn=args.spawn, enabled=not args.no_telemetry)
     try:
         tele.attach(tree)                        # after building the tree; again via tree_changed()
+        trace = tele.tick_trace(arms, client, bodies, policy_ms)  # draws the robots
         while running:
             tele.set_time(tick, sim_time_s)      # first, every tick: the one clock
             tele.camera(...)                     # when a frame is due (optical RDF pose, depth in m)
             tree.tick()                          # the post-tick handler logs what changed
-            tele.robot(arm, client, body)        # per arm, every tick or at camera rate
-            tele.trajectory(arm, ee_pos); tele.target(arm, pos, quat)
-            tele.scalars({"tick_ms": ..., "distance_to_goal/left": ...})
+            trace.sample(tick, sim_time_s, arm_states, goals, retargets, replans, robots=...)  # 10 Hz
+            tele.objects(estimates, truth); tele.target(arm, pos, quat)
+            trace.tick(tick, sim_time_s, t_start)  # last: tick_ms
             tele.event("replan", reason, "WARN")  # as things happen; tree_changed(tree) after replace_subtree
     finally:
         tele.close()                             # complete file even after an exception or Ctrl-C
@@ -26,10 +29,12 @@ from vlinbt.telemetry.blueprint import default_blueprint
 from vlinbt.telemetry.camera import depth_from_zbuffer, intrinsics_from_projection, optical_pose_from_view
 from vlinbt.telemetry.reader import Event, Recording, Row, read_recording, verify_recording
 from vlinbt.telemetry.recorder import STATUS_COLORS, Telemetry, default_rrd_path
+from vlinbt.telemetry.tick_trace import TickTrace
 from vlinbt.telemetry.tree_view import TreeView, node_paths, sanitise
 
 __all__ = [
     "Telemetry",
+    "TickTrace",
     "default_blueprint",
     "default_rrd_path",
     "read_recording",

@@ -17,7 +17,10 @@ microseconds, a 40-node tree ticks in some tens, so:
   come (a sample equal to the one before is dropped at once: an arm or an object at rest costs a
   compare) and converted and sent every ``flush_every`` ticks: scalar series in Arrow record batches
   (C arrays until then), one ``send_columns`` per arm and per object entity, trajectories as strips;
-- targets and camera poses are logged only when they move.
+- targets and camera poses are logged only when they move;
+- a control loop hands its per-tick signals over through a ``TickTrace`` (``tick_trace``): a few
+  appends a tick, and the series (``tick_ms``, progress, distances, paths, robot poses) are derived
+  with numpy when the batch is sent; all record batches of a flush go out in one ``send_chunks``.
 
 ``Telemetry(enabled=False)`` creates no recording stream and every method returns at once.
 ``close()`` flushes and finishes the file; it is idempotent and also runs at interpreter exit, so a run
