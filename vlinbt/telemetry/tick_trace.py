@@ -2,9 +2,9 @@
 
 A control tick already has what its telemetry shows: when it began and ended, the arm states the leaves
 read (read-only arrays, new each physics step, so they are kept, not copied), each running Reach's goal
-(a tuple the Reach replaces when it retargets) and the run's counters. The trace keeps them as one tuple
-a tick (and one more every few ticks) and derives every series when the telemetry sends its batch, with
-numpy over all queued rows at once:
+(a tuple the Reach replaces when it retargets) and the run's counters. The trace keeps them as they are
+(three C-array appends a tick; a tuple and two references a sample, every few ticks) and derives every
+series when the telemetry sends its batch, with numpy over all queued rows at once:
 
 - ``tick_ms`` from each tick's start and end;
 - ``retargets``, ``replans``, ``distance_to_goal/<arm>`` (end effector to the goal of the arm's running
@@ -12,7 +12,10 @@ numpy over all queued rows at once:
 - each arm's end-effector trajectory per sample, and its joint transforms per sample taken with
   ``robots=True``.
 
-What is derived is what the executor used to log call by call; a tick now costs an append or two.
+What is derived is what the executor used to log call by call. Samples that repeat an arm state or a
+goal object (no physics step, no retarget between them) are converted once. The policy's mean call time
+is the exception: it is averaged when sampled, while the list's floats are in the cache (reading them
+back at flush cost more than the averaging does).
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ class TickTrace:
         self._tick_no, self._tick_sim, self._tick_s = array("q"), array("d"), array("d")
         # per sample: (tick, sim time, retargets, replans, policy latency or NaN, robots drawn), the arm
         # states and the running Reaches' goals
-        self._rows: list[tuple[int, float, int, int, int, bool]] = []
+        self._rows: list[tuple[int, float, int, int, float, bool]] = []
         self._states: list[Sequence[Any]] = []
         self._goals: list[Sequence[tuple[str, tuple | None]]] = []
         self._last_state: list[Any] = [None] * len(self.arms)  # each arm's last state sampled, and
