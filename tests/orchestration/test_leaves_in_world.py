@@ -89,6 +89,55 @@ def test_reach_without_the_settle_rule_times_out_there(office):
     assert ctx.failure is not None and ctx.failure.reason == "motion-timeout"
 
 
+def test_settling_may_accept_more_tilt_than_the_tight_tolerance(office):
+    """The desk tilts the hand by about 7 degrees: with orient_tolerance 0.1 rad only a looser
+    settle_orient_tolerance lets the hand settle there (placing an item that rests on its support)."""
+    world, per, ctx, ticks = office
+    kw = dict(tolerance=0.002, settle_tolerance=0.03, settle_z=0.02, orient_tolerance=0.1, timeout_s=4.0)
+    leaf = Reach(
+        "down", "right", TargetSpec("pose", _goal_below_reach(world)), settle_orient_tolerance=0.25, **kw
+    )
+    assert _run(world, per, ctx, ticks, leaf, 5.0) == Status.SUCCESS
+    assert "settled" in leaf.feedback_message
+    with pytest.raises(ValueError, match="settle_orient_tolerance"):
+        Reach(
+            "x",
+            "right",
+            TargetSpec("pose", [0.4, 0, 0.2, 0]),
+            orient_tolerance=0.1,
+            settle_orient_tolerance=0.05,
+        )
+
+
+def test_a_goal_that_creeps_less_than_the_settle_tolerance_keeps_the_settle_clock(office):
+    """A held item pushed onto a pad drags the pad, and the guard moves the goal with it every few ticks;
+    such retargets must not restart the settle clock, else the hand never settles (find_mouse seed 37)."""
+    world, per, ctx, ticks = office
+    goal = _goal_below_reach(world)
+    leaf = Reach(
+        "down",
+        "right",
+        TargetSpec("pose", goal),
+        tolerance=0.002,
+        settle_tolerance=0.03,
+        settle_z=0.02,
+        orient_tolerance=0.2,
+        timeout_s=6.0,
+    )
+    leaf.setup(context=ctx)
+    moved = 0
+    while world.sim_time < 8.0 and leaf.status in (Status.INVALID, Status.RUNNING):
+        world.step(8)
+        per.update(world.sim_time)
+        ticks["n"] += 1
+        leaf.tick_once()
+        if ticks["n"] % 3 == 0 and leaf.status == Status.RUNNING:
+            leaf.target.subject[0] += 0.001  # 1 mm every 3 ticks: 1 cm/s
+            moved += int(leaf.retarget())
+    assert moved > 5
+    assert leaf.status == Status.SUCCESS and "settled" in leaf.feedback_message
+
+
 def test_a_settle_tolerance_below_the_tolerance_is_refused():
     with pytest.raises(ValueError, match="settle_tolerance"):
         Reach("x", "right", TargetSpec("pose", [0.4, 0, 0.2, 0]), tolerance=0.01, settle_tolerance=0.005)

@@ -221,3 +221,24 @@ def test_malformed_plans_raise_only_the_project_error(bindings, plan):
         compile_plan(plan, bindings, DOMAIN)
     except ConfigError as exc:
         assert str(exc)
+
+
+def test_hands_come_down_onto_items_and_places_from_straight_above():
+    """The final Reach onto an item's grasp or a release pose carries ``descend_lead``: a diagonal descent
+    into an open drawer pushed it shut with the learned policy (find_mouse seed 4), and a held item
+    dragged across a pad moves the pad."""
+    from vlinbt.behaviours.templates import pick, place, put_in
+
+    finals = 0
+    for leaves in (
+        pick("p", "left", "mouse"),
+        place("q", "right", "mouse", "mouse_pad"),
+        put_in("r", "right", "remote", "box"),
+    ):
+        for spec in leaves:
+            ((kind, kw),) = spec.items()
+            target = kw.get("target", {})
+            if kind == "Reach" and not target.get("offset") and {"grasp", "place_on", "put_in"} & set(target):
+                finals += 1
+                assert kw.get("descend_lead", 0) > 0, kw["name"]
+    assert finals == 3

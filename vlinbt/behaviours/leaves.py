@@ -70,7 +70,8 @@ class Reach(VlinbtBehaviour):
     """Bring one arm's grasp frame to a target pose with the motion planner (the RL policy by default).
 
     SUCCESS within ``tolerance`` m and ``orient_tolerance`` rad, or, with ``settle_tolerance``, within that
-    looser horizontal distance (and ``settle_z`` vertically, default the same) once the hand has stopped
+    looser horizontal distance (and ``settle_z`` vertically, default the same; orientation within
+    ``settle_orient_tolerance``, default ``orient_tolerance``) once the hand has stopped
     getting closer for ``settle_s`` (the policy has converged short of the tight tolerance, or something
     below the hand stops it); FAILURE on timeout, collision, lost target or (with ``holding``) when the
     held item slips out. ``retarget()`` swaps the goal mid-motion
@@ -97,6 +98,7 @@ class Reach(VlinbtBehaviour):
         settle_tolerance: float | None = None,
         settle_s: float = 0.4,
         settle_z: float | None = None,
+        settle_orient_tolerance: float | None = None,
         descend_lead: float | None = None,
         descend_align: float = 0.01,
     ):
@@ -112,6 +114,11 @@ class Reach(VlinbtBehaviour):
         self.settle_tolerance = settle_tolerance
         self.settle_s = settle_s
         self.settle_z = settle_z if settle_z is not None else settle_tolerance
+        self.settle_orient = orient_tolerance if settle_orient_tolerance is None else settle_orient_tolerance
+        if self.settle_orient < orient_tolerance:
+            raise ValueError(
+                f"{name}: settle_orient_tolerance {self.settle_orient} is below orient_tolerance {orient_tolerance}"
+            )
         if descend_lead is not None and (descend_lead <= 0 or descend_align <= 0):
             raise ValueError(f"{name}: descend_lead and descend_align must be > 0 m")
         self.descend_lead = descend_lead
@@ -137,8 +144,12 @@ class Reach(VlinbtBehaviour):
             return False
         if distance(new[0], self.goal[0]) < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
             return False
+        shift = distance(new[0], self.goal[0])
         self.goal = new
-        self._best = (float("inf"), self.now())
+        if self.settle_tolerance is None or shift >= self.settle_tolerance:
+            # A goal that moved less than the settle tolerance keeps the settle clock: a target that
+            # creeps because the held item drags it (a pad pushed along) would otherwise never settle.
+            self._best = (float("inf"), self.now())
         self.goal_changed_tick = self.ctx.tick()
         self.first_action_tick = None
         return True
@@ -174,7 +185,7 @@ class Reach(VlinbtBehaviour):
                 self._best = (dp, now)
             elif (
                 now - self._best[1] >= self.settle_s
-                and do <= self.orient_tolerance
+                and do <= self.settle_orient
                 and _within(state.ee_pos, self.goal[0], self.settle_tolerance, self.settle_z)
             ):
                 ctx.robots.hold(arm)

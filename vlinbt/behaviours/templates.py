@@ -49,6 +49,8 @@ def pick(name: str, arm: str, item: str, approach_m: float = 0.10, lift_m: float
                 "target": {"grasp": item},
                 "tolerance": 0.004,
                 "settle_tolerance": 0.008,
+                # straight down from above: a diagonal descent into an open drawer pushed it shut
+                "descend_lead": DESCEND_LEAD_M,
                 "name": "at grasp",
             }
         },
@@ -76,6 +78,7 @@ def _release(
     approach_tol: float = 0.02,
     settle_tolerance: float | None = None,
     settle_z: float | None = None,
+    settle_orient: float | None = None,
 ) -> list[dict]:
     return [
         {
@@ -98,6 +101,7 @@ def _release(
                 "descend_lead": DESCEND_LEAD_M,
                 **({"settle_tolerance": settle_tolerance} if settle_tolerance is not None else {}),
                 **({"settle_z": settle_z} if settle_z is not None else {}),
+                **({"settle_orient_tolerance": settle_orient} if settle_orient is not None else {}),
                 "holding": item,
                 "name": f"at {place}",
             }
@@ -111,8 +115,21 @@ def _release(
 def place(name: str, arm: str, item: str, surface: str) -> list[dict]:
     """Carry the held item above a surface, lower it, let go, retreat and park."""
     # a 22 x 18 cm pad needs no centimetre-exact approach; the descent is what places the item: aim for
-    # 5 mm, accept up to 15 mm once the policy stops closing in
-    return _release(arm, item, "place_on", surface, 0.06, 0.005, approach_tol=0.03, settle_tolerance=0.015)
+    # 5 mm, and once the hand stops closing in accept 2 cm across, 4 cm high and 0.25 rad: a hand stopped
+    # there is held up by the item already resting on the surface, and pushing on only drags a pad along
+    # (find_mouse seeds 4 and 37 with the goal-block actor)
+    return _release(
+        arm,
+        item,
+        "place_on",
+        surface,
+        0.06,
+        0.005,
+        approach_tol=0.03,
+        settle_tolerance=0.02,
+        settle_z=0.04,
+        settle_orient=0.25,
+    )
 
 
 @register("PutIn")
