@@ -196,3 +196,32 @@ def test_an_arm_without_a_target_counts_as_holding_still_in_the_ahead_block():
     other_now = env.links[0, 1]
     want = [np.linalg.norm(own[k][:, None] - other_now[None], axis=-1).min() for k in range(3)]
     np.testing.assert_allclose(ahead, np.minimum(want, 1.0), atol=1e-5)
+
+
+def test_goal_tracker_answers_a_repeated_target_without_redoing_the_exact_check(monkeypatch):
+    """The same target as last tick, for which the goal was exact, is answered from memory (no FK); a
+    moved target, or a row that was reset, is checked and refined as before."""
+    from vlinbt.policy import features
+    from vlinbt.policy import kinematics as kin
+
+    q = np.tile(np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.7]), (2, 1))
+    p, r = kin.fk(q + 0.05)
+    tr = features.GoalTracker(2)
+    g1 = tr.update(np.arange(2), q, p, r).copy()
+    g2 = tr.update(np.arange(2), q, p, r).copy()  # now exact: remembered
+    calls = []
+    real_fk = kin.fk
+    monkeypatch.setattr(features.kin, "fk", lambda *a, **k: calls.append(1) or real_fk(*a, **k))
+    g3 = tr.update(np.arange(2), q, p, r)
+    assert calls == [] and tr.ok.all()
+    np.testing.assert_array_equal(g3, g2)
+    p2 = p.copy()
+    p2[0, 0] += 0.01
+    g4 = tr.update(np.arange(2), q, p2, r)
+    assert calls  # a moved target is checked again
+    assert np.abs(g4[0] - g3[0]).max() > 1e-4 and np.array_equal(g4[1], g3[1])
+    tr.reset(1)
+    calls.clear()
+    tr.update(np.arange(2), q, p2, r)
+    assert calls  # a reset row is solved again
+    assert np.abs(g1 - g2).max() < 0.5

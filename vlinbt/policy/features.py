@@ -108,23 +108,34 @@ class GoalTracker:
         self.has = np.zeros(rows, dtype=bool)
         self.ok = np.zeros(rows, dtype=bool)
         self.rng = np.random.default_rng(seed)
+        # Rows whose goal was exact for the target (p, R flattened) in ``_still``: the same target again
+        # needs no forward kinematics to know that (the check would give the same answer).
+        self._exact = np.zeros(rows, dtype=bool)
+        self._still = np.full((rows, 12), np.nan)
 
     def reset(self, rows: np.ndarray | slice | int | None = None) -> None:
         """Forget the goals of some rows (None: all)."""
-        self.has[slice(None) if rows is None else rows] = False
+        sel = slice(None) if rows is None else rows
+        self.has[sel] = False
+        self._exact[sel] = False
 
     def update(self, rows: np.ndarray, q: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> np.ndarray:
         """Goals (len(rows), 7) of ``rows`` for joints q (len(rows), 7) and base-frame targets."""
         rows = np.asarray(rows)
         goal = self.goal[rows].copy()
         ok = np.zeros(len(rows), dtype=bool)
-        old = self.has[rows]
+        key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
+        same = self._exact[rows] & self.has[rows] & (key == self._still[rows]).all(axis=1)
+        ok[same] = True  # the target of last tick, for which the goal was exact
+        old = self.has[rows] & ~same
+        exact_rows = same.copy()
         if old.any():
             i = np.flatnonzero(old)
             p, r = kin.fk(goal[i])
             ep, er = kin.pose_error(p, r, p_t[i], r_t[i])
             exact = (np.linalg.norm(ep, axis=1) < _EXACT_POS) & (np.linalg.norm(er, axis=1) < _EXACT_ROT)
             ok[i[exact]] = True  # a still target: the goal needs no work
+            exact_rows[i[exact]] = True
             i = i[~exact]
             if len(i):
                 g, ep, er = kin.solve_ik(p_t[i], r_t[i], goal[i], iters=self.refine_iters, null_gain=0.0)
@@ -134,6 +145,7 @@ class GoalTracker:
             i = np.flatnonzero(new)
             goal[i], ok[i] = self._solve(q[i], p_t[i], r_t[i])
         self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
+        self._exact[rows], self._still[rows] = exact_rows, key
         return goal
 
     def _solve(self, q, p_t, r_t) -> tuple[np.ndarray, np.ndarray]:
