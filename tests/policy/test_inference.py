@@ -93,10 +93,10 @@ def test_policy_reaches_easy_targets_with_both_arms(policy, office):
     assert reached >= 3, f"reached {reached} of {len(tasks)} easy dual-arm tasks"
 
 
-def test_the_opt_in_goal_checkpoint_loads_and_steers_with_its_ik_goal_block(office):
+def test_the_opt_in_consistent_checkpoint_loads_and_steers_with_its_ik_goal_block(office):
     from vlinbt.policy.features import FRAME_DIM
 
-    goal_policy = ReachPolicy.load(DEFAULT_CHECKPOINT.parent / "reach_actor_goal2.pt")
+    goal_policy = ReachPolicy.load(DEFAULT_CHECKPOINT.parent / "reach_actor_consistent.pt")
     assert goal_policy.actor.cfg.frame_dim == FRAME_DIM and goal_policy.goals is not None
     client, bodies = office
     targets = _easy_targets(np.random.default_rng(7), 1)[0]
