@@ -42,5 +42,8 @@ def test_expert_options_reach_the_teacher_and_unknown_ones_name_the_file(tmp_pat
     assert load_config(good).expert == {"plan": False, "repair": False, "yield_rule": "farther"}
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"expert": {"plan": False, "detour": True}}))
-    with pytest.raises(ConfigError, match=r"bad\.json: expert: unknown option\(s\) detour"):
+    with pytest.raises(ConfigError, match=r"bad\.json: expert: .*detour"):
+        load_config(bad)
+    bad.write_text(json.dumps({"expert": {"yield_rule": "oldest"}}))
+    with pytest.raises(ConfigError, match=r"bad\.json: expert: yield_rule 'oldest'"):
         load_config(bad)

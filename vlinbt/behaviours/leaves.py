@@ -142,9 +142,9 @@ class Reach(VlinbtBehaviour):
         new = self.target.resolve(self.ctx, self.arm, self.start)
         if new is None or self.goal is None:
             return False
-        if distance(new[0], self.goal[0]) < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
-            return False
         shift = distance(new[0], self.goal[0])
+        if shift < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
+            return False
         self.goal = new
         if self.settle_tolerance is None or shift >= self.settle_tolerance:
             # A goal that moved less than the settle tolerance keeps the settle clock: a target that

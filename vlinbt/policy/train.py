@@ -17,7 +17,6 @@ import argparse
 import contextlib
 import csv
 import datetime as dt
-import inspect
 import json
 import multiprocessing as mp
 import queue
@@ -33,7 +32,7 @@ from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.policy.dataset import TaskGenerator, WsReachConfig, generate
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
-from vlinbt.policy.expert import CollisionAwareExpert, ResolvingIKExpert
+from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.features import FRAME_DIM, HISTORY
 from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs
 from vlinbt.sim.panda import MAX_DELTA_Q
@@ -113,18 +112,12 @@ def load_config(path: str | Path) -> TrainConfig:
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{path}: not valid JSON ({exc})") from None
     cfg = _fill(TrainConfig, data, str(path))
-    known = set(inspect.signature(CollisionAwareExpert.__init__).parameters) - {
-        "self",
-        "n_envs",
-        "n_arms",
-        "kw",
-    }
-    known |= set(inspect.signature(ResolvingIKExpert.__init__).parameters) - {"self", "rows", "rng"}
-    bad = sorted(set(cfg.expert) - known)
-    if bad:
-        raise ConfigError(
-            f"{path}: expert: unknown option(s) {', '.join(bad)} (expected some of {sorted(known)})"
-        )
+    if "rng" in cfg.expert:
+        raise ConfigError(f"{path}: expert: rng is the trainer's (set seed instead)")
+    try:  # a bad option or value fails here, naming the file, not later in the collector process
+        CollisionAwareExpert(1, 2, **cfg.expert)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: expert: {exc}") from None
     return cfg
 
 
