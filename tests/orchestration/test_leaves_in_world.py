@@ -59,18 +59,17 @@ def _goal_below_reach(world):
     return [float(s.ee_pos[0]), float(s.ee_pos[1]), 0.005, 0.0]
 
 
+def _settling_reach(world, **kw) -> Reach:
+    """A Reach onto ``_goal_below_reach`` with a settle rule loose enough for the desk to stop it."""
+    args = dict(tolerance=0.002, settle_tolerance=0.03, settle_z=0.02, orient_tolerance=0.2)
+    args.update(kw)  # orient_tolerance 0.2: the desk tilts the hand by about 7 degrees
+    return Reach("down", "right", TargetSpec("pose", _goal_below_reach(world)), **args)
+
+
 def test_reach_settles_when_something_stops_the_hand_short(office):
     world, per, ctx, ticks = office
-    goal = _goal_below_reach(world)
-    leaf = Reach(
-        "down",
-        "right",
-        TargetSpec("pose", goal),
-        tolerance=0.002,
-        settle_tolerance=0.03,
-        settle_z=0.02,
-        orient_tolerance=0.2,  # the desk tilts the hand by about 7 degrees
-    )
+    leaf = _settling_reach(world)
+    goal = leaf.target.subject
     assert _run(world, per, ctx, ticks, leaf, 8.0) == Status.SUCCESS
     assert "settled" in leaf.feedback_message
     hand = world.robots.state("right").ee_pos
@@ -93,10 +92,7 @@ def test_settling_may_accept_more_tilt_than_the_tight_tolerance(office):
     """The desk tilts the hand by about 7 degrees: with orient_tolerance 0.1 rad only a looser
     settle_orient_tolerance lets the hand settle there (placing an item that rests on its support)."""
     world, per, ctx, ticks = office
-    kw = dict(tolerance=0.002, settle_tolerance=0.03, settle_z=0.02, orient_tolerance=0.1, timeout_s=4.0)
-    leaf = Reach(
-        "down", "right", TargetSpec("pose", _goal_below_reach(world)), settle_orient_tolerance=0.25, **kw
-    )
+    leaf = _settling_reach(world, orient_tolerance=0.1, settle_orient_tolerance=0.25, timeout_s=4.0)
     assert _run(world, per, ctx, ticks, leaf, 5.0) == Status.SUCCESS
     assert "settled" in leaf.feedback_message
     with pytest.raises(ValueError, match="settle_orient_tolerance"):
@@ -113,17 +109,7 @@ def test_a_goal_that_creeps_less_than_the_settle_tolerance_keeps_the_settle_cloc
     """A held item pushed onto a pad drags the pad, and the guard moves the goal with it every few ticks;
     such retargets must not restart the settle clock, else the hand never settles (find_mouse seed 37)."""
     world, per, ctx, ticks = office
-    goal = _goal_below_reach(world)
-    leaf = Reach(
-        "down",
-        "right",
-        TargetSpec("pose", goal),
-        tolerance=0.002,
-        settle_tolerance=0.03,
-        settle_z=0.02,
-        orient_tolerance=0.2,
-        timeout_s=6.0,
-    )
+    leaf = _settling_reach(world, timeout_s=6.0)
     leaf.setup(context=ctx)
     moved = 0
     while world.sim_time < 8.0 and leaf.status in (Status.INVALID, Status.RUNNING):
