@@ -109,3 +109,21 @@ def test_the_opt_in_consistent_checkpoint_loads_and_steers_with_its_ik_goal_bloc
     states = [read_arm_state(client, b) for b in bodies]
     err = [np.linalg.norm(s.ee_pos - t[0]) for s, t in zip(states, targets)]
     assert max(err) < 0.02
+
+
+def test_a_moved_base_or_a_turned_target_is_not_served_from_the_policy_caches(office):
+    """ReachPolicy keeps base rotations and target rotations between calls; a base moved or a target
+    quaternion changed must give the observation a fresh policy computes."""
+    client, bodies = office
+    rng = np.random.default_rng(3)
+    targets = _easy_targets(rng, 1)[0]
+    warm = ReachPolicy.load()
+    warm.act([read_arm_state(client, b) for b in bodies], targets)
+    p.resetBasePositionAndOrientation(
+        bodies[0], [0.05, 0.4, 0.0], p.getQuaternionFromEuler([0, 0, 0.4]), physicsClientId=client
+    )
+    turned = [(targets[0][0], p.getQuaternionFromEuler([np.pi, 0, 0.3])), targets[1]]
+    states = [read_arm_state(client, b) for b in bodies]
+    _, cached = warm.observe(states, turned)
+    _, fresh = ReachPolicy.load().observe(states, turned)
+    np.testing.assert_array_equal(cached[:, -1], fresh[:, -1])

@@ -295,7 +295,8 @@ def arm_frames(
         flag = np.zeros((b, 1))
     else:
         absent = np.isnan(other_links).any(axis=(1, 2))
-        other = to_base(base_rot, base_pos, np.nan_to_num(other_links)).reshape(b, 27)
+        other = to_base(base_rot, base_pos, np.nan_to_num(other_links) if absent.any() else other_links)
+        other = other.reshape(b, 27)
         other[absent] = 0.0
         flag = (~absent).astype(float)[:, None]
     # Proximity blocks (base frame vectors, world heights).
@@ -312,8 +313,9 @@ def arm_frames(
         near_v = np.where(flag > 0, diff.reshape(b, -1, 3)[np.arange(b), k], 0.0)
     ahead_b = None
     if other_ahead is not None and other_links is not None:
-        gone = np.isnan(other_ahead).any(axis=(1, 2, 3)) | (flag[:, 0] == 0)
-        ahead_b = to_base(base_rot, base_pos, np.nan_to_num(other_ahead))
+        nan = np.isnan(other_ahead).any(axis=(1, 2, 3))
+        gone = nan | (flag[:, 0] == 0)
+        ahead_b = to_base(base_rot, base_pos, np.nan_to_num(other_ahead) if nan.any() else other_ahead)
         ahead_b[gone] = _FAR
     low = links[:, 1:, 2].min(axis=1, keepdims=True)  # lowest link above the desk (world z)
     sd = links_b[:, _UPPER_POINTS][:, None] - links_b[:, _HAND_POINTS][:, :, None]  # (B, 3, 3, 3)

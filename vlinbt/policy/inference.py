@@ -108,13 +108,13 @@ class NumpyActor:
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
         b, t, _ = obs.shape
-        h = np.zeros((b, self.hidden), np.float32)
-        c = np.zeros((b, self.hidden), np.float32)
+        h = c = None  # zero state: the first step skips h @ W_hh and f * c, which add exact zeros
         xs = obs[..., : self.frame_dim] @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
         for k in range(t):
-            g = xs[:, k] + h @ self.w_hh
-            i, f, gg, o = np.split(g, 4, axis=1)
-            c = _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
+            g = xs[:, k] if h is None else xs[:, k] + h @ self.w_hh
+            hd = self.hidden  # slices, not np.split: the same views at a fraction of the call cost
+            i, f, gg, o = g[:, :hd], g[:, hd : 2 * hd], g[:, 2 * hd : 3 * hd], g[:, 3 * hd :]
+            c = _sigmoid(i) * np.tanh(gg) if c is None else _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
             h = _sigmoid(o) * np.tanh(c)
         x = h
         for j, (w, bias) in enumerate(self.layers):
@@ -138,6 +138,10 @@ class ReachPolicy:
         self.meta = meta or {}
         self._prev: dict[int, np.ndarray] = {}
         self._last_target: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # arm index -> (base quaternion and shoulder point as bytes, base rotation, base link origin):
+        # a base that has not moved needs no quaternion conversion
+        self._base: dict[int, tuple[bytes, np.ndarray, np.ndarray]] = {}
+        self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = GoalTracker(_MAX_ARMS) if actor.cfg.frame_dim > V1_FRAME_DIM else None
 
@@ -154,16 +158,50 @@ class ReachPolicy:
         if arm is None:
             self._prev.clear()
             self._last_target.clear()
+            self._base.clear()
+            self._trot.clear()
         else:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
         if self.goals is not None:
             self.goals.reset(arm)
 
+    def _bases(self, arms: Sequence[ArmState], live: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """Base rotations (k, 3, 3) and base link origins (k, 3) of the live arms, cached per arm."""
+        rots, origins = [], []
+        for i in live:
+            arm = arms[i]
+            key = (
+                np.asarray(arm.base_quat, float).tobytes()
+                + np.asarray(arm.link_positions[0], float).tobytes()
+            )
+            hit = self._base.get(i)
+            if hit is None or hit[0] != key:
+                hit = (
+                    key,
+                    kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float)[None])[0],
+                    base_link_origin(arm),
+                )
+                self._base[i] = hit
+            rots.append(hit[1])
+            origins.append(hit[2])
+        return np.stack(rots), np.stack(origins)
+
+    def _target_rot(self, i: int, quat) -> np.ndarray:
+        """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
+        key = np.asarray(quat, float).tobytes()
+        hit = self._trot.get(i)
+        if hit is None or hit[0] != key:
+            hit = (key, kin.quat_to_matrix_batch(np.asarray(quat, float)[None])[0])
+            self._trot[i] = hit
+        return hit[1]
+
     def _retargeted(self, i: int, pos: np.ndarray, rot: np.ndarray) -> bool:
         last = self._last_target.get(i)
         if last is None:
             return True
+        if np.array_equal(pos, last[0]) and np.array_equal(rot, last[1]):
+            return False  # the very target of the last fresh start (most ticks)
         dp = float(np.linalg.norm(pos - last[0]))
         cos = np.clip((np.trace(rot @ last[1].T) - 1) / 2, -1, 1)
         return dp > _RETARGET_POS or float(np.arccos(cos)) > _RETARGET_ROT
@@ -187,14 +225,13 @@ class ReachPolicy:
         if not live:
             return live, np.zeros((0,) + OBS_SHAPE, np.float32)
         k = len(live)
-        base_rot = kin.quat_to_matrix_batch(np.stack([arms[i].base_quat for i in live]))
-        base_pos = np.stack([base_link_origin(arms[i]) for i in live])
+        base_rot, base_pos = self._bases(arms, live)
         q = np.stack([arms[i].q for i in live])
         ee_pos = np.stack([arms[i].ee_pos for i in live])
         ee_rot = kin.quat_to_matrix_batch(np.stack([arms[i].ee_quat for i in live]))
         links = np.stack([arms[i].link_positions for i in live])
         t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
-        t_rot = kin.quat_to_matrix_batch(np.stack([np.asarray(targets[i][1], float) for i in live]))
+        t_rot = np.stack([self._target_rot(i, targets[i][1]) for i in live])
         other = None
         nearest = []
         if n > 1:
