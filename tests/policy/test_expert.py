@@ -189,3 +189,8 @@ def test_expert_rejects_unknown_yield_rules_and_mode_lists():
         CollisionAwareExpert(1, 2, modes=("DD", "DX", "HH"))
     with pytest.raises(ValueError, match="modes"):
         CollisionAwareExpert(1, 2, modes=("DD", "DH"))  # no all-hold fallback
+
+
+def test_three_arms_get_the_all_straight_retract_hold_combinations():
+    ex = CollisionAwareExpert(1, 3)
+    assert ex.modes == ("DDD", "RRR", "HHH")

@@ -230,7 +230,9 @@ class CollisionAwareExpert:
             raise ValueError(f"yield_rule {yield_rule!r}: expected one of {', '.join(YIELD_RULES)}")
         self.n_envs, self.n_arms = n_envs, n_arms
         self.env_goals, self.repair, self.yield_rule = env_goals, repair, yield_rule
-        self.modes = tuple(modes) if modes else (_MODES_1 if n_arms == 1 else _MODES_2)
+        # more than two arms: all straight, all retract or all hold (the pairwise table does not scale)
+        default = {1: _MODES_1, 2: _MODES_2}.get(n_arms, ("D" * n_arms, "R" * n_arms, "H" * n_arms))
+        self.modes = tuple(modes) if modes else default
         if any(len(m) != n_arms or set(m) - set("DRH") for m in self.modes) or "H" * n_arms not in self.modes:
             raise ValueError(f"modes {self.modes}: combinations of D/R/H, one letter per arm, with all-H")
         self.ik = ResolvingIKExpert(n_envs * n_arms, **kw)
@@ -363,8 +365,6 @@ class CollisionAwareExpert:
         # 3. mode lookahead
         direction = {"D": goal - qe, "R": tucked(q).reshape(e, n, 7) - qe, "H": np.zeros_like(qe)}
         combos = self.modes
-        if n > 2:
-            combos = ("D" * n, "R" * n, "H" * n)
         first = self._first_arm(goal, qe)  # (e,) the arm whose mode is the combination's first letter
         order = np.where(first[:, None] == 0, np.arange(n)[None], np.arange(n)[None, ::-1])
         chosen = np.full(e, -1)
