@@ -110,9 +110,9 @@ class NumpyActor:
         b, t, _ = obs.shape
         h = c = None  # zero state: the first step skips h @ W_hh and f * c, which add exact zeros
         xs = obs[..., : self.frame_dim] @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
+        hd = self.hidden  # gate slices, not np.split: the same views at a fraction of the call cost
         for k in range(t):
             g = xs[:, k] if h is None else xs[:, k] + h @ self.w_hh
-            hd = self.hidden  # slices, not np.split: the same views at a fraction of the call cost
             i, f, gg, o = g[:, :hd], g[:, hd : 2 * hd], g[:, 2 * hd : 3 * hd], g[:, 3 * hd :]
             c = _sigmoid(i) * np.tanh(gg) if c is None else _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
             h = _sigmoid(o) * np.tanh(c)
@@ -140,7 +140,7 @@ class ReachPolicy:
         self._last_target: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         # arm index -> (base quaternion and shoulder point as bytes, base rotation, base link origin):
         # a base that has not moved needs no quaternion conversion
-        self._base: dict[int, tuple[bytes, np.ndarray, np.ndarray]] = {}
+        self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = GoalTracker(_MAX_ARMS) if actor.cfg.frame_dim > V1_FRAME_DIM else None
@@ -166,35 +166,35 @@ class ReachPolicy:
         if self.goals is not None:
             self.goals.reset(arm)
 
+    @staticmethod
+    def _memo(store: dict, i: int, key: bytes, make):
+        """``store[i]``'s value when it was made for ``key``, else ``make()`` (kept for next time)."""
+        hit = store.get(i)
+        if hit is None or hit[0] != key:
+            hit = store[i] = (key, make())
+        return hit[1]
+
     def _bases(self, arms: Sequence[ArmState], live: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Base rotations (k, 3, 3) and base link origins (k, 3) of the live arms, cached per arm."""
         rots, origins = [], []
         for i in live:
             arm = arms[i]
-            key = (
-                np.asarray(arm.base_quat, float).tobytes()
-                + np.asarray(arm.link_positions[0], float).tobytes()
+            quat = np.asarray(arm.base_quat, float)
+            key = quat.tobytes() + np.asarray(arm.link_positions[0], float).tobytes()
+            rot, origin = self._memo(
+                self._base,
+                i,
+                key,
+                lambda q=quat, a=arm: (kin.quat_to_matrix_batch(q[None])[0], base_link_origin(a)),
             )
-            hit = self._base.get(i)
-            if hit is None or hit[0] != key:
-                hit = (
-                    key,
-                    kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float)[None])[0],
-                    base_link_origin(arm),
-                )
-                self._base[i] = hit
-            rots.append(hit[1])
-            origins.append(hit[2])
+            rots.append(rot)
+            origins.append(origin)
         return np.stack(rots), np.stack(origins)
 
     def _target_rot(self, i: int, quat) -> np.ndarray:
         """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
-        key = np.asarray(quat, float).tobytes()
-        hit = self._trot.get(i)
-        if hit is None or hit[0] != key:
-            hit = (key, kin.quat_to_matrix_batch(np.asarray(quat, float)[None])[0])
-            self._trot[i] = hit
-        return hit[1]
+        q = np.asarray(quat, float)
+        return self._memo(self._trot, i, q.tobytes(), lambda: kin.quat_to_matrix_batch(q[None])[0])
 
     def _retargeted(self, i: int, pos: np.ndarray, rot: np.ndarray) -> bool:
         last = self._last_target.get(i)
