@@ -127,3 +127,34 @@ def test_a_moved_base_or_a_turned_target_is_not_served_from_the_policy_caches(of
     _, cached = warm.observe(states, turned)
     _, fresh = ReachPolicy.load().observe(states, turned)
     np.testing.assert_array_equal(cached[:, -1], fresh[:, -1])
+
+
+def test_a_base_that_stays_put_is_converted_once_while_the_joints_move(office, monkeypatch):
+    """PyBullet's first link point (the base origin's source) drifts ~1e-8 m as joint 1 turns; the
+    base cache is keyed on the reported base pose, so the conversion runs once per arm, and a base moved
+    by a millimetre only is converted again."""
+    import vlinbt.policy.inference as inference
+
+    client, bodies = office
+    for b, base in zip(bodies, BASES):
+        p.resetBasePositionAndOrientation(
+            b, base, p.getQuaternionFromEuler([0, 0, 0.7]), physicsClientId=client
+        )
+    calls = []
+    real = inference.base_link_origin
+    monkeypatch.setattr(inference, "base_link_origin", lambda arm: calls.append(1) or real(arm))
+    policy = ReachPolicy.load()
+    targets = _easy_targets(np.random.default_rng(5), 1)[0]
+    for _ in range(8):
+        states = [read_arm_state(client, b) for b in bodies]
+        dq = policy.act(states, targets)
+        for b, s, d in zip(bodies, states, dq):
+            reset_arm(client, b, s.q + d)
+    assert len(calls) == 2
+    p.resetBasePositionAndOrientation(
+        bodies[0], BASES[0] + [0.001, 0, 0], p.getQuaternionFromEuler([0, 0, 0.7]), physicsClientId=client
+    )
+    states = [read_arm_state(client, b) for b in bodies]
+    policy.act(states, targets)
+    assert len(calls) == 3
+    np.testing.assert_array_equal(policy._bases(states, [0, 1])[1][0], real(states[0]))

@@ -22,7 +22,7 @@ import numpy as np
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
-from vlinbt.policy.features import HISTORY, OBS_SHAPE, GoalTracker, arm_frames, links_ahead
+from vlinbt.policy.features import HISTORY, OBS_SHAPE, GoalTracker, ahead_in_both_frames, arm_frames
 from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
@@ -124,13 +124,14 @@ class VecReach:
         q = self.q[idx].reshape(-1, 7)
         p_t, r_t = self._targets_in_base(idx)
         goal = self.goals.update(rows, q, p_t, r_t)
-        ahead = None
+        ahead = own = None
+        base_pos, base_rot = self.base_pos[idx].reshape(-1, 3), self.base_rot[idx].reshape(-1, 3, 3)
         if n > 1:
-            fut = links_ahead(q, goal, self.base_mat[idx].reshape(-1, 4, 4))
+            own, fut = ahead_in_both_frames(q, goal, base_rot, base_pos)
             ahead = fut.reshape((e, n) + fut.shape[1:])[:, order].reshape(fut.shape)
         f = arm_frames(
-            self.base_pos[idx].reshape(-1, 3),
-            self.base_rot[idx].reshape(-1, 3, 3),
+            base_pos,
+            base_rot,
             self.q[idx].reshape(-1, 7),
             self.ee_pos[idx].reshape(-1, 3),
             self.ee_rot[idx].reshape(-1, 3, 3),
@@ -140,6 +141,7 @@ class VecReach:
             other,
             (goal, self.goals.ok[rows]),
             ahead,
+            own,
         )
         return f.reshape(e, n, -1)
 

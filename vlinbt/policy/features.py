@@ -56,6 +56,7 @@ __all__ = [
     "V2_FRAME_DIM",
     "GoalTracker",
     "links_ahead",
+    "ahead_in_both_frames",
     "arm_frames",
     "pose_errors",
 ]
@@ -204,6 +205,20 @@ def links_ahead(q: np.ndarray, goal_q: np.ndarray, base_mat: np.ndarray | None =
     return links.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
 
 
+def ahead_in_both_frames(
+    q: np.ndarray, goal_q: np.ndarray, base_rot: np.ndarray, base_pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``links_ahead`` in the base frame and in the world frame (both (B, m, 9, 3)), from one FK.
+
+    An arm's own lookahead (``arm_frames``' ``own_ahead``) is in its base frame; the other arm reads it
+    in the world frame (``other_ahead``). One FK and a rigid transform give both.
+    """
+    own = links_ahead(q, goal_q)
+    b = own.shape[0]
+    world = own.reshape(b, -1, 3) @ base_rot.transpose(0, 2, 1) + base_pos[:, None]
+    return own, world.reshape(own.shape)
+
+
 def _goal_block(
     q: np.ndarray,
     goal: tuple[np.ndarray, np.ndarray],
@@ -211,15 +226,19 @@ def _goal_block(
     height: np.ndarray,
     other_b: np.ndarray | None,
     other_ahead_b: np.ndarray | None,
+    own_ahead: np.ndarray | None = None,
 ) -> np.ndarray:
     """The IK goal block, the clearance lookahead along the straight joint line to the goal, and the
-    distance to the other arm moving along its own line (other_ahead_b (B, m, 9, 3), base frame)."""
+    distance to the other arm moving along its own line (other_ahead_b (B, m, 9, 3), base frame).
+    ``own_ahead``: this arm's ``links_ahead`` toward ``goal`` in its base frame, when already computed."""
     b = q.shape[0]
     g, ok = goal
     d = g - q
     step = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
     m = len(_LOOK_DQ)
-    _, _, links = kin.fk_links(_ahead_q(q, g).reshape(-1, 7))  # base frame, (m*B, 9, 3)
+    if own_ahead is None:
+        own_ahead = links_ahead(q, g)
+    links = own_ahead.transpose(1, 0, 2, 3).reshape(m * b, 9, 3)  # base frame, lookahead-major
     clear = _clearances(
         links,
         np.tile(world_z, (m, 1)),
@@ -229,8 +248,7 @@ def _goal_block(
     if other_ahead_b is None:
         both = np.ones((b, m))
     else:
-        own = links.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)  # (B, m, 9, 3)
-        diff = other_ahead_b[:, :, None] - own[:, :, :, None]  # (B, m, 9, 9, 3)
+        diff = other_ahead_b[:, :, None] - own_ahead[:, :, :, None]  # (B, m, 9, 9, 3)
         both = np.sqrt(np.einsum("bmijk,bmijk->bmij", diff, diff).reshape(b, m, -1).min(axis=2))
     return np.concatenate(
         [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float), *clear, np.minimum(both, 1.0)],
@@ -265,6 +283,7 @@ def arm_frames(
     other_links: np.ndarray | None,
     goal: tuple[np.ndarray, np.ndarray] | None = None,
     other_ahead: np.ndarray | None = None,
+    own_ahead: np.ndarray | None = None,
 ) -> np.ndarray:
     """One observation frame per row (B, FRAME_DIM); every pose input is world-frame.
 
@@ -273,7 +292,9 @@ def arm_frames(
     NaN also count as absent), goal = (joints (B, 7), converged (B,)) from a ``GoalTracker``, or None
     (the block is zeros: for actors trained on the V1 frame, which do not read it), other_ahead
     (B, m, 9, 3) the other arm's ``links_ahead`` in the world frame, or None (arm alone; NaN rows also
-    count as absent).
+    count as absent), own_ahead (B, m, 9, 3) this arm's ``links_ahead`` toward the goal in its base
+    frame, or None (computed here; ``ahead_in_both_frames`` gives it with the world-frame copy the other
+    arm reads, from one FK).
     """
     b = q.shape[0]
     rt = base_rot.transpose(0, 2, 1)
@@ -349,7 +370,7 @@ def arm_frames(
             self_v,
             np.zeros((b, GOAL_DIM + AHEAD_DIM))
             if goal is None
-            else _goal_block(q, goal, world_z, height, ob_or_none, ahead_b),
+            else _goal_block(q, goal, world_z, height, ob_or_none, ahead_b, own_ahead),
         ],
         axis=1,
     )

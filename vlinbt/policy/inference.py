@@ -23,8 +23,8 @@ from vlinbt.policy.features import (
     V1_FRAME_DIM,
     V2_FRAME_DIM,
     GoalTracker,
+    ahead_in_both_frames,
     arm_frames,
-    links_ahead,
     to_base,
 )
 from vlinbt.policy.model import Actor, load_actor
@@ -142,6 +142,7 @@ class ReachPolicy:
         # a base that has not moved needs no quaternion conversion
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
+        self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = GoalTracker(_MAX_ARMS) if actor.cfg.frame_dim > V1_FRAME_DIM else None
 
@@ -160,6 +161,7 @@ class ReachPolicy:
             self._last_target.clear()
             self._base.clear()
             self._trot.clear()
+            self._stacked = None
         else:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
@@ -175,21 +177,30 @@ class ReachPolicy:
         return hit[1]
 
     def _bases(self, arms: Sequence[ArmState], live: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """Base rotations (k, 3, 3) and base link origins (k, 3) of the live arms, cached per arm."""
-        rots, origins = [], []
+        """Base rotations (k, 3, 3) and base link origins (k, 3) of the live arms, cached per arm.
+
+        The cache is keyed on the base pose the driver reports, which is bit-stable while the base stays
+        put; the first link point, from which the origin is recovered, is not (PyBullet's forward
+        kinematics moves it by ~1e-8 m as joint 1 turns), and keying on it missed the cache every tick
+        (and, downstream, the IK goal's same-target shortcut).
+        """
+        keys = []
         for i in live:
             arm = arms[i]
             quat = np.asarray(arm.base_quat, float)
-            key = quat.tobytes() + np.asarray(arm.link_positions[0], float).tobytes()
-            rot, origin = self._memo(
+            key = quat.tobytes() + np.asarray(arm.base_pos, float).tobytes()
+            self._memo(
                 self._base,
                 i,
                 key,
                 lambda q=quat, a=arm: (kin.quat_to_matrix_batch(q[None])[0], base_link_origin(a)),
             )
-            rots.append(rot)
-            origins.append(origin)
-        return np.stack(rots), np.stack(origins)
+            keys.append((i, key))
+        if self._stacked is None or self._stacked[0] != keys:
+            rots = np.stack([self._base[i][1][0] for i in live])
+            origins = np.stack([self._base[i][1][1] for i in live])
+            self._stacked = (keys, rots, origins)
+        return self._stacked[1], self._stacked[2]
 
     def _target_rot(self, i: int, quat) -> np.ndarray:
         """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
@@ -237,6 +248,9 @@ class ReachPolicy:
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
             for i in live:
+                if n == 2:
+                    nearest.append(1 - i)
+                    continue
                 d = [
                     np.linalg.norm(arms[j].base_pos - arms[i].base_pos) if j != i else np.inf
                     for j in range(n)
@@ -244,7 +258,7 @@ class ReachPolicy:
                 nearest.append(int(np.argmin(d)))
             other = np.stack([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
-        goal = ahead = None
+        goal = ahead = own_ahead = None
         if self.goals is not None:
             rows = np.array(live)
             self.goals.reset(rows[np.array(fresh)])
@@ -252,9 +266,7 @@ class ReachPolicy:
             g = self.goals.update(rows, q, t_b, base_rot.transpose(0, 2, 1) @ t_rot)
             goal = (g, self.goals.ok[rows])
             if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
-                mat = np.tile(np.eye(4), (k, 1, 1))
-                mat[:, :3, :3], mat[:, :3, 3] = base_rot, base_pos
-                fut = links_ahead(q, g, mat)
+                own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
                 ahead = np.stack(
                     [
@@ -262,7 +274,9 @@ class ReachPolicy:
                         for jj, j in enumerate(nearest)
                     ]
                 )
-        cur = arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead)
+        cur = arm_frames(
+            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead
+        )
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):
             if fresh[j]:
