@@ -199,6 +199,7 @@ class ReachPolicy:
         if self._stacked is None or self._stacked[0] != keys:
             rots = np.stack([self._base[i][1][0] for i in live])
             origins = np.stack([self._base[i][1][1] for i in live])
+            rots.flags.writeable = origins.flags.writeable = False  # shared by later calls: read-only
             self._stacked = (keys, rots, origins)
         return self._stacked[1], self._stacked[2]
 
