@@ -558,14 +558,14 @@ class Executor:
                 world.arm_names, world.client, world.bodies, ctx.stats.policy_ms
             )
         sim_time = world.sim_time
-        # Progress and 3D state at 10 Hz, robots and objects at 5: the viewer interpolates nothing, but a
-        # few frames a second read well. The trace keeps what this tick has as it is (the arm states the
-        # leaves and the policy read, cached per physics step, read-only arrays; each running Reach's
-        # goal, a tuple it replaces when it retargets) and derives every series when telemetry sends.
-        if tick % 3 == 0:
+        # Progress, 3D state, robots and objects every trace.sample_every ticks (5 Hz): the viewer
+        # interpolates nothing, but a few frames a second read well. The trace keeps what this tick has
+        # as it is (the arm states the leaves and the policy read, cached per physics step, read-only
+        # arrays; each running Reach's goal, a tuple it replaces when it retargets) and derives every
+        # series when telemetry sends.
+        if tick % trace.sample_every == 0:
             robots = ctx.robots
             reaches = self._running_reaches()
-            draw = tick % 6 == 0
             trace.sample(
                 tick,
                 sim_time,
@@ -573,24 +573,23 @@ class Executor:
                 [(node.arm, node.goal) for node in reaches],
                 ctx.stats.retargets,
                 len(rep.replans),
-                draw,
+                True,
             )
-            if draw:
-                self._log_objects(world, perception, reaches)
+            self._log_objects(world, perception, reaches, trace)
         trace.tick(tick, sim_time, t_tick)
 
-    def _log_objects(self, world: World, perception, reaches: list) -> None:
-        """Estimated poses (position, yaw) beside ground truth, and each running Reach's goal (the executor
-        may read ground truth for the recording; the leaves never do)."""
+    def _log_objects(self, world: World, perception, reaches: list, trace) -> None:
+        """Estimated poses (position, yaw) beside ground truth, which the trace reads when it is due, and
+        each running Reach's goal (the executor may read ground truth for the recording; the leaves
+        never do)."""
         tel = self.telemetry
-        est, truth = {}, {}
-        gt = world.ground_truth()
-        for o in self.sc.world.objects:
-            e = perception.pose(o.name)
+        est = {}
+        names = [o.name for o in self.sc.world.objects]
+        for name in names:
+            e = perception.pose(name)
             if e is not None:
-                est[o.name] = e
-            truth[o.name] = gt.pose_tuple(o.name)
-        tel.objects(est, truth)
+                est[name] = e
+        trace.objects(est, world.ground_truth().pose_tuple, names)
         # A Reach replaces its goal tuple when it retargets: an unchanged one needs no new look.
         logged = self._goals_logged if self._goals_logged[0] is tel else (tel, {})
         self._goals_logged = logged

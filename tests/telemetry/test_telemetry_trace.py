@@ -95,5 +95,48 @@ def test_trace_rows_become_tick_ms_progress_paths_and_robot_poses(tmp_path, arms
     )
 
 
+def test_object_truth_is_read_at_its_cadence_and_when_perception_sees_an_object_move(tmp_path):
+    rrd = tmp_path / "objects.rrd"
+    tele = Telemetry(rrd_path=rrd, flush_every=1000)
+    trace = tele.tick_trace([], 0, {})
+    true_pos = {"cup": (0.5, 0.1, 0.05), "mouse": (0.4, -0.2, 0.02)}
+    reads: list[tuple[int, str]] = []
+    tick = 0
+
+    def truth(name):
+        reads.append((tick, name))
+        return true_pos[name], (0.0, 0.0, 0.0, 1.0)
+
+    cup, mouse = np.array(true_pos["cup"]), np.array(true_pos["mouse"])
+    for sample in range(12):  # the executor's samples: every sample_every ticks
+        tick = trace.sample_every * sample
+        tele.set_time(tick, tick / 30.0)
+        if sample == 7:  # the cup is carried 5 cm, and perception sees it there
+            true_pos["cup"] = (0.55, 0.1, 0.05)
+            cup = np.array(true_pos["cup"])
+        if sample == 8:  # the estimate jitters by less than truth_step_m: nothing to read
+            cup = cup + 0.002
+        trace.objects({"cup": (cup, 0.0), "mouse": (mouse, 0.0)}, truth, ["cup", "mouse"])
+    tele.close()
+
+    every = trace.truth_every * trace.sample_every  # ticks between two reads of every object
+    moved = 7 * trace.sample_every
+    assert reads == [
+        (0, "cup"),
+        (0, "mouse"),
+        (every, "cup"),
+        (every, "mouse"),
+        (moved, "cup"),  # at the sample the cup was seen to move, and only the cup
+        (2 * every, "cup"),
+        (2 * every, "mouse"),
+    ]
+    rec = read_recording(rrd)
+    # the truth is logged when it changed: at the first sample and at the one the cup moved
+    assert [r.tick for r in rec.rows("world/objects/truth", "Boxes3D:centers")] == [0, moved]
+    assert rec.latest("world/objects/truth", "Boxes3D:labels", moved) == ["cup", "mouse"]
+    np.testing.assert_allclose(rec.latest("world/objects/truth", "Boxes3D:centers", moved)[0], true_pos["cup"])
+    assert len(rec.rows("world/objects/estimated", "Boxes3D:centers")) == 3  # at 0, at the move, the jitter
+
+
 def test_a_trace_made_by_disabled_telemetry_is_none():
     assert Telemetry(enabled=False).tick_trace(["left"], 0, {"left": 0}) is None

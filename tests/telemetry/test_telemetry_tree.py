@@ -182,6 +182,34 @@ def test_feedback_messages_are_recorded_at_status_changes(tmp_path, tree):
     assert labels["mission/fetch/reach_cup"] == "reach cup\nstep 2 of 3"
 
 
+def test_feedback_that_changes_while_the_same_nodes_tick_reaches_the_graph_labels(tmp_path):
+    """Under ControlTree the handler reads only the ticked nodes' feedback between changes: a running
+    leaf's progress still shows, and a message set at the tick a node stops is not lost."""
+    from vlinbt.tree_builder import ControlTree
+
+    root = py_trees.composites.Sequence(
+        "mission", memory=True, children=[FinishAfter("reach cup", 6), FinishAfter("grasp", 2)]
+    )
+    tree = ControlTree(root)
+    rrd = tmp_path / "run.rrd"
+    tele = Telemetry(rrd_path=rrd, feedback_every=2, graph_every=1)
+    tele.attach(tree)
+    _run(tree, tele, 8)
+    tele.close()
+
+    rec = read_recording(rrd)
+
+    def label(node: str, tick: int) -> str:
+        ids = rec.latest("tree/graph", "GraphNodes:node_ids", tick)
+        return dict(zip(ids, rec.latest("tree/graph", "GraphNodes:labels", tick)))[node]
+
+    # reach cup runs ticks 0-5 with the same nodes ticking: its label follows it, every other tick
+    assert label("mission/reach_cup", 4) == "reach cup\nstep 5 of 6"
+    # it succeeded at 5 (the ticked nodes changed), grasp ran 6-7; the last labels are the final ones
+    assert label("mission/reach_cup", 7) == "reach cup\nstep 6 of 6"
+    assert label("mission/grasp", 7) == "grasp\nstep 2 of 2"
+
+
 def test_replaced_subtree_relogs_the_graph_and_closes_removed_lanes(tmp_path, tree):
     rrd = tmp_path / "run.rrd"
     tele = Telemetry(rrd_path=rrd)

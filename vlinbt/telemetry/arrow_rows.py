@@ -17,7 +17,7 @@ import pyarrow as pa
 import rerun as rr
 from rerun.chunk import Chunk
 
-__all__ = ["component_field", "send_rows", "row_chunks"]
+__all__ = ["component_field", "flat_array", "send_rows", "row_chunks"]
 
 _TICK = pa.field(
     "tick", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"tick"}
@@ -63,24 +63,51 @@ def send_rows(
         rec.send_chunks(chunks)
 
 
+def flat_array(
+    values: np.ndarray | Sequence[float], dtype: type = np.float64, type_: pa.DataType | None = None
+) -> pa.Array:
+    """A numpy vector as an Arrow array without nulls, sharing its memory: ``pa.array`` takes a slower
+    path (through pandas compatibility code, for a duration type), which a flush pays cold."""
+    data = np.ascontiguousarray(values, dtype=dtype)
+    kind = type_ if type_ is not None else pa.from_numpy_dtype(data.dtype)
+    return pa.Array.from_buffers(kind, len(data), [None, pa.py_buffer(data)])
+
+
 def row_chunks(
     ticks: Sequence[int] | np.ndarray,
     sims: Sequence[float | None] | np.ndarray,
-    columns: Sequence[tuple[pa.Field, pa.Array]],
+    columns: Sequence[tuple[pa.Field, pa.Array] | tuple[pa.Field, pa.Array, np.ndarray]],
 ) -> list[Chunk]:
-    """The chunks ``send_rows`` sends (one per entity), for a caller that sends many batches at once."""
+    """The chunks ``send_rows`` sends (one per entity), for a caller that sends many batches at once.
+
+    A column may come with a mask (``(field, values, present)``): then it has a value only in the rows
+    where ``present`` is True (``values`` holds those, in order) and null in the others, which Rerun
+    reads as "not logged in this row", as in the chunks its own batcher merges from ``log`` calls. One
+    batch for series at different rates costs one ``from_record_batch``, not one a rate.
+    """
     n = len(ticks)
     if n == 0 or not columns:
         return []
     fields = [_TICK]
-    arrays: list[pa.Array] = [pa.array(np.asarray(ticks, dtype=np.int64), type=pa.int64())]
+    arrays: list[pa.Array] = [flat_array(ticks, np.int64)]
     seconds = np.asarray(sims, dtype=np.float64)  # None -> NaN
     if not np.isnan(seconds).any():
         fields.append(_SIM)
-        arrays.append(pa.array(np.round(seconds * 1e9).astype(np.int64), type=pa.duration("ns")))
-    offsets = pa.array(np.arange(n + 1, dtype=np.int32), type=pa.int32())
-    for f, values in columns:
+        arrays.append(flat_array(np.round(seconds * 1e9), np.int64, _SIM.type))
+    offsets = flat_array(np.arange(n + 1), np.int32)
+    sparse: dict[int, tuple[pa.Array, pa.Array]] = {}  # per mask object: its offsets and nulls
+    for f, values, *present in columns:
         fields.append(f)
-        arrays.append(pa.ListArray.from_arrays(offsets, values, type=f.type))
+        if present:
+            key = id(present[0])
+            if key not in sparse:
+                valid = np.asarray(present[0], dtype=bool)
+                at = np.zeros(n + 1, dtype=np.int32)
+                np.cumsum(valid, out=at[1:])
+                sparse[key] = (flat_array(at, np.int32), pa.array(~valid))
+            starts, nulls = sparse[key]
+            arrays.append(pa.ListArray.from_arrays(starts, values, type=f.type, mask=nulls))
+        else:
+            arrays.append(pa.ListArray.from_arrays(offsets, values, type=f.type))
     batch = pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
     return Chunk.from_record_batch(batch)

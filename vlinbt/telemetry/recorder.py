@@ -47,7 +47,7 @@ import rerun as rr
 
 from vlinbt.errors import ConfigError
 from vlinbt.geometry import floats
-from vlinbt.telemetry.arrow_rows import component_field, row_chunks
+from vlinbt.telemetry.arrow_rows import component_field, flat_array, row_chunks
 from vlinbt.telemetry.blueprint import (
     DOCUMENTS,
     EVENTS,
@@ -65,7 +65,7 @@ from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 if TYPE_CHECKING:
     from vlinbt.telemetry.robot_model import RobotModel
 
-__all__ = ["Telemetry", "default_rrd_path", "STATUS_COLORS", "LEVELS"]
+__all__ = ["Telemetry", "default_rrd_path", "STATUS_COLORS", "LEVELS", "FILE_FLUSH_EVERY"]
 
 Status = py_trees.common.Status
 
@@ -82,6 +82,7 @@ _ARM_COLORS = (0xFB8C00FF, 0x8E24AAFF, 0x00897BFF, 0x6D4C41FF)
 _ESTIMATE_COLOR = 0xFFB300FF
 _TRUTH_COLOR = 0x43A047FF
 _LABEL_MAX = 48
+FILE_FLUSH_EVERY = 1800  # ticks between two batched sends to a file (no live viewer)
 _TRAJECTORY_MAX_POINTS = 5000
 _MIN_STEP_M = 1e-3  # trajectory points closer than this to the previous one are dropped
 _STATUS_WORD = STATUS_NAMES
@@ -176,6 +177,44 @@ def _pose_row(pose: tuple) -> list[float]:
     return [*floats(pos), *floats(orientation)]
 
 
+class _TickWatch:
+    """The post-tick handler (``after_tick``): logs the status lanes and graph colours of the nodes
+    whose status changed, through ``Telemetry._after_tick``.
+
+    A node's feedback message at a status change goes to ``tree/feedback`` (batched, one line
+    ``<path> [STATUS]: <feedback>``); feedback that changes while the status stays is shown in the graph
+    labels, refreshed every ``feedback_every`` ticks. What most ticks need is in this small object:
+    it is read cold every tick (the tick before it pushed it out of the CPU caches).
+    """
+
+    __slots__ = ("ticked", "statuses", "countdown", "slow")
+
+    def __init__(self, slow: Any) -> None:
+        self.ticked: list[py_trees.behaviour.Behaviour] | None = None  # the last tick's visited nodes,
+        self.statuses: list[Status] = []  # how they ended
+        self.countdown = 0  # ticks with nothing changed until the handler looks at more than that
+        self.slow = slow
+
+    def after_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
+        ticked = getattr(tree, "ticked", None)  # ControlTree's: the nodes this tick visited
+        if ticked is None:  # a plain BehaviourTree: every node's status is compared
+            self.slow(tree, None, True)
+            return
+        # The same nodes ticked as last time, ending as they did: no node changed (a node that is not
+        # ticked changes only when a ticked one stops it, which changes what ticked or how it ended; see
+        # ControlTree). Two C-level list compares, not every node's status: most ticks end here. (ticked
+        # is None before the first tick of a structure; the countdown is 0 while the telemetry keeps the
+        # time itself, and then every tick goes on.)
+        now = list(map(_STATUS_OF, ticked))
+        if ticked == self.ticked and now == self.statuses:
+            self.countdown -= 1
+            if self.countdown <= 0:
+                self.slow(tree, None, False)
+            return
+        self.ticked, self.statuses = ticked, now
+        self.slow(tree, ticked, True)
+
+
 class Telemetry:
     """Logs a vlinbt run to a Rerun recording (file and/or live viewer) without touching the tree's leaves.
 
@@ -186,10 +225,12 @@ class Telemetry:
         enabled: False makes every method a no-op and opens nothing.
         cameras: camera names to give their own panel in the default blueprint.
         flush_every: ticks between batched sends of scalars, robot transforms and trajectories; by default
-            15 (half a second at 30 Hz) with a live viewer, 600 for a file, where latency does not matter
-            and each send has a fixed cost of some hundred microseconds (a tick costs tens of µs: at 150
-            the flushes were a third of telemetry's cost per tick). ``close`` sends what is queued, also
-            after an exception or Ctrl-C.
+            15 (half a second at 30 Hz) with a live viewer, ``FILE_FLUSH_EVERY`` (1800: a minute) for a
+            file, where latency does not matter and each send has a fixed cost of about a millisecond
+            (numpy, Arrow and Rerun's code all cold after the ticks before it; a tick costs tens of µs:
+            at 600 the sends were a third of telemetry's cost per tick). ``close`` sends what is queued,
+            also after an exception or Ctrl-C (a killed process loses up to a period of batched rows;
+            status lanes, events and camera frames are logged as they come).
         feedback_every: ticks between checks for feedback messages that changed without a status change.
         graph_every: least ticks between two graph re-logs (colours, labels); the status lanes are exact
             per tick whatever this is, and a change is never dropped, only shown up to this late.
@@ -220,10 +261,17 @@ class Telemetry:
         if rrd_path is None and not spawn:
             raise ConfigError("Telemetry: give rrd_path=PATH or spawn=True (or enabled=False to log nothing)")
         if flush_every is None:
-            flush_every = 15 if spawn else 600
+            flush_every = 15 if spawn else FILE_FLUSH_EVERY
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
+        # what set_time reads and writes every tick, first: neighbours in the instance's values
+        self._auto_time = True  # until the executor calls set_time, the handler uses tree.count
+        self._tick = 0
+        self._sim: float | None = None
+        self._last_flush_tick = 0
         self._flush_every = flush_every
+        # and what the post-tick handler reads every tick, in an object of its own
+        self._watch = _TickWatch(self._after_tick)
         self._structure_every = min(flush_every, 600)  # ticks between safety-net structure checks
         self._feedback_every = feedback_every
         self._graph_every = graph_every
@@ -242,25 +290,19 @@ class Telemetry:
             self._rec.set_sinks(*sinks, default_blueprint=blueprint)
         else:
             self._rec.save(self.rrd_path, default_blueprint=blueprint)
-        self._tick = 0
-        self._sim: float | None = None
-        self._sim_or_nan = math.nan  # the same, as a float for the C arrays of _Series
         self._stream_time: tuple[int, float | None] | None = None
-        self._auto_time = True  # until the executor calls set_time, the handler uses tree.count
-        self._last_flush_tick = 0
         self._tree: py_trees.trees.BehaviourTree | None = None
         self._view: TreeView | None = None
+        self._view_ids: set[int] = set()
+        self._view_index: dict[int, int] = {}
+        self._feedback_all = True  # the next feedback check reads every node
         self._statuses: list[Status] = []
         self._feedback: list[str] = []
         self._lane_feedback: list[str] = []
         self._feedback_rows: list[tuple[int, float | None, str]] = []
         self._color_arr = np.zeros(0, dtype=np.uint32)
         self._last_feedback_check = 0
-        self._calls = 0  # handler calls, and the one of the last structure check
-        self._last_structure_check = 0
-        self._countdown = 0  # ticks with nothing changed until the handler looks at more than that
-        self._last_ticked: list[py_trees.behaviour.Behaviour] | None = None  # and how they ended:
-        self._last_ticked_statuses: list[Status] = []
+        self._last_structure_check = 0  # the tree's ticks (this one included) at the last structure check
         self._lanes: list[str] = []
         self._lane_state: dict[str, Status] = {}  # the status last logged to each lane
         self._configured_lanes: set[str] = set()
@@ -298,7 +340,6 @@ class Telemetry:
         # _set_time's body, inline: this runs every tick
         self._tick = tick
         self._sim = sim_time_s
-        self._sim_or_nan = math.nan if sim_time_s is None else sim_time_s
         if abs(tick - self._last_flush_tick) >= self._flush_every:
             self._flush_batches()
 
@@ -308,7 +349,6 @@ class Telemetry:
         # calls per tick cost more than the rest of an idle tick's telemetry.
         self._tick = tick
         self._sim = sim_time_s
-        self._sim_or_nan = math.nan if sim_time_s is None else sim_time_s
         if abs(tick - self._last_flush_tick) >= self._flush_every:  # abs: a restarted clock still flushes
             self._flush_batches()
 
@@ -331,8 +371,8 @@ class Telemetry:
         if self._tree is not None and self._tree is not tree:
             self._detach()
         self._tree = tree
-        if self._on_post_tick not in tree.post_tick_handlers:
-            tree.add_post_tick_handler(self._on_post_tick)
+        if self._watch.after_tick not in tree.post_tick_handlers:
+            tree.add_post_tick_handler(self._watch.after_tick)
         if self._auto_time:
             self._set_time(tree.count, None)
         self._log_structure(tree)
@@ -347,16 +387,18 @@ class Telemetry:
         self._log_structure(tree)
 
     def _detach(self) -> None:
-        if self._tree is not None and self._on_post_tick in self._tree.post_tick_handlers:
-            self._tree.post_tick_handlers.remove(self._on_post_tick)
+        if self._tree is not None and self._watch.after_tick in self._tree.post_tick_handlers:
+            self._tree.post_tick_handlers.remove(self._watch.after_tick)
         self._tree = None
 
     def _log_structure(self, tree: py_trees.trees.BehaviourTree) -> None:
         view = TreeView.of(tree.root)
         old_lanes = set(self._lanes)
-        self._last_ticked = None  # the next tick compares every node
+        self._watch.ticked = None  # the next tick compares every node
         self._view = view
         self._view_ids = set(view.ids)
+        self._view_index = {id(node): i for i, node in enumerate(view.nodes)}
+        self._feedback_all = True
         self._lanes = [f"{TREE_STATUS}/{p}" for p in view.paths]
         self._statuses = [n.status for n in view.nodes]
         self._feedback = [n.feedback_message for n in view.nodes]
@@ -402,33 +444,17 @@ class Telemetry:
             (self._color_of[s] for s in self._statuses), dtype=np.uint32, count=len(self._statuses)
         )
 
-    def _on_post_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
-        """Post-tick handler: log the status lanes and graph colours of the nodes whose status changed.
-
-        A node's feedback message at a status change goes to ``tree/feedback`` (batched, one line
-        ``<path> [STATUS]: <feedback>``); feedback that changes while the status stays is shown in the
-        graph labels, refreshed every ``feedback_every`` ticks.
-        """
+    def _after_tick(self, tree: py_trees.trees.BehaviourTree, ticked: list | None, changed: bool) -> None:
+        """The post-tick handler's work on a tick where the tree perhaps ``changed`` (or a plain
+        ``BehaviourTree``, ``ticked`` None) and every ``feedback_every`` ticks (see ``_TickWatch``)."""
         if self._closed:
             return
         if self._auto_time:
             self._set_time(tree.count, None)
-        self._calls += 1
-        ticked = getattr(tree, "ticked", None)  # ControlTree's: the nodes this tick visited
-        if ticked is not None:
-            # The same nodes ticked as last time, ending as they did: no node changed (a node that is not
-            # ticked changes only when a ticked one stops it, which changes what ticked or how it ended;
-            # see ControlTree). Two C-level list compares, not every node's status: most ticks end here.
-            ticked_now = list(map(_STATUS_OF, ticked))
-            if ticked == self._last_ticked and ticked_now == self._last_ticked_statuses:
-                self._countdown -= 1
-                if self._countdown > 0:
-                    return
-                self._periodic(tree, full=False)
-                return
-            self._last_ticked, self._last_ticked_statuses = ticked, ticked_now
-        self.tree_revision += 1
-        self._periodic(tree, full=True, ticked=ticked)
+        if changed:
+            self.tree_revision += 1
+            self._feedback_all = True
+        self._periodic(tree, full=changed, ticked=ticked)
 
     def _periodic(self, tree: py_trees.trees.BehaviourTree, full: bool, ticked: list | None = None) -> None:
         """What the handler does on a tick where something may have changed (``full``: compare every
@@ -439,11 +465,11 @@ class Telemetry:
         known = self._view_ids
         if (
             tree.root is not view.nodes[0]
-            or self._calls - self._last_structure_check >= self._structure_every
+            or abs(tree.count + 1 - self._last_structure_check) >= self._structure_every
             or (ticked is not None and not all(id(n) in known for n in ticked))
         ):
-            self._last_structure_check = self._calls
-            full = True
+            self._last_structure_check = tree.count + 1  # the ticks so far, this one included
+            full = self._feedback_all = True
             if tuple(map(id, tree.root.iterate())) != view.ids:
                 self._log_structure(tree)
                 view = self._view
@@ -460,7 +486,9 @@ class Telemetry:
                 self._log_graph_update()
             else:
                 wait = min(wait, due)
-        self._countdown = max(1, wait)  # handler calls until this runs again, if nothing changes
+        # handler calls until this runs again, if nothing changes; every call while the handler keeps
+        # the time itself (from tree.count)
+        self._watch.countdown = 0 if self._auto_time else max(1, wait)
 
     def _log_status_changes(self, now: list[Status]) -> None:
         view, statuses = self._view, self._statuses
@@ -483,12 +511,31 @@ class Telemetry:
         self._graph_colors_stale = True
 
     def _check_feedback(self) -> None:
-        """Feedback messages that changed without a status change go to the graph labels."""
+        """Feedback messages that changed without a status change go to the graph labels.
+
+        A node's message changes when it is ticked (or stopped, which changes what ticks): after ticks
+        that visited the nodes of the tick before, ending as they did, only those are read (they are in
+        the cache; the others, most of a tree, are not); after any other tick, and with the structure
+        check, every node is."""
         self._last_feedback_check = self._tick
-        fresh = [n.feedback_message for n in self._view.nodes]
-        if fresh != self._feedback:
-            self._feedback = fresh
-            self._graph_labels_stale = True
+        ticked = self._watch.ticked
+        if self._feedback_all or ticked is None:
+            self._feedback_all = False
+            fresh = [n.feedback_message for n in self._view.nodes]
+            if fresh != self._feedback:
+                self._feedback = fresh
+                self._graph_labels_stale = True
+            return
+        index, known = self._view_index, self._feedback
+        for node in ticked:
+            i = index.get(id(node))
+            if i is None:  # not in the view (the structure check will catch up): read every node
+                self._feedback_all = True
+                self._check_feedback()
+                return
+            if node.feedback_message != known[i]:
+                known[i] = node.feedback_message
+                self._graph_labels_stale = True
 
     def _log_graph_update(self) -> None:
         """Send the graph's colours and/or labels that changed since the last graph row."""
@@ -543,14 +590,19 @@ class Telemetry:
         if series is None:
             series = self._new_series(name)
         series.ticks.append(self._tick)
-        series.sims.append(self._sim_or_nan)
+        series.sims.append(math.nan if self._sim is None else self._sim)
         series.values.append(value)
 
     def _add_scalar_columns(
-        self, ticks: np.ndarray, sim_times: np.ndarray | None, columns: Mapping[str, np.ndarray]
+        self,
+        ticks: np.ndarray,
+        sim_times: np.ndarray | None,
+        columns: Mapping[str, np.ndarray | tuple[np.ndarray, np.ndarray]],
     ) -> None:
         """Queue many rows of named scalars at once (for ``TickTrace``): ``columns`` maps a name to one
-        value per tick, ``sim_times`` in seconds (NaN or None where there is none)."""
+        value per tick, or to ``(values, present)`` for a series with values at only the ticks where the
+        mask ``present`` is True (``values`` one per such tick); ``sim_times`` in seconds (NaN or None
+        where there is none). One block is one record batch."""
         if not len(ticks):
             return
         sims = np.full(len(ticks), math.nan) if sim_times is None else np.asarray(sim_times, dtype=float)
@@ -578,13 +630,18 @@ class Telemetry:
             columns = []
             for name in names:
                 series = self._series[name]
-                columns.append((self._series_fields[name], pa.array(np.frombuffer(series.values))))
+                columns.append((self._series_fields[name], flat_array(np.frombuffer(series.values))))
             chunks += row_chunks(ticks, sims, columns)
             for name in names:
                 self._series[name] = _Series()
         blocks, self._scalar_blocks = self._scalar_blocks, []
         for ticks, sims, named in blocks:
-            columns = [(self._field_of(name), pa.array(values, type=pa.float64())) for name, values in named]
+            columns = []
+            for name, values in named:
+                if isinstance(values, tuple):  # (values, present)
+                    columns.append((self._field_of(name), flat_array(values[0]), values[1]))
+                else:
+                    columns.append((self._field_of(name), flat_array(values)))
             chunks += row_chunks(ticks, sims, columns)
         maps, self._scalar_maps = self._scalar_maps, []
         keys = [tuple(m) for _, _, m in maps]  # in order: names pair with values by position
@@ -596,7 +653,7 @@ class Telemetry:
                 end += 1
             run = maps[start:end]
             columns = [
-                (self._field_of(name), pa.array(values, type=pa.float64()))
+                (self._field_of(name), flat_array(values))
                 for name, values in zip(names, zip(*(r[2].values() for r in run)))
             ]
             chunks += row_chunks([r[0] for r in run], [r[1] for r in run], columns)

@@ -3,8 +3,8 @@
 A control tick already has what its telemetry shows: when it began and ended, the arm states the leaves
 read (read-only arrays, new each physics step, so they are kept, not copied), each running Reach's goal
 (a tuple the Reach replaces when it retargets) and the run's counters. The trace keeps them as they are
-(three C-array appends a tick; a tuple and two references a sample, every few ticks) and derives every
-series when the telemetry sends its batch, with numpy over all queued rows at once:
+(one C-array extend a tick; one tuple a sample, every ``sample_every`` ticks) and derives every series
+when the telemetry sends its batch, with numpy over all queued rows at once:
 
 - ``tick_ms`` from each tick's start and end;
 - ``retargets``, ``replans``, ``distance_to_goal/<arm>`` (end effector to the goal of the arm's running
@@ -13,17 +13,24 @@ series when the telemetry sends its batch, with numpy over all queued rows at on
   ``robots=True``.
 
 What is derived is what the executor used to log call by call. Samples that repeat an arm state or a
-goal object (no physics step, no retarget between them) are converted once. The policy's mean call time
-is the exception: it is averaged when sampled, while the list's floats are in the cache (reading them
-back at flush cost more than the averaging does).
+goal object (no physics step, no retarget between them) are converted once.
+
+Rates, and why: a tick costs tens of microseconds and every telemetry call in it is paid cold (what the
+tick touched before pushed telemetry's code and data out of the CPU caches), so the per-tick part is
+one call (``tick``), and everything else is sampled. The executor samples every ``sample_every`` ticks
+(6: 5 Hz at 30 Hz control; progress and paths were 10 Hz before, robots and objects 5 Hz already):
+the viewer interpolates nothing, but five frames a second read well. Object poses go through
+``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
+sample) at every ``truth_every``-th call (1 Hz at 5 Hz) and, in between, for each object whose estimate
+moved more than ``truth_step_m`` since its truth was last read, so an object perception sees move has its
+true pose beside the estimate at the sample it moved.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from array import array
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,7 +38,9 @@ import numpy as np
 if TYPE_CHECKING:
     from vlinbt.telemetry.recorder import Telemetry
 
-__all__ = ["TickTrace"]
+__all__ = ["TickTrace", "SAMPLE_EVERY"]
+
+SAMPLE_EVERY = 6  # control ticks between two samples: 5 Hz at 30 Hz
 
 _perf_counter = time.perf_counter
 
@@ -46,6 +55,9 @@ class TickTrace:
     policy call times (ms), which the run only appends to.
     """
 
+    truth_every = 5  # ``objects`` calls between two reads of every object's ground truth
+    truth_step_m = 0.01  # an estimate that moved this far has its object's truth read at once
+
     def __init__(
         self,
         telemetry: Telemetry,
@@ -54,28 +66,31 @@ class TickTrace:
         bodies: Mapping[str, int],
         policy_ms: list[float] | None = None,
     ) -> None:
+        # What the executor reads every tick, first (neighbours in the instance's values): per tick,
+        # (tick, sim time, seconds) in one flat C array
+        self._ticks = array("d")
         self.telemetry = telemetry
-        self.arms = tuple(arms)
         self.policy_ms: list[float] = [] if policy_ms is None else policy_ms
+        self.sample_every = SAMPLE_EVERY  # control ticks between two samples (the executor's cadence)
+        self.arms = tuple(arms)
         self._column = {a: i for i, a in enumerate(self.arms)}
-        # per tick, in flat C arrays (read at flush without a Python object a row)
-        self._tick_no, self._tick_sim, self._tick_s = array("q"), array("d"), array("d")
-        # per sample: (tick, sim time, retargets, replans, policy latency or NaN, robots drawn), the arm
-        # states and the running Reaches' goals
-        self._rows: list[tuple[int, float, int, int, float, bool]] = []
-        self._states: list[Sequence[Any]] = []
-        self._goals: list[Sequence[tuple[str, tuple | None]]] = []
+        # per sample: (tick, sim time, arm states, running Reaches' goals, retargets, replans, policy
+        # calls so far, robots drawn)
+        self._samples: list[
+            tuple[int, float, Sequence[Any], Sequence[tuple[str, tuple | None]], int, int, int, bool]
+        ] = []
         self._last_state: list[Any] = [None] * len(self.arms)  # each arm's last state sampled, and
         self._last_drawn: list[Any] = [None] * len(self.arms)  # drawn
         self._policy_seen = 0  # calls already averaged into a sample
+        self._objects_calls = 0
+        self._truth: dict[str, tuple] = {}  # each object's last truth read, and the estimate then
+        self._truth_at: dict[str, Any] = {}
         for arm in self.arms:
             telemetry.robot(arm, client, bodies[arm])
 
     def tick(self, tick: int, sim_time: float, t_start: float) -> None:
         """The end of a control tick that began at ``t_start`` (``time.perf_counter()``)."""
-        self._tick_no.append(tick)
-        self._tick_sim.append(sim_time)
-        self._tick_s.append(_perf_counter() - t_start)
+        self._ticks.extend((tick, sim_time, _perf_counter() - t_start))
 
     def sample(
         self,
@@ -90,68 +105,109 @@ class TickTrace:
         """The tick's arm states (``arms`` order), ``(arm, goal pose or None)`` of each running Reach,
         the counters, and whether the robots are drawn at this sample. Nothing given may change in place
         afterwards."""
-        # the policy's mean time since the sample before, now: its list's floats are in the cache now,
-        # not when the batch is sent
-        calls, seen = self.policy_ms, self._policy_seen
-        latency = math.nan
-        if len(calls) > seen:
-            latency = sum(calls[seen:]) / (len(calls) - seen)
-            self._policy_seen = len(calls)
-        self._rows.append((tick, sim_time, retargets, replans, latency, robots))
-        self._states.append(states)
-        self._goals.append(goals)
+        self._samples.append((tick, sim_time, states, goals, retargets, replans, len(self.policy_ms), robots))
+
+    def objects(
+        self, estimates: Mapping[str, tuple], truth: Callable[[str], tuple], names: Sequence[str]
+    ) -> None:
+        """Estimated object poses (``name -> (pos, yaw or quat xyzw)``, as ``Telemetry.objects`` takes
+        them) and each of ``names``' ground truth, read by ``truth(name)`` when due (see the module
+        docstring); both go to ``Telemetry.objects`` at the current time."""
+        due = self._objects_calls % self.truth_every == 0
+        self._objects_calls += 1
+        read = names if due else [n for n in names if self._moved(estimates.get(n), self._truth_at.get(n))]
+        fresh = None
+        if read:
+            known = self._truth
+            for name in read:
+                known[name] = truth(name)
+                self._truth_at[name] = estimates.get(name)
+            fresh = dict(known)
+        self.telemetry.objects(estimates, fresh)
+
+    def _moved(self, estimate: tuple | None, at_read: tuple | None) -> bool:
+        """Whether an estimate is more than ``truth_step_m`` from the one its truth was read with."""
+        if estimate is None or at_read is None:
+            return estimate is not at_read
+        now, then = estimate[0], at_read[0]
+        if now is then:  # perception replaces an estimate's arrays when it changes them
+            return False
+        return sum((float(a) - float(b)) ** 2 for a, b in zip(now, then)) > self.truth_step_m**2
 
     def flush(self) -> None:
-        """Derive the series of every queued row and hand them to the telemetry (which sends them)."""
+        """Derive the series of every queued row and hand them to the telemetry (which sends them): in
+        one block when every sample is at a tick of the tick rows (the executor's case), the sample
+        series then present only at the samples' rows."""
         tel = self.telemetry
-        if self._tick_no:
-            ticks = np.frombuffer(self._tick_no, dtype=np.int64)
-            sims = np.frombuffer(self._tick_sim, dtype=float)
-            ms = np.frombuffer(self._tick_s, dtype=float) * 1000.0
-            self._tick_no, self._tick_sim, self._tick_s = array("q"), array("d"), array("d")
-            tel._add_scalar_columns(ticks, sims, {"tick_ms": ms})
-        if self._rows:
-            rows = np.array(self._rows, dtype=float)
-            states, goals = self._states, self._goals
-            self._rows, self._states, self._goals = [], [], []
-            ticks, sims = rows[:, 0].astype(np.int64), rows[:, 1]
-            every: dict[str, np.ndarray] = {}
-            # a series with values at only some samples goes in a batch of its own rows
-            for name, (values, at) in self._flush_samples(rows, states, goals).items():
-                if at is None or len(at) == len(rows):
-                    every[name] = values
-                else:
-                    tel._add_scalar_columns(ticks[at], sims[at], {name: values})
-            tel._add_scalar_columns(ticks, sims, every)
+        rows = np.frombuffer(self._ticks, dtype=float).reshape(-1, 3)
+        self._ticks = array("d")
+        samples, self._samples = self._samples, []
+        tick_rows = rows[:, 0].astype(np.int64)
+        series: dict[str, np.ndarray | tuple[np.ndarray, np.ndarray]] = {}
+        if len(rows):
+            series["tick_ms"] = rows[:, 2] * 1000.0
+        if not samples:
+            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+            return
+        ticks = np.fromiter((s[0] for s in samples), dtype=np.int64, count=len(samples))
+        sims = np.fromiter((s[1] for s in samples), dtype=float, count=len(samples))
+        at_row = None
+        if len(rows) and (np.diff(tick_rows) > 0).all():
+            at_row = np.minimum(np.searchsorted(tick_rows, ticks), len(rows) - 1)
+            if not ((tick_rows[at_row] == ticks).all() and (np.diff(at_row) > 0).all()):
+                at_row = None
+        if at_row is None:  # samples of their own (a trace without tick rows, a restarted clock)
+            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+            series = {}
+        at_samples = None  # the mask of the samples' rows, one object for every series at all of them
+        for name, (values, at) in self._flush_samples(samples, ticks, sims).items():
+            if at_row is not None:  # the sample series present at their samples' tick rows only
+                if at is None and at_samples is not None:
+                    series[name] = (values, at_samples)
+                    continue
+                present = np.zeros(len(rows), dtype=bool)
+                present[at_row if at is None else at_row[at]] = True
+                if at is None:
+                    at_samples = present
+                series[name] = (values, present)
+            elif at is None or len(at) == len(samples):
+                series[name] = values
+            else:  # a series with values at only some samples goes in a batch of its own rows
+                tel._add_scalar_columns(ticks[at], sims[at], {name: values})
+        if at_row is not None:
+            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+        else:
+            tel._add_scalar_columns(ticks, sims, series)
 
     def _flush_samples(
-        self, rows: np.ndarray, states: list[Sequence[Any]], goals: list[Sequence]
+        self, samples: list[tuple], ticks: np.ndarray, sims: np.ndarray
     ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
         """Queue the samples' trajectory points and robot poses; return their scalar series, each as
         (values, the samples they are at or None for all)."""
         tel = self.telemetry
-        ticks, sims = rows[:, 0].astype(np.int64), rows[:, 1]
+        n = len(samples)
         series: dict[str, tuple[np.ndarray, np.ndarray | None]] = {
-            "retargets": (rows[:, 2], None),
-            "replans": (rows[:, 3], None),
+            "retargets": (np.fromiter((s[4] for s in samples), dtype=float, count=n), None),
+            "replans": (np.fromiter((s[5] for s in samples), dtype=float, count=n), None),
         }
-        by_arm = [self._distinct(i, [s[i] for s in states]) for i in range(len(self.arms))]
-        for arm, (at, goal_pos) in self._goal_rows(goals).items():
+        states = [s[2] for s in samples]
+        by_arm = [self._distinct(i, [st[i] for st in states]) for i in range(len(self.arms))]
+        for arm, (at, goal_pos) in self._goal_rows([s[3] for s in samples]).items():
             before, distinct, owner = by_arm[self._column[arm]]
             known = distinct if before is None else [before, *distinct]  # no -1 owner without one before
             ee = np.array([st.ee_pos for st in known], dtype=float).reshape(-1, 3)
             ee = ee[owner[at] + (before is not None)]
-            d = np.linalg.norm(ee - _stack(goal_pos), axis=1)
-            series[f"distance_to_goal/{arm}"] = (d, np.asarray(at, dtype=np.int64))
-        at = np.flatnonzero(~np.isnan(rows[:, 4]))
-        if len(at):
-            series["policy_latency_ms"] = (rows[at, 4], at)
+            d = np.sqrt(np.square(ee - _stack(goal_pos)).sum(axis=1))
+            series[f"distance_to_goal/{arm}"] = (d, None if len(at) == n else np.asarray(at, dtype=np.int64))
+        latency, at = self._latencies([s[6] for s in samples])
+        if at:
+            series["policy_latency_ms"] = (np.asarray(latency), None if len(at) == n else np.asarray(at))
 
         for arm, (_, distinct, _) in zip(self.arms, by_arm):
             if distinct:  # else every sample repeats the state the last flush ended with
                 points = np.array([st.ee_pos for st in distinct], dtype=float).reshape(-1, 3)
                 tel._add_trajectory_points(arm, points)
-        drawn = np.flatnonzero(rows[:, 5] != 0).tolist()
+        drawn = [k for k, s in enumerate(samples) if s[7]]
         for i, arm in enumerate(self.arms):
             keep, last = [], self._last_drawn[i]
             for k in drawn:  # a drawn state like the one drawn before adds no row
@@ -162,6 +218,18 @@ class TickTrace:
             if keep:
                 self._draw(arm, [states[k][i] for k in keep], ticks[keep], sims[keep])
         return series
+
+    def _latencies(self, calls_so_far: list[int]) -> tuple[list[float], list[int]]:
+        """The mean of the policy calls since the sample before, at the samples that had any."""
+        calls, seen = self.policy_ms, self._policy_seen
+        values, at = [], []
+        for k, end in enumerate(calls_so_far):
+            if end > seen:
+                values.append(sum(calls[seen:end]) / (end - seen))
+                at.append(k)
+                seen = end
+        self._policy_seen = seen
+        return values, at
 
     def _draw(self, arm: str, states: list[Any], ticks: np.ndarray, sims: np.ndarray) -> None:
         joints = np.concatenate(
