@@ -18,6 +18,10 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     # the ratios come from unrounded medians, the microseconds beside them are rounded to 0.01
     assert out["ratio"] == pytest.approx(out["vlinbt_us"] / out["bare_py_trees_us"], rel=2e-3, abs=0.01)
     assert out["tree_nodes"] > 20
+    # with telemetry, a window is one flush period of a file recording and ends with its send
+    from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
+
+    assert out["ticks_with_telemetry"] == max(50, FILE_FLUSH_EVERY)
     # timed at the first leaf and at a guarded Reach reached with real physics; the headline is the costlier
     cursors = out["cursors"]
     assert set(cursors) == {"first leaf", "guarded reach"}

@@ -9,6 +9,12 @@ commonest tick of a run; the headline figures are the costlier cursor's. The bas
 structure with every leaf a bare ``py_trees.behaviours.Running`` and every guard a ``PassThrough``, ticked
 by ``py_trees.trees.BehaviourTree.tick`` in the same process.
 
+With telemetry on, each timed window is one flush period of a file recording (``FILE_FLUSH_EVERY`` ticks,
+or ``--ticks`` when that is longer) and ends with the batched send: every tick pays its share of the
+sends as in a recorded run, the fixed cost of a send (about a millisecond, cold) spread over the ticks
+between two of them. The per-tick figures of both variants are comparable; ``ticks_with_telemetry``
+in the JSON says how long a window with telemetry was.
+
 vlinbt ticks its tree with ``ControlTree`` (``vlinbt.tree_builder.tree``), py_trees' ``BehaviourTree``
 without the walk over every node for visitors that are not there. On the find_mouse tree that walk is most
 of what the baseline costs, so the JSON also gives ``bare_root_tick_us``, py_trees' tick generator alone
@@ -141,8 +147,10 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     camera rate they do in a run.
     """
     from vlinbt.telemetry import Telemetry
+    from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
 
     frame_every = clock["frame_every"]
+    window = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on: one flush period each
     seen: set = set()
 
     def vlinbt_tick() -> None:
@@ -165,7 +173,11 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     results: dict[str, list[float]] = {k: [] for k in variants}
     live, frozen = ctx.robots, _RobotIO(ctx.robots)
     with tempfile.TemporaryDirectory() as tmp:
-        telemetry_on = Telemetry("vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=())
+        # the bench sends the batch at the end of each window itself: the off windows between them
+        # advance the clock too, which would move the telemetry's own send into the next window
+        telemetry_on = Telemetry(
+            "vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=(), flush_every=10**9
+        )
         telemetry_off = Telemetry(enabled=False)
         ex.telemetry = telemetry_on  # first contact loads the robot meshes: not a per-tick cost
         telemetry_on.attach(real)
@@ -181,10 +193,10 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
                 results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
                 ex.telemetry = telemetry_on
                 telemetry_on.attach(real)
-                # the run's batched rows are sent inside the timed region: every tick pays its share of
-                # the sends, whatever the flush period and wherever the run starts in it
+                # the window's batched rows are sent inside the timed region: every tick pays its share
+                # of the sends, at a file recording's flush period
                 send = functools.partial(telemetry_on.flush, wait=False)
-                results["on" + suffix].append(_time_ticks(vlinbt_tick, args.ticks, send))
+                results["on" + suffix].append(_time_ticks(vlinbt_tick, window, send))
                 real.post_tick_handlers.clear()
         ctx.robots = live
         telemetry_on.close()
@@ -198,6 +210,7 @@ def run(args: argparse.Namespace) -> dict:
     from vlinbt.perception import Perception, PerceptionConfig
     from vlinbt.scenario import load_scenario
     from vlinbt.sim import World
+    from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
     from vlinbt.tree_builder import ControlTree
 
     sc = load_scenario(args.scenario, seed=0)
@@ -275,6 +288,7 @@ def run(args: argparse.Namespace) -> dict:
         "scenario": args.scenario,
         "tree_nodes": sum(1 for _ in plan_tree.iterate()),
         "ticks": args.ticks,
+        "ticks_with_telemetry": max(args.ticks, FILE_FLUSH_EVERY),
         "repeats": args.repeats,
         **{k: v for k, v in worst.items() if k != "leaf"},
         "headline_cursor": worst["leaf"],
