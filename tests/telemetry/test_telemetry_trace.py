@@ -134,7 +134,9 @@ def test_object_truth_is_read_at_its_cadence_and_when_perception_sees_an_object_
     # the truth is logged when it changed: at the first sample and at the one the cup moved
     assert [r.tick for r in rec.rows("world/objects/truth", "Boxes3D:centers")] == [0, moved]
     assert rec.latest("world/objects/truth", "Boxes3D:labels", moved) == ["cup", "mouse"]
-    np.testing.assert_allclose(rec.latest("world/objects/truth", "Boxes3D:centers", moved)[0], true_pos["cup"])
+    np.testing.assert_allclose(
+        rec.latest("world/objects/truth", "Boxes3D:centers", moved)[0], true_pos["cup"]
+    )
     assert len(rec.rows("world/objects/estimated", "Boxes3D:centers")) == 3  # at 0, at the move, the jitter
 
 

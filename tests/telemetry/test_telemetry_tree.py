@@ -27,6 +27,22 @@ def _run(tree, tele, ticks: int) -> None:
         tree.tick()
 
 
+def _recorded(tmp_path, tree, ticks: int, **options):
+    """``ticks`` ticks of ``tree`` with telemetry made with ``options``, read back."""
+    rrd = tmp_path / "run.rrd"
+    tele = Telemetry(rrd_path=rrd, **options)
+    tele.attach(tree)
+    _run(tree, tele, ticks)
+    tele.close()
+    return read_recording(rrd)
+
+
+def _label(rec, node: str, tick: int) -> str:
+    """A node's label in the graph at ``tick``: its name, and its feedback under it."""
+    ids = rec.latest("tree/graph", "GraphNodes:node_ids", tick)
+    return dict(zip(ids, rec.latest("tree/graph", "GraphNodes:labels", tick)))[node]
+
+
 def test_node_statuses_read_back_per_tick(tmp_path, tree):
     rrd = tmp_path / "run.rrd"
     tele = Telemetry(rrd_path=rrd)
@@ -162,24 +178,12 @@ def test_rate_limited_graph_shows_every_change_late_but_never_drops_one(tmp_path
 
 
 def test_feedback_messages_are_recorded_at_status_changes(tmp_path, tree):
-    rrd = tmp_path / "run.rrd"
-    tele = Telemetry(rrd_path=rrd, feedback_every=1, graph_every=1)
-    tele.attach(tree)
-    _run(tree, tele, 5)
-    tele.close()
-
-    rec = read_recording(rrd)
+    rec = _recorded(tmp_path, tree, 5, feedback_every=1, graph_every=1)
     lines = [text for _, text in rec.values("tree/feedback", "TextLog:text")]
     assert ["mission/fetch/reach_cup [RUNNING]: step 1 of 3"] in lines
     assert ["mission/fetch/reach_cup [SUCCESS]: step 3 of 3"] in lines
     # The graph labels carry the latest feedback under the node name.
-    labels = dict(
-        zip(
-            rec.latest("tree/graph", "GraphNodes:node_ids", 2),
-            rec.latest("tree/graph", "GraphNodes:labels", 2),
-        )
-    )
-    assert labels["mission/fetch/reach_cup"] == "reach cup\nstep 2 of 3"
+    assert _label(rec, "mission/fetch/reach_cup", 2) == "reach cup\nstep 2 of 3"
 
 
 def test_feedback_that_changes_while_the_same_nodes_tick_reaches_the_graph_labels(tmp_path):
@@ -190,24 +194,12 @@ def test_feedback_that_changes_while_the_same_nodes_tick_reaches_the_graph_label
     root = py_trees.composites.Sequence(
         "mission", memory=True, children=[FinishAfter("reach cup", 6), FinishAfter("grasp", 2)]
     )
-    tree = ControlTree(root)
-    rrd = tmp_path / "run.rrd"
-    tele = Telemetry(rrd_path=rrd, feedback_every=2, graph_every=1)
-    tele.attach(tree)
-    _run(tree, tele, 8)
-    tele.close()
-
-    rec = read_recording(rrd)
-
-    def label(node: str, tick: int) -> str:
-        ids = rec.latest("tree/graph", "GraphNodes:node_ids", tick)
-        return dict(zip(ids, rec.latest("tree/graph", "GraphNodes:labels", tick)))[node]
-
+    rec = _recorded(tmp_path, ControlTree(root), 8, feedback_every=2, graph_every=1)
     # reach cup runs ticks 0-5 with the same nodes ticking: its label follows it, every other tick
-    assert label("mission/reach_cup", 4) == "reach cup\nstep 5 of 6"
+    assert _label(rec, "mission/reach_cup", 4) == "reach cup\nstep 5 of 6"
     # it succeeded at 5 (the ticked nodes changed), grasp ran 6-7; the last labels are the final ones
-    assert label("mission/reach_cup", 7) == "reach cup\nstep 6 of 6"
-    assert label("mission/grasp", 7) == "grasp\nstep 2 of 2"
+    assert _label(rec, "mission/reach_cup", 7) == "reach cup\nstep 6 of 6"
+    assert _label(rec, "mission/grasp", 7) == "grasp\nstep 2 of 2"
 
 
 def test_replaced_subtree_relogs_the_graph_and_closes_removed_lanes(tmp_path, tree):

@@ -17,8 +17,10 @@ How an executor drives it::
             tele.set_time(tick, sim_time_s)      # first, every tick: the one clock
             tele.camera(...)                     # when a frame is due (optical RDF pose, depth in m)
             tree.tick()                          # the post-tick handler logs what changed
-            trace.sample(tick, sim_time_s, arm_states, goals, retargets, replans, robots=...)  # 10 Hz
-            tele.objects(estimates, truth); tele.target(arm, pos, quat)
+            if tick % trace.sample_every == 0:   # 5 Hz
+                trace.sample(tick, sim_time_s, arm_states, goals, retargets, replans, robots=True)
+                trace.objects(estimates, truth_of, names)  # ground truth read when due
+            tele.target(arm, pos, quat)              # on change
             trace.tick(tick, sim_time_s, t_start)  # last: tick_ms
             tele.event("replan", reason, "WARN")  # as things happen; tree_changed(tree) after replace_subtree
     finally:

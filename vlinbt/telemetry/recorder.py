@@ -5,22 +5,28 @@ post-tick handler added by ``attach`` logs what changed in the tree at that time
 (events, documents, scalars, robots, objects, cameras) is called by the executor when it has data.
 
 Cost is kept to what changed, and a tick does as little as it can: one ``rr.log`` costs tens of
-microseconds, a 40-node tree ticks in some tens, so:
+microseconds, a 40-node tree ticks in some tens, and every telemetry call in a tick is paid cold (the
+tick before pushed telemetry's code and data out of the CPU caches), so:
 
-- the post-tick handler looks at the nodes the tick visited (``ControlTree.ticked``): when they are the
-  ones of the last tick and ended as they did, nothing in the tree changed and the handler is done;
-  otherwise (and for a plain ``BehaviourTree``) every node's status is compared, and a lane is logged
-  only when its status changed, with prebuilt ``StateChange`` objects; the graph re-logs only its
-  colours (and labels) when anything changed, at most every ``graph_every`` ticks;
-- feedback messages that change without a status change are looked at every ``feedback_every`` ticks;
+- the post-tick handler (``_TickWatch``, a small object of its own) looks at the nodes the tick visited
+  (``ControlTree.ticked``): when they are the ones of the last tick and ended as they did, nothing in
+  the tree changed and the handler is done; otherwise (and for a plain ``BehaviourTree``) every node's
+  status is compared, and a lane is logged only when its status changed, with prebuilt ``StateChange``
+  objects; the graph re-logs only its colours (and labels) when anything changed, at most every
+  ``graph_every`` ticks;
+- feedback messages that change without a status change are looked at every ``feedback_every`` ticks,
+  on the ticked nodes only between changes (a node's message changes when it ticks);
 - scalars, feedback lines, robot joint values, object poses and end-effector points are queued as they
   come (a sample equal to the one before is dropped at once: an arm or an object at rest costs a
-  compare) and converted and sent every ``flush_every`` ticks: scalar series in Arrow record batches
-  (C arrays until then), one ``send_columns`` per arm and per object entity, trajectories as strips;
+  compare) and converted and sent every ``flush_every`` ticks (``FILE_FLUSH_EVERY``, a minute, for a
+  file): scalar series in Arrow record batches (C arrays until then), one ``send_columns`` per arm and
+  per object entity, trajectories as strips;
 - targets and camera poses are logged only when they move;
-- a control loop hands its per-tick signals over through a ``TickTrace`` (``tick_trace``): a few
-  appends a tick, and the series (``tick_ms``, progress, distances, paths, robot poses) are derived
-  with numpy when the batch is sent; all record batches of a flush go out in one ``send_chunks``.
+- a control loop hands its per-tick signals over through a ``TickTrace`` (``tick_trace``): one append a
+  tick, a tuple a sample (5 Hz), object ground truth at 1 Hz and when perception sees an object move;
+  the series (``tick_ms``, progress, distances, paths, robot poses) are derived with numpy when the
+  batch is sent, the tick rows and the sample series in one record batch, and all record batches of a
+  flush go out in one ``send_chunks``.
 
 ``Telemetry(enabled=False)`` creates no recording stream and every method returns at once.
 ``close()`` flushes and finishes the file; it is idempotent and also runs at interpreter exit, so a run
