@@ -233,6 +233,8 @@ class Executor:
         self.sc = scenario
         self.opt = options
         self._trace = None  # the telemetry's TickTrace for this run's ticks
+        self._object_names = [o.name for o in scenario.world.objects]  # and what it logs of the scene
+        self._truth_of: tuple[Any, Any] = (None, None)  # (world, its ground-truth pose reader)
         self._goals_logged: tuple[Any, dict[str, Any]] = (None, {})  # (telemetry, arm -> goal it was given)
         # an explicit --instruction "" is an empty instruction, not "use the scenario's"
         self.instruction = scenario.instruction if options.instruction is None else options.instruction
@@ -584,12 +586,14 @@ class Executor:
         never do)."""
         tel = self.telemetry
         est = {}
-        names = [o.name for o in self.sc.world.objects]
+        names = self._object_names
         for name in names:
             e = perception.pose(name)
             if e is not None:
                 est[name] = e
-        trace.objects(est, world.ground_truth().pose_tuple, names)
+        if self._truth_of[0] is not world:
+            self._truth_of = (world, world.ground_truth().pose_tuple)
+        trace.objects(est, self._truth_of[1], names)
         # A Reach replaces its goal tuple when it retargets: an unchanged one needs no new look.
         logged = self._goals_logged if self._goals_logged[0] is tel else (tel, {})
         self._goals_logged = logged

@@ -85,6 +85,7 @@ class TickTrace:
         self._objects_calls = 0
         self._truth: dict[str, tuple] = {}  # each object's last truth read, and the estimate then
         self._truth_at: dict[str, Any] = {}
+        self._estimates: Mapping[str, tuple] | None = None  # the last estimates handed over
         for arm in self.arms:
             telemetry.robot(arm, client, bodies[arm])
 
@@ -112,27 +113,37 @@ class TickTrace:
     ) -> None:
         """Estimated object poses (``name -> (pos, yaw or quat xyzw)``, as ``Telemetry.objects`` takes
         them) and each of ``names``' ground truth, read by ``truth(name)`` when due (see the module
-        docstring); both go to ``Telemetry.objects`` at the current time."""
+        docstring); both go to ``Telemetry.objects`` at the current time, when anything is new."""
         due = self._objects_calls % self.truth_every == 0
         self._objects_calls += 1
-        read = names if due else [n for n in names if self._moved(estimates.get(n), self._truth_at.get(n))]
+        at_read = self._truth_at
+        read = list(names) if due else []
+        if not due:  # in line, not a call an object: this runs cold at every sample
+            step_sq = self.truth_step_m**2
+            for name in names:
+                now, then = estimates.get(name), at_read.get(name)
+                if now is None or then is None:
+                    if now is not then:  # seen or lost since the truth was read
+                        read.append(name)
+                elif now[0] is not then[0]:  # perception replaces an estimate's arrays to change them
+                    (x, y, z), (x0, y0, z0) = now[0], then[0]
+                    if (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2 > step_sq:
+                        read.append(name)
         fresh = None
         if read:
             known = self._truth
             for name in read:
                 known[name] = truth(name)
-                self._truth_at[name] = estimates.get(name)
+                at_read[name] = estimates.get(name)
             fresh = dict(known)
+        elif self._estimates is not None:
+            try:
+                if estimates == self._estimates:  # the same arrays: nothing new to hand over
+                    return
+            except ValueError:  # arrays compared as values: they differ
+                pass
+        self._estimates = estimates
         self.telemetry.objects(estimates, fresh)
-
-    def _moved(self, estimate: tuple | None, at_read: tuple | None) -> bool:
-        """Whether an estimate is more than ``truth_step_m`` from the one its truth was read with."""
-        if estimate is None or at_read is None:
-            return estimate is not at_read
-        now, then = estimate[0], at_read[0]
-        if now is then:  # perception replaces an estimate's arrays when it changes them
-            return False
-        return sum((float(a) - float(b)) ** 2 for a, b in zip(now, then)) > self.truth_step_m**2
 
     def flush(self) -> None:
         """Derive the series of every queued row and hand them to the telemetry (which sends them): in
