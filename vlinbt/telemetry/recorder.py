@@ -185,7 +185,7 @@ def _pose_row(pose: tuple) -> list[float]:
 
 class _TickWatch:
     """The post-tick handler (``after_tick``): logs the status lanes and graph colours of the nodes
-    whose status changed, through ``Telemetry._after_tick``.
+    whose status changed, through ``Telemetry._look_at_tree``.
 
     A node's feedback message at a status change goes to ``tree/feedback`` (batched, one line
     ``<path> [STATUS]: <feedback>``); feedback that changes while the status stays is shown in the graph
@@ -277,7 +277,7 @@ class Telemetry:
         self._last_flush_tick = 0
         self._flush_every = flush_every
         # and what the post-tick handler reads every tick, in an object of its own
-        self._watch = _TickWatch(self._after_tick)
+        self._watch = _TickWatch(self._look_at_tree)
         self._structure_every = min(flush_every, 600)  # ticks between safety-net structure checks
         self._feedback_every = feedback_every
         self._graph_every = graph_every
@@ -450,7 +450,7 @@ class Telemetry:
             (self._color_of[s] for s in self._statuses), dtype=np.uint32, count=len(self._statuses)
         )
 
-    def _after_tick(self, tree: py_trees.trees.BehaviourTree, ticked: list | None, changed: bool) -> None:
+    def _look_at_tree(self, tree: py_trees.trees.BehaviourTree, ticked: list | None, changed: bool) -> None:
         """The post-tick handler's work on a tick where the tree perhaps ``changed`` (or a plain
         ``BehaviourTree``, ``ticked`` None) and every ``feedback_every`` ticks (see ``_TickWatch``)."""
         if self._closed:
