@@ -108,19 +108,20 @@ def test_object_truth_is_read_at_its_cadence_and_when_perception_sees_an_object_
         return true_pos[name], (0.0, 0.0, 0.0, 1.0)
 
     cup, mouse = np.array(true_pos["cup"]), np.array(true_pos["mouse"])
-    for sample in range(12):  # the executor's samples: every sample_every ticks
+    carried = trace.truth_every + 2  # the sample at which the cup is seen to move
+    for sample in range(2 * trace.truth_every + 1):  # the executor's samples: every sample_every ticks
         tick = trace.sample_every * sample
         tele.set_time(tick, tick / 30.0)
-        if sample == 7:  # the cup is carried 5 cm, and perception sees it there
+        if sample == carried:  # the cup is carried 5 cm, and perception sees it there
             true_pos["cup"] = (0.55, 0.1, 0.05)
             cup = np.array(true_pos["cup"])
-        if sample == 8:  # the estimate jitters by less than truth_step_m: nothing to read
+        if sample == carried + 1:  # the estimate jitters by less than truth_step_m: nothing to read
             cup = cup + 0.002
         trace.objects({"cup": (cup, 0.0), "mouse": (mouse, 0.0)}, truth, ["cup", "mouse"])
     tele.close()
 
     every = trace.truth_every * trace.sample_every  # ticks between two reads of every object
-    moved = 7 * trace.sample_every
+    moved = carried * trace.sample_every
     assert reads == [
         (0, "cup"),
         (0, "mouse"),

@@ -23,7 +23,7 @@ tick before pushed telemetry's code and data out of the CPU caches), so:
   per object entity, trajectories as strips;
 - targets and camera poses are logged only when they move;
 - a control loop hands its per-tick signals over through a ``TickTrace`` (``tick_trace``): one append a
-  tick, a tuple a sample (5 Hz), object ground truth at 1 Hz and when perception sees an object move;
+  tick, a tuple a sample (5 Hz), object ground truth every 2 s and when perception sees an object move;
   the series (``tick_ms``, progress, distances, paths, robot poses) are derived with numpy when the
   batch is sent, the tick rows and the sample series in one record batch, and all record batches of a
   flush go out in one ``send_chunks``.

@@ -21,7 +21,7 @@ one call (``tick``), and everything else is sampled. The executor samples every 
 (6: 5 Hz at 30 Hz control; progress and paths were 10 Hz before, robots and objects 5 Hz already):
 the viewer interpolates nothing, but five frames a second read well. Object poses go through
 ``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
-sample) at every ``truth_every``-th call (1 Hz at 5 Hz) and, in between, for each object whose estimate
+sample) at every ``truth_every``-th call (every 2 s at 5 Hz) and, in between, for each object whose estimate
 moved more than ``truth_step_m`` since its truth was last read, so an object perception sees move has its
 true pose beside the estimate at the sample it moved.
 """
@@ -55,7 +55,7 @@ class TickTrace:
     policy call times (ms), which the run only appends to.
     """
 
-    truth_every = 5  # ``objects`` calls between two reads of every object's ground truth
+    truth_every = 10  # ``objects`` calls between two reads of every object's ground truth
     truth_step_m = 0.01  # an estimate that moved this far has its object's truth read at once
 
     def __init__(
