@@ -42,8 +42,11 @@ def _easy_targets(rng, n: int) -> list[list[tuple[np.ndarray, np.ndarray]]]:
 
 
 def test_shipped_checkpoint_loads_by_default_and_satisfies_the_planner_protocol(policy):
+    from vlinbt.policy.features import FRAME_DIM
+
     assert policy.path == DEFAULT_CHECKPOINT
     assert isinstance(policy, MotionPlanner)
+    assert policy.actor.cfg.frame_dim == FRAME_DIM and policy.goals is not None  # the full frame
 
 
 def test_missing_checkpoint_is_a_checkpoint_error(tmp_path):
@@ -91,24 +94,6 @@ def test_policy_reaches_easy_targets_with_both_arms(policy, office):
             for s, b, d in zip(states, bodies, policy.act(states, targets)):
                 reset_arm(client, b, s.q + d)
     assert reached >= 3, f"reached {reached} of {len(tasks)} easy dual-arm tasks"
-
-
-def test_the_opt_in_consistent_checkpoint_loads_and_steers_with_its_ik_goal_block(office):
-    from vlinbt.policy.features import FRAME_DIM
-
-    goal_policy = ReachPolicy.load(DEFAULT_CHECKPOINT.parent / "reach_actor_consistent.pt")
-    assert goal_policy.actor.cfg.frame_dim == FRAME_DIM and goal_policy.goals is not None
-    client, bodies = office
-    targets = _easy_targets(np.random.default_rng(7), 1)[0]
-    for _ in range(60):
-        states = [read_arm_state(client, b) for b in bodies]
-        dq = goal_policy.act(states, targets)
-        assert all(np.abs(d).max() <= MAX_DELTA_Q + 1e-9 for d in dq)
-        for b, s, d in zip(bodies, states, dq):
-            reset_arm(client, b, s.q + d)
-    states = [read_arm_state(client, b) for b in bodies]
-    err = [np.linalg.norm(s.ee_pos - t[0]) for s, t in zip(states, targets)]
-    assert max(err) < 0.02
 
 
 def test_a_moved_base_or_a_turned_target_is_not_served_from_the_policy_caches(office):
