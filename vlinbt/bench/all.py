@@ -20,7 +20,7 @@ SMALL: list[tuple[str, list[str]]] = [
     ("plan", ["--repeats", "10"]),
     ("perception", ["--placements", "30"]),
     ("policy", ["--tasks", "100"]),
-    ("ticks", ["--ticks", "600", "--repeats", "3"]),
+    ("ticks", ["--ticks", "600", "--repeats", "9"]),
     ("retarget", ["--seeds", "2"]),
     ("tables", ["--runs", "3"]),
 ]
