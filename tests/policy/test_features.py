@@ -15,6 +15,7 @@ from vlinbt.policy.features import (
     V1_FRAME_DIM,
     V2_FRAME_DIM,
     GoalTracker,
+    ahead_in_both_frames,
     arm_frames,
     links_ahead,
 )
@@ -225,3 +226,17 @@ def test_goal_tracker_answers_a_repeated_target_without_redoing_the_exact_check(
     tr.update(np.arange(2), q, p2, r)
     assert calls  # a reset row is solved again
     assert np.abs(g1 - g2).max() < 0.5
+
+
+def test_one_lookahead_fk_gives_both_frames_of_links_ahead():
+    """The shared FK (an arm's own block reads the base frame, the other arm the world frame) agrees with
+    links_ahead computed in each frame on its own."""
+    rng = np.random.default_rng(11)
+    q, goal = rng.uniform(JOINT_LOWER, JOINT_UPPER, (2, 3, 7))
+    quat = rng.normal(size=(3, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    pos = rng.uniform(-0.5, 0.5, (3, 3))
+    bm = kin.base_matrix(pos, quat)
+    own, world = ahead_in_both_frames(q, goal, bm[:, :3, :3], pos)
+    np.testing.assert_array_equal(own, links_ahead(q, goal))
+    np.testing.assert_allclose(world, links_ahead(q, goal, bm), atol=1e-12)
