@@ -184,8 +184,9 @@ def _pose_row(pose: tuple) -> list[float]:
 
 
 class _TickWatch:
-    """The post-tick handler (``after_tick``): logs the status lanes and graph colours of the nodes
-    whose status changed, through ``Telemetry._look_at_tree``.
+    """The post-tick handler (``after_control_tick``, or ``after_tick`` for a plain ``BehaviourTree``):
+    logs the status lanes and graph colours of the nodes whose status changed, through
+    ``Telemetry._look_at_tree``.
 
     A node's feedback message at a status change goes to ``tree/feedback`` (batched, one line
     ``<path> [STATUS]: <feedback>``); feedback that changes while the status stays is shown in the graph
@@ -202,15 +203,20 @@ class _TickWatch:
         self.slow = slow
 
     def after_tick(self, tree: py_trees.trees.BehaviourTree) -> None:
-        ticked = getattr(tree, "ticked", None)  # ControlTree's: the nodes this tick visited
-        if ticked is None:  # a plain BehaviourTree: every node's status is compared
-            self.slow(tree, None, True)
-            return
+        """A plain ``BehaviourTree``'s handler: every node's status is compared."""
+        self.slow(tree, None, True)
+
+    def after_control_tick(self, tree: Any) -> None:
+        """A ``ControlTree``'s handler (it keeps ``ticked``, the nodes this tick visited)."""
         # The same nodes ticked as last time, ending as they did: no node changed (a node that is not
         # ticked changes only when a ticked one stops it, which changes what ticked or how it ended; see
         # ControlTree). Two C-level list compares, not every node's status: most ticks end here. (ticked
         # is None before the first tick of a structure; the countdown is 0 while the telemetry keeps the
         # time itself, and then every tick goes on.)
+        ticked = tree.ticked
+        if ticked is None:  # a tick the base class made (the tree had visitors)
+            self.slow(tree, None, True)
+            return
         now = list(map(_STATUS_OF, ticked))
         if ticked == self.ticked and now == self.statuses:
             self.countdown -= 1
@@ -219,6 +225,11 @@ class _TickWatch:
             return
         self.ticked, self.statuses = ticked, now
         self.slow(tree, ticked, True)
+
+    def handler(self, tree: py_trees.trees.BehaviourTree) -> Any:
+        """The post-tick handler for ``tree``: the short way for a tree that keeps ``ticked``, bound
+        once (a ``getattr`` with a default every tick costs a call)."""
+        return self.after_control_tick if hasattr(tree, "ticked") else self.after_tick
 
 
 class Telemetry:
@@ -377,8 +388,9 @@ class Telemetry:
         if self._tree is not None and self._tree is not tree:
             self._detach()
         self._tree = tree
-        if self._watch.after_tick not in tree.post_tick_handlers:
-            tree.add_post_tick_handler(self._watch.after_tick)
+        handler = self._watch.handler(tree)
+        if handler not in tree.post_tick_handlers:
+            tree.add_post_tick_handler(handler)
         if self._auto_time:
             self._set_time(tree.count, None)
         self._log_structure(tree)
@@ -393,8 +405,10 @@ class Telemetry:
         self._log_structure(tree)
 
     def _detach(self) -> None:
-        if self._tree is not None and self._watch.after_tick in self._tree.post_tick_handlers:
-            self._tree.post_tick_handlers.remove(self._watch.after_tick)
+        if self._tree is not None:
+            handler = self._watch.handler(self._tree)
+            if handler in self._tree.post_tick_handlers:
+                self._tree.post_tick_handlers.remove(handler)
         self._tree = None
 
     def _log_structure(self, tree: py_trees.trees.BehaviourTree) -> None:
