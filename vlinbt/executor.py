@@ -233,6 +233,10 @@ class Executor:
         self.sc = scenario
         self.opt = options
         self._trace = None  # the telemetry's TickTrace for this run's ticks
+        self._tree: ControlTree | None = None
+        # the tree's Reach nodes (per tree and replan) and the running ones (per telemetry tree revision)
+        self._reaches_of, self._reaches_replans, self._reaches = None, -1, []
+        self._running_revision, self._running = None, []
         self._object_names = [o.name for o in scenario.world.objects]  # and what it logs of the scene
         self._truth_of: tuple[Any, Any] = (None, None)  # (world, its ground-truth pose reader)
         self._goals_logged: tuple[Any, dict[str, Any]] = (None, {})  # (telemetry, arm -> goal it was given)
@@ -555,7 +559,7 @@ class Executor:
         if not tel.enabled:
             return
         trace = self._trace
-        if trace is None or trace.telemetry is not tel or trace.policy_ms is not ctx.stats.policy_ms:
+        if trace is None or trace.telemetry is not tel:
             trace = self._trace = tel.tick_trace(
                 world.arm_names, world.client, world.bodies, ctx.stats.policy_ms
             )
@@ -566,6 +570,10 @@ class Executor:
         # arrays; each running Reach's goal, a tuple it replaces when it retargets) and derives every
         # series when telemetry sends.
         if tick % trace.sample_every == 0:
+            if trace.policy_ms is not ctx.stats.policy_ms:  # a new run context: a trace of its calls
+                trace = self._trace = tel.tick_trace(
+                    world.arm_names, world.client, world.bodies, ctx.stats.policy_ms
+                )
             robots = ctx.robots
             reaches = self._running_reaches()
             trace.sample(
@@ -578,7 +586,8 @@ class Executor:
                 True,
             )
             self._log_objects(world, perception, reaches, trace)
-        trace.tick(tick, sim_time, t_tick)
+        # last, in line (not a call: this runs cold every tick): the tick's row, for tick_ms
+        trace.rows.extend((tick, sim_time, time.perf_counter() - t_tick))
 
     def _log_objects(self, world: World, perception, reaches: list, trace) -> None:
         """Estimated poses (position, yaw) beside ground truth, which the trace reads when it is due, and
@@ -603,17 +612,21 @@ class Executor:
                 logged[1][node.arm] = goal
                 tel.target(node.arm, goal[0], goal[1])
 
-    def _running_reaches(self):
-        tree = getattr(self, "_tree", None)
+    def _running_reaches(self) -> list:
+        tree = self._tree
         if tree is None:
             return []
         # Reach nodes change only when a replan replaces part of the tree, and which of them run only
-        # when the telemetry handler sees the tree's statuses change
-        key = (id(tree), len(self.report.replans), self.telemetry.tree_revision)
-        if getattr(self, "_reaches_key", None) != key:
-            if getattr(self, "_reaches_key", (None, None))[:2] != key[:2]:
-                self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
-            self._reaches_key = key
+        # when the telemetry handler sees the tree's statuses change (plain attributes, no key tuple:
+        # this runs cold at every sample)
+        replans = len(self.report.replans)
+        if tree is not self._reaches_of or replans != self._reaches_replans:
+            self._reaches_of, self._reaches_replans = tree, replans
+            self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
+            self._running_revision = None
+        revision = self.telemetry.tree_revision
+        if revision != self._running_revision:
+            self._running_revision = revision
             self._running = [n for n in self._reaches if n.status is _RUNNING]
         return self._running
 

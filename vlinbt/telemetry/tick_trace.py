@@ -17,9 +17,10 @@ goal object (no physics step, no retarget between them) are converted once.
 
 Rates, and why: a tick costs tens of microseconds and every telemetry call in it is paid cold (what the
 tick touched before pushed telemetry's code and data out of the CPU caches), so the per-tick part is
-one call (``tick``), and everything else is sampled. The executor samples every ``sample_every`` ticks
-(6: 5 Hz at 30 Hz control; progress and paths were 10 Hz before, robots and objects 5 Hz already):
-the viewer interpolates nothing, but five frames a second read well. Object poses go through
+one C-array extend (``rows``, which the executor extends in line; ``tick`` does it as a call), and
+everything else is sampled. The executor samples every ``sample_every`` ticks (6: 5 Hz at 30 Hz
+control; progress and paths were 10 Hz before, robots and objects 5 Hz already): the viewer
+interpolates nothing, but five frames a second read well. Object poses go through
 ``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
 sample) at every ``truth_every``-th call (every 2 s at 5 Hz) and, in between, for each object whose estimate
 moved more than ``truth_step_m`` since its truth was last read, so an object perception sees move has its
@@ -66,9 +67,8 @@ class TickTrace:
         bodies: Mapping[str, int],
         policy_ms: list[float] | None = None,
     ) -> None:
-        # What the executor reads every tick, first (neighbours in the instance's values): per tick,
-        # (tick, sim time, seconds) in one flat C array
-        self._ticks = array("d")
+        # What the executor reads every tick, first (neighbours in the instance's values)
+        self.rows = array("d")  # per tick, (tick, sim time, seconds), flat: see ``tick``
         self.telemetry = telemetry
         self.policy_ms: list[float] = [] if policy_ms is None else policy_ms
         self.sample_every = SAMPLE_EVERY  # control ticks between two samples (the executor's cadence)
@@ -90,8 +90,9 @@ class TickTrace:
             telemetry.robot(arm, client, bodies[arm])
 
     def tick(self, tick: int, sim_time: float, t_start: float) -> None:
-        """The end of a control tick that began at ``t_start`` (``time.perf_counter()``)."""
-        self._ticks.extend((tick, sim_time, _perf_counter() - t_start))
+        """The end of a control tick that began at ``t_start`` (``time.perf_counter()``). A loop may
+        extend ``rows`` by ``(tick, sim_time, seconds)`` itself instead: the same row, one call fewer."""
+        self.rows.extend((tick, sim_time, _perf_counter() - t_start))
 
     def sample(
         self,
@@ -150,8 +151,8 @@ class TickTrace:
         one block when every sample is at a tick of the tick rows (the executor's case), the sample
         series then present only at the samples' rows."""
         tel = self.telemetry
-        rows = np.frombuffer(self._ticks, dtype=float).reshape(-1, 3)
-        self._ticks = array("d")
+        rows = np.frombuffer(self.rows, dtype=float).reshape(-1, 3)
+        self.rows = array("d")
         samples, self._samples = self._samples, []
         tick_rows = rows[:, 0].astype(np.int64)
         series: dict[str, np.ndarray | tuple[np.ndarray, np.ndarray]] = {}
