@@ -583,7 +583,7 @@ class Executor:
                 [(node.arm, node.goal) for node in reaches],
                 ctx.stats.retargets,
                 len(rep.replans),
-                True,
+                robots=True,  # robots drawn at every sample (5 Hz)
             )
             self._log_objects(world, perception, reaches, trace)
         # last, in line (not a call: this runs cold every tick): the tick's row, for tick_ms
