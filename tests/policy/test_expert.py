@@ -8,15 +8,19 @@ import pytest
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, load_tasks
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.expert import CollisionAwareExpert, scale_step
+from vlinbt.policy.features import BranchChoice, GoalTracker
 from vlinbt.policy.rrt import plan_joint_path
 from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 # Shipped test-split tasks on which the expert of commit 57e4b26 (straight lines + retract/hold
-# lookahead only) timed out: 116 and 196 because the nearest IK branches of the two arms collide with each
-# other at the targets, 100/119/163 because one arm parks in the other's way (measured in this session).
+# lookahead only) timed out because the nearest IK branches of the two arms collide with each other at
+# the targets (the tracker's own branch choice avoids that, so these run with ``nearest=True``).
+# Deadlocks: with the tracker's verified branches (``BranchChoice``, ``LineChecker``), the first tasks on
+# which the lookahead alone holds safely until the step limit and a detour gets there (100/119/163 were
+# such tasks with the nearest branches; the branch choice resolves them).
 GOAL_CLASH_TASKS = (116, 196)
-DEADLOCK_TASKS = (100, 119, 163)
+DEADLOCK_TASKS = (111, 140, 230)
 
 
 @pytest.fixture(scope="module")
@@ -24,9 +28,12 @@ def test_tasks():
     return load_tasks(TEST_SPLIT_PATH)
 
 
-def _run(tasks, k: int, **kw):
-    """One episode of the expert on test task k; returns (success, collision, expert, goal_clashes)."""
+def _run(tasks, k: int, nearest: bool = False, **kw):
+    """One episode of the expert on test task k; returns (success, collision, expert, goal_clashes).
+    ``nearest``: the env's tracker takes the nearest IK branch (no clearance choice, no mesh check)."""
     env = VecReach(1, 2)
+    if nearest:
+        env.goals = GoalTracker(2, choice=BranchChoice(restarts=0))
     env.set_task(0, tasks, k)
     ex = CollisionAwareExpert(1, 2, **kw)
     ex.reset(np.arange(1))
@@ -51,7 +58,7 @@ def _run(tasks, k: int, **kw):
 
 @pytest.mark.parametrize("k", GOAL_CLASH_TASKS)
 def test_goals_are_replaced_by_jointly_collision_free_branches(test_tasks, k):
-    ok, hit, ex, clashes = _run(test_tasks, k)
+    ok, hit, ex, clashes = _run(test_tasks, k, nearest=True)
     assert ex.stats["goal_repairs"] >= 1  # the nearest branches did clash here
     assert clashes == 0  # ... and no tick kept a clashing goal pair
     assert ok and not hit
@@ -154,7 +161,9 @@ def test_right_of_way_by_distance_does_not_depend_on_which_arm_is_listed_first()
     """With ``yield_rule="farther"`` the labels are a function of the two arms' states, not their order: a
     policy shared by both arms can learn them. With ``"index"`` arm 0 always has the right of way, so the
     same situation listed the other way round gets other labels."""
-    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(0, 40))
+    # 40 tasks holding test task 100, where the two rules disagree (with the tracker's clearance-scored
+    # branches the first 120 have no other such task)
+    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(80, 120))
     swapped = _swap_arms(tasks)
     a = _labels(tasks, 60, yield_rule="farther")
     b = _labels(swapped, 60, yield_rule="farther")

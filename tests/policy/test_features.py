@@ -240,3 +240,81 @@ def test_one_lookahead_fk_gives_both_frames_of_links_ahead():
     own, world = ahead_in_both_frames(q, goal, bm[:, :3, :3], pos)
     np.testing.assert_array_equal(own, links_ahead(q, goal))
     np.testing.assert_allclose(world, links_ahead(q, goal, bm), atol=1e-12)
+
+
+def _line_hits(env, checker) -> np.ndarray:
+    """Per episode of a 2-arm VecReach, whether either arm's straight line to its tracker goal (both arms
+    moving together) touches anything, by the mesh check."""
+    out = np.zeros(env.n_envs, dtype=bool)
+    g = env.goals.goal.reshape(env.n_envs, 2, 7)
+    for i in range(env.n_envs):
+        for a in range(2):
+            b = 1 - a
+            other = (env.base_mat[i, b], env.q[i, b], g[i, b])
+            out[i] |= checker.hits(env.base_mat[i, a], env.q[i, a], g[i, a], other)
+    return out
+
+
+def test_branch_choice_finds_clear_straight_lines_where_the_nearest_branch_collides():
+    """On shipped dual test tasks the nearest IK branches' straight lines often hit the desk, the arm
+    itself or the other arm; the tracker's scored and mesh-verified branches rarely do."""
+    from vlinbt.policy.features import BranchChoice
+    from vlinbt.policy.world import LineChecker
+
+    tasks = split_tasks("test", 60, 2)
+    checker = LineChecker()
+    hits = {}
+    try:
+        for name, tracker in [
+            ("nearest", GoalTracker(120, choice=BranchChoice(restarts=0))),
+            ("scored", GoalTracker(120)),
+            ("verified", GoalTracker(120, checker=checker)),
+        ]:
+            env = VecReach(60, 2)
+            env.goals = tracker
+            for i in range(60):
+                env.set_task(i, tasks, i)
+            hits[name] = int(_line_hits(env, checker).sum())
+            env.close()
+    finally:
+        checker.close()
+    assert hits["nearest"] >= 12, hits  # the problem is real on these tasks
+    assert hits["scored"] <= hits["nearest"] // 2, hits
+    assert hits["verified"] <= min(hits["scored"], 3), hits
+
+
+def test_branch_choice_of_a_row_does_not_depend_on_the_rows_solved_with_it():
+    """The restart seeds are the tracker's fixed table, so a task's goals are the same solved alone or in
+    a batch (which the env's rigid-motion invariance and the deployed policy rely on)."""
+    tasks = split_tasks("test", 8, 2)
+    env1, env8 = VecReach(1, 2), VecReach(8, 2)
+    try:
+        env1.set_task(0, tasks, 5)
+        for i in range(8):
+            env8.set_task(i, tasks, i)
+        np.testing.assert_array_equal(env1.goals.goal[:2], env8.goals.goal[10:12])
+    finally:
+        env1.close()
+        env8.close()
+
+
+def test_line_checker_sees_the_desk_the_arm_itself_and_the_other_arm():
+    from vlinbt.policy.world import LineChecker
+
+    checker = LineChecker()
+    try:
+        base = kin.base_matrix(np.array([0.0, 0.0, 0.0]), np.array([0, 0, 0, 1.0]))
+        q0 = HOME_Q.copy()
+        assert not checker.hits(base, q0, q0)  # home is clear
+        down = q0.copy()
+        down[1], down[3] = 1.6, -0.3  # shoulder forward, elbow straight: the hand goes through the desk
+        assert checker.hits(base, q0, down)
+        assert not checker.hits(base, q0, q0 + np.array([0.8, 0, 0, 0, 0, 0, 0]))  # turning at the base
+        # A second arm whose base is 0.5 m away in y, turned toward the first: reaching over runs into it.
+        near = kin.base_matrix(np.array([0.0, 0.5, 0.0]), np.array([0, 0, 0, 1.0]))
+        reach = q0.copy()
+        reach[0], reach[1], reach[3] = np.pi / 2, 0.6, -1.2
+        assert checker.hits(base, q0, reach, (near, q0, q0))
+        assert not checker.hits(base, q0, reach)  # the same line with no one there
+    finally:
+        checker.close()

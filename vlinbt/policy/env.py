@@ -22,8 +22,15 @@ import numpy as np
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
-from vlinbt.policy.features import HISTORY, OBS_SHAPE, GoalTracker, ahead_in_both_frames, arm_frames
-from vlinbt.policy.world import CollisionWorld
+from vlinbt.policy.features import (
+    HISTORY,
+    OBS_SHAPE,
+    GoalScene,
+    GoalTracker,
+    ahead_in_both_frames,
+    arm_frames,
+)
+from vlinbt.policy.world import CollisionWorld, shared_line_checker
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 __all__ = ["ReachConfig", "VecReach", "WsReachEnv"]
@@ -75,7 +82,7 @@ class VecReach:
         self.ee_pos = np.zeros((e, n, 3))
         self.ee_rot = np.tile(np.eye(3), (e, n, 1, 1))
         self.links = np.zeros((e, n, 9, 3))
-        self.goals = GoalTracker(e * n)
+        self.goals = GoalTracker(e * n, checker=shared_line_checker())
 
     def close(self) -> None:
         self.world.close()
@@ -123,7 +130,11 @@ class VecReach:
         rows = (idx[:, None] * n + np.arange(n)[None]).ravel()
         q = self.q[idx].reshape(-1, 7)
         p_t, r_t = self._targets_in_base(idx)
-        goal = self.goals.update(rows, q, p_t, r_t)
+        # Each arm's branch is chosen clear of the desk, itself and the arm it sees (its partner in
+        # this call: same episode, column ``order``).
+        partner = (np.arange(e)[:, None] * n + order[None]).ravel() if n > 1 else np.full(e, -1)
+        scene = GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
+        goal = self.goals.update(rows, q, p_t, r_t, scene)
         ahead = own = None
         base_pos, base_rot = self.base_pos[idx].reshape(-1, 3), self.base_rot[idx].reshape(-1, 3, 3)
         if n > 1:

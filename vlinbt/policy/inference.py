@@ -22,12 +22,14 @@ from vlinbt.policy.features import (
     OBS_SHAPE,
     V1_FRAME_DIM,
     V2_FRAME_DIM,
+    GoalScene,
     GoalTracker,
     ahead_in_both_frames,
     arm_frames,
     to_base,
 )
 from vlinbt.policy.model import Actor, load_actor
+from vlinbt.policy.world import shared_line_checker
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
 __all__ = [
@@ -144,7 +146,11 @@ class ReachPolicy:
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
-        self.goals = GoalTracker(_MAX_ARMS) if actor.cfg.frame_dim > V1_FRAME_DIM else None
+        self.goals = (
+            GoalTracker(_MAX_ARMS, checker=shared_line_checker())
+            if actor.cfg.frame_dim > V1_FRAME_DIM
+            else None
+        )
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> ReachPolicy:
@@ -218,6 +224,29 @@ class ReachPolicy:
         cos = np.clip((np.trace(rot @ last[1].T) - 1) / 2, -1, 1)
         return dp > _RETARGET_POS or float(np.arccos(cos)) > _RETARGET_ROT
 
+    @staticmethod
+    def _scene(
+        arms: Sequence[ArmState], live: list[int], nearest: list[int], base_rot, base_pos
+    ) -> GoalScene:
+        """What the IK goal's branch choice keeps clear of: the desk, and the nearest other arm — on
+        its own line when it has a target in this call, else where it stands."""
+        k = len(live)
+        base = np.zeros((k, 4, 4))
+        base[:, :3, :3], base[:, :3, 3], base[:, 3, 3] = base_rot, base_pos, 1.0
+        partner = np.array([live.index(j) if j in live else -1 for j in nearest] or [-1] * k)
+        other_base = other_q = None
+        if nearest and (partner < 0).any():
+            other_base, other_q = np.tile(np.eye(4), (k, 1, 1)), np.full((k, 7), np.nan)
+            for jj, j in enumerate(nearest):
+                if partner[jj] < 0:
+                    arm = arms[j]
+                    other_base[jj, :3, :3] = kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float)[None])[
+                        0
+                    ]
+                    other_base[jj, :3, 3] = base_link_origin(arm)
+                    other_q[jj] = arm.q
+        return GoalScene(base, partner, other_base, other_q)
+
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
         out = [np.zeros(7) for _ in range(len(arms))]
@@ -264,7 +293,13 @@ class ReachPolicy:
             rows = np.array(live)
             self.goals.reset(rows[np.array(fresh)])
             t_b = to_base(base_rot, base_pos, t_pos)
-            g = self.goals.update(rows, q, t_b, base_rot.transpose(0, 2, 1) @ t_rot)
+            g = self.goals.update(
+                rows,
+                q,
+                t_b,
+                base_rot.transpose(0, 2, 1) @ t_rot,
+                self._scene(arms, live, nearest, base_rot, base_pos),
+            )
             goal = (g, self.goals.ok[rows])
             if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
                 own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)

@@ -12,7 +12,7 @@ import pybullet as p
 
 from vlinbt.sim.panda import ARM_JOINTS, load_panda
 
-__all__ = ["CollisionWorld", "IGNORED_SELF_PAIRS"]
+__all__ = ["CollisionWorld", "IGNORED_SELF_PAIRS", "LineChecker", "shared_line_checker"]
 
 # panda_link7 and panda_hand overlap in pybullet_data's meshes in every configuration (the flange between
 # them has no collision shape), so that pair is not a collision.
@@ -126,3 +126,65 @@ class CollisionWorld:
             self._load(int(c), force=int(c) != self._loaded)
             hit[c] = self._hits()
         return hit
+
+
+class LineChecker:
+    """Mesh collision checks of straight joint lines: does an arm moving from q0 to g touch itself, the
+    desk or another arm moving along its own line at the same pace?
+
+    ``GoalTracker`` uses it to verify the IK branch it chose (as a planning scene checks a motion with the
+    robot's collision meshes). The line is sampled every ``spacing`` rad of the largest joint (at most
+    ``max_samples`` samples); the other arm is where it is after the same number of control steps.
+    """
+
+    def __init__(self, spacing: float = 0.15, max_samples: int = 24) -> None:
+        self.spacing, self.max_samples = spacing, max_samples
+        self.world = CollisionWorld(2, 1)
+        self.checks = 0
+
+    def close(self) -> None:
+        self.world.close()
+
+    def hits(
+        self,
+        base: np.ndarray,
+        q0: np.ndarray,
+        g: np.ndarray,
+        other: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> bool:
+        """True if the line q0 -> g of the arm at ``base`` (4, 4) collides; ``other``: (base (4, 4),
+        q0 (7,), g (7,)) of the other arm (g = q0: it holds still), or None."""
+        from vlinbt.policy.kinematics import matrix_to_quat
+        from vlinbt.sim.panda import MAX_DELTA_Q
+
+        bases = [base] if other is None else [base, other[0]]
+        pos = np.array([b[:3, 3] for b in bases] + [[0.0, 0.0, -50.0]] * (2 - len(bases)))
+        quat = np.array(
+            [matrix_to_quat(b[:3, :3]) for b in bases] + [[0.0, 0.0, 0.0, 1.0]] * (2 - len(bases))
+        )
+        self.world.set_bases(0, pos, quat, n_active=len(bases))
+        d = g - q0
+        span = float(np.abs(d).max())
+        m = int(np.clip(np.ceil(span / self.spacing), 1, self.max_samples))
+        if other is not None:
+            do = other[2] - other[1]
+            span_o = max(float(np.abs(do).max()), 1e-9)
+        for f in np.linspace(0.0, 1.0, m + 1)[1:]:
+            self.world.set_q(0, 0, q0 + d * f)
+            if other is not None:
+                steps = f * span / MAX_DELTA_Q
+                self.world.set_q(0, 1, other[1] + do * min(1.0, steps * MAX_DELTA_Q / span_o))
+            self.checks += 1
+            if self.world.collisions()[0, 0]:
+                return True
+        return False
+
+
+_SHARED: list[LineChecker] = []
+
+
+def shared_line_checker() -> LineChecker:
+    """One ``LineChecker`` per process (its PyBullet client holds two Pandas' meshes, ~100 MB)."""
+    if not _SHARED:
+        _SHARED.append(LineChecker())
+    return _SHARED[0]
