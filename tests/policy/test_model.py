@@ -136,3 +136,52 @@ def test_off_line_labels_weigh_more_in_the_bc_loss():
     assert out["bc/off_line_share"] == pytest.approx(0.25)
     assert out["loss/actor"] == pytest.approx(float((w * per).sum() / w.sum()), rel=1e-5)
     assert out["loss/bc"] == pytest.approx(float(per.mean()), rel=1e-5)
+
+
+def _goal_step_batch(b: int = 8) -> torch.Tensor:
+    """Observations whose straight goal step is a valid one (largest joint +-1), as the tracker writes it."""
+    from vlinbt.policy.features import V1_FRAME_DIM
+
+    obs = _batch(b)["obs"]
+    step = torch.randn(b, 7, generator=torch.Generator().manual_seed(3))
+    step = step / step.abs().amax(-1, keepdim=True)
+    obs[:, :, V1_FRAME_DIM : V1_FRAME_DIM + 7] = step[:, None]
+    return obs
+
+
+def test_a_residual_actor_with_zeroed_departures_goes_straight_to_the_goal():
+    """The skip connection: a residual actor whose mean rows are zero outputs the observed straight
+    goal step (x 0.995), whatever its encoder computes; a direct actor with the same weights does not."""
+    from vlinbt.policy.features import V1_FRAME_DIM
+    from vlinbt.policy.model import zero_departures
+
+    obs = _goal_step_batch()
+    res = Actor(NetConfig(embed=32, hidden=32, residual=True))
+    zero_departures(res)
+    straight = obs[:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7]
+    torch.testing.assert_close(res.mean_action(obs), 0.995 * straight, atol=1e-5, rtol=0)
+    direct = Actor(NetConfig(embed=32, hidden=32))
+    direct.load_state_dict(res.state_dict())
+    assert float((direct.mean_action(obs) - 0.995 * straight).abs().max()) > 0.5
+
+
+def test_numpy_inference_path_matches_a_residual_actor_and_the_flag_round_trips(tmp_path):
+    from vlinbt.policy.inference import NumpyActor
+
+    actor = Actor(NetConfig(embed=32, hidden=32, residual=True))
+    with torch.no_grad():
+        actor.body[-1].weight.mul_(20)
+    obs = _goal_step_batch(6)
+    np_out = NumpyActor(actor).mean_action(obs.numpy())
+    assert float(abs(np_out - actor.mean_action(obs).detach().numpy()).max()) < 1e-5
+    save_actor(tmp_path / "r.pt", actor)
+    back, _ = load_actor(tmp_path / "r.pt")
+    assert back.cfg.residual
+    torch.testing.assert_close(back.mean_action(obs), actor.mean_action(obs))
+
+
+def test_a_residual_actor_needs_the_goal_block():
+    from vlinbt.policy.features import V1_FRAME_DIM
+
+    with pytest.raises(ValueError, match="IK goal block"):
+        Actor(NetConfig(frame_dim=V1_FRAME_DIM, residual=True))

@@ -47,3 +47,17 @@ def test_expert_options_reach_the_teacher_and_unknown_ones_name_the_file(tmp_pat
     bad.write_text(json.dumps({"expert": {"yield_rule": "oldest"}}))
     with pytest.raises(ConfigError, match=r"bad\.json: expert: yield_rule 'oldest'"):
         load_config(bad)
+
+
+def test_a_residual_run_warm_started_from_a_direct_actor_starts_straight(tmp_path):
+    """init_actor of a direct actor into a residual run keeps the encoder and hidden layers and zeroes
+    the mean rows, so the first student episodes follow the observed straight goal step."""
+    torch.manual_seed(1)
+    src = SAC(NetConfig(), SACConfig())
+    save_actor(tmp_path / "actor.pt", src.actor)
+    dst = SAC(NetConfig(residual=True), SACConfig())
+    _warm_start(dst, TrainConfig(init_actor=str(tmp_path / "actor.pt"), net=NetConfig(residual=True)))
+    a, b = dst.actor.state_dict(), src.actor.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a if not k.startswith("body.4"))
+    assert not dst.actor.body[-1].weight[:7].any() and not dst.actor.body[-1].bias[:7].any()
+    assert torch.equal(dst.actor.body[-1].weight[7:], src.actor.body[-1].weight[7:])  # log-std rows kept

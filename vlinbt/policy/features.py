@@ -20,9 +20,11 @@ proximity                   9    closest own-to-other link pair (distance, vecto
                                   above the desk, closest hand-to-upper-arm pair (distance, vector):
                                   the three ways an arm collides, made explicit
 IK goal step, far, flag    15    the joints of an IK solution for the target that ``GoalTracker`` keeps
-                                  per arm (seeded at the arm's joints, refined as the target moves):
-                                  the straight joint step toward it (largest joint = 1), clip((goal -
-                                  q) / 0.5, +-1), and 1 when the solve converged
+                                  per arm (the branch whose straight joint line is clearest of the
+                                  desk, the arm itself and the other arm, ``BranchChoice``, checked
+                                  with the collision meshes when a ``LineChecker`` is given; refined
+                                  as the target moves): the straight joint step toward it (largest
+                                  joint = 1), clip((goal - q) / 0.5, +-1), and 1 when the solve converged
 clearance ahead             9    along that straight joint line, 3 and 10 steps ahead and at the goal
                                   (numpy FK): lowest link height above the desk, nearest distance to
                                   the other arm's links (as they are now), nearest hand-to-upper-arm
@@ -98,8 +100,9 @@ class BranchChoice:
     link points at the same step (the other arm on its own straight line to its goal). The link points
     are centrelines, so the clearances include the links' radii. The cheapest branch wins.
 
-    Measured on the first 300 dual test tasks (the straight line to the goal as controller, no learning):
-    the first converged branch from the joints 66% success, these defaults 89%.
+    Measured on the shipped dual test split with the straight line to the goal as controller (no
+    learning): the nearest branch 66% success (300 tasks), these defaults 89% (2000), and 96% (2000)
+    with the ``LineChecker`` verification; 16 / 32 / 64 restarts give 79% / 95% / 97% on 300 tasks.
     """
 
     restarts: int = 64
@@ -109,7 +112,7 @@ class BranchChoice:
     joint_weight: float = 0.3
     shortfall_weight: float = 20.0
     path_steps: tuple[int, ...] = (2, 4, 6, 9, 12, 16, 20, 25, 30, 40, 50, 60)
-    verify: int = 6
+    verify: int = 16
     """With a ``checker``: how many of the cheapest branches the mesh check may try, per new goal."""
 
 
@@ -315,21 +318,36 @@ class GoalTracker:
     def _verify(self, i, q, qs, conv, cost, best, goal, scene, pos_in_i) -> np.ndarray:
         """Walk each new row's branches cheapest first and keep the first whose straight line the mesh
         check (``checker``) finds clear, against the partner on its line (its verified choice when
-        solved in the same call); at most ``BranchChoice.verify`` branches, else the cheapest stays."""
+        solved in the same call); at most ``BranchChoice.verify`` branches, else the cheapest stays.
+        A row whose partner in the call changed its branch after this row was checked is checked again."""
         best = best.copy()
-        for j in range(len(i)):
-            order = [int(b) for b in np.argsort(cost[:, j], kind="stable") if conv[b, j]]
+        checked_against: dict[int, int] = {}  # row j -> the partner branch it was verified against
+
+        def partner_of(j: int):
             pr = int(scene.partner[i[j]])
             if pr >= 0:
-                g_o = qs[best[pos_in_i[pr]], pos_in_i[pr]] if pr in pos_in_i else goal[pr]
-                other = (scene.base[pr], q[pr], g_o)
-            else:
-                still = scene.still_other(int(i[j]))
-                other = None if still is None else (still[0], still[1], still[1])
+                jp = pos_in_i.get(pr)
+                g_o = goal[pr] if jp is None else qs[best[jp], jp]
+                return (scene.base[pr], q[pr], g_o), jp
+            still = scene.still_other(int(i[j]))
+            return (None if still is None else (still[0], still[1], still[1])), None
+
+        def verify(j: int) -> None:
+            other, jp = partner_of(j)
+            order = [int(b) for b in np.argsort(cost[:, j], kind="stable") if conv[b, j]]
             for b in order[: self.choice.verify]:
                 if not self.checker.hits(scene.base[i[j]], q[i[j]], qs[b, j], other):
                     best[j] = b
                     break
+            if jp is not None:
+                checked_against[j] = int(best[jp])
+
+        for j in range(len(i)):
+            verify(j)
+        for j, seen in list(checked_against.items()):
+            jp = pos_in_i[int(scene.partner[i[j]])]
+            if int(best[jp]) != seen:
+                verify(j)
         return best
 
 

@@ -28,7 +28,7 @@ from vlinbt.policy.features import (
     arm_frames,
     to_base,
 )
-from vlinbt.policy.model import Actor, load_actor
+from vlinbt.policy.model import Actor, goal_prior, load_actor
 from vlinbt.policy.world import shared_line_checker
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -106,6 +106,7 @@ class NumpyActor:
         self.hidden = self.w_hh.shape[0]
         self.act_dim = actor.cfg.act_dim
         self.frame_dim = actor.cfg.frame_dim
+        self.residual = actor.cfg.residual
 
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
@@ -123,7 +124,8 @@ class NumpyActor:
             x = x @ w + bias
             if j < 2:
                 np.maximum(x, 0, out=x)
-        return np.tanh(x[:, : self.act_dim])
+        mu = x[:, : self.act_dim]
+        return np.tanh(mu + goal_prior(obs) if self.residual else mu)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:

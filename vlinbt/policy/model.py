@@ -11,6 +11,7 @@ import copy
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -28,11 +29,14 @@ __all__ = [
     "save_actor",
     "load_actor",
     "widen_inputs",
+    "goal_prior",
+    "zero_departures",
 ]
 
 CHECKPOINT_FORMAT = "vlinbt-reach-actor-v1"
 LOG_STD_MIN, LOG_STD_MAX = -6.0, 1.0
 _OFF_LINE = 0.05  # normalised joint step: a label this far from the straight goal step is a decision
+_PRIOR_SCALE = 0.995  # keeps atanh finite where the straight step's largest joint is exactly 1
 
 
 @dataclass
@@ -46,6 +50,18 @@ class NetConfig:
     hidden: int = 256
     """Width of the two MLP layers of actor and critics."""
     act_dim: int = 7
+    residual: bool = False
+    """Offset the Gaussian's mean by ``goal_prior`` (the observed straight goal step, pre-tanh): a skip
+    connection from that input to the output, so the network learns departures from the straight line
+    (residual policy learning) and a zero output goes straight to the tracker's IK goal. Needs a frame
+    with the IK goal block; checkpoints without the key are direct actors."""
+
+
+def goal_prior(obs):
+    """atanh(0.995 x the current frame's straight goal step): the pre-tanh mean that makes a residual
+    actor's zero output the straight step (works on torch tensors and numpy arrays)."""
+    step = obs[:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] * _PRIOR_SCALE
+    return torch.atanh(step) if isinstance(step, torch.Tensor) else np.arctanh(step)
 
 
 @dataclass
@@ -93,6 +109,8 @@ class Actor(nn.Module):
 
     def __init__(self, cfg: NetConfig) -> None:
         super().__init__()
+        if cfg.residual and cfg.frame_dim <= V1_FRAME_DIM:
+            raise ValueError(f"a residual actor needs the IK goal block (frame_dim > {V1_FRAME_DIM})")
         self.cfg = cfg
         self.enc = Encoder(cfg)
         self.body = _mlp(cfg.embed, cfg.hidden, 2 * cfg.act_dim)
@@ -101,6 +119,8 @@ class Actor(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         mu, log_std = self.body(self.enc(obs)).chunk(2, dim=-1)
+        if self.cfg.residual:
+            mu = mu + goal_prior(obs)
         return mu, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def mean_action(self, obs: torch.Tensor) -> torch.Tensor:
@@ -222,6 +242,16 @@ def widen_inputs(state: dict, frame_dim: int) -> bool:
             state[key] = torch.cat([w, pad], dim=1)
             changed = True
     return changed
+
+
+def zero_departures(actor: Actor) -> None:
+    """Zero the output rows of the mean in a residual actor's last layer: it then goes straight to
+    the IK goal whatever it was trained on before (a warm start from a direct actor keeps its
+    encoder and hidden layers)."""
+    with torch.no_grad():
+        last = actor.body[-1]
+        last.weight[: actor.cfg.act_dim].zero_()
+        last.bias[: actor.cfg.act_dim].zero_()
 
 
 def save_actor(path: str | Path, actor: Actor, meta: dict | None = None) -> None:

@@ -34,7 +34,7 @@ from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
 from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.features import FRAME_DIM, HISTORY
-from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs
+from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs, zero_departures
 from vlinbt.sim.panda import MAX_DELTA_Q
 
 __all__ = ["TrainConfig", "load_config", "train", "ship", "main"]
@@ -295,6 +295,9 @@ def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
         if widen_inputs(sd, sac.net.frame_dim):  # trained on a shorter frame: new blocks start at zero
             print(f"warm start: actor inputs widened {actor.cfg.frame_dim} -> {sac.net.frame_dim}")
         sac.actor.load_state_dict(sd)
+        if sac.net.residual and not actor.cfg.residual:
+            zero_departures(sac.actor)
+            print("warm start: a direct actor's mean rows zeroed for the residual actor (starts straight)")
         sac.actor_opt = torch.optim.Adam(sac.actor.parameters(), lr=cfg.sac.actor_lr)
         print(f"warm start: actor from {cfg.init_actor} ({meta.get('updates')} updates)", flush=True)
 

@@ -137,7 +137,7 @@ class LineChecker:
     ``max_samples`` samples); the other arm is where it is after the same number of control steps.
     """
 
-    def __init__(self, spacing: float = 0.15, max_samples: int = 24) -> None:
+    def __init__(self, spacing: float = 0.1, max_samples: int = 40) -> None:
         self.spacing, self.max_samples = spacing, max_samples
         self.world = CollisionWorld(2, 1)
         self.checks = 0
