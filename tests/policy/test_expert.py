@@ -20,7 +20,7 @@ from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 # which the lookahead alone holds safely until the step limit and a detour gets there (100/119/163 were
 # such tasks with the nearest branches; the branch choice resolves them).
 GOAL_CLASH_TASKS = (116, 196)
-DEADLOCK_TASKS = (111, 140, 230)
+DEADLOCK_TASKS = (140, 230, 318)
 
 
 @pytest.fixture(scope="module")
