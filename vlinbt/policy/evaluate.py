@@ -1,7 +1,7 @@
 """Evaluate a reach planner (the shipped SAC actor by default, or a baseline) on WsReach tasks.
 
 ``python -m vlinbt.policy.evaluate [--checkpoint PATH] --split test --tasks N --arms 1|2 --json
-[--baseline expert|ik|dls|rrt]`` prints the metrics below as JSON. Episodes run batched in one
+[--baseline expert|ik|dls|goal|rrt]`` prints the metrics below as JSON. Episodes run batched in one
 ``VecReach``; the learned actor is called on all arms of all running episodes at once (the same network
 ``ReachPolicy`` runs one arm-step at a time; its per-arm-step latency is timed separately).
 """
@@ -22,7 +22,7 @@ import torch
 from vlinbt.errors import VlinbtError
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, WsReachConfig, generate, load_tasks
 from vlinbt.policy.env import ReachConfig, VecReach
-from vlinbt.policy.expert import CollisionAwareExpert, DLSController, IKInterpController
+from vlinbt.policy.expert import CollisionAwareExpert, DLSController, IKInterpController, scale_step
 from vlinbt.sim.panda import MAX_DELTA_Q
 
 __all__ = [
@@ -30,6 +30,7 @@ __all__ = [
     "ActorController",
     "ExpertController",
     "LocalController",
+    "GoalLineController",
     "run_tasks",
     "split_tasks",
     "main",
@@ -71,6 +72,21 @@ class ExpertController:
 
     def act(self, env: VecReach) -> np.ndarray:
         return self.expert.act(env)
+
+
+class GoalLineController:
+    """The straight joint line to each arm's ``GoalTracker`` goal, the one the observation shows (its
+    branch chosen clear of the desk, the arm itself and the other arm): what a residual actor does with
+    a zero output, and the analytic baseline a learned actor has to beat."""
+
+    def __init__(self, n_envs: int, n_arms: int) -> None:
+        pass
+
+    def reset(self, env: VecReach, envs: np.ndarray) -> None:
+        pass  # the env's tracker re-solves a new episode's goals itself
+
+    def act(self, env: VecReach) -> np.ndarray:
+        return scale_step(env.goals.goal.reshape(env.n_envs, env.n_arms, 7) - env.q)
 
 
 class LocalController:
@@ -203,7 +219,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", default="test", choices=["train", "val", "test"])
     ap.add_argument("--tasks", type=int, default=200)
     ap.add_argument("--arms", type=int, default=2, choices=[1, 2])
-    ap.add_argument("--baseline", default=None, choices=["expert", "ik", "dls", "rrt"])
+    ap.add_argument(
+        "--baseline",
+        default=None,
+        choices=["expert", "ik", "dls", "goal", "rrt"],
+        help="goal: the straight joint line to the observation's IK goal (GoalTracker), no learning",
+    )
     ap.add_argument("--envs", type=int, default=64, help="episodes stepped together")
     ap.add_argument("--json", action="store_true", help="print only the JSON result")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
@@ -226,10 +247,8 @@ def main(argv: list[str] | None = None) -> int:
             res = evaluate_rrt(tasks, progress=not args.json)
         else:
             kind = args.baseline
-            factory = (
-                (lambda e, n: ExpertController(e, n))
-                if kind == "expert"
-                else (lambda e, n: LocalController(e, n, kind))
+            factory = {"expert": ExpertController, "goal": GoalLineController}.get(
+                kind, lambda e, n: LocalController(e, n, kind)
             )
             res = run_tasks(tasks, factory, args.envs, progress=not args.json)
             res["controller"] = kind
