@@ -28,7 +28,7 @@ def test_the_straight_line_to_the_tracker_goal_beats_plain_ik_interpolation(tmp_
     ``--baseline ik`` interpolates to the nearest PyBullet-style IK solution. Same 40 dual tasks."""
     goal = _run(tmp_path, "--baseline", "goal")
     ik = _run(tmp_path, "--baseline", "ik")
-    assert KEYS <= set(goal) and goal["controller"] == "goal" and goal["tasks"] == 40
+    assert set(goal) >= KEYS and goal["controller"] == "goal" and goal["tasks"] == 40
     assert goal["success_rate"] >= 0.85
     assert goal["success_rate"] >= ik["success_rate"] + 0.2
     assert goal["median_pos_error_m"] < 0.005
