@@ -92,7 +92,8 @@ _HALF = (JOINT_UPPER - JOINT_LOWER) / 2
 class BranchChoice:
     """How ``GoalTracker`` picks among IK branches when it knows the scene (``GoalScene``).
 
-    A new goal is solved from the arm's joints and ``restarts`` random seeds; each converged branch is
+    A new goal is solved from the arm's joints and ``restarts`` seeds (a fixed table, drawn once per
+    tracker); each converged branch is
     scored along the straight joint line the goal step shows (sampled at ``path_steps`` control steps):
     ``joint_weight * max |goal - q| + shortfall_weight * (desk + self + arm shortfalls)``, where a
     shortfall is how far the lowest link point comes below ``desk_clear`` above the desk, the hand comes
@@ -101,8 +102,9 @@ class BranchChoice:
     are centrelines, so the clearances include the links' radii. The cheapest branch wins.
 
     Measured on the shipped dual test split with the straight line to the goal as controller (no
-    learning): the nearest branch 66% success (300 tasks), these defaults 89% (2000), and 96% (2000)
-    with the ``LineChecker`` verification; 16 / 32 / 64 restarts give 79% / 95% / 97% on 300 tasks.
+    learning, ``evaluate --baseline goal``): the nearest branch 66% success (300 tasks), these scores
+    alone 89% (2000), with the ``LineChecker`` verification 97.35% (2000); 16 / 32 / 64 seeds gave 79% /
+    95% / 97% (300 tasks, 6 branches verified at 0.15 rad).
     """
 
     restarts: int = 64
@@ -144,7 +146,7 @@ class GoalTracker:
     A row without a goal (new episode, ``reset``, a target that jumped) is solved afresh. Without a
     ``GoalScene`` the solve starts from its current joints — the nearby branch — with random restarts
     when that does not converge (the converged solution nearest the joints wins). With one, every
-    branch from the joints and ``BranchChoice.restarts`` random seeds is scored by the clearance along
+    branch from the joints and the tracker's ``BranchChoice.restarts`` fixed seeds is scored by the clearance along
     its straight joint line (``BranchChoice``), and rows solved together whose arms are partners are
     scored once more against each other's choice. A row with a goal refines it for a few iterations
     toward the (possibly moving) target and is re-solved only when the refinement stops converging.
@@ -293,7 +295,7 @@ class GoalTracker:
             line = _line_q(q[pr][None], g[None], ks)[:, 0]
             return kin.fk_links(line, np.tile(scene.base[pr], (len(ks), 1, 1)))[2]
 
-        def pick(chosen: np.ndarray | None) -> np.ndarray:
+        def pick(chosen: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
             cost = fixed + c.shortfall_weight * own
             for j in range(n):
                 ol = other_path(j, chosen)

@@ -192,24 +192,23 @@ class ReachPolicy:
         kinematics moves it by ~1e-8 m as joint 1 turns), and keying on it missed the cache every tick
         (and, downstream, the IK goal's same-target shortcut).
         """
-        keys = []
-        for i in live:
-            arm = arms[i]
-            quat = np.asarray(arm.base_quat, float)
-            key = quat.tobytes() + np.asarray(arm.base_pos, float).tobytes()
-            self._memo(
-                self._base,
-                i,
-                key,
-                lambda q=quat, a=arm: (kin.quat_to_matrix_batch(q[None])[0], base_link_origin(a)),
-            )
-            keys.append((i, key))
+        keys = [(i, self._base_of(arms[i], i, key_only=True)) for i in live]
         if self._stacked is None or self._stacked[0] != keys:
             rots = np.stack([self._base[i][1][0] for i in live])
             origins = np.stack([self._base[i][1][1] for i in live])
             rots.flags.writeable = origins.flags.writeable = False  # shared by later calls: read-only
             self._stacked = (keys, rots, origins)
         return self._stacked[1], self._stacked[2]
+
+    def _base_of(self, arm: ArmState, i: int, key_only: bool = False):
+        """Arm i's base rotation and base link origin, converted once per reported base pose (with
+        ``key_only``: that pose's cache key)."""
+        quat = np.asarray(arm.base_quat, float)
+        key = quat.tobytes() + np.asarray(arm.base_pos, float).tobytes()
+        made = self._memo(
+            self._base, i, key, lambda: (kin.quat_to_matrix_batch(quat[None])[0], base_link_origin(arm))
+        )
+        return key if key_only else made
 
     def _target_rot(self, i: int, quat) -> np.ndarray:
         """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
@@ -226,12 +225,12 @@ class ReachPolicy:
         cos = np.clip((np.trace(rot @ last[1].T) - 1) / 2, -1, 1)
         return dp > _RETARGET_POS or float(np.arccos(cos)) > _RETARGET_ROT
 
-    @staticmethod
     def _scene(
-        arms: Sequence[ArmState], live: list[int], nearest: list[int], base_rot, base_pos
+        self, arms: Sequence[ArmState], live: list[int], nearest: list[int], base_rot, base_pos
     ) -> GoalScene:
         """What the IK goal's branch choice keeps clear of: the desk, and the nearest other arm — on
-        its own line when it has a target in this call, else where it stands."""
+        its own line when it has a target in this call, else where it stands (its base from the same
+        per-arm cache as the live arms')."""
         k = len(live)
         base = np.zeros((k, 4, 4))
         base[:, :3, :3], base[:, :3, 3], base[:, 3, 3] = base_rot, base_pos, 1.0
@@ -241,12 +240,8 @@ class ReachPolicy:
             other_base, other_q = np.tile(np.eye(4), (k, 1, 1)), np.full((k, 7), np.nan)
             for jj, j in enumerate(nearest):
                 if partner[jj] < 0:
-                    arm = arms[j]
-                    other_base[jj, :3, :3] = kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float)[None])[
-                        0
-                    ]
-                    other_base[jj, :3, 3] = base_link_origin(arm)
-                    other_q[jj] = arm.q
+                    other_base[jj, :3, :3], other_base[jj, :3, 3] = self._base_of(arms[j], j)
+                    other_q[jj] = arms[j].q
         return GoalScene(base, partner, other_base, other_q)
 
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:

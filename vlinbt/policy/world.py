@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from vlinbt.policy.kinematics import matrix_to_quat
 from vlinbt.sim.panda import ARM_JOINTS, load_panda
 
 __all__ = ["CollisionWorld", "IGNORED_SELF_PAIRS", "LineChecker", "shared_line_checker"]
@@ -154,9 +155,6 @@ class LineChecker:
     ) -> bool:
         """True if the line q0 -> g of the arm at ``base`` (4, 4) collides; ``other``: (base (4, 4),
         q0 (7,), g (7,)) of the other arm (g = q0: it holds still), or None."""
-        from vlinbt.policy.kinematics import matrix_to_quat
-        from vlinbt.sim.panda import MAX_DELTA_Q
-
         bases = [base] if other is None else [base, other[0]]
         pos = np.array([b[:3, 3] for b in bases] + [[0.0, 0.0, -50.0]] * (2 - len(bases)))
         quat = np.array(
@@ -171,9 +169,8 @@ class LineChecker:
             span_o = max(float(np.abs(do).max()), 1e-9)
         for f in np.linspace(0.0, 1.0, m + 1)[1:]:
             self.world.set_q(0, 0, q0 + d * f)
-            if other is not None:
-                steps = f * span / MAX_DELTA_Q
-                self.world.set_q(0, 1, other[1] + do * min(1.0, steps * MAX_DELTA_Q / span_o))
+            if other is not None:  # as far along its line as the same number of control steps takes it
+                self.world.set_q(0, 1, other[1] + do * min(1.0, f * span / span_o))
             self.checks += 1
             if self.world.collisions()[0, 0]:
                 return True
