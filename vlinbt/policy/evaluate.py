@@ -79,11 +79,8 @@ class GoalLineController:
     branch chosen clear of the desk, the arm itself and the other arm): what a residual actor does with
     a zero output, and the analytic baseline a learned actor has to beat."""
 
-    def __init__(self, n_envs: int, n_arms: int) -> None:
-        pass
-
     def reset(self, env: VecReach, envs: np.ndarray) -> None:
-        pass  # the env's tracker re-solves a new episode's goals itself
+        """Nothing to forget: the env's tracker solves a new episode's goals itself."""
 
     def act(self, env: VecReach) -> np.ndarray:
         return scale_step(env.goals.goal.reshape(env.n_envs, env.n_arms, 7) - env.q)
@@ -247,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
             res = evaluate_rrt(tasks, progress=not args.json)
         else:
             kind = args.baseline
-            factory = {"expert": ExpertController, "goal": GoalLineController}.get(
+            factory = {"expert": ExpertController, "goal": lambda e, n: GoalLineController()}.get(
                 kind, lambda e, n: LocalController(e, n, kind)
             )
             res = run_tasks(tasks, factory, args.envs, progress=not args.json)
