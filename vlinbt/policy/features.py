@@ -42,6 +42,7 @@ goal block) reads the first ``frame_dim`` columns of the current layout and comp
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -192,9 +193,12 @@ class GoalTracker:
         q: np.ndarray,
         p_t: np.ndarray,
         r_t: np.ndarray,
-        scene: GoalScene | None = None,
+        scene: GoalScene | Callable[[], GoalScene] | None = None,
     ) -> np.ndarray:
-        """Goals (len(rows), 7) of ``rows`` for joints q (len(rows), 7) and base-frame targets."""
+        """Goals (len(rows), 7) of ``rows`` for joints q (len(rows), 7) and base-frame targets.
+
+        ``scene`` (or a function making it, called only when some row needs a new goal) turns on the
+        branch choice; None: the nearest branch."""
         rows = np.asarray(rows)
         goal = self.goal[rows].copy()
         ok = np.zeros(len(rows), dtype=bool)
@@ -220,7 +224,7 @@ class GoalTracker:
             if scene is None:
                 goal[i], ok[i] = self._solve(q[i], p_t[i], r_t[i])
             else:
-                goal[i], ok[i] = self._choose(i, q, p_t, r_t, goal, scene)
+                goal[i], ok[i] = self._choose(i, q, p_t, r_t, goal, scene() if callable(scene) else scene)
         self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
         self._exact[rows], self._still[rows] = exact_rows, key
         return goal

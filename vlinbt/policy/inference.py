@@ -295,7 +295,7 @@ class ReachPolicy:
                 q,
                 t_b,
                 base_rot.transpose(0, 2, 1) @ t_rot,
-                self._scene(arms, live, nearest, base_rot, base_pos),
+                lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
             if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
