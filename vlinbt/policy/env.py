@@ -130,10 +130,13 @@ class VecReach:
         rows = (idx[:, None] * n + np.arange(n)[None]).ravel()
         q = self.q[idx].reshape(-1, 7)
         p_t, r_t = self._targets_in_base(idx)
+
         # Each arm's branch is chosen clear of the desk, itself and the arm it sees (its partner in
-        # this call: same episode, column ``order``).
-        partner = (np.arange(e)[:, None] * n + order[None]).ravel() if n > 1 else np.full(e, -1)
-        scene = GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
+        # this call: same episode, column ``order``); the scene is built only when a row needs a goal.
+        def scene() -> GoalScene:
+            partner = (np.arange(e)[:, None] * n + order[None]).ravel() if n > 1 else np.full(e, -1)
+            return GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
+
         goal = self.goals.update(rows, q, p_t, r_t, scene)
         ahead = own = None
         base_pos, base_rot = self.base_pos[idx].reshape(-1, 3), self.base_rot[idx].reshape(-1, 3, 3)

@@ -269,15 +269,16 @@ class GoalTracker:
         c = self.choice
         qs, conv = self._branches(q[i], p_t[i], r_t[i], fixed_seeds=True)
         k, n = conv.shape
-        ks = np.asarray(c.path_steps, float)
+        dq = np.asarray(c.path_steps, float) * MAX_DELTA_Q  # the sampled control steps, in rad
+        m = len(dq)
         base = scene.base[i]
-        # (K, k, n, 9, 3) world link points along every branch's straight line
-        path = _line_q(q[i][None], qs, ks)
-        _, _, links = kin.fk_links(path.reshape(-1, 7), np.tile(base, (len(ks) * k, 1, 1)))
-        links = links.reshape(len(ks), k, n, 9, 3)
+        # (m, k, n, 9, 3) world link points along every branch's straight line
+        path = _line_q(q[i][None], qs, dq)
+        _, _, links = kin.fk_links(path.reshape(-1, 7), np.tile(base, (m * k, 1, 1)))
+        links = links.reshape(m, k, n, 9, 3)
         low = links[:, :, :, 1:, 2].min(axis=3)
         sd = links[:, :, :, _UPPER_POINTS][:, :, :, None] - links[:, :, :, _HAND_POINTS][:, :, :, :, None]
-        selfd = np.sqrt(np.einsum("...k,...k->...", sd, sd)).reshape(len(ks), k, n, -1).min(axis=3)
+        selfd = np.sqrt(np.einsum("...k,...k->...", sd, sd)).reshape(m, k, n, -1).min(axis=3)
         own = np.maximum(0.0, c.desk_clear - low).max(axis=0) + np.maximum(0.0, c.self_clear - selfd).max(
             axis=0
         )  # (k, n)
@@ -285,28 +286,28 @@ class GoalTracker:
         partner = scene.partner[i]
         pos_in_i = {int(r): j for j, r in enumerate(i)}
 
-        def other_path(j: int, chosen: np.ndarray | None) -> np.ndarray | None:
-            """(K, 9, 3) world link points of row i[j]'s other arm along its line, or None. A partner
-            solved in this call is at its joints until ``chosen`` (this call's choices) is given."""
+        def other_line(j: int, chosen: np.ndarray | None):
+            """(base, q0, goal) of the straight line of the arm row i[j] keeps clear of, or None: a
+            kept goal's line, a still arm (goal = q0), or a partner solved in this call, at its joints
+            until ``chosen`` (this call's choices, one per row of i) is given."""
             pr = int(partner[j])
             if pr < 0:
                 still = scene.still_other(int(i[j]))
-                if still is None:
-                    return None
-                ol = kin.fk_links(still[1][None], still[0][None])[2][0]
-                return np.broadcast_to(ol, (len(ks), 9, 3))
-            g = goal[pr] if pr not in pos_in_i else q[pr] if chosen is None else chosen[pos_in_i[pr]]
-            line = _line_q(q[pr][None], g[None], ks)[:, 0]
-            return kin.fk_links(line, np.tile(scene.base[pr], (len(ks), 1, 1)))[2]
+                return None if still is None else (still[0], still[1], still[1])
+            jp = pos_in_i.get(pr)
+            g = goal[pr] if jp is None else q[pr] if chosen is None else chosen[jp]
+            return scene.base[pr], q[pr], g
 
         def pick(chosen: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
             cost = fixed + c.shortfall_weight * own
             for j in range(n):
-                ol = other_path(j, chosen)
-                if ol is None:
+                other = other_line(j, chosen)
+                if other is None:
                     continue
-                diff = links[:, :, j, :, None] - ol[:, None, None]  # (K, k, 9, 9, 3)
-                d = np.sqrt(np.einsum("...k,...k->...", diff, diff)).reshape(len(ks), k, -1).min(axis=2)
+                ob, oq, og = other
+                ol = kin.fk_links(_line_q(oq[None], og[None], dq)[:, 0], np.tile(ob, (m, 1, 1)))[2]
+                diff = links[:, :, j, :, None] - ol[:, None, None]  # (m, k, 9, 9, 3)
+                d = np.sqrt(np.einsum("...k,...k->...", diff, diff)).reshape(m, k, -1).min(axis=2)
                 cost[:, j] += c.shortfall_weight * np.maximum(0.0, c.arm_clear - d).max(axis=0)
             best = np.argmin(cost, axis=0)
             best[~conv.any(axis=0)] = 0
@@ -318,52 +319,44 @@ class GoalTracker:
         if any(int(pr) in pos_in_i for pr in partner):
             best, cost = pick(qs[best, np.arange(n)])
         if self.checker is not None:
-            best = self._verify(i, q, qs, conv, cost, best, goal, scene, pos_in_i)
+            best = self._verify(i, q, qs, conv, cost, best, scene, other_line, pos_in_i)
         return qs[best, np.arange(n)], conv[best, np.arange(n)]
 
-    def _verify(self, i, q, qs, conv, cost, best, goal, scene, pos_in_i) -> np.ndarray:
+    def _verify(self, i, q, qs, conv, cost, best, scene, other_line, pos_in_i) -> np.ndarray:
         """Walk each new row's branches cheapest first and keep the first whose straight line the mesh
-        check (``checker``) finds clear, against the partner on its line (its verified choice when
-        solved in the same call); at most ``BranchChoice.verify`` branches, else the cheapest stays.
-        A row whose partner in the call changed its branch after this row was checked is checked again."""
+        check (``checker``) finds clear, against the other arm on its line (``other_line``; a partner
+        solved in the same call on its verified choice); at most ``BranchChoice.verify`` branches, else
+        the cheapest stays. A row whose partner in the call changed its branch after this row was
+        checked is checked again."""
         best = best.copy()
+        n = len(i)
         checked_against: dict[int, int] = {}  # row j -> the partner branch it was verified against
 
-        def partner_of(j: int):
-            pr = int(scene.partner[i[j]])
-            if pr >= 0:
-                jp = pos_in_i.get(pr)
-                g_o = goal[pr] if jp is None else qs[best[jp], jp]
-                return (scene.base[pr], q[pr], g_o), jp
-            still = scene.still_other(int(i[j]))
-            return (None if still is None else (still[0], still[1], still[1])), None
-
         def verify(j: int) -> None:
-            other, jp = partner_of(j)
+            other = other_line(j, qs[best, np.arange(n)])
             order = [int(b) for b in np.argsort(cost[:, j], kind="stable") if conv[b, j]]
             for b in order[: self.choice.verify]:
                 if not self.checker.hits(scene.base[i[j]], q[i[j]], qs[b, j], other):
                     best[j] = b
                     break
+            jp = pos_in_i.get(int(scene.partner[i[j]]))
             if jp is not None:
                 checked_against[j] = int(best[jp])
 
-        for j in range(len(i)):
+        for j in range(n):
             verify(j)
         for j, seen in list(checked_against.items()):
-            jp = pos_in_i[int(scene.partner[i[j]])]
-            if int(best[jp]) != seen:
+            if int(best[pos_in_i[int(scene.partner[i[j]])]]) != seen:
                 verify(j)
         return best
 
 
-def _line_q(q: np.ndarray, g: np.ndarray, ks: np.ndarray) -> np.ndarray:
-    """(K, ..., 7): configurations ks control steps along the straight joint line from q to g (the
-    largest joint moving MAX_DELTA_Q a step; stopping at g). q and g broadcast against each other."""
+def _line_q(q: np.ndarray, g: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """(K, ..., 7): the configurations on the straight joint line from q to g where the largest joint
+    has moved dq (K,) rad (stopping at g; inf: g). q and g broadcast against each other."""
     d = g - q
     big = np.maximum(np.abs(d).max(axis=-1, keepdims=True), 1e-9)
-    f = np.minimum(1.0, ks.reshape((-1,) + (1,) * d.ndim) * MAX_DELTA_Q / big[None])
-    return q[None] + d[None] * f
+    return q[None] + d[None] * np.minimum(1.0, dq.reshape((-1,) + (1,) * d.ndim) / big[None])
 
 
 def _clearances(
@@ -386,9 +379,7 @@ def _clearances(
 
 def _ahead_q(q: np.ndarray, g: np.ndarray) -> np.ndarray:
     """(m, B, 7): the lookahead configurations on the straight joint line from q to g (last: g)."""
-    d = g - q
-    big = np.maximum(np.abs(d).max(axis=1, keepdims=True), 1e-9)
-    return q[None] + d[None] * np.minimum(1.0, _LOOK_DQ[:, None, None] / big[None])
+    return _line_q(q, g, _LOOK_DQ)
 
 
 def links_ahead(q: np.ndarray, goal_q: np.ndarray, base_mat: np.ndarray | None = None) -> np.ndarray:
