@@ -162,7 +162,7 @@ def test_a_descent_from_above_stays_high_until_over_the_goal(office):
     leaf = Reach("down onto", "right", TargetSpec("pose", goal), tolerance=0.01, descend_lead=0.03)
     path = []
     orig = leaf._step_toward
-    leaf._step_toward = lambda g: (path.append(world.robots.state("right").ee_pos.copy()), orig(g))
+    leaf._step_toward = lambda g, *dp: (path.append(world.robots.state("right").ee_pos.copy()), orig(g, *dp))
     assert _run(world, per, ctx, ticks, leaf, 8.0) == Status.SUCCESS
     path = np.array(path)
     off = np.hypot(path[:, 0] - goal[0], path[:, 1] - goal[1])
@@ -175,6 +175,42 @@ def test_a_descent_from_above_stays_high_until_over_the_goal(office):
 def test_descend_parameters_are_checked():
     with pytest.raises(ValueError, match="descend_lead"):
         Reach("x", "right", TargetSpec("pose", [0.4, 0, 0.2, 0]), descend_lead=0.0)
+    with pytest.raises(ValueError, match="approach_speed"):
+        Reach("x", "right", TargetSpec("pose", [0.4, 0, 0.2, 0]), approach_speed=0.0)
+
+
+def test_an_approach_speed_slows_the_hand_as_it_closes_in(office):
+    """approach_speed: within the zone the hand's step shrinks with the distance left (the IK servo alone
+    keeps a near-constant speed to the goal), and it still arrives."""
+    world, per, ctx, ticks = office
+    s = world.robots.state("right")
+    goal = [float(s.ee_pos[0]), float(s.ee_pos[1]), float(s.ee_pos[2]) - 0.08, 0.0]
+    steps = {}
+    for name, kw in [("servo", {}), ("slowed", {"approach_speed": 0.06, "approach_zone": 0.03})]:
+        world.robots.hold("right")
+        leaf = Reach(name, "right", TargetSpec("pose", goal), tolerance=0.003, timeout_s=20.0, **kw)
+        track = []
+        orig = leaf._step_toward
+        leaf._step_toward = lambda g, *dp, o=orig, t=track: (
+            t.append(world.robots.state("right").ee_pos.copy()),
+            o(g, *dp),
+        )
+        assert _run(world, per, ctx, ticks, leaf, 20.0) == Status.SUCCESS, name
+        track = np.array(track)
+        left = np.linalg.norm(track - np.array(goal[:3]), axis=1)
+        moved = np.linalg.norm(np.diff(track, axis=0), axis=1)
+        steps[name] = (left[:-1], moved)
+        # back up for the next run
+        back = Reach("back", "right", TargetSpec("pose", [*s.ee_pos.tolist(), 0.0]), tolerance=0.005)
+        assert _run(world, per, ctx, ticks, back, 10.0) == Status.SUCCESS
+    left, moved = steps["slowed"]
+    inner = (left < 0.03) & (left > 0.004)
+    assert inner.sum() >= 10  # many small steps where the servo alone takes one or two
+    # the cap for the distance left (a commanded step lands over the next tick; 50% for the lag)
+    cap = np.maximum(0.005, 0.06 * left / 0.03) / 30
+    assert (moved[inner] <= 1.5 * cap[inner] + 1e-4).all()
+    s_left, s_moved = steps["servo"]
+    assert s_moved[s_left < 0.03].min() > 5 * moved[inner].max()
 
 
 def _hide(world, name: str) -> None:
@@ -259,3 +295,59 @@ def test_an_open_loop_planner_is_given_the_goal_not_the_carrot(office):
     leaf = Reach("down", "right", TargetSpec("pose", goal), descend_lead=0.03, timeout_s=0.5)
     _run(world, per, ctx, ticks, leaf, 0.3)
     assert ctx.motion.targets and all(np.allclose(t[0], goal[:3]) for t in ctx.motion.targets)
+
+
+def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
+    """An item in an open drawer can lie partly under the cabinet's top (find_mouse seed 10: the mouse
+    by 1.3 cm); the ``out_of`` target moves the hand out along the drawer until the item's footprint is
+    OUT_OF_CLEAR_M in front of the cabinet, and leaves a hand whose item is clear where it is."""
+    import dataclasses
+    import math
+
+    import pybullet as p
+
+    from vlinbt.behaviours.targets import OUT_OF_CLEAR_M
+    from vlinbt.geometry import top_down_quat
+
+    sc = load_scenario("find_mouse", seed=10)
+    world = World(sc.world)
+    try:
+        per = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
+        drawer = sc.hidden_in
+        # the drawer pulled out 17 cm as OpenDrawer does, the mouse where that left it in seed 10's run
+        # (it slides 4 cm toward the back while the drawer is pulled: 12.5 cm behind the drawer's front)
+        cab, mouse = world.bodies["cabinet"], world.bodies["mouse"]
+        p.resetJointState(cab, world.drawer_links[drawer], 0.17, physicsClientId=world.client)
+        pos, quat = p.getBasePositionAndOrientation(mouse, physicsClientId=world.client)
+        p.resetBasePositionAndOrientation(
+            mouse, [0.62 - 0.17 + 0.125, pos[1], pos[2]], quat, physicsClientId=world.client
+        )
+        while world.sim_time < 0.6:
+            world.step(8)
+            per.update(world.sim_time)
+        ctx = RunContext(
+            robots=world.robots,
+            perception=per,
+            motion=IkServo(world.robots),
+            clock=lambda: world.sim_time,
+            tick=lambda: 0,
+            control_dt=1 / 30,
+            limits=dict(sc.limits),
+        )
+        est, d = per.estimate("mouse"), per.drawer(drawer)
+        assert est is not None and d is not None and d.opening > 0.15
+        front = per.config.cabinet.front_x
+        reach_x = abs(est.size[0] / 2 * math.cos(est.yaw)) + abs(est.size[1] / 2 * math.sin(est.yaw))
+        assert est.position[0] + reach_x > front  # the problem is real here: it lies under the top
+        hand = np.array([est.position[0], est.position[1], 0.095])
+        start = dataclasses.replace(world.robots.state("right"), ee_pos=hand, ee_quat=top_down_quat(est.yaw))
+        ctx.grips["right"] = Grip("mouse", 0.02, 0.0)
+        pos, quat = TargetSpec("out_of", drawer).resolve(ctx, "right", start)
+        assert pos[0] + reach_x == pytest.approx(front - OUT_OF_CLEAR_M, abs=1e-9)
+        assert np.allclose(pos[1:], hand[1:]) and np.allclose(quat, start.ee_quat)
+        # the drawer's own front is not pushed into: the item's near end stays inside the drawer
+        assert pos[0] - reach_x > front - d.opening
+        clear = dataclasses.replace(start, ee_pos=hand - np.array([0.05, 0.0, 0.0]))
+        assert np.allclose(TargetSpec("out_of", drawer).resolve(ctx, "right", clear)[0], clear.ee_pos)
+    finally:
+        world.close()

@@ -318,3 +318,57 @@ def test_line_checker_sees_the_desk_the_arm_itself_and_the_other_arm():
         assert not checker.hits(base, q0, reach)  # the same line with no one there
     finally:
         checker.close()
+
+
+# Shipped dual test tasks (among the first 600) on which none of the 16 verified branches' straight
+# lines is clear: the straight line to the verified goal collided on every one before via points.
+_NO_CLEAR_LINE = np.array([99, 100, 144, 302, 342, 507, 544])
+
+
+def _goal_line_outcomes(tasks, tracker) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per task: success, collision, and whether a row went through a via point, with the straight line
+    to the tracker's goal as controller (``evaluate --baseline goal``)."""
+    from vlinbt.policy.evaluate import GoalLineController
+
+    n = len(tasks)
+    env = VecReach(n, 2)
+    env.goals = tracker
+    for i in range(n):
+        env.set_task(i, tasks, i)
+    ctl = GoalLineController()
+    active = np.ones(n, bool)
+    succ, coll, via = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
+    try:
+        while active.any():
+            via |= tracker.on_via.reshape(n, 2).any(axis=1)
+            dq = ctl.act(env)
+            dq[~active] = 0.0
+            frozen = env.q[~active].copy()
+            _, _, done, info = env.step(dq)
+            env.q[~active] = frozen
+            for i in np.flatnonzero(done & active):
+                succ[i], coll[i], active[i] = info["success"][i], info["collision"][i], False
+    finally:
+        env.close()
+    return succ, coll, via
+
+
+def test_a_row_without_a_clear_straight_line_goes_through_a_via_point():
+    """Where every checked branch's straight line collides, the tracker's goal is first a via point whose
+    two segments the mesh check finds clear (the other arm moving on its line), then the branch: the
+    straight line to the goal then succeeds where it collided."""
+    from vlinbt.policy.features import BranchChoice
+    from vlinbt.policy.world import shared_line_checker
+
+    tasks = split_tasks("test", 600, 2).subset(_NO_CLEAR_LINE)
+    n = len(tasks)
+    checker = shared_line_checker()
+    _, coll, via = _goal_line_outcomes(
+        tasks, GoalTracker(2 * n, checker=checker, choice=BranchChoice(via=0, wait=False))
+    )
+    assert coll.sum() >= n - 1 and not via.any()  # the problem is real on these tasks
+    tracker = GoalTracker(2 * n, checker=checker)
+    succ, coll, via = _goal_line_outcomes(tasks, tracker)
+    assert via.sum() >= n - 1
+    assert succ.sum() >= n - 1 and coll.sum() <= 1
+    assert not tracker.on_via.reshape(n, 2)[succ].any()  # every via point passed, its branch taken

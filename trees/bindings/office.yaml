@@ -23,7 +23,7 @@ bindings:
   pick-from-drawer:
     params: [arm, item, drawer]
     steps:
-      - Pick: {arm: $arm, item: $item, approach_m: 0.12}
+      - Pick: {arm: $arm, item: $item, approach_m: 0.12, drawer: $drawer}
   place:
     params: [arm, item, surface]
     steps:

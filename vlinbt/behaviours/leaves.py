@@ -19,6 +19,7 @@ from vlinbt.behaviours.context import Grip, RunContext
 from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
 from vlinbt.geometry import distance, floats, quat_angle_between, quat_rotate, yaw_of_quat
+from vlinbt.policy import kinematics as kin
 
 __all__ = [
     "VlinbtBehaviour",
@@ -33,6 +34,7 @@ __all__ = [
 ]
 
 EMPTY_GRIP_M = 0.004  # fingers closer than this hold nothing
+APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
 
 
 class VlinbtBehaviour(py_trees.behaviour.Behaviour):
@@ -84,6 +86,13 @@ class Reach(VlinbtBehaviour):
     in on the policy's own path, which drags it across a box's rim or a pad's edge. Only a closed-loop
     motion planner gets the carrot: one that plans a path once per goal (``closed_loop = False``: the
     open-loop baselines) is given the goal itself, as it was before.
+
+    With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
+    for: within ``approach_zone`` m of the goal its speed is capped at ``approach_speed`` times the share
+    of the zone still to go (never below ``APPROACH_FLOOR_M_S``), the joint step scaled down to fit (its
+    hand displacement from the arm's forward kinematics). A held item set down this way touches its
+    support gently, where a planner that keeps full speed to the goal (a residual actor's straight step
+    is normalised, ~35 cm/s at the joint limit) rams it in and the item slides in the hand.
     """
 
     def __init__(
@@ -101,6 +110,8 @@ class Reach(VlinbtBehaviour):
         settle_orient_tolerance: float | None = None,
         descend_lead: float | None = None,
         descend_align: float = 0.01,
+        approach_speed: float | None = None,
+        approach_zone: float = 0.03,
     ):
         super().__init__(name)
         self.arm = arm
@@ -123,6 +134,9 @@ class Reach(VlinbtBehaviour):
             raise ValueError(f"{name}: descend_lead and descend_align must be > 0 m")
         self.descend_lead = descend_lead
         self.descend_align = descend_align
+        if approach_speed is not None and (approach_speed <= 0 or approach_zone <= 0):
+            raise ValueError(f"{name}: approach_speed and approach_zone must be > 0")
+        self.approach_speed, self.approach_zone = approach_speed, approach_zone
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.goal_changed_tick: int | None = None
@@ -197,7 +211,7 @@ class Reach(VlinbtBehaviour):
                 f"{arm}: {self.target.describe()} not reached in {timeout:.0f} s ({dp * 1000:.0f} mm off)",
             )
         carrot = self.descend_lead is not None and getattr(ctx.motion, "closed_loop", True)
-        self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal)
+        self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
@@ -214,14 +228,17 @@ class Reach(VlinbtBehaviour):
         cz = max(gz, z - share * self.descend_lead)
         return (goal[0] if cz <= gz else np.array([gx, gy, cz])), goal[1]
 
-    def _step_toward(self, goal: Pose) -> None:
+    def _step_toward(self, goal: Pose, dp: float | None = None) -> None:
         ctx = self.ctx
         i = ctx.arm_index(self.arm)
         targets: list[Pose | None] = [None] * len(ctx.arm_names)
         targets[i] = goal
         t = time.perf_counter()
-        dq = ctx.motion.act(ctx.robots.states(), targets)[i]
+        states = ctx.robots.states()
+        dq = ctx.motion.act(states, targets)[i]
         ctx.stats.policy_ms.append((time.perf_counter() - t) * 1000.0)
+        if self.approach_speed is not None and dp is not None and dp < self.approach_zone:
+            dq = self._slowed(states[i].q, dq, dp)
         ctx.robots.move_by(self.arm, dq)
         if self.first_action_tick is None:
             self.first_action_tick = ctx.tick()
@@ -230,6 +247,14 @@ class Reach(VlinbtBehaviour):
                 first_action_tick=ctx.tick(), first_action_wall_s=time.perf_counter()
             )
             self.pending_retarget = None
+
+    def _slowed(self, q: np.ndarray, dq: np.ndarray, dp: float) -> np.ndarray:
+        """dq scaled so that the hand moves at most the approach speed cap for ``dp`` m left (see
+        ``approach_speed``) in one control step."""
+        cap = max(APPROACH_FLOOR_M_S, self.approach_speed * dp / self.approach_zone) * self.ctx.control_dt
+        pos, _ = kin.fk(np.stack([q, q + dq]))
+        moved = float(np.linalg.norm(pos[1] - pos[0]))
+        return dq * (cap / moved) if moved > cap else dq
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "ctx"):

@@ -28,12 +28,13 @@ from vlinbt.sim.panda import ArmState
 __all__ = ["TargetSpec", "parse_target", "TARGET_KINDS", "Pose"]
 
 Pose = tuple[np.ndarray, np.ndarray]
-TARGET_KINDS = ("grasp", "handle", "place_on", "put_in", "lift", "park", "pose")
+TARGET_KINDS = ("grasp", "handle", "place_on", "put_in", "lift", "park", "pose", "out_of")
 BOX_DROP_M = 0.03  # item bottom above the box's outer bottom when let go (its floor is ~6 mm thick)
 DESK = "desk"
 HANDOVER_X = 0.40  # the desk handover spot: this far in front of the arms' bases (m)
 HANDOVER_CLEAR_M = 0.14  # and at least this far from any perceived object's centre
 RELEASE_CLEARANCE_M = 0.002  # how far above its support a held item is let go (a drop shifts it)
+OUT_OF_CLEAR_M = 0.015  # an item drawn out of a drawer ends this far in front of the cabinet's front
 
 
 def _wrap(a: float) -> float:
@@ -92,12 +93,40 @@ class TargetSpec:
             return self._release_pose(ctx, arm, start, ref_yaw)
         if self.kind == "lift":
             return start.ee_pos + np.array([0.0, 0.0, float(self.subject)]), start.ee_quat.copy()
+        if self.kind == "out_of":
+            return self._out_of_drawer(ctx, arm, start)
         if self.kind == "park":
             return ctx.park_poses[arm]
         if self.kind == "pose":
             x, y, z, yaw = self.subject
             return np.array([x, y, z]) + self.offset, top_down_quat(yaw)
         raise AssertionError(self.kind)
+
+    def _out_of_drawer(self, ctx, arm: str, start: ArmState) -> Pose | None:
+        """The hand's start pose drawn out of the cabinet (along -x, drawers open that way) until the held
+        item's footprint ends OUT_OF_CLEAR_M in front of the cabinet's front (from the furniture map),
+        without pushing it into the drawer's own front; the start pose when it is clear already. An item
+        picked from an open drawer can lie partly under the cabinet's top: lifting it straight up hits
+        the top and tilts it in the hand (find_mouse seed 10: 22 N on the mouse, 34 degrees)."""
+        d = ctx.perception.drawer(self.subject)
+        grip = ctx.grips.get(arm)
+        est = ctx.perception.estimate(grip.item) if grip is not None else None
+        if d is None:
+            return None
+        pose = start.ee_pos.copy(), start.ee_quat.copy()
+        if grip is None or est is None:
+            return pose
+        cab = ctx.perception.config.cabinet
+        hx, hy = quat_rotate(start.ee_quat, [1.0, 0.0, 0.0]), quat_rotate(start.ee_quat, [0.0, 1.0, 0.0])
+        centre = start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy
+        yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand
+        reach_x = abs(est.size[0] / 2 * math.cos(yaw)) + abs(est.size[1] / 2 * math.sin(yaw))
+        drawer_front = cab.front_x - d.opening + cab.interior[0]  # the inside of the drawer's front
+        need = centre[0] + reach_x - (cab.front_x - OUT_OF_CLEAR_M)
+        room = centre[0] - reach_x - (drawer_front + 0.005)
+        shift = max(0.0, min(need, room))
+        pose[0][0] -= shift
+        return pose
 
     def _release_pose(self, ctx, arm: str, start: ArmState, ref_yaw: float) -> Pose | None:
         p = ctx.perception
@@ -198,6 +227,6 @@ def parse_target(raw: Any, where: str) -> TargetSpec:
         raise ConfigError(f"{where}: target.lift: expected a height in m, got {subject!r}")
     if kind == "pose" and not (isinstance(subject, (list, tuple)) and len(subject) == 4):
         raise ConfigError(f"{where}: target.pose: expected [x, y, z, yaw], got {subject!r}")
-    if kind in ("grasp", "handle", "place_on", "put_in") and not isinstance(subject, str):
+    if kind in ("grasp", "handle", "place_on", "put_in", "out_of") and not isinstance(subject, str):
         raise ConfigError(f"{where}: target.{kind}: expected an object name, got {subject!r}")
     return TargetSpec(kind, subject, offset, raw.get("item"))

@@ -12,6 +12,13 @@ __all__ = ["pick", "place", "put_in", "open_drawer", "close_drawer"]
 OPEN = 0.08  # gripper fully open (m)
 # the release descent comes straight down over the place, a carrot at most this far below the hand
 DESCEND_LEAD_M = 0.03
+# the set-down slows as it closes in: at most this hand speed SET_DOWN_ZONE_M above the release pose,
+# proportionally less below (Reach's approach_speed), so the item meets its support gently
+SET_DOWN_SPEED_M_S = 0.10
+SET_DOWN_ZONE_M = 0.03
+# an item picked from a drawer first rises this far: its bottom clears the drawer's 4.4 cm walls, its top
+# stays below the cabinet's top (14 cm over the desk) for a mouse or a remote lying on the drawer's floor
+DRAWER_WALL_CLEAR_M = 0.055
 _PARK = {"tolerance": 0.05, "orient_tolerance": 0.3, "name": "park"}
 
 
@@ -31,8 +38,31 @@ def _retreat(arm: str, lift: float) -> list[dict]:
 
 
 @register("Pick")
-def pick(name: str, arm: str, item: str, approach_m: float = 0.10, lift_m: float = 0.15) -> list[dict]:
-    """Open, reach above the item, descend to its grasp, close, check the grasp, lift holding it."""
+def pick(
+    name: str, arm: str, item: str, approach_m: float = 0.10, lift_m: float = 0.15, drawer: str | None = None
+) -> list[dict]:
+    """Open, reach above the item, descend to its grasp, close, check the grasp, lift holding it.
+
+    From a ``drawer``, the lift is in three moves: up until the item clears the drawer's walls, out along
+    the drawer (the item may lie partly under the cabinet's top), then up the rest of the way."""
+    lift = {"tolerance": 0.03, "holding": item}
+    if drawer is None:
+        lifts = [{"Reach": {"arm": arm, "target": {"lift": lift_m}, **lift, "name": "lift"}}]
+    else:
+        # tight tolerances: these moves are a few centimetres, and stopping short is what hits the top
+        tight = {**lift, "tolerance": 0.006}
+        lifts = [
+            {
+                "Reach": {
+                    "arm": arm,
+                    "target": {"lift": DRAWER_WALL_CLEAR_M},
+                    **tight,
+                    "name": "lift in drawer",
+                }
+            },
+            {"Reach": {"arm": arm, "target": {"out_of": drawer}, **tight, "name": f"out of {drawer}"}},
+            {"Reach": {"arm": arm, "target": {"lift": lift_m - DRAWER_WALL_CLEAR_M}, **lift, "name": "lift"}},
+        ]
     return [
         {"Gripper": {"arm": arm, "width": OPEN}},
         {
@@ -56,15 +86,7 @@ def pick(name: str, arm: str, item: str, approach_m: float = 0.10, lift_m: float
         },
         {"Gripper": {"arm": arm, "width": 0.0, "name": "close on item"}},
         {"CheckGrasp": {"arm": arm, "item": item}},
-        {
-            "Reach": {
-                "arm": arm,
-                "target": {"lift": lift_m},
-                "tolerance": 0.03,
-                "holding": item,
-                "name": "lift",
-            }
-        },
+        *lifts,
     ]
 
 
@@ -99,6 +121,8 @@ def _release(
                 "target": {kind: place, "item": item},
                 "tolerance": tolerance,
                 "descend_lead": DESCEND_LEAD_M,
+                "approach_speed": SET_DOWN_SPEED_M_S,
+                "approach_zone": SET_DOWN_ZONE_M,
                 **({"settle_tolerance": settle_tolerance} if settle_tolerance is not None else {}),
                 **({"settle_z": settle_z} if settle_z is not None else {}),
                 **({"settle_orient_tolerance": settle_orient} if settle_orient is not None else {}),
