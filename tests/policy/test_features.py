@@ -363,9 +363,7 @@ def test_a_row_without_a_clear_straight_line_goes_through_a_via_point():
     tasks = split_tasks("test", 600, 2).subset(_NO_CLEAR_LINE)
     n = len(tasks)
     checker = shared_line_checker()
-    _, coll, via = _goal_line_outcomes(
-        tasks, GoalTracker(2 * n, checker=checker, choice=BranchChoice(via=0, wait=False))
-    )
+    _, coll, via = _goal_line_outcomes(tasks, GoalTracker(2 * n, checker=checker, choice=BranchChoice(via=0)))
     assert coll.sum() >= n - 1 and not via.any()  # the problem is real on these tasks
     tracker = GoalTracker(2 * n, checker=checker)
     succ, coll, via = _goal_line_outcomes(tasks, tracker)

@@ -23,7 +23,9 @@ IK goal step, far, flag    15    the joints of an IK solution for the target tha
                                   per arm (the branch whose straight joint line is clearest of the
                                   desk, the arm itself and the other arm, ``BranchChoice``, checked
                                   with the collision meshes when a ``LineChecker`` is given; refined
-                                  as the target moves): the straight joint step toward it (largest
+                                  as the target moves; where no checked branch has a clear line, a
+                                  via configuration first, or the arm's joints while the other arm
+                                  goes): the straight joint step toward it (largest
                                   joint = 1), clip((goal - q) / 0.5, +-1), and 1 when the solve converged
 clearance ahead             9    along that straight joint line, 3 and 10 steps ahead and at the goal
                                   (numpy FK): lowest link height above the desk, nearest distance to
@@ -117,16 +119,8 @@ class BranchChoice:
     path_steps: tuple[int, ...] = (2, 4, 6, 9, 12, 16, 20, 25, 30, 40, 50, 60)
     verify: int = 16
     """With a ``checker``: how many of the cheapest branches the mesh check may try, per new goal."""
-    wait: bool = True
-    """With a ``checker``: a row none of whose checked branches is clear of its partner moving on its
-    line holds still (its goal is its joints) while the partner goes, when the partner's line is clear
-    of it standing and one of its branches is clear of the partner standing at the partner's goal."""
-    release_rad: float = 0.15
-    """A waiting row is solved afresh once its partner is this close (largest joint) to its goal."""
-    max_wait: int = 150
-    """... or after this many updates; a row waits at most once per target (until ``reset``)."""
     via: int = 200
-    """With a ``checker``: a row with no clear branch that cannot wait goes through a via configuration,
+    """With a ``checker``: a row none of whose checked branches is clear goes through a via configuration,
     the first two-segment path the mesh check finds clear (the partner keeps going along its line) among
     this many (via, branch) pairs, shortest first (the sum of the segments' largest joint distances);
     the vias are the fixed seeds and the target's own branches. 0: no via points."""
@@ -197,11 +191,6 @@ class GoalTracker:
         # needs no forward kinematics to know that (the check would give the same answer).
         self._exact = np.zeros(rows, dtype=bool)
         self._still = np.full((rows, 12), np.nan)
-        # Waiting rows (``BranchChoice.wait``): the row they wait for (-1: none), for how many updates,
-        # and whether they already waited for this target.
-        self.wait_on = np.full(rows, -1)
-        self.wait_steps = np.zeros(rows, dtype=int)
-        self.waited = np.zeros(rows, dtype=bool)
         # Rows on their way to a via point (``BranchChoice.via``; the goal shown is the via) and the
         # branch that follows it.
         self.on_via = np.zeros(rows, dtype=bool)
@@ -212,8 +201,6 @@ class GoalTracker:
         sel = slice(None) if rows is None else rows
         self.has[sel] = False
         self._exact[sel] = False
-        self.wait_on[sel] = -1
-        self.waited[sel] = False
         self.on_via[sel] = False
 
     def update(
@@ -231,7 +218,7 @@ class GoalTracker:
         rows = np.asarray(rows)
         held = self._advance(rows, q)
         goal = self.goal[rows].copy()
-        ok = held.copy()  # a waiting row holds where it stands, a row on a via point goes there
+        ok = held.copy()  # a row on its way to a via point goes there
         key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
         same = self._exact[rows] & self.has[rows] & (key == self._still[rows]).all(axis=1) & ~held
         ok[same] = True  # the target of last tick, for which the goal was exact
@@ -254,48 +241,25 @@ class GoalTracker:
             if scene is None:
                 goal[i], ok[i] = self._solve(q[i], p_t[i], r_t[i])
             else:
-                goal[i], ok[i], wait, via = self._choose(
-                    rows, i, q, p_t, r_t, goal, scene() if callable(scene) else scene
+                goal[i], ok[i], via = self._choose(
+                    i, q, p_t, r_t, goal, scene() if callable(scene) else scene
                 )
-                for j, pr in wait.items():  # hold still until the partner has gone
-                    goal[j], self.wait_on[rows[j]], self.wait_steps[rows[j]] = q[j], rows[pr], 0
-                    self.waited[rows[j]] = True
                 for j, v in via.items():  # the via point first, then the branch
                     self.final[rows[j]], goal[j], self.on_via[rows[j]] = goal[j], v, True
-                for j in [*wait, *via]:
+                for j in via:
                     exact_rows[j] = False
         self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
         self._exact[rows], self._still[rows] = exact_rows, key
         return goal
 
     def _advance(self, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Which of ``rows`` keep the goal they hold (bool, len(rows)): those still waiting or still on
-        the way to their via point. A row that waited is let go (its goal forgotten, so this update
-        solves it afresh against where the partner is now); a row at its via point takes its branch
-        (refined toward the target as any kept goal)."""
+        """Which of ``rows`` keep the goal they hold (bool, len(rows)): those still on the way to their
+        via point. A row at its via point takes its branch (refined toward the target as any kept goal)."""
         at_via = self.on_via[rows] & (np.abs(q - self.goal[rows]).max(axis=1) < self.choice.via_reached)
         if at_via.any():
             r = rows[at_via]
             self.goal[r], self.on_via[r], self._exact[r] = self.final[r], False, False
-        waiting = self.wait_on[rows] >= 0
-        if not waiting.any():
-            return waiting | self.on_via[rows]
-        at = {int(r): j for j, r in enumerate(rows)}
-        for j in np.flatnonzero(waiting):
-            r = int(rows[j])
-            pr = int(self.wait_on[r])
-            self.wait_steps[r] += 1
-            jp = at.get(pr)
-            gone = (
-                jp is None
-                or not self.has[pr]
-                or float(np.abs(q[jp] - self.goal[pr]).max()) < self.choice.release_rad
-                or self.wait_steps[r] > self.choice.max_wait
-            )
-            if gone:
-                self.wait_on[r], self.has[r], self._exact[r] = -1, False, False
-                waiting[j] = False
-        return waiting | self.on_via[rows]
+        return self.on_via[rows].copy()
 
     def _branches(self, q, p_t, r_t, fixed_seeds: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """IK solutions (k, n, 7) from the joints (first) and other seeds, and which converged (k, n).
@@ -331,13 +295,10 @@ class GoalTracker:
         best[~conv.any(axis=0)] = 0
         return qs[best, np.arange(n)], conv[best, np.arange(n)]
 
-    def _choose(
-        self, rows, i, q, p_t, r_t, goal, scene: GoalScene
-    ) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+    def _choose(self, i, q, p_t, r_t, goal, scene: GoalScene) -> tuple[np.ndarray, np.ndarray, dict]:
         """Goals and convergence for the call's rows ``i`` by ``BranchChoice`` (``goal``: the call's
-        goals so far, whose rows outside ``i`` are kept goals; a waiting row's kept goal is its joints),
-        the rows that wait instead ({call position: the partner's call position}) and those that go
-        through a via point first ({call position: via joints})."""
+        goals so far, whose rows outside ``i`` are kept goals; a row on its way to a via point: the via),
+        and the rows that go through a via point first ({call position: via joints})."""
         c = self.choice
         qs, conv = self._branches(q[i], p_t[i], r_t[i], fixed_seeds=True)
         k, n = conv.shape
@@ -357,23 +318,24 @@ class GoalTracker:
         fixed = c.joint_weight * np.abs(qs - q[i][None]).max(axis=2) + np.where(conv, 0.0, 1e6)
         partner = scene.partner[i]
         pos_in_i = {int(r): j for j, r in enumerate(i)}
-        wait: dict[int, int] = {}  # call position of a row that waits -> its partner's
         via: dict[int, np.ndarray] = {}  # call position of a row that goes through a via -> the via
 
         def other_line(j: int, chosen: np.ndarray | None):
             """(base, q0, goal) of the straight line of the arm row i[j] keeps clear of, or None: a
             kept goal's line, a still arm (goal = q0), or a partner solved in this call, at its joints
-            until ``chosen`` (this call's choices, one per row of i) is given or when it waits, and to
-            its via point first when it takes one."""
+            until ``chosen`` (this call's choices, one per row of i) is given, and to its via point
+            first when it takes one."""
             pr = int(partner[j])
             if pr < 0:
                 still = scene.still_other(int(i[j]))
                 return None if still is None else (still[0], still[1], still[1])
             jp = pos_in_i.get(pr)
             if jp is None:
-                g = goal[pr]
+                g = goal[pr]  # a kept goal (a via point while the arm is on its way there)
+            elif chosen is None:
+                g = q[pr]
             else:
-                g = q[pr] if chosen is None or pr in wait else via[pr] if pr in via else chosen[jp]
+                g = via.get(pr, chosen[jp])
             return scene.base[pr], q[pr], g
 
         def pick(chosen: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -397,15 +359,15 @@ class GoalTracker:
         if any(int(pr) in pos_in_i for pr in partner):
             best, cost = pick(qs[best, np.arange(n)])
         if self.checker is not None:
-            best = self._verify(rows, i, q, qs, conv, cost, best, scene, other_line, pos_in_i, wait, via)
-        return qs[best, np.arange(n)], conv[best, np.arange(n)], wait, via
+            best = self._verify(i, q, qs, conv, cost, best, scene, other_line, pos_in_i, via)
+        return qs[best, np.arange(n)], conv[best, np.arange(n)], via
 
-    def _verify(self, rows, i, q, qs, conv, cost, best, scene, other_line, pos_in_i, wait, via) -> np.ndarray:
+    def _verify(self, i, q, qs, conv, cost, best, scene, other_line, pos_in_i, via) -> np.ndarray:
         """Walk each new row's branches cheapest first and keep the first whose straight line the mesh
         check (``checker``) finds clear, against the other arm on its line (``other_line``; a partner
         solved in the same call on its verified choice); at most ``BranchChoice.verify`` branches, else
-        the cheapest stays — or, when none is clear, the row waits (``_may_wait``; added to ``wait``)
-        or goes through a via point (``_via``; added to ``via``). A row whose partner in the call
+        the cheapest stays and, when none is clear, the row goes through a via point if one is found
+        (``_via``; added to ``via``). A row whose partner in the call
         changed its line after this row was checked is checked again."""
         best = best.copy()
         n = len(i)
@@ -413,7 +375,7 @@ class GoalTracker:
 
         def line_of(jp: int) -> tuple:
             pr = int(i[jp])
-            return ("wait",) if pr in wait else ("via", int(best[jp])) if pr in via else (int(best[jp]),)
+            return ("via", int(best[jp])) if pr in via else (int(best[jp]),)
 
         def verify(j: int) -> None:
             other = other_line(j, qs[best, np.arange(n)])
@@ -423,9 +385,7 @@ class GoalTracker:
                     best[j] = b
                     break
             else:
-                if other is not None and self._may_wait(rows, i, j, q, qs, order, scene, other, wait):
-                    wait[int(i[j])] = int(scene.partner[i[j]])
-                elif (found := self._via(i, j, q, qs, order, scene, other)) is not None:
+                if (found := self._via(i, j, q, qs, order, scene, other)) is not None:
                     best[j], via[int(i[j])] = found
             jp = pos_in_i.get(int(scene.partner[i[j]]))
             if jp is not None:
@@ -434,11 +394,7 @@ class GoalTracker:
         for j in range(n):
             verify(j)
         for j, seen in list(checked_against.items()):
-            if (
-                int(i[j]) not in wait
-                and int(i[j]) not in via
-                and line_of(pos_in_i[int(scene.partner[i[j]])]) != seen
-            ):
+            if int(i[j]) not in via and line_of(pos_in_i[int(scene.partner[i[j]])]) != seen:
                 verify(j)
         return best
 
@@ -469,24 +425,6 @@ class GoalTracker:
             if not self.checker.hits(base, vias[vi], qs[ends[ei], j], rest):
                 return ends[ei], vias[vi]
         return None
-
-    def _may_wait(self, rows, i, j, q, qs, order, scene, other, wait) -> bool:
-        """Whether row i[j], none of whose branches is clear of its partner's line ``other``, can wait:
-        waiting is on, the partner is an arm of this call that does not wait itself, this row did not
-        wait for its target yet, the partner's line is clear of this arm standing
-        at its joints, and one of its branches is clear of the partner standing at the end of its line."""
-        pr = int(scene.partner[i[j]])
-        if not self.choice.wait or pr < 0 or pr in wait or self.wait_on[rows[pr]] >= 0:
-            return False
-        if self.waited[rows[i[j]]]:
-            return False
-        base, q0 = scene.base[i[j]], q[i[j]]
-        ob, oq, og = other
-        if self.checker.hits(ob, oq, og, (base, q0, q0)):
-            return False
-        return any(
-            not self.checker.hits(base, q0, qs[b, j], (ob, og, og)) for b in order[: self.choice.verify]
-        )
 
 
 def _line_q(q: np.ndarray, g: np.ndarray, dq: np.ndarray) -> np.ndarray:
