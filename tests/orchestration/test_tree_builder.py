@@ -45,8 +45,10 @@ def test_reach_to_a_perceived_object_is_guarded_and_relative_reach_is_not(bindin
     guards = [c for c in pick.children if isinstance(c, TargetGuard)]
     assert [g.watch for g in guards] == ["mouse", "mouse"]
     lift = [c for c in pick.children if isinstance(c, Reach)]
-    assert [r.target.kind for r in lift] == ["lift"]
-    assert lift[0].holding == "mouse"
+    # from a drawer: up past its walls, out along it (clear of the cabinet's top), then up
+    assert [r.target.kind for r in lift] == ["lift", "out_of", "lift"]
+    assert lift[1].target.subject == "drawer_left"
+    assert all(r.holding == "mouse" for r in lift)
 
 
 def test_parameters_are_substituted_into_leaves(bindings):
