@@ -161,9 +161,9 @@ def test_right_of_way_by_distance_does_not_depend_on_which_arm_is_listed_first()
     """With ``yield_rule="farther"`` the labels are a function of the two arms' states, not their order: a
     policy shared by both arms can learn them. With ``"index"`` arm 0 always has the right of way, so the
     same situation listed the other way round gets other labels."""
-    # 40 tasks holding test task 100, where the two rules disagree (with the tracker's clearance-scored
-    # branches the first 120 have no other such task)
-    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(80, 120))
+    # 40 tasks holding test task 140, where the two rules disagree (with the tracker's verified branches
+    # and via points the first 160 have no other such task)
+    tasks = load_tasks(TEST_SPLIT_PATH).subset(slice(120, 160))
     swapped = _swap_arms(tasks)
     a = _labels(tasks, 60, yield_rule="farther")
     b = _labels(swapped, 60, yield_rule="farther")
