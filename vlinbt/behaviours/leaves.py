@@ -88,11 +88,13 @@ class Reach(VlinbtBehaviour):
     open-loop baselines) is given the goal itself, as it was before.
 
     With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
-    for: within ``approach_zone`` m of the goal its speed is capped at ``approach_speed`` times the share
-    of the zone still to go (never below ``APPROACH_FLOOR_M_S``), the joint step scaled down to fit (its
-    hand displacement from the arm's forward kinematics). A held item set down this way touches its
-    support gently, where a planner that keeps full speed to the goal (a residual actor's straight step
-    is normalised, ~35 cm/s at the joint limit) rams it in and the item slides in the hand.
+    for (a residual actor's straight step is normalised: it keeps the joint limit, ~35 cm/s at the hand,
+    until it is at its goal): within ``approach_zone`` m of the goal its speed is capped at
+    ``approach_speed`` times the share of the zone still to go (never below ``APPROACH_FLOOR_M_S``), the
+    joint step scaled down to fit (its hand displacement from the arm's forward kinematics). The set-downs
+    of Place and PutIn use it: seeds 0-19 with the default actor, final item-to-place distance with and
+    without it, `find_mouse` 1.0 / 2.1 mm (max 2.4 / 6.4 mm), `dynamic_pick_place` 4.9 ± 1.6 / 3.5 ± 3.3
+    mm (max 7.3 / 12 mm), for 0.3-0.4 s more per run.
     """
 
     def __init__(

@@ -24,9 +24,9 @@ IK goal step, far, flag    15    the joints of an IK solution for the target tha
                                   desk, the arm itself and the other arm, ``BranchChoice``, checked
                                   with the collision meshes when a ``LineChecker`` is given; refined
                                   as the target moves; where no checked branch has a clear line, a
-                                  via configuration first, or the arm's joints while the other arm
-                                  goes): the straight joint step toward it (largest
-                                  joint = 1), clip((goal - q) / 0.5, +-1), and 1 when the solve converged
+                                  via configuration first, ``BranchChoice.via``): the straight joint
+                                  step toward it (largest joint = 1), clip((goal - q) / 0.5, +-1),
+                                  and 1 when the solve converged
 clearance ahead             9    along that straight joint line, 3 and 10 steps ahead and at the goal
                                   (numpy FK): lowest link height above the desk, nearest distance to
                                   the other arm's links (as they are now), nearest hand-to-upper-arm
@@ -246,7 +246,6 @@ class GoalTracker:
                 )
                 for j, v in via.items():  # the via point first, then the branch
                     self.final[rows[j]], goal[j], self.on_via[rows[j]] = goal[j], v, True
-                for j in via:
                     exact_rows[j] = False
         self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
         self._exact[rows], self._still[rows] = exact_rows, key
@@ -367,8 +366,8 @@ class GoalTracker:
         check (``checker``) finds clear, against the other arm on its line (``other_line``; a partner
         solved in the same call on its verified choice); at most ``BranchChoice.verify`` branches, else
         the cheapest stays and, when none is clear, the row goes through a via point if one is found
-        (``_via``; added to ``via``). A row whose partner in the call
-        changed its line after this row was checked is checked again."""
+        (``_via``; added to ``via``). A row whose partner in the call changed its line after this row
+        was checked is checked again."""
         best = best.copy()
         n = len(i)
         checked_against: dict[int, tuple] = {}  # row j -> the partner line it was verified against
