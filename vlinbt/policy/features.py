@@ -106,8 +106,8 @@ class BranchChoice:
 
     Measured on the shipped dual test split with the straight line to the goal as controller (no
     learning, ``evaluate --baseline goal``): the nearest branch 66% success (300 tasks), these scores
-    alone 89% (2000), with the ``LineChecker`` verification 97.35% (2000); 16 / 32 / 64 seeds gave 79% /
-    95% / 97% (300 tasks, 6 branches verified at 0.15 rad).
+    alone 89% (2000), with the ``LineChecker`` verification 97.35% (2000), with via points as well 98.9%
+    (2000); 16 / 32 / 64 seeds gave 79% / 95% / 97% (300 tasks, 6 branches verified at 0.15 rad).
     """
 
     restarts: int = 64
