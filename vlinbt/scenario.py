@@ -367,6 +367,7 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         cameras=cams,
         cabinet_xy=tuple(scene["cabinet"]["xy"]),
         physics_hz=cfg["rates"]["physics_hz"],
+        control_hz=cfg["rates"]["control_hz"],
         disturbances=disturbances,
         camera_faults=CameraFaults([tuple(w) for w in faults["camera_dropouts"]], faults["depth_noise_m"]),
         stuck_drawers=tuple(faults["stuck_drawers"]),

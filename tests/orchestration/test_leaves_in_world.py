@@ -231,9 +231,18 @@ def _guarded_grasp(ctx):
     return guard
 
 
+class _SlowServo(IkServo):
+    """IkServo at a fifth of its speed: a reach that is still under way when its target is declared lost."""
+
+    def act(self, arms, targets):
+        return [dq * 0.2 for dq in super().act(arms, targets)]
+
+
 def test_a_guard_fails_target_lost_when_the_target_stays_out_of_view(office):
     world, per, ctx, ticks = office
     _hide(world, "remote")
+    # at full speed the hand reaches the remote's last seen pose within the allowance, and succeeds there
+    ctx.motion = _SlowServo(world.robots)
     guard = _guarded_grasp(ctx)
     t0 = world.sim_time
     assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
@@ -250,6 +259,7 @@ def test_a_target_last_seen_before_the_guard_started_gets_its_full_allowance(off
         world.step(8)
         per.update(world.sim_time)
     assert not per.estimate("remote").visible
+    ctx.motion = _SlowServo(world.robots)  # still reaching for the last seen pose when the allowance ends
     guard = _guarded_grasp(ctx)
     t0 = world.sim_time
     assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
@@ -298,8 +308,8 @@ def test_an_open_loop_planner_is_given_the_goal_not_the_carrot(office):
 
 
 def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
-    """An item in an open drawer can lie partly under the cabinet's top (find_mouse seed 10: the mouse
-    by 1.3 cm); the ``out_of`` target moves the hand out along the drawer until the item's footprint is
+    """An item in an open drawer can lie partly under the cabinet's top (find_mouse seed 10's mouse did, by
+    1.3 cm, before drawer pulls stopped jerking); the ``out_of`` target moves the hand out along the drawer until the item's footprint is
     OUT_OF_CLEAR_M in front of the cabinet, and leaves a hand whose item is clear where it is."""
     import dataclasses
     import math
@@ -314,8 +324,9 @@ def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
     try:
         per = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
         drawer = sc.hidden_in
-        # the drawer pulled out 17 cm as OpenDrawer does, the mouse where that left it in seed 10's run
-        # (it slides 4 cm toward the back while the drawer is pulled: 12.5 cm behind the drawer's front)
+        # the drawer pulled out 17 cm as OpenDrawer does, the mouse 12.5 cm behind the drawer's front, where
+        # seed 10's pull used to leave it (it slid 4 cm back while the hand jerked the drawer open) and where
+        # anything pushed to the back of a drawer lies
         cab, mouse = world.bodies["cabinet"], world.bodies["mouse"]
         p.resetJointState(cab, world.drawer_links[drawer], 0.17, physicsClientId=world.client)
         pos, quat = p.getBasePositionAndOrientation(mouse, physicsClientId=world.client)

@@ -62,16 +62,19 @@ def test_find_mouse_searches_the_next_drawer_after_an_empty_one(tmp_path):
     assert any(e.startswith("/cameras/overhead") or "overhead" in e for e in rec.entities())
 
 
-def test_a_mouse_lying_under_the_cabinet_top_is_drawn_out_before_the_lift():
-    """find_mouse seed 10: in its open drawer the mouse lies 1.3 cm under the cabinet's top. Lifted
-    straight up it hit the top (22 N), tilted 34 degrees in the hand and was set down 2.2 cm off the pad's
-    centre; drawn out along the drawer first (Pick with ``drawer``, the ``out_of`` target) it lands
-    within a centimetre (2 mm measured)."""
-    rep = Executor(
-        load_scenario("find_mouse", seed=10), RunOptions(seed=10, motion=MOTION, telemetry=False)
-    ).run()
-    assert rep.success, rep.failure
-    assert rep.final_pos_error_m is not None and rep.final_pos_error_m < 0.01
+def test_a_mouse_in_a_drawer_comes_out_with_it_and_lands_on_the_pad():
+    """find_mouse seeds 4 and 10: the mouse used to slide 4 cm toward the back of its drawer as the drawer
+    was pulled (the hand lunged at each joint command, jerking the drawer 30 times a second), ending under
+    the cabinet's top. In seed 10 the lift then hit the top and the mouse was set down 2.2 cm off; in
+    seed 4 the hand could not get down to it at all and the run failed. With joint commands followed at
+    an even speed and the pull's acceleration capped, the mouse slides 2-6 mm (measured) and both land
+    within a centimetre of the pad's centre."""
+    for seed in (4, 10):
+        rep = Executor(
+            load_scenario("find_mouse", seed=seed), RunOptions(seed=seed, motion=MOTION, telemetry=False)
+        ).run()
+        assert rep.success, (seed, rep.failure)
+        assert rep.final_pos_error_m is not None and rep.final_pos_error_m < 0.01, seed
 
 
 def test_dynamic_pick_place_retargets_without_replanning(tmp_path):

@@ -80,6 +80,38 @@ def test_hidden_mouse_lies_in_its_drawer_and_moves_with_it():
         w.close()
 
 
+def _hand_speeds(control_hz: int) -> np.ndarray:
+    """Per-physics-step hand speed while joint 0 is commanded 0.02 rad further each control period."""
+    sc = load_scenario("dynamic_pick_place", seed=0)
+    sc.world.control_hz = control_hz
+    w = World(sc.world)
+    try:
+        q, out = HOME_Q.copy(), []
+        prev = w.robots.state("right").ee_pos.copy()
+        for period in range(20):
+            q[0] -= 0.02
+            w.robots.set_joint_targets("right", q)
+            for _ in range(8):
+                w.step(1)
+                ee = w.robots.state("right").ee_pos.copy()
+                if period >= 5:  # up to speed
+                    out.append(np.linalg.norm(ee - prev) / w.dt)
+                prev = ee
+        return np.array(out)
+    finally:
+        w.close()
+
+
+def test_a_joint_command_is_followed_at_an_even_speed_over_its_control_period():
+    """Each command is interpolated over the period's physics steps. Sent as a step (control_hz 0) the
+    servo lunged and stalled: the same mean speed, in pulses of 0.05-0.52 m/s, which jerked a pulled
+    drawer out from under the mouse in it."""
+    smooth, stepped = _hand_speeds(30), _hand_speeds(0)
+    assert smooth.mean() == pytest.approx(stepped.mean(), rel=0.02)  # the same motion overall
+    assert smooth.max() / smooth.min() < 1.5  # measured 1.33
+    assert stepped.max() / stepped.min() > 5.0  # measured 10.4
+
+
 def test_stuck_drawer_does_not_open():
     sc = load_scenario("find_mouse", seed=0)
     sc.world.stuck_drawers = ("drawer_left",)

@@ -35,6 +35,9 @@ __all__ = [
 
 EMPTY_GRIP_M = 0.004  # fingers closer than this hold nothing
 APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
+# PullDrawer's hand speeds up at most this fast (m/s^2): below the ~5.9 m/s^2 that the mouse's friction on
+# a drawer floor (combined coefficient 0.6) can give it, so what lies in the drawer comes out with it.
+PULL_ACCEL_M_S2 = 1.5
 
 
 class VlinbtBehaviour(py_trees.behaviour.Behaviour):
@@ -61,6 +64,13 @@ def _within(pos, goal, xy: float, z: float) -> bool:
     (px, py, pz), (gx, gy, gz) = floats(pos)[:3], floats(goal)[:3]
     dx, dy, dz = px - gx, py - gy, pz - gz
     return dx * dx + dy * dy <= xy * xy and abs(dz) <= z
+
+
+def _capped(q: np.ndarray, dq: np.ndarray, cap_m: float) -> np.ndarray:
+    """dq scaled down so that the hand moves at most ``cap_m`` (its displacement by forward kinematics)."""
+    pos, _ = kin.fk(np.stack([q, q + dq]))
+    moved = float(np.linalg.norm(pos[1] - pos[0]))
+    return dq * (cap_m / moved) if moved > cap_m else dq
 
 
 def _pose_error(state, goal: Pose) -> tuple[float, float]:
@@ -230,7 +240,8 @@ class Reach(VlinbtBehaviour):
         cz = max(gz, z - share * self.descend_lead)
         return (goal[0] if cz <= gz else np.array([gx, gy, cz])), goal[1]
 
-    def _step_toward(self, goal: Pose, dp: float | None = None) -> None:
+    def _step_toward(self, goal: Pose, dp: float | None = None, max_speed: float | None = None) -> None:
+        """One motion-planner action toward ``goal``; with ``max_speed`` (m/s) the hand moves no faster."""
         ctx = self.ctx
         i = ctx.arm_index(self.arm)
         targets: list[Pose | None] = [None] * len(ctx.arm_names)
@@ -240,7 +251,10 @@ class Reach(VlinbtBehaviour):
         dq = ctx.motion.act(states, targets)[i]
         ctx.stats.policy_ms.append((time.perf_counter() - t) * 1000.0)
         if self.approach_speed is not None and dp is not None and dp < self.approach_zone:
-            dq = self._slowed(states[i].q, dq, dp)
+            cap = max(APPROACH_FLOOR_M_S, self.approach_speed * dp / self.approach_zone)
+            max_speed = cap if max_speed is None else min(cap, max_speed)
+        if max_speed is not None:
+            dq = _capped(states[i].q, dq, max_speed * ctx.control_dt)
         ctx.robots.move_by(self.arm, dq)
         if self.first_action_tick is None:
             self.first_action_tick = ctx.tick()
@@ -249,14 +263,6 @@ class Reach(VlinbtBehaviour):
                 first_action_tick=ctx.tick(), first_action_wall_s=time.perf_counter()
             )
             self.pending_retarget = None
-
-    def _slowed(self, q: np.ndarray, dq: np.ndarray, dp: float) -> np.ndarray:
-        """dq scaled so that the hand moves at most the approach speed cap for ``dp`` m left (see
-        ``approach_speed``) in one control step."""
-        cap = max(APPROACH_FLOOR_M_S, self.approach_speed * dp / self.approach_zone) * self.ctx.control_dt
-        pos, _ = kin.fk(np.stack([q, q + dq]))
-        moved = float(np.linalg.norm(pos[1] - pos[0]))
-        return dq * (cap / moved) if moved > cap else dq
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "ctx"):
@@ -365,7 +371,9 @@ class PullDrawer(Reach):
     """Pull a grasped drawer handle straight out along the cabinet's -x axis by ``distance`` m.
 
     The goal is a carrot ``lead`` m ahead of the hand on the pull line, so the policy tracks a straight
-    line. A negative ``distance`` pushes the drawer shut. FAILURE when the hand stops making progress (the
+    line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full speed, a mouse in
+    the drawer slid 1.7 cm toward its back (find_mouse seed 4). A negative ``distance`` pushes the drawer
+    shut. FAILURE when the hand stops making progress (the
     drawer is stuck) or the handle slips.
     """
 
@@ -412,7 +420,9 @@ class PullDrawer(Reach):
         if self.now() - self.t0 > (self.timeout_s or 6.0):
             return self.failed("motion-timeout", f"{arm}: pulling {self.drawer} timed out")
         carrot = self.origin - self.sign * np.array([min(progress + self.lead, self.distance), 0.0, 0.0])
-        self._step_toward((carrot, self.start.ee_quat))
+        self._step_toward(
+            (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
+        )
         self.feedback_message = f"{arm}: pulling {self.drawer}, {progress * 100:.0f} cm"
         return Status.RUNNING
 

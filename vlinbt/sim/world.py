@@ -104,6 +104,9 @@ class WorldConfig:
     camera_faults: CameraFaults = field(default_factory=CameraFaults)
     stuck_drawers: tuple[str, ...] = ()
     drawer_friction_n: float = 1.5
+    # Joint targets set once per control period are interpolated over its physics steps (see
+    # World._apply_commands); 0 leaves each command as a step.
+    control_hz: int = 30
 
 
 @dataclass
@@ -165,6 +168,10 @@ class World:
             panda.couple_fingers(c, body)
             self._add(a.name, body)
         self._q_target = {a: panda.HOME_Q.copy() for a in self.arm_names}
+        # a command's start (the measured joints when it was given) and how many physics steps it has run
+        self._q_from = {a: panda.HOME_Q.copy() for a in self.arm_names}
+        self._interp_k = {a: 0 for a in self.arm_names}
+        self._interp_n = max(1, config.physics_hz // config.control_hz) if config.control_hz > 0 else 1
         self._finger_target = {a: panda.FINGER_OPEN for a in self.arm_names}
 
         for o in config.objects:
@@ -207,6 +214,11 @@ class World:
     def step(self, n: int = 1) -> None:
         for _ in range(n):
             self._run_disturbances()
+            moving = [a for a in self.arm_names if self._interp_k[a] <= self._interp_n]
+            for a in moving:
+                self._interp_k[a] += 1
+            if moving:
+                self._apply_commands(moving, fingers=False)
             p.stepSimulation(physicsClientId=self.client)
             self.step_count += 1
 
@@ -215,20 +227,46 @@ class World:
         self._states.clear()
         self._collisions_at = -1
 
-    def _apply_commands(self, arms: list[str] | None = None) -> None:
+    def _command(self, arm: str, q: np.ndarray) -> None:
+        """A new joint target for ``arm``, reached over one control period from the measured joints."""
+        self._q_from[arm] = self.robots.state(arm).q.copy()
+        self._q_target[arm] = q
+        self._interp_k[arm] = 0
+        self._apply_commands([arm], fingers=False)
+
+    def _apply_commands(self, arms: list[str] | None = None, fingers: bool = True) -> None:
+        """Send the joint motors their targets for the coming physics step.
+
+        A joint target is given once per control period (1 / control_hz). Sent as a step, the position
+        servo lunged at it and stalled: within each period the hand sped up to twice its mean speed and
+        back (0.1-0.8 m/s at 0.36 m/s mean, measured on a drawer pull), so whatever it pushed or carried
+        was jerked 30 times a second. Instead the target moves along the line from the joints measured at
+        the command to the commanded joints over the period's physics steps, with that line's speed as the
+        servo's target velocity; a period that ends with no new command holds the target still.
+        """
         c = self.client
+        n = self._interp_n
         for a in arms if arms is not None else self.arm_names:
             body = self.bodies[a]
+            k = self._interp_k[a]
+            q0, q1 = self._q_from[a], self._q_target[a]
+            if k > n:  # the period ended with no new command: hold still
+                q, v = q1, np.zeros(7)
+            else:
+                q, v = q0 + (q1 - q0) * (k / n), (q1 - q0) / (n * self.dt)
             p.setJointMotorControlArray(
                 body,
                 list(panda.ARM_JOINTS),
                 p.POSITION_CONTROL,
-                targetPositions=self._q_target[a].tolist(),
+                targetPositions=q.tolist(),
+                targetVelocities=v.tolist(),
                 forces=[87.0] * 4 + [12.0] * 3,
                 positionGains=[0.35] * 7,
                 velocityGains=[1.0] * 7,
                 physicsClientId=c,
             )
+            if not fingers:
+                continue
             p.setJointMotorControlArray(
                 body,
                 list(panda.FINGER_JOINTS),
@@ -356,8 +394,7 @@ class Robots:
         return [self.state(a) for a in self.names]
 
     def set_joint_targets(self, arm: str, q) -> None:
-        self._w._q_target[arm] = np.clip(np.asarray(q, float), panda.JOINT_LOWER, panda.JOINT_UPPER)
-        self._w._apply_commands([arm])
+        self._w._command(arm, np.clip(np.asarray(q, float), panda.JOINT_LOWER, panda.JOINT_UPPER))
 
     def move_by(self, arm: str, dq) -> None:
         """Command the measured joints plus a bounded change (the policy's action)."""
