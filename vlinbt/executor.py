@@ -133,6 +133,9 @@ class RunReport:
     interpreter: str = "rule"
     rounds: list[dict] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)
+    llm_wait_s: float = (
+        0.0  # sim time spent waiting for the modelled language model (RunOptions.llm_latency_s)
+    )
     policy_ms_median: float | None = None
     realtime_overruns: int = 0
     rrd: str | None = None
@@ -400,6 +403,12 @@ class Executor:
             for f in frames:
                 tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, _rot_to_quat(f.cam_rot))
 
+        def wait_llm() -> None:
+            start = world.sim_time
+            while world.sim_time < start + opt.llm_latency_s:
+                step_world()
+            rep.llm_wait_s += world.sim_time - start
+
         # look before planning: a few frames so perception knows the scene
         while world.sim_time < 0.35:
             step_world()
@@ -410,9 +419,7 @@ class Executor:
         else:
             scene = describe_scene(sc, perception, ctx, world.sim_time, self.stuck_drawers)
             if opt.llm_latency_s > 0:  # the first plan waits for the language model too (arms at rest)
-                wait_until = world.sim_time + opt.llm_latency_s
-                while world.sim_time < wait_until:
-                    step_world()
+                wait_llm()
             result = self._plan(scene)
         if not result.ok:
             rep.failure = f"planning failed ({result.category}): {result.message}"
@@ -492,9 +499,7 @@ class Executor:
                     # learned fact for the interpreter: this drawer will not open, plan around it
                     self.stuck_drawers.update(d for d in DRAWER_NAMES if d in f.text.split())
                 if opt.llm_latency_s > 0:  # the arms wait for the language model, sim time runs on
-                    wait_until = world.sim_time + opt.llm_latency_s
-                    while world.sim_time < wait_until:
-                        step_world()
+                    wait_llm()
                 ctx.failure = None
                 result = self._plan(describe_scene(sc, perception, ctx, world.sim_time, self.stuck_drawers))
                 if not result.ok and result.category == "goal-already-true":

@@ -15,6 +15,7 @@ FIGURES = {
     "success_rate",
     "time_mean_s",
     "time_std_s",
+    "llm_wait_mean_s",
     "collision_rate",
     "pos_error_mean_m",
     "pos_error_std_m",
@@ -95,6 +96,36 @@ def test_vla_only_escalates_perceived_moves_and_waits_for_the_language_model(ben
     assert vla["motion"] == "waypoints" and vla["llm_latency_s"] == 2.0
     assert vla["replans"] >= 1 and "target-moved" in vla["replan_reasons"]
     assert vla["sim_time_s"] >= 2.0 * vla["replans"]
+    # the first plan and each replan wait 2 s, each rounded up to a whole control tick
+    calls = 1 + vla["replans"]
+    assert calls * 2.0 <= vla["llm_wait_s"] <= calls * (2.0 + 1 / 30) + 1e-9
+    assert rl["llm_wait_s"] == 0.0
+    if vla["success"]:
+        assert result["dynamic_pick_place"]["vla_only"]["llm_wait_mean_s"] == pytest.approx(vla["llm_wait_s"])
+
+
+def test_the_lower_bound_note_compares_vlinbt_less_its_wait_with_rl_only_seed_by_seed():
+    from vlinbt.bench.tables import _twin_note
+
+    def rec(method, seed, t, wait, ok=True):
+        return {"method": method, "seed": seed, "success": ok, "sim_time_s": t, "llm_wait_s": wait}
+
+    per_run = {
+        "vlinbt": [rec("vlinbt", 0, 10.0, 5.0), rec("vlinbt", 1, 10.5, 5.0), rec("vlinbt", 2, 9.0, 5.0)],
+        "rl_only": [
+            rec("rl_only", 0, 4.9, 0.0),
+            rec("rl_only", 1, 5.7, 0.0),
+            rec("rl_only", 2, 1.0, 0.0, False),
+        ],
+    }
+    note = _twin_note({"dynamic_pick_place": {m: {"per_run": r} for m, r in per_run.items()}})
+    # seeds 0 and 1 (RL-Only failed seed 2): +0.10 and -0.20 s
+    assert "the 2 seeds both solve" in note and "-0.05 s on average (-0.20 to +0.10 s)" in note
+    # records from before the executor reported the wait: the modelled wait times the VLIN calls
+    old = {"llm_latency_s": 5.3, "planning_ms": [90.0, 80.0]}
+    from vlinbt.bench.tables import llm_wait_s
+
+    assert llm_wait_s(old) == pytest.approx(10.6)
 
 
 def test_markdown_shows_our_table_beside_the_papers_cells_with_a_chart(bench):

@@ -201,6 +201,7 @@ def run_one(task: tuple) -> dict[str, Any]:
             replan_reasons=[r["reason"] for r in rep.replans],
             retargets=int(rep.retargets),
             planning_ms=[float(x) for x in rep.planning_ms],
+            llm_wait_s=float(rep.llm_wait_s),
             failure=rep.failure,
             error=None,
         )
@@ -219,6 +220,14 @@ def _mean_std(xs: list[float]) -> tuple[float | None, float | None]:
     return statistics.fmean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
 
 
+def llm_wait_s(rec: dict[str, Any]) -> float:
+    """Sim time a run spent waiting for the modelled language model. Records written before the executor
+    reported it (``llm_wait_s``) give the modelled wait times their VLIN calls (within a control tick)."""
+    if "llm_wait_s" in rec:
+        return float(rec["llm_wait_s"])
+    return float(rec.get("llm_latency_s") or 0.0) * len(rec.get("planning_ms") or [])
+
+
 def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
     """Figures of one method on one scenario from its run records (the JSON's METHOD entry)."""
     records = sorted(records, key=lambda r: r["seed"])
@@ -226,6 +235,7 @@ def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
     reported = [r for r in records if r.get("error") is None]
     ok = [r for r in reported if r["success"]]
     t_mean, t_std = _mean_std([r["sim_time_s"] for r in ok])
+    wait_mean, _ = _mean_std([llm_wait_s(r) for r in ok])
     w_mean, w_std = _mean_std([r["wall_time_s"] for r in records])
     e_mean, e_std = _mean_std([r["final_pos_error_m"] for r in ok if r["final_pos_error_m"] is not None])
     m = max(len(reported), 1)
@@ -235,6 +245,7 @@ def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
         "success_rate": len(ok) / n if n else 0.0,
         "time_mean_s": t_mean,
         "time_std_s": t_std,
+        "llm_wait_mean_s": wait_mean,  # the part of time_mean_s spent waiting for the language model
         "wall_time_mean_s": w_mean,
         "wall_time_std_s": w_std,
         "collision_rate": sum(1 for r in reported if r["collisions"] >= 1) / m,
@@ -449,16 +460,17 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
     for sc, methods in result.items():
         lines += ["", f"## {TABLE_OF.get(sc, sc)}: `{sc}`", ""]
         lines += [
-            "| method | motion | success | time (s) | wall (s) | collision | pos. error (m) | replans | "
+            "| method | motion | success | time (s) | of which LM wait (s) | wall (s) | collision | pos. error (m) | replans | "
             "retargets | errors | paper sim time / success | paper collision | paper pos. error (m) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for m, e in methods.items():
             paper = PAPER.get(sc, {}).get(m, {})
             lines.append(
                 f"| {PAPER_NAMES.get(m, m)} | {e['motion']} | {e['success_rate'] * 100:.0f}% | "
                 f"{_pm(e['time_mean_s'], e['time_std_s'], 1)} | "
-                f"{_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {e['collision_rate'] * 100:.0f}% | "
+                + ("–" if e.get("llm_wait_mean_s") is None else f"{e['llm_wait_mean_s']:.1f}")
+                + f" | {_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {e['collision_rate'] * 100:.0f}% | "
                 f"{_pm(e['pos_error_mean_m'], e['pos_error_std_m'], 3)} | {e['replans_mean']:.1f} | "
                 f"{e['retargets_mean']:.1f} | {e['errors']} | {paper.get('sim') or 'missing'} | "
                 f"{paper.get('collision') or 'missing'} | {paper.get('pos_error') or 'missing'} |"
@@ -499,15 +511,35 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
         "view are not escalated. On the dynamic scenario the target moves again while the replan waits for "
         "the language model, so its runs end in repeated target-moved replans or in motion timeouts of its "
         "open-loop waypoints.",
-        "- RL-Only on the dynamic scenario runs the same RL leaves and guards as vlinbt on the plan vlinbt "
-        "finds (pick with the right arm, put in the box); its subtasks start and end at the same sim times "
-        "(seeds 0-2: every leaf ends within 0.1 s of its RL-Only twin, and the runs differ by 5.30-5.34 s). What separates the two is only vlinbt's first VLIN call, the "
-        "modelled language-model wait: RL-Only is the lower bound of any method that interprets the "
-        "instruction.",
+        "- RL-Only runs the same RL leaves and guards as vlinbt on a hand-written plan (on the dynamic "
+        "scenario the plan vlinbt finds: pick with the right arm, put in the box). What separates the two "
+        "where both succeed is vlinbt's VLIN calls, the modelled language-model wait: RL-Only is the lower "
+        "bound of any method that interprets the instruction." + _twin_note(result),
     ]
     if png_name:
         lines += ["", f"![success, collisions and time per method]({png_name})"]
     return "\n".join(lines) + "\n"
+
+
+def _twin_note(result: dict[str, Any]) -> str:
+    """vlinbt's time less its language-model wait against RL-Only's, seed by seed, per scenario."""
+    out = []
+    for sc, methods in result.items():
+        if "vlinbt" not in methods or "rl_only" not in methods:
+            continue
+        ok = [
+            {r["seed"]: r for r in methods[m]["per_run"] if r["success"] and r.get("error") is None}
+            for m in ("vlinbt", "rl_only")
+        ]
+        seeds = sorted(set(ok[0]) & set(ok[1]))
+        if not seeds:
+            continue
+        d = [ok[0][k]["sim_time_s"] - llm_wait_s(ok[0][k]) - ok[1][k]["sim_time_s"] for k in seeds]
+        out.append(
+            f"`{sc}`, the {len(seeds)} seeds both solve: vlinbt's time less its wait is RL-Only's "
+            f"{statistics.fmean(d):+.2f} s on average ({min(d):+.2f} to {max(d):+.2f} s)"
+        )
+    return (" Measured here: " + "; ".join(out) + ".") if out else ""
 
 
 def plot_bars(result: dict[str, Any], path: Path) -> None:
