@@ -206,9 +206,12 @@ def test_an_approach_speed_slows_the_hand_as_it_closes_in(office):
     left, moved = steps["slowed"]
     inner = (left < 0.03) & (left > 0.004)
     assert inner.sum() >= 10  # many small steps where the servo alone takes one or two
-    # the cap for the distance left (a commanded step lands over the next tick; 50% for the lag)
+    # the cap for the distance left (a commanded step lands over the next tick; 50% for the lag). The first
+    # step in the zone still carries the speed the hand came in with: the servo's setpoint is continuous,
+    # so it slows down over a tick (2.9 mm against a 1.8 mm cap, measured)
     cap = np.maximum(0.005, 0.06 * left / 0.03) / 30
-    assert (moved[inner] <= 1.5 * cap[inner] + 1e-4).all()
+    assert (moved[inner][1:] <= 1.5 * cap[inner][1:] + 1e-4).all()
+    assert moved[inner][0] <= 2.0 * cap[inner][0]
     s_left, s_moved = steps["servo"]
     assert s_moved[s_left < 0.03].min() > 5 * moved[inner].max()
 

@@ -108,7 +108,7 @@ def test_a_joint_command_is_followed_at_an_even_speed_over_its_control_period():
     drawer out from under the mouse in it."""
     smooth, stepped = _hand_speeds(30), _hand_speeds(0)
     assert smooth.mean() == pytest.approx(stepped.mean(), rel=0.02)  # the same motion overall
-    assert smooth.max() / smooth.min() < 1.5  # measured 1.33
+    assert smooth.max() / smooth.min() < 1.1  # measured 1.0001
     assert stepped.max() / stepped.min() > 5.0  # measured 10.4
 
 

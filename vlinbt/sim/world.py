@@ -228,11 +228,17 @@ class World:
         self._collisions_at = -1
 
     def _command(self, arm: str, q: np.ndarray) -> None:
-        """A new joint target for ``arm``, reached over one control period from the measured joints."""
-        self._q_from[arm] = self.robots.state(arm).q.copy()
+        """A new joint target for ``arm``, reached over one control period from the servo's setpoint now."""
+        self._q_from[arm] = self._setpoint(arm)
         self._q_target[arm] = q
         self._interp_k[arm] = 0
         self._apply_commands([arm], fingers=False)
+
+    def _setpoint(self, arm: str) -> np.ndarray:
+        """The joint target the servo was last sent (a point on the current command's line)."""
+        k, n = self._interp_k[arm], self._interp_n
+        q0, q1 = self._q_from[arm], self._q_target[arm]
+        return q1.copy() if k >= n else q0 + (q1 - q0) * (k / n)
 
     def _apply_commands(self, arms: list[str] | None = None, fingers: bool = True) -> None:
         """Send the joint motors their targets for the coming physics step.
@@ -240,8 +246,8 @@ class World:
         A joint target is given once per control period (1 / control_hz). Sent as a step, the position
         servo lunged at it and stalled: within each period the hand sped up to twice its mean speed and
         back (0.1-0.8 m/s at 0.36 m/s mean, measured on a drawer pull), so whatever it pushed or carried
-        was jerked 30 times a second. Instead the target moves along the line from the joints measured at
-        the command to the commanded joints over the period's physics steps, with that line's speed as the
+        was jerked 30 times a second. Instead the target moves along the line from the servo's setpoint at
+        the command (so the setpoint never jumps) to the commanded joints over the period's physics steps, with that line's speed as the
         servo's target velocity; a period that ends with no new command holds the target still.
         """
         c = self.client
