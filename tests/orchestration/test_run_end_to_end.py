@@ -67,7 +67,8 @@ def test_a_mouse_in_a_drawer_comes_out_with_it_and_lands_on_the_pad():
     was pulled (the hand lunged at each joint command, jerking the drawer 30 times a second), ending under
     the cabinet's top. In seed 10 the lift then hit the top and the mouse was set down 2.2 cm off; in
     seed 4 the hand could not get down to it at all and the run failed. With joint commands followed at
-    an even speed and the pull's acceleration capped, the mouse slides 2-6 mm (measured) and both land
+    an even speed and the pull's acceleration capped, the mouse moves under 2 mm in its drawer while it is
+    pulled (measured; then 0.7-1.6 cm toward the front as the drawer stops at its end), and both land
     within a centimetre of the pad's centre."""
     for seed in (4, 10):
         rep = Executor(

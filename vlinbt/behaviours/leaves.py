@@ -372,7 +372,7 @@ class PullDrawer(Reach):
 
     The goal is a carrot ``lead`` m ahead of the hand on the pull line, so the policy tracks a straight
     line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full speed, a mouse in
-    the drawer slid 1.7 cm toward its back (find_mouse seed 4). A negative ``distance`` pushes the drawer
+    the drawer slid 1.6 cm toward its back (find_mouse seed 4; 1.4 mm with the cap). A negative ``distance`` pushes the drawer
     shut. FAILURE when the hand stops making progress (the
     drawer is stuck) or the handle slips.
     """
