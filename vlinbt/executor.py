@@ -133,9 +133,8 @@ class RunReport:
     interpreter: str = "rule"
     rounds: list[dict] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)
-    llm_wait_s: float = (
-        0.0  # sim time spent waiting for the modelled language model (RunOptions.llm_latency_s)
-    )
+    # sim time spent waiting for the modelled language model (RunOptions.llm_latency_s)
+    llm_wait_s: float = 0.0
     policy_ms_median: float | None = None
     realtime_overruns: int = 0
     rrd: str | None = None

@@ -371,10 +371,10 @@ class PullDrawer(Reach):
     """Pull a grasped drawer handle straight out along the cabinet's -x axis by ``distance`` m.
 
     The goal is a carrot ``lead`` m ahead of the hand on the pull line, so the policy tracks a straight
-    line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full speed, a mouse in
-    the drawer slid 1.6 cm toward its back (find_mouse seed 4; 1.4 mm with the cap). A negative ``distance`` pushes the drawer
-    shut. FAILURE when the hand stops making progress (the
-    drawer is stuck) or the handle slips.
+    line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full speed, a
+    mouse in the drawer slid 1.6 cm toward its back (find_mouse seed 4; 1.4 mm with the cap). A negative
+    ``distance`` pushes the drawer shut. FAILURE when the hand stops making progress (the drawer is
+    stuck) or the handle slips.
     """
 
     def __init__(

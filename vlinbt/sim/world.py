@@ -168,7 +168,7 @@ class World:
             panda.couple_fingers(c, body)
             self._add(a.name, body)
         self._q_target = {a: panda.HOME_Q.copy() for a in self.arm_names}
-        # a command's start (the measured joints when it was given) and how many physics steps it has run
+        # a command's start (the servo's setpoint when it was given) and how many physics steps it has run
         self._q_from = {a: panda.HOME_Q.copy() for a in self.arm_names}
         self._interp_k = {a: 0 for a in self.arm_names}
         self._interp_n = max(1, config.physics_hz // config.control_hz) if config.control_hz > 0 else 1
@@ -247,19 +247,19 @@ class World:
         servo lunged at it and stalled: within each period the hand sped up to twice its mean speed and
         back (0.1-0.8 m/s at 0.36 m/s mean, measured on a drawer pull), so whatever it pushed or carried
         was jerked 30 times a second. Instead the target moves along the line from the servo's setpoint at
-        the command (so the setpoint never jumps) to the commanded joints over the period's physics steps, with that line's speed as the
-        servo's target velocity; a period that ends with no new command holds the target still.
+        the command (so the setpoint never jumps) to the commanded joints over the period's physics
+        steps, with that line's speed as the servo's target velocity; a period that ends with no new
+        command holds the target still.
         """
         c = self.client
         n = self._interp_n
         for a in arms if arms is not None else self.arm_names:
             body = self.bodies[a]
-            k = self._interp_k[a]
-            q0, q1 = self._q_from[a], self._q_target[a]
-            if k > n:  # the period ended with no new command: hold still
-                q, v = q1, np.zeros(7)
+            q = self._setpoint(a)
+            if self._interp_k[a] > n:  # the period ended with no new command: hold still
+                v = np.zeros(7)
             else:
-                q, v = q0 + (q1 - q0) * (k / n), (q1 - q0) / (n * self.dt)
+                v = (self._q_target[a] - self._q_from[a]) / (n * self.dt)
             p.setJointMotorControlArray(
                 body,
                 list(panda.ARM_JOINTS),
