@@ -466,11 +466,11 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
         ]
         for m, e in methods.items():
             paper = PAPER.get(sc, {}).get(m, {})
+            wait = "–" if e.get("llm_wait_mean_s") is None else f"{e['llm_wait_mean_s']:.1f}"
             lines.append(
                 f"| {PAPER_NAMES.get(m, m)} | {e['motion']} | {e['success_rate'] * 100:.0f}% | "
-                f"{_pm(e['time_mean_s'], e['time_std_s'], 1)} | "
-                + ("–" if e.get("llm_wait_mean_s") is None else f"{e['llm_wait_mean_s']:.1f}")
-                + f" | {_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {e['collision_rate'] * 100:.0f}% | "
+                f"{_pm(e['time_mean_s'], e['time_std_s'], 1)} | {wait} | "
+                f"{_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {e['collision_rate'] * 100:.0f}% | "
                 f"{_pm(e['pos_error_mean_m'], e['pos_error_std_m'], 3)} | {e['replans_mean']:.1f} | "
                 f"{e['retargets_mean']:.1f} | {e['errors']} | {paper.get('sim') or 'missing'} | "
                 f"{paper.get('collision') or 'missing'} | {paper.get('pos_error') or 'missing'} |"
