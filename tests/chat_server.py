@@ -32,11 +32,12 @@ class ChatServer:
     """POST /v1/chat/completions answered from a script, one entry per request (the last one repeats).
 
     An entry is a reply text (sent as a proper completion), or a tuple ``(status, raw_body_bytes)`` for
-    HTTP errors and broken bodies. ``delay_s`` holds every answer back (a slow endpoint). Each request's
-    JSON body and headers are recorded.
+    HTTP errors and broken bodies. ``delay_s`` holds every answer back (a slow endpoint); ``drip_s`` sends
+    the body one byte every ``drip_s`` seconds (an endpoint that never stalls long enough for a read
+    timeout). Each request's JSON body and headers are recorded.
     """
 
-    def __init__(self, script: list, delay_s: float = 0.0) -> None:
+    def __init__(self, script: list, delay_s: float = 0.0, drip_s: float = 0.0) -> None:
         self.script = list(script)
         self.requests: list[dict] = []
         self.headers: list[dict] = []
@@ -59,7 +60,14 @@ class ChatServer:
                     self.send_header("Content-Type", "application/json")
                     self.send_header("Content-Length", str(len(data)))
                     self.end_headers()
-                    self.wfile.write(data)
+                    if drip_s:
+                        for i in range(len(data)):
+                            if server.release.wait(drip_s):
+                                return
+                            self.wfile.write(data[i : i + 1])
+                            self.wfile.flush()
+                    else:
+                        self.wfile.write(data)
                 except (BrokenPipeError, ConnectionResetError):
                     pass  # the client gave up (timeout tests)
 

@@ -9,6 +9,7 @@ SUCCESS ends the run; the scenario's goal, checked on ground truth, decides succ
 from __future__ import annotations
 
 import json
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -22,16 +23,19 @@ from py_trees.common import Status
 from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
+from vlinbt import interrupts
 from vlinbt.behaviours.registry import import_module_leaves
+from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.geometry import top_down_quat
-from vlinbt.scenario import Scenario
+from vlinbt.outputs import redact_data, write_text_atomic
+from vlinbt.scenario import Scenario, allowed_roots
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
 from vlinbt.vlin.interpreter import make_interpreter
 from vlinbt.vlin.loop import PlanResult, plan_instruction
-from vlinbt.vlin.pddl_reader import read_domain
+from vlinbt.vlin.pddl_reader import PddlSyntaxError, read_domain
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 __all__ = ["RunOptions", "RunReport", "Executor", "describe_scene", "MOTION_PLANNERS"]
@@ -138,13 +142,21 @@ class RunReport:
     policy_ms_median: float | None = None
     realtime_overruns: int = 0
     rrd: str | None = None
+    # the signal that stopped the run ("SIGINT", "SIGTERM"), else None
+    interrupted: str | None = None
+    # the recording could not be finished (a full disk, say): why; None when it was written or not asked for
+    recording_error: str | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
 
     def write(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2, default=_json_default) + "\n")
+        """Write the report as JSON, redacted, atomically (a temporary file renamed over ``path``).
+
+        Raises OSError (a full disk, a read-only folder); the target then holds its old content or nothing.
+        """
+        data = redact_data(json.loads(json.dumps(self.to_dict(), default=_json_default)))
+        write_text_atomic(path, json.dumps(data, indent=2) + "\n")
 
 
 def _json_default(o: Any) -> Any:
@@ -246,11 +258,16 @@ class Executor:
         self.instruction = scenario.instruction if options.instruction is None else options.instruction
         if not self.instruction.strip():
             raise ConfigError("instruction: empty; say what the robots should do")
-        self.domain_text = scenario.domain_path.read_text()
-        self.domain = read_domain(self.domain_text)
-        for module in scenario.plugins:
-            import_module_leaves(module)
-        self.bindings = load_bindings(scenario.bindings, str(scenario.path), scenario.path.parent)
+        self.domain_text = read_text_file(scenario.domain_path, str(scenario.path), "domain")
+        try:
+            self.domain = read_domain(self.domain_text)
+        except PddlSyntaxError as exc:
+            raise ConfigError(f"{scenario.domain_path}: {exc}") from None
+        for i, module in enumerate(scenario.plugins):
+            import_module_leaves(module, f"{scenario.path}: plugins[{i}]")
+        self.bindings = load_bindings(
+            scenario.bindings, str(scenario.path), scenario.path.parent, allowed_roots(scenario.path)
+        )
         self.interpreter = make_interpreter(options.llm, **options.llm_options)
         if options.motion not in MOTION_PLANNERS:
             raise ConfigError(
@@ -266,6 +283,8 @@ class Executor:
         )
         self._log = options.log or (lambda text: None)
         self.stuck_drawers: set[str] = set()  # learned: drawers that did not open
+        self.report_written = False  # run() wrote options.report
+        self.report_error: str | None = None  # why it could not
 
     # ------------------------------------------------------------------ planning
     def _plan(self, scene: SceneDescription) -> PlanResult:
@@ -306,48 +325,70 @@ class Executor:
             cameras=[c.name for c in sc.world.cameras],
         )
         self.report.rrd = str(rrd) if rrd else None
-        world = World(sc.world, seed=sc.seed, gui=opt.gui)
+        world = None
         try:
+            world = World(sc.world, seed=sc.seed, gui=opt.gui)
             perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
             motion = MOTION_PLANNERS[opt.motion](world.robots, opt.checkpoint)
             self._run_loop(world, perception, motion, wall0)
-        except KeyboardInterrupt:
-            self.report.failure = "interrupted"
-            self.telemetry.event("result", "interrupted by the user", "WARN")
+        except KeyboardInterrupt as exc:
+            signame = signal.Signals(getattr(exc, "signum", signal.SIGINT)).name
+            self.report.failure = f"interrupted ({signame})"
+            self.report.interrupted = signame
+            self.telemetry.event("result", f"interrupted by {signame}", "WARN")
             raise
         except VlinbtError as exc:
             self.report.failure = f"error: {exc}"
             self.telemetry.event("result", f"error: {exc}", "ERROR")
             raise
         finally:
-            self.report.wall_time_s = time.perf_counter() - wall0
-            try:
-                self._evaluate(world)
-            finally:
-                self.telemetry.event(
-                    "result",
-                    json.dumps(
-                        {
-                            k: getattr(self.report, k)
-                            for k in (
-                                "success",
-                                "sim_time_s",
-                                "ticks",
-                                "retargets",
-                                "collisions",
-                                "final_pos_error_m",
-                                "failure",
-                            )
-                        },
-                        default=_json_default,
-                    ),
-                    "INFO" if self.report.success else "WARN",
-                )
-                self.telemetry.close()
-                world.close()
-                if opt.report:
-                    self.report.write(opt.report)
+            self._finish(world, wall0)
         return self.report
+
+    def _finish(self, world: World | None, wall0: float) -> None:
+        """Evaluate, close the recording and the world, write the report; each step runs even if one
+        before it failed, and a step's own failure is recorded, never raised over the run's exception."""
+        with interrupts.deferred():
+            self._finish_steps(world, wall0)
+
+    def _finish_steps(self, world: World | None, wall0: float) -> None:
+        opt = self.opt
+        self.report.wall_time_s = time.perf_counter() - wall0
+        try:
+            if world is not None:
+                self._evaluate(world)
+        finally:
+            self.telemetry.event(
+                "result",
+                json.dumps(
+                    {
+                        k: getattr(self.report, k)
+                        for k in (
+                            "success",
+                            "sim_time_s",
+                            "ticks",
+                            "retargets",
+                            "collisions",
+                            "final_pos_error_m",
+                            "failure",
+                            "interrupted",
+                        )
+                    },
+                    default=_json_default,
+                ),
+                "INFO" if self.report.success else "WARN",
+            )
+            self.telemetry.close()
+            if self.telemetry.close_error is not None:
+                self.report.recording_error = self.telemetry.close_error
+            if world is not None:
+                world.close()
+            if opt.report:
+                try:
+                    self.report.write(opt.report)
+                    self.report_written = True
+                except OSError as exc:
+                    self.report_error = f"cannot write the report {opt.report}: {exc.strerror or exc}"
 
     def _evaluate(self, world: World) -> None:
         gt = world.ground_truth()
@@ -435,6 +476,7 @@ class Executor:
         overruns = 0
         seen_event = -1
         while True:
+            interrupts.check()
             t_tick = time.perf_counter()
             step_world()
             if opt.escalate_on_move:

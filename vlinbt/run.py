@@ -1,7 +1,9 @@
 """``python -m vlinbt.run --scenario find_mouse``: run a scenario end to end and report.
 
-Exit codes: 0 the task succeeded (the scenario's goal holds on ground truth), 1 it failed, 2 bad usage or
-configuration (the message names the file, key or symbol).
+Exit codes: 0 the task succeeded (the scenario's goal holds on ground truth), 1 it failed (or its report
+or recording could not be written), 2 bad usage or configuration (the message names the file, key or
+symbol), 130 interrupted by Ctrl-C (SIGINT), 143 stopped by SIGTERM; an interrupted run still writes its
+report (``interrupted``) and a closed, readable recording.
 """
 
 from __future__ import annotations
@@ -43,12 +45,17 @@ def build_parser() -> argparse.ArgumentParser:
 def _print_tree(executor, dot: Path | None) -> None:
     import py_trees
 
+    from vlinbt.errors import ConfigError
+
     root = executor.compile_first_plan()
     print(py_trees.display.unicode_tree(root, show_status=False))
     if dot is not None:
         graph = py_trees.display.dot_tree(root, with_blackboard_variables=False)
-        dot.parent.mkdir(parents=True, exist_ok=True)
-        dot.write_text(graph.to_string())
+        try:
+            dot.parent.mkdir(parents=True, exist_ok=True)
+            dot.write_text(graph.to_string())
+        except OSError as exc:
+            raise ConfigError(f"--dot: cannot write {dot} ({exc.strerror or exc})") from None
         print(f"wrote {dot}")
         try:
             graph.write_png(str(dot.with_suffix(".png")))
@@ -71,11 +78,57 @@ def _writable(flag: str, path: Path | None) -> None:
         raise ConfigError(f"{flag}: cannot create the folder of {path} ({exc.strerror or exc})") from None
     if path.is_dir() or not os.access(path.parent, os.W_OK):
         raise ConfigError(f"{flag}: cannot write {path} ({'a folder' if path.is_dir() else 'no permission'})")
+    if path.exists() and not path.is_file():
+        raise ConfigError(f"{flag}: {path} is not a regular file")
+
+
+class _Run:
+    """One CLI run's state that the interrupt path needs: the executor, the recording path, the locks."""
+
+    def __init__(self) -> None:
+        self.ex = None
+        self.rrd: Path | None = None
+        self.report: Path | None = None
+        self.locks: list = []
+
+    def artefacts(self) -> str:
+        """What this run really left behind, for the last line after an interrupt."""
+        done = []
+        ex = self.ex
+        tel = getattr(ex, "telemetry", None)
+        if tel is not None and self.rrd is not None and tel.closed and tel.close_error is None:
+            if self.rrd.exists():
+                done.append(f"the recording {self.rrd}")
+        if ex is not None and self.report is not None and ex.report_written:
+            done.append(f"the report {self.report}")
+        return ("wrote " + " and ".join(done)) if done else "no report or recording was written"
 
 
 def main(argv: list[str] | None = None) -> int:
+    import signal
+
+    from vlinbt import interrupts
+    from vlinbt.outputs import install_safe_streams
+
+    # First: everything printed from here on is redacted and escaped, and SIGTERM ends a run like Ctrl-C.
+    install_safe_streams()
+    interrupts.install()
+    run = _Run()
+    try:
+        return _main(argv, run)
+    except KeyboardInterrupt as exc:
+        code = interrupts.exit_code(exc)
+        print(f"\nvlinbt: interrupted by {signal.Signals(code - 128).name}; {run.artefacts()}", file=sys.stderr)
+        return code
+    finally:
+        for lock in run.locks:
+            lock.release()
+
+
+def _main(argv: list[str] | None, run: _Run) -> int:
     args = build_parser().parse_args(argv)
     from vlinbt.executor import Executor, RunOptions
+    from vlinbt.outputs import OutputLock
     from vlinbt.scenario import load_scenario
 
     try:
@@ -86,9 +139,18 @@ def main(argv: list[str] | None = None) -> int:
         if telemetry and rrd is None and not args.spawn and not args.print_tree:
             from vlinbt.telemetry import default_rrd_path
 
-            rrd = default_rrd_path(sc.name, args.seed)
-        _writable("--rrd", rrd)
-        _writable("--report", args.report)
+            rrd = default_rrd_path(sc.name, args.seed)  # unique per run: pid and random bits
+        elif rrd is not None and not args.print_tree:
+            _writable("--rrd", rrd)
+            run.locks.append(OutputLock("--rrd", rrd).acquire())
+        if args.report is not None:
+            _writable("--report", args.report)
+            if args.rrd is not None and args.report.resolve() == args.rrd.resolve():
+                from vlinbt.errors import ConfigError
+
+                raise ConfigError(f"--report and --rrd name the same file {args.report}")
+            run.locks.append(OutputLock("--report", args.report).acquire())
+        run.rrd, run.report = (rrd if telemetry else None), args.report
         opts = RunOptions(
             seed=args.seed,
             instruction=args.instruction,
@@ -105,20 +167,19 @@ def main(argv: list[str] | None = None) -> int:
             log=lambda text: print(f"  {text}"),
         )
         ex = Executor(sc, opts)
+        run.ex = ex
         if args.print_tree:
             _print_tree(ex, args.dot)
             return 0
         print(f"vlinbt: {sc.name} (seed {args.seed}): {ex.instruction!r}")
-        try:
-            rep = ex.run()
-        except KeyboardInterrupt:
-            print("\ninterrupted; the report and recording were written.", file=sys.stderr)
-            return 1
+        rep = ex.run()
     except VlinbtError as exc:
         print(f"vlinbt: {exc}", file=sys.stderr)
+        if run.ex is not None and run.ex.report_error:
+            print(f"vlinbt: {run.ex.report_error}", file=sys.stderr)
         return 2
     verdict = "SUCCESS" if rep.success else "FAILED"
-    err = "n/a" if rep.final_pos_error_m is None else f"{rep.final_pos_error_m * 100:.1f} cm"
+    err = "n/a" if rep.final_pos_error_m is None else f"{rep.final_pos_error_m * 1000:.1f} mm"
     print(
         f"{verdict}: sim {rep.sim_time_s:.1f} s, wall {rep.wall_time_s:.1f} s, {rep.ticks} ticks, "
         f"{len(rep.replans)} replans, {rep.retargets} retargets, {rep.collisions} collisions, position error {err}"
@@ -127,11 +188,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  replan at tick {r['tick']}: {r['reason']}: {r['text']}")
     if rep.failure and not rep.success:
         print(f"  why: {rep.failure}")
-    if rrd is not None:
+    code = 0 if rep.success else 1
+    if rep.recording_error:
+        print(f"vlinbt: {rep.recording_error}", file=sys.stderr)
+        code = 1
+    elif rrd is not None and telemetry:
         print(f"recording: {rrd}\n  open it with: rerun {rrd}")
-    if args.report:
+        print(f"  or in a browser: rerun --serve-web --bind 127.0.0.1 {rrd}")
+    if ex.report_error:
+        print(f"vlinbt: {ex.report_error}", file=sys.stderr)
+        code = 1
+    elif args.report:
         print(f"report: {args.report}")
-    return 0 if rep.success else 1
+    return code
 
 
 if __name__ == "__main__":

@@ -2,7 +2,9 @@
 action bindings and limits. ``load_scenario`` validates strictly and resolves the seed's choices.
 
 A scenario name resolves to ``trees/<name>.yaml`` in the project; a path is used as given. Paths inside
-a file (the domain) resolve relative to that file and must stay inside the project or the file's folder.
+a file (the domain, the bindings and their ``extends:`` chain) resolve relative to that file and must stay
+inside the project or the scenario's folder (``vlinbt.config_files``). Names of arms, objects and cameras
+are PDDL identifiers.
 """
 
 from __future__ import annotations
@@ -11,9 +13,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
+import re
 
+import numpy as np
+
+from vlinbt.config_files import PROJECT_ROOT, parse_yaml, read_text_confined, read_text_file, resolve_confined
 from vlinbt.errors import ConfigError
 from vlinbt.schema import Field, validate
 from vlinbt.sim.camera import CameraSpec
@@ -28,52 +32,69 @@ from vlinbt.sim.world import (
 )
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
-__all__ = ["Scenario", "load_scenario", "scenario_path", "PROJECT_ROOT", "TREES_DIR", "SCENARIO_SCHEMA"]
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "scenario_path",
+    "allowed_roots",
+    "PROJECT_ROOT",
+    "TREES_DIR",
+    "SCENARIO_SCHEMA",
+    "PDDL_NAME",
+]
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
 TREES_DIR = PROJECT_ROOT / "trees"
 MAX_REACH_M = 0.80  # a Panda's comfortable horizontal reach from its base axis
+# A PDDL name: a letter, then letters, digits, '-' or '_' (names also become entity paths and file names).
+PDDL_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_\-]{0,63}")
 
-_F, _V2, _V3 = Field("float"), Field("vec", n=2), Field("vec", n=3)
+# Ranges: positions within 5 m of the world origin, times up to a day, cameras up to 2048 px.
+_POS = {"lo": -5.0, "hi": 5.0}
+_F, _V2, _V3 = Field("float"), Field("vec", n=2, **_POS), Field("vec", n=3, **_POS)
+_ANGLE = Field("float", default=0.0, lo=-100.0, hi=100.0)
+_JITTER = Field("float", default=0.0, lo=0.0, hi=0.5)
+_SECONDS = Field("float", lo=0.0, hi=86_400.0)
 _CAMERA = Field(
     "dict",
     schema={
         "eye": _V3,
         "target": _V3,
-        "up": Field("vec", n=3, default=[1.0, 0.0, 0.0]),
+        "up": Field("vec", n=3, default=[1.0, 0.0, 0.0], lo=-1.0, hi=1.0),
         "mount": Field("str"),
-        "width": Field("int", default=320),
-        "height": Field("int", default=240),
-        "fov_deg": Field("float", default=60.0),
-        "rate_hz": Field("float", default=10.0),
+        "width": Field("int", default=320, lo=16, hi=2048),
+        "height": Field("int", default=240, lo=16, hi=2048),
+        "fov_deg": Field("float", default=60.0, lo=1.0, hi=170.0),
+        "rate_hz": Field("float", default=10.0, lo=0.0, lo_open=True, hi=240.0),
     },
 )
 _OBJECT = Field(
     "dict",
     schema={
         "class": Field("str", required=True, help="a catalogue class: " + ", ".join(CATALOGUE)),
-        "xy": Field("vec", n=2, help="desk position, or position in the drawer frame when in_drawer is set"),
+        "xy": Field(
+            "vec", n=2, **_POS, help="desk position, or position in the drawer frame when in_drawer is set"
+        ),
         "in_drawer": Field(
             "list", item=Field("str", choices=DRAWER_NAMES), help="drawers the seed picks from"
         ),
-        "yaw": Field("float", default=0.0),
-        "jitter_xy": Field("float", default=0.0),
-        "jitter_yaw": Field("float", default=0.0),
+        "yaw": _ANGLE,
+        "jitter_xy": _JITTER,
+        "jitter_yaw": Field("float", default=0.0, lo=0.0, hi=3.2),
     },
 )
 _DISTURBANCE = Field(
     "dict",
     schema={
         "body": Field("str", required=True),
-        "at_s": _F,
+        "at_s": _SECONDS,
         "trigger_body": Field("str"),
-        "when_near": _F,
+        "when_near": Field("float", lo=0.0, lo_open=True, hi=5.0),
         "when_held": Field("bool", default=False),
-        "delay_s": Field("float", default=0.0),
+        "delay_s": Field("float", default=0.0, lo=0.0, hi=86_400.0),
         "move_to": _V3,
         "move_by": _V3,
-        "velocity": _V3,
-        "jitter_xy": Field("float", default=0.0),
+        "velocity": Field("vec", n=3, lo=-5.0, hi=5.0),
+        "jitter_xy": _JITTER,
     },
 )
 SCENARIO_SCHEMA = Field(
@@ -96,20 +117,20 @@ SCENARIO_SCHEMA = Field(
             "dict",
             default={},
             schema={
-                "physics_hz": Field("int", default=240),
-                "control_hz": Field("int", default=30),
-                "camera_hz": Field("float", default=10.0),
+                "physics_hz": Field("int", default=240, lo=30, hi=10_000),
+                "control_hz": Field("int", default=30, lo=1, hi=1_000),
+                "camera_hz": Field("float", default=10.0, lo=0.0, lo_open=True, hi=240.0),
             },
         ),
         "limits": Field(
             "dict",
             default={},
             schema={
-                "max_sim_time_s": Field("float", default=120.0),
-                "max_replans": Field("int", default=5),
-                "max_rounds": Field("int", default=3),
-                "reach_timeout_s": Field("float", default=8.0),
-                "target_lost_s": Field("float", default=2.0),
+                "max_sim_time_s": Field("float", default=120.0, lo=0.0, lo_open=True, hi=86_400.0),
+                "max_replans": Field("int", default=5, lo=0, hi=100),
+                "max_rounds": Field("int", default=3, lo=1, hi=20),
+                "reach_timeout_s": Field("float", default=8.0, lo=0.0, lo_open=True, hi=3_600.0),
+                "target_lost_s": Field("float", default=2.0, lo=0.0, lo_open=True, hi=3_600.0),
             },
         ),
         "scene": Field(
@@ -122,8 +143,8 @@ SCENARIO_SCHEMA = Field(
                     item=Field(
                         "dict",
                         schema={
-                            "base": Field("vec", n=3, required=True),
-                            "yaw": Field("float", default=0.0),
+                            "base": Field("vec", n=3, required=True, **_POS),
+                            "yaw": _ANGLE,
                             "reach": Field(
                                 "list",
                                 item=Field("str"),
@@ -133,7 +154,9 @@ SCENARIO_SCHEMA = Field(
                         },
                     ),
                 ),
-                "cabinet": Field("dict", default={}, schema={"xy": Field("vec", n=2, default=[0.62, 0.0])}),
+                "cabinet": Field(
+                    "dict", default={}, schema={"xy": Field("vec", n=2, default=[0.62, 0.0], **_POS)}
+                ),
                 "objects": Field("map", required=True, item=_OBJECT),
                 "cameras": Field("map", required=True, item=_CAMERA),
             },
@@ -144,8 +167,10 @@ SCENARIO_SCHEMA = Field(
             default={},
             schema={
                 "stuck_drawers": Field("list", item=Field("str", choices=DRAWER_NAMES), default=[]),
-                "camera_dropouts": Field("list", item=Field("vec", n=2), default=[]),
-                "depth_noise_m": Field("float", default=0.0),
+                "camera_dropouts": Field(
+                    "list", item=Field("vec", n=2, lo=0.0, hi=86_400.0), default=[], help="[start_s, end_s]"
+                ),
+                "depth_noise_m": Field("float", default=0.0, lo=0.0, hi=0.5),
             },
         ),
         "bindings": Field("any", default={}, help="action -> subtree template (see the tree builder)"),
@@ -225,9 +250,9 @@ def scenario_path(name_or_path: str | Path) -> Path:
     return path
 
 
-def _inside(path: Path, roots: list[Path]) -> bool:
-    rp = path.resolve()
-    return any(rp.is_relative_to(r.resolve()) for r in roots)
+def allowed_roots(scenario_file: Path) -> list[Path]:
+    """The folders a scenario's files may come from: the project and the scenario's own folder."""
+    return [PROJECT_ROOT, Path(scenario_file).resolve().parent]
 
 
 def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
@@ -236,27 +261,26 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         raise ConfigError(f"seed: expected a non-negative integer, got {seed!r}")
     path = scenario_path(name_or_path)
     src = str(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1} column {mark.column + 1}" if mark else ""
-        raise ConfigError(f"{src}:{where}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{src}: not a text file") from None
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read ({exc.strerror})") from None
-    cfg = validate(raw, SCENARIO_SCHEMA, src)
+    text = read_text_file(path, src, "scenario")
+    cfg = validate(parse_yaml(text, src), SCENARIO_SCHEMA, src)
     rng = np.random.default_rng(seed)
     scene = cfg["scene"]
-
-    domain = (path.parent / cfg["domain"]).resolve()
-    if not _inside(domain, [PROJECT_ROOT, path.parent]):
+    roots = allowed_roots(path)
+    for section in ("arms", "objects", "cameras"):
+        for name in scene[section]:
+            if not PDDL_NAME.fullmatch(name):
+                raise ConfigError(
+                    f"{src}: scene.{section}.{name!r}: not a valid name (a letter, then letters, digits, "
+                    "'-' or '_'; at most 64 characters)"
+                )
+    rates = cfg["rates"]
+    if rates["control_hz"] > rates["physics_hz"]:
         raise ConfigError(
-            f"{src}: domain: {cfg['domain']!r} resolves outside the project and the scenario's folder"
+            f"{src}: rates.control_hz: {rates['control_hz']} is above rates.physics_hz "
+            f"({rates['physics_hz']}); a control tick needs at least one physics step"
         )
-    if not domain.exists():
-        raise ConfigError(f"{src}: domain: file {domain} not found")
+
+    domain, _ = read_text_confined(cfg["domain"], path.parent, roots, src, "domain")
 
     arms = [ArmConfig(n, tuple(a["base"]), a["yaw"]) for n, a in scene["arms"].items()]
     objects: list[ObjectPlacement] = []
@@ -277,12 +301,12 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
             reach = min(np.hypot(xy[0] - a.base[0], xy[1] - a.base[1]) for a in arms)
             if reach > MAX_REACH_M:
                 raise ConfigError(
-                    f"{src}: {where}.xy: {list(np.round(xy, 3))} is {reach:.2f} m from the nearest arm base; "
+                    f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is {reach:.2f} m from the nearest arm base; "
                     f"unreachable (at most {MAX_REACH_M} m)"
                 )
             cx, cy = scene["cabinet"]["xy"]
             if cx - 0.06 <= xy[0] <= cx + 0.25 and abs(xy[1] - cy) <= 0.3:
-                raise ConfigError(f"{src}: {where}.xy: {list(np.round(xy, 3))} is inside the cabinet")
+                raise ConfigError(f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is inside the cabinet")
         objects.append(ObjectPlacement(name, o["class"], (float(xy[0]), float(xy[1])), float(yaw), drawer))
 
     known = set(scene["objects"]) | set(DRAWER_NAMES) | set(_SURFACES) | set(scene["arms"])
@@ -374,12 +398,7 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
     )
     bindings = cfg["bindings"] or {}
     if isinstance(bindings, str):
-        bpath = (path.parent / bindings).resolve()
-        if not _inside(bpath, [PROJECT_ROOT, path.parent]):
-            raise ConfigError(
-                f"{src}: bindings: {bindings!r} resolves outside the project and the scenario's folder"
-            )
-        bindings = str(bpath)
+        bindings = str(resolve_confined(bindings, path.parent, roots, src, "bindings"))
     elif not isinstance(bindings, dict):
         raise ConfigError(
             f"{src}: bindings: expected a mapping of action name -> template or a file path, got {type(bindings).__name__}"

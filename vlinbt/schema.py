@@ -3,6 +3,7 @@ errors that name the file, the key path and what was expected."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +18,8 @@ class Field:
 
     kind: "float", "int", "str", "bool", "vec" (``n`` numbers), "list" (of ``item``), "dict" (fixed
     ``schema``), "map" (free names to ``item``), "any".
+    Numbers ("float", "int" and each of a "vec") are always finite; ``lo`` / ``hi`` bound them (inclusive,
+    or exclusive at ``lo`` with ``lo_open``; for a "vec" they bound every component).
     """
 
     kind: str
@@ -27,9 +30,27 @@ class Field:
     n: int | None = None
     choices: tuple | None = None
     help: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+
+    def range_text(self) -> str:
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+        if self.hi is not None:
+            parts.append(f"<= {self.hi:g}")
+        return " and ".join(parts)
+
+    def in_range(self, v: float) -> bool:
+        if self.lo is not None and (v <= self.lo if self.lo_open else v < self.lo):
+            return False
+        return self.hi is None or v <= self.hi
 
 
 def _fail(source: str, path: str, expected: str, got: Any) -> ConfigError:
+    if not path:  # the whole document: say what it is, never quote a file that is not a config
+        return ConfigError(f"{source}: <top>: expected {expected}, got {type(got).__name__}")
     shown = repr(got)
     if len(shown) > 60:
         shown = shown[:57] + "..."
@@ -40,6 +61,19 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _number(value: Any, spec: Field, source: str, path: str, expected: str) -> None:
+    """Raise unless ``value`` is finite and inside ``spec``'s range."""
+    if not math.isfinite(value):
+        raise _fail(source, path, f"a finite number{_range_suffix(spec)}", value)
+    if not spec.in_range(value):
+        raise _fail(source, path, f"{expected} {spec.range_text()}", value)
+
+
+def _range_suffix(spec: Field) -> str:
+    text = spec.range_text()
+    return f" {text}" if text else ""
+
+
 def validate(value: Any, spec: Field, source: str, path: str = "") -> Any:
     """Check ``value`` against ``spec``; returns it with defaults filled in, or raises ConfigError."""
     k = spec.kind
@@ -47,11 +81,13 @@ def validate(value: Any, spec: Field, source: str, path: str = "") -> Any:
         return value
     if k == "float":
         if not _is_number(value):
-            raise _fail(source, path, "a number", value)
+            raise _fail(source, path, f"a number{_range_suffix(spec)}", value)
+        _number(float(value), spec, source, path, "a number")
         return float(value)
     if k == "int":
         if not isinstance(value, int) or isinstance(value, bool):
-            raise _fail(source, path, "an integer", value)
+            raise _fail(source, path, f"an integer{_range_suffix(spec)}", value)
+        _number(value, spec, source, path, "an integer")
         return value
     if k == "bool":
         if not isinstance(value, bool):
@@ -66,6 +102,8 @@ def validate(value: Any, spec: Field, source: str, path: str = "") -> Any:
     if k == "vec":
         if not isinstance(value, (list, tuple)) or len(value) != spec.n or not all(map(_is_number, value)):
             raise _fail(source, path, f"a list of {spec.n} numbers", value)
+        for i, v in enumerate(value):
+            _number(float(v), spec, source, f"{path}[{i}]", "a number")
         return [float(v) for v in value]
     if k == "list":
         if not isinstance(value, list):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import py_trees
 import pytest
 from conftest import FinishAfter, mission_tree
@@ -482,12 +484,13 @@ def test_tidy_layout_puts_parents_above_and_centred_over_children():
     assert pos["root/a/a0"][0] < pos["root/a/a1"][0] < pos["root/a/a2"][0] < pos["root/b"][0]
 
 
-def test_default_rrd_path_names_scenario_seed_and_time():
+def test_default_rrd_path_names_scenario_seed_time_and_a_unique_suffix():
     path = default_rrd_path("office_find_mouse", 7)
     assert path.parent.name == "runs" and path.suffix == ".rrd"
-    scenario, seed, date, clock = path.stem.split("-")
-    assert (scenario, seed) == ("office_find_mouse", "7")
+    scenario, seed, date, clock, pid, rand = path.stem.split("-")
+    assert (scenario, seed, pid) == ("office_find_mouse", "7", str(os.getpid()))
     assert len(date) == 8 and len(clock) == 6 and (date + clock).isdigit()
+    assert len(rand) == 6 and default_rrd_path("office_find_mouse", 7) != path  # same second, other name
 
 
 def test_recording_carries_the_default_blueprint(tmp_path):

@@ -66,9 +66,25 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def import_module_leaves(module: str) -> None:
-    """Import a module of custom leaves by dotted name (scenario files may list them under ``plugins``)."""
+def import_module_leaves(module: str, where: str = "plugins") -> None:
+    """Import a module of custom leaves by dotted name (scenario files may list them under ``plugins``).
+
+    Importing runs the module's code: a scenario that lists plugins is trusted like a Makefile. Any failure
+    of the import (not found, a relative name, a SyntaxError, an exception the module raises) is one
+    ConfigError naming ``where`` and the module.
+    """
+    if not isinstance(module, str) or not module or module.startswith("."):
+        raise ConfigError(f"{where}: {module!r}: expected an absolute dotted module name (no leading '.')")
     try:
         import_module(module)
-    except ImportError as exc:
-        raise ConfigError(f"cannot import behaviour module {module!r}: {exc}") from None
+    except SyntaxError as exc:
+        raise ConfigError(
+            f"{where}: cannot import behaviour module {module!r}: syntax error in "
+            f"{exc.filename or '?'} line {exc.lineno}: {exc.msg}"
+        ) from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # anything the module's own code raised while importing, sys.exit too
+        raise ConfigError(
+            f"{where}: cannot import behaviour module {module!r}: {type(exc).__name__}: {str(exc)[:300]}"
+        ) from None

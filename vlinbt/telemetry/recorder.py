@@ -64,7 +64,7 @@ from vlinbt.telemetry.blueprint import (
     WORLD,
     default_blueprint,
 )
-from vlinbt.telemetry.redact import redact
+from vlinbt.outputs import redact, unique_suffix
 from vlinbt.telemetry.tick_trace import TickTrace
 from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 
@@ -101,9 +101,10 @@ _FEEDBACK_LEVEL = component_field(TREE_FEEDBACK, rr.TextLog.descriptor_level(), 
 
 
 def default_rrd_path(scenario: str, seed: int, root: Path | str = "runs") -> Path:
-    """Where a run's recording goes by default: ``runs/<scenario>-<seed>-<YYYYmmdd-HHMMSS>.rrd``."""
+    """Where a run's recording goes by default: ``runs/<scenario>-<seed>-<YYYYmmdd-HHMMSS>-<pid>-<hex>.rrd``
+    (the process id and random bits keep two runs started in the same second apart)."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path(root) / f"{sanitise(Path(scenario).stem)}-{seed}-{stamp}.rrd"
+    return Path(root) / f"{sanitise(Path(scenario).stem)}-{seed}-{stamp}-{unique_suffix()}.rrd"
 
 
 def _entity(root: str, name: str) -> str:
@@ -272,6 +273,7 @@ class Telemetry:
         # ended otherwise): between two such ticks every node has the status it had, so a caller may
         # keep what it derived from the statuses (the executor its running Reaches) until this moves
         self.tree_revision = 0
+        self.close_error: str | None = None  # why the recording could not be finished (set by close)
         self._closed = not enabled
         if not enabled:
             return
@@ -978,9 +980,11 @@ class Telemetry:
         finally:
             self._detach()
             try:
+                # raises when the file writer died (a full disk, a file-size limit): the file is truncated
                 self._rec.flush(timeout_sec=10.0)
             except Exception as exc:
-                warnings.warn(f"telemetry: flushing the recording failed: {exc}", stacklevel=2)
+                self.close_error = f"the recording {self.rrd_path or '(viewer)'} could not be finished: {exc}"
+                warnings.warn(f"telemetry: {self.close_error}", stacklevel=2)
             finally:
                 self._rec.disconnect()
 

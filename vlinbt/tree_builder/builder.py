@@ -19,17 +19,18 @@ Sequence(memory=True). Every error names the action and the file.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import py_trees
-import yaml
 
 from vlinbt.behaviours.guards import TargetGuard
 from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.registry import lookup
 from vlinbt.behaviours.targets import parse_target
+from vlinbt.config_files import PROJECT_ROOT, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
 from vlinbt.vlin.pddl_reader import Domain
 
@@ -46,29 +47,43 @@ class Bindings:
     source: str
 
 
-def load_bindings(raw: Any, source: str, base_dir: Path | None = None, _depth: int = 0) -> Bindings:
+MAX_EXTENDS = 5  # links in one ``extends:`` chain
+
+
+def load_bindings(
+    raw: Any,
+    source: str,
+    base_dir: Path | None = None,
+    roots: Sequence[Path] | None = None,
+    _chain: tuple[Path, ...] = (),
+) -> Bindings:
     """Read a binding mapping, or a path to a YAML file holding one (relative to ``base_dir``).
 
     A bindings file may start from another with ``extends: PATH`` (relative to itself) and replace the
-    actions it names: a new scenario changes one action without copying the rest.
+    actions it names: a new scenario changes one action without copying the rest. Every file of the chain
+    is read by the rule of ``vlinbt.config_files``: inside ``roots`` (default: the project and
+    ``base_dir``), a regular UTF-8 file under the size cap, a bounded YAML document.
     """
+    base_dir = base_dir or Path.cwd()
+    if roots is None:
+        roots = [PROJECT_ROOT, base_dir]
     inherited: dict[str, tuple[list[str], list[Any]]] = {}
     if isinstance(raw, str):
-        path = ((base_dir or Path.cwd()) / raw).resolve()
-        if not path.exists():
-            raise ConfigError(f"{source}: bindings: file {path} not found")
+        key = "extends" if _chain else "bindings"
+        path, text = read_text_confined(raw, base_dir, roots, source, key)
+        if path in _chain:
+            raise ConfigError(f"{source}: extends: {raw!r} is already in the chain (a loop)")
+        if len(_chain) >= MAX_EXTENDS:
+            raise ConfigError(f"{source}: extends: chain longer than {MAX_EXTENDS} files (a loop?)")
         source = str(path)
-        try:
-            raw = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{source}: not valid YAML ({exc})") from None
+        raw = parse_yaml(text, source)
         if isinstance(raw, dict) and "extends" in raw:
-            if _depth > 4:
-                raise ConfigError(f"{source}: extends: chain too deep (a loop?)")
             base = raw["extends"]
             if not isinstance(base, str):
-                raise ConfigError(f"{source}: extends: expected a path to a bindings file, got {base!r}")
-            inherited = load_bindings(base, source, path.parent, _depth + 1).actions
+                raise ConfigError(
+                    f"{source}: extends: expected a path to a bindings file, got {type(base).__name__}"
+                )
+            inherited = load_bindings(base, source, path.parent, roots, (*_chain, path)).actions
         raw = raw.get("bindings", raw) if isinstance(raw, dict) else raw
     if not isinstance(raw, dict) or not raw:
         raise ConfigError(f"{source}: bindings: expected a mapping of action name -> {{params, steps}}")

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vlinbt import interrupts
 from vlinbt.errors import PlanningError
 
 __all__ = ["DownwardResult", "FastDownward", "downward_dir", "parse_plan_text"]
@@ -158,7 +159,7 @@ class FastDownward:
             env["PYTHONPATH"] = os.pathsep.join(p for p in (str(python_path), env.get("PYTHONPATH", "")) if p)
         with open(log, "wb") as out, open(stdin_path or os.devnull, "rb") as inp:
             try:
-                return subprocess.run(
+                rc = subprocess.run(
                     cmd,
                     cwd=cwd,
                     stdin=inp,
@@ -166,11 +167,18 @@ class FastDownward:
                     stderr=subprocess.STDOUT,
                     timeout=remaining,
                     preexec_fn=self._limits(remaining),
+                    # its own session: a terminal's Ctrl-C goes to vlinbt alone, which then stops the child
+                    start_new_session=True,
                     env=env,
                     check=False,
                 ).returncode
             except subprocess.TimeoutExpired:
-                return None
+                rc = None
+            except subprocess.SubprocessError as exc:  # e.g. the limits could not be applied in the child
+                interrupts.check()
+                raise PlanningError(f"cannot start Fast Downward: {exc}") from None
+        interrupts.check()  # a stop request that arrived while the child ran ends the run here
+        return rc
 
     def solve(self, domain_text: str, problem_text: str) -> DownwardResult:
         """Plan; never raises for a bad problem (the status says what happened)."""

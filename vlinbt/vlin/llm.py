@@ -9,7 +9,9 @@ nothing of it is evaluated. Needs the optional extra ``llm`` (the ``openai`` pac
 from __future__ import annotations
 
 import logging
+import math
 import os
+import threading
 import time
 from collections.abc import Sequence
 
@@ -157,12 +159,20 @@ def extract_problem(answer: str) -> str:
     return text.strip()
 
 
+MAX_TIMEOUT_S = 3600.0
+
+
+class _AttemptTimeout(Exception):
+    """One request attempt ran past its wall-clock deadline."""
+
+
 class OpenAIInterpreter:
     """Writes the problem with a chat model behind an OpenAI-compatible endpoint.
 
-    timeout_s is per HTTP attempt; max_retries bounds the client's retries (connection errors, 429, 5xx),
-    so one call takes at most about (max_retries + 1) * timeout_s plus the client's short back-off.
-    max_tokens defaults to 8192 so reasoning models can think before they answer.
+    timeout_s bounds each HTTP attempt as a whole (not only each read: an endpoint that drips a byte every
+    few seconds is cut off too); max_retries bounds the retries (connection errors, 429, 5xx), so one call,
+    and so one feedback round, takes at most (max_retries + 1) * timeout_s. max_tokens defaults to 8192
+    so reasoning models can think before they answer.
     """
 
     name = "openai"
@@ -181,10 +191,18 @@ class OpenAIInterpreter:
             raise ConfigError(f"LLM interpreter: no endpoint; pass --llm-base-url or set {ENV_BASE_URL}")
         if not model:
             raise ConfigError(f"LLM interpreter: no model; pass --llm-model or set {ENV_MODEL}")
-        if timeout_s <= 0 or max_retries < 0 or max_tokens < 1:
+        if not (
+            isinstance(timeout_s, (int, float))
+            and math.isfinite(timeout_s)
+            and 0 < timeout_s <= MAX_TIMEOUT_S
+        ):
             raise ConfigError(
-                "LLM interpreter: timeout_s > 0, max_retries >= 0 and max_tokens >= 1 are required"
+                f"LLM interpreter: --llm-timeout: expected seconds > 0 and <= {MAX_TIMEOUT_S:g}, got {timeout_s!r}"
             )
+        if not isinstance(max_retries, int) or not 0 <= max_retries <= 10:
+            raise ConfigError(f"LLM interpreter: --llm-retries: expected 0 to 10, got {max_retries!r}")
+        if not isinstance(max_tokens, int) or max_tokens < 1:
+            raise ConfigError(f"LLM interpreter: max_tokens: expected an integer >= 1, got {max_tokens!r}")
         self.base_url = base_url
         self.model = model
         self.timeout_s = timeout_s
@@ -226,22 +244,74 @@ class OpenAIInterpreter:
                 base_url=self.base_url,
                 api_key=self._key(),
                 timeout=self.timeout_s,
-                max_retries=self.max_retries,
+                max_retries=0,  # complete() retries, each attempt under its own deadline
             )
         return self._client
 
+    def _create_within_deadline(self, client, messages: list[dict[str, str]]):
+        """One chat-completions request that returns or raises within ``timeout_s`` of wall time.
+
+        The client's own timeout is per read; a body dripped byte by byte would pass it for ever. The
+        request runs in a worker thread; at the deadline its connection is closed (the thread then ends
+        with an error nobody waits for) and ``_AttemptTimeout`` is raised here.
+        """
+        box: dict[str, object] = {}
+        done = threading.Event()
+
+        def call() -> None:
+            try:
+                box["resp"] = client.chat.completions.create(
+                    model=self.model,
+                    messages=messages,
+                    max_tokens=self.max_tokens,
+                    temperature=self.temperature,
+                )
+            except BaseException as exc:  # handed to the caller's thread
+                box["exc"] = exc
+            finally:
+                done.set()
+
+        worker = threading.Thread(target=call, name="vlinbt-llm-request", daemon=True)
+        worker.start()
+        if not done.wait(self.timeout_s):
+            self._client = None  # a fresh client (and connection pool) for the next attempt
+            try:
+                client.close()
+            except Exception:
+                pass
+            raise _AttemptTimeout()
+        if "exc" in box:
+            raise box["exc"]  # type: ignore[misc]
+        return box["resp"]
+
+    def _create(self, messages: list[dict[str, str]]):
+        """``_create_within_deadline`` with ``max_retries`` retries on timeouts, connection errors,
+        429 and 5xx (a short back-off between attempts)."""
+        import openai
+
+        for attempt in range(self.max_retries + 1):
+            try:
+                return self._create_within_deadline(self._get_client(), messages)
+            except (_AttemptTimeout, openai.APIConnectionError, openai.RateLimitError) as exc:
+                last = exc
+            except openai.APIStatusError as exc:
+                if exc.status_code < 500:
+                    raise
+                last = exc
+            if attempt < self.max_retries:
+                time.sleep(min(0.5 * 2**attempt, 4.0))
+        raise last
+
     def complete(self, messages: list[dict[str, str]]) -> str:
         """One chat completion; LLMError (naming endpoint and model, never the key) on any failure."""
-        client = self._get_client()
+        self._get_client()
         import openai  # present: _get_client checked
 
         where = f"{self.base_url} (model {self.model})"
         t0 = time.perf_counter()
         try:
-            resp = client.chat.completions.create(
-                model=self.model, messages=messages, max_tokens=self.max_tokens, temperature=self.temperature
-            )
-        except openai.APITimeoutError:
+            resp = self._create(messages)
+        except (openai.APITimeoutError, _AttemptTimeout):
             raise LLMError(
                 f"LLM endpoint {where} did not answer within {self.timeout_s:g} s "
                 f"({self.max_retries + 1} attempt(s))"
