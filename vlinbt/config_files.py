@@ -144,6 +144,8 @@ def parse_yaml(text: str, source: str) -> Any:
         problem = getattr(exc, "problem", None) or type(exc).__name__
         raise ConfigError(f"{source}:{where}: not valid YAML ({problem})") from None
     except RecursionError:
-        raise ConfigError(f"{source}: nested too deeply to read (more than {MAX_YAML_DEPTH} levels)") from None
+        raise ConfigError(
+            f"{source}: nested too deeply to read (more than {MAX_YAML_DEPTH} levels)"
+        ) from None
     check_yaml_size(value, source)
     return value

@@ -20,10 +20,10 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
+from vlinbt import interrupts
 from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
-from vlinbt import interrupts
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, VlinbtError

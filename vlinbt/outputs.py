@@ -17,6 +17,7 @@ sequences. Every channel passes through here:
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import functools
 import io
@@ -157,10 +158,8 @@ def write_text_atomic(path: Path, text: str) -> None:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        try:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
-        except OSError:
-            pass
         raise
 
 

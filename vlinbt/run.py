@@ -96,9 +96,9 @@ class _Run:
         done = []
         ex = self.ex
         tel = getattr(ex, "telemetry", None)
-        if tel is not None and self.rrd is not None and tel.closed and tel.close_error is None:
-            if self.rrd.exists():
-                done.append(f"the recording {self.rrd}")
+        closed = tel is not None and tel.closed and tel.close_error is None
+        if closed and self.rrd is not None and self.rrd.exists():
+            done.append(f"the recording {self.rrd}")
         if ex is not None and self.report is not None and ex.report_written:
             done.append(f"the report {self.report}")
         return ("wrote " + " and ".join(done)) if done else "no report or recording was written"
@@ -118,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv, run)
     except KeyboardInterrupt as exc:
         code = interrupts.exit_code(exc)
-        print(f"\nvlinbt: interrupted by {signal.Signals(code - 128).name}; {run.artefacts()}", file=sys.stderr)
+        print(
+            f"\nvlinbt: interrupted by {signal.Signals(code - 128).name}; {run.artefacts()}", file=sys.stderr
+        )
         return code
     finally:
         for lock in run.locks:

@@ -9,11 +9,10 @@ are PDDL identifiers.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import re
 
 import numpy as np
 
@@ -306,7 +305,9 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
                 )
             cx, cy = scene["cabinet"]["xy"]
             if cx - 0.06 <= xy[0] <= cx + 0.25 and abs(xy[1] - cy) <= 0.3:
-                raise ConfigError(f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is inside the cabinet")
+                raise ConfigError(
+                    f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is inside the cabinet"
+                )
         objects.append(ObjectPlacement(name, o["class"], (float(xy[0]), float(xy[1])), float(yaw), drawer))
 
     known = set(scene["objects"]) | set(DRAWER_NAMES) | set(_SURFACES) | set(scene["arms"])

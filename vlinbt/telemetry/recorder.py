@@ -53,6 +53,7 @@ import rerun as rr
 
 from vlinbt.errors import ConfigError
 from vlinbt.geometry import floats
+from vlinbt.outputs import redact, unique_suffix
 from vlinbt.telemetry.arrow_rows import component_field, flat_array, row_chunks
 from vlinbt.telemetry.blueprint import (
     DOCUMENTS,
@@ -64,7 +65,6 @@ from vlinbt.telemetry.blueprint import (
     WORLD,
     default_blueprint,
 )
-from vlinbt.outputs import redact, unique_suffix
 from vlinbt.telemetry.tick_trace import TickTrace
 from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 

@@ -8,6 +8,7 @@ nothing of it is evaluated. Needs the optional extra ``llm`` (the ``openai`` pac
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -275,10 +276,8 @@ class OpenAIInterpreter:
         worker.start()
         if not done.wait(self.timeout_s):
             self._client = None  # a fresh client (and connection pool) for the next attempt
-            try:
+            with contextlib.suppress(Exception):
                 client.close()
-            except Exception:
-                pass
             raise _AttemptTimeout()
         if "exc" in box:
             raise box["exc"]  # type: ignore[misc]
