@@ -45,10 +45,6 @@ MAX_YAML_NODES = 100_000
 MAX_YAML_DEPTH = 64
 
 
-def _shown(path: Path | str) -> str:
-    return str(path)
-
-
 def resolve_confined(raw: str, base_dir: Path, roots: Sequence[Path], source: str, key: str) -> Path:
     """``raw`` resolved against ``base_dir``; ConfigError unless it lies inside one of ``roots``."""
     if not isinstance(raw, str) or not raw.strip():
@@ -67,7 +63,7 @@ def resolve_confined(raw: str, base_dir: Path, roots: Sequence[Path], source: st
 
 def read_text_file(path: Path, source: str, key: str, max_bytes: int = MAX_TEXT_BYTES) -> str:
     """The UTF-8 text of a regular file of at most ``max_bytes``; ConfigError naming ``source: key``."""
-    where = f"{source}: {key}: {_shown(path)}"
+    where = f"{path} ({key})" if str(path) == source else f"{source}: {key}: {path}"
     try:
         st = os.stat(path)
     except FileNotFoundError:

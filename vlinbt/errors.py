@@ -6,7 +6,7 @@ The CLIs print it in one or two lines, without a traceback, and exit 2.
 
 from __future__ import annotations
 
-__all__ = ["VlinbtError", "ConfigError", "CheckpointError", "PlanningError", "LLMError"]
+__all__ = ["VlinbtError", "ConfigError", "CheckpointError", "PlanningError", "LLMError", "ResourceError"]
 
 
 class VlinbtError(Exception):
@@ -27,3 +27,8 @@ class PlanningError(VlinbtError):
 
 class LLMError(VlinbtError):
     """The language-model endpoint is unreachable, slow, or answered something unusable."""
+
+
+class ResourceError(VlinbtError):
+    """The machine ran out of something the run needs (disk space, a file-size limit): not the user's
+    input. The CLIs exit 1 for it, not 2."""

@@ -26,7 +26,7 @@ from vlinbt.behaviours.leaves import Reach
 from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
-from vlinbt.errors import ConfigError, VlinbtError
+from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.geometry import top_down_quat
 from vlinbt.outputs import redact_data, write_text_atomic
 from vlinbt.scenario import Scenario, allowed_roots
@@ -317,13 +317,18 @@ class Executor:
         from vlinbt.telemetry import Telemetry
 
         rrd = opt.rrd
-        self.telemetry = Telemetry(
-            "vlinbt",
-            rrd_path=rrd,
-            spawn=opt.spawn,
-            enabled=opt.telemetry and (rrd is not None or opt.spawn),
-            cameras=[c.name for c in sc.world.cameras],
-        )
+        try:
+            self.telemetry = Telemetry(
+                "vlinbt",
+                rrd_path=rrd,
+                spawn=opt.spawn,
+                enabled=opt.telemetry and (rrd is not None or opt.spawn),
+                cameras=[c.name for c in sc.world.cameras],
+            )
+        except ResourceError as exc:  # the run goes on unrecorded; the report and the exit code say so
+            self.report.recording_error = str(exc)
+            self.telemetry = Telemetry(enabled=False)
+            rrd = None
         self.report.rrd = str(rrd) if rrd else None
         world = None
         try:

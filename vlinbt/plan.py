@@ -5,7 +5,8 @@
 
 Prints the problem, the plan and every feedback round (``--json``: ``{ok, category, message, plan,
 rounds, problem}``). Exit 0 when a plan was found, 1 when the problem was rejected, 2 on bad usage or
-configuration (the error in one line, no traceback).
+configuration (the error in one line, no traceback), 130/143 when interrupted. Everything printed is
+redacted and has its control characters escaped (``vlinbt.outputs``).
 """
 
 from __future__ import annotations
@@ -13,14 +14,40 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from pathlib import Path
 
+from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.vlin.interpreter import INTERPRETERS, Round, make_interpreter
 from vlinbt.vlin.loop import PlanResult, check_and_plan, load_domain, plan_instruction
 
 __all__ = ["main", "build_parser"]
+
+
+def _seconds(text: str) -> float:
+    """argparse type: a finite number of seconds, > 0 and at most an hour."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not math.isfinite(v) or not 0 < v <= 3600:
+        raise argparse.ArgumentTypeError(f"expected seconds > 0 and <= 3600, got {text!r}")
+    return v
+
+
+def _count(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected {lo} to {hi}, got {v}")
+        return v
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,9 +63,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--llm-model", help="model name (else $VLINBT_LLM_MODEL); the key is read from $VLINBT_LLM_API_KEY"
     )
-    p.add_argument("--llm-timeout", type=float, default=60.0, help="seconds per LLM request attempt")
-    p.add_argument("--llm-retries", type=int, default=2, help="retries per LLM request")
-    p.add_argument("--max-rounds", type=int, default=3, help="feedback rounds at most")
+    p.add_argument(
+        "--llm-timeout", type=_seconds, default=60.0, help="seconds per LLM request attempt, in all"
+    )
+    p.add_argument("--llm-retries", type=_count(0, 10), default=2, help="retries per LLM request (0-10)")
+    p.add_argument("--max-rounds", type=_count(1, 20), default=3, help="feedback rounds at most (1-20)")
     p.add_argument(
         "--checked-empty",
         action="append",
@@ -81,10 +110,7 @@ def _plan_file(args: argparse.Namespace) -> PlanResult:
     if args.domain is None:
         raise ConfigError("--problem needs --domain PATH")
     domain_text = load_domain(args.domain)
-    try:
-        problem = args.problem.read_text()
-    except OSError as exc:
-        raise ConfigError(f"cannot read problem file {args.problem}: {exc.strerror}") from None
+    problem = read_text_file(args.problem, "vlinbt.plan", "--problem")
     res = check_and_plan(domain_text, problem)
     total = sum(v for k, v in res.timings_ms.items() if k in ("check", "planner", "validate"))
     rnd = Round(1, problem, res.ok, res.category, res.message, total, res.timings_ms)
@@ -106,6 +132,19 @@ def _print_human(res: PlanResult) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from vlinbt import interrupts
+    from vlinbt.outputs import install_safe_streams
+
+    install_safe_streams()  # what the model wrote is printed redacted and with control characters escaped
+    interrupts.install()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:
+        print("\nvlinbt.plan: interrupted", file=sys.stderr)
+        return interrupts.exit_code(exc)
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")

@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from vlinbt.errors import VlinbtError
+from vlinbt.errors import ResourceError, VlinbtError
 
 __all__ = ["main", "build_parser"]
 
@@ -96,7 +96,7 @@ class _Run:
         done = []
         ex = self.ex
         tel = getattr(ex, "telemetry", None)
-        closed = tel is not None and tel.closed and tel.close_error is None
+        closed = tel is not None and tel.enabled and tel.closed and not ex.report.recording_error
         if closed and self.rrd is not None and self.rrd.exists():
             done.append(f"the recording {self.rrd}")
         if ex is not None and self.report is not None and ex.report_written:
@@ -177,9 +177,11 @@ def _main(argv: list[str] | None, run: _Run) -> int:
         rep = ex.run()
     except VlinbtError as exc:
         print(f"vlinbt: {exc}", file=sys.stderr)
-        if run.ex is not None and run.ex.report_error:
-            print(f"vlinbt: {run.ex.report_error}", file=sys.stderr)
-        return 2
+        ex = run.ex
+        for problem in (ex.report.recording_error, ex.report_error) if ex is not None else ():
+            if problem:
+                print(f"vlinbt: {problem}", file=sys.stderr)
+        return 1 if isinstance(exc, ResourceError) else 2
     verdict = "SUCCESS" if rep.success else "FAILED"
     err = "n/a" if rep.final_pos_error_m is None else f"{rep.final_pos_error_m * 1000:.1f} mm"
     print(

@@ -153,8 +153,8 @@ def test_the_package_never_evaluates_text_or_uses_a_shell():
             for kw in node.keywords:
                 if kw.arg == "shell" and not (isinstance(kw.value, ast.Constant) and kw.value.value is False):
                     offences.append(f"{where}: shell={ast.unparse(kw.value)}")
-            # the trainer's own resume file is the one full pickle load; every checkpoint a user names is not
-            if owner == "torch" and name == "load" and rel.as_posix() != "vlinbt/policy/train.py":
+            # every torch.load, the trainer's own resume and warm-start files included, loads weights only
+            if owner == "torch" and name == "load":
                 wo = next((k for k in node.keywords if k.arg == "weights_only"), None)
                 if wo is None or not (isinstance(wo.value, ast.Constant) and wo.value.value is True):
                     offences.append(f"{where}: torch.load without weights_only=True")

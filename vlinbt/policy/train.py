@@ -19,6 +19,7 @@ import csv
 import datetime as dt
 import json
 import multiprocessing as mp
+import pickle
 import queue
 import sys
 import time
@@ -28,7 +29,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vlinbt.errors import ConfigError, VlinbtError
+from vlinbt.errors import CheckpointError, ConfigError, VlinbtError
 from vlinbt.policy.dataset import TaskGenerator, WsReachConfig, generate
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
@@ -278,13 +279,31 @@ def _plot(csv_path: Path, png_path: Path) -> None:
     plt.close(fig)
 
 
+def load_training_state(path: Path, what: str) -> dict:
+    """A training state file (``last.pt``: SAC networks, optimisers, counters) loaded with
+    ``weights_only=True``: tensors and plain values only, so a crafted file cannot run code. Anything else
+    is a CheckpointError naming ``what`` and the file."""
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(
+            f"{what}: {path} holds more than tensors and plain values; refused to load it ({first})"
+        ) from None
+    except (OSError, RuntimeError, EOFError, ValueError) as exc:
+        raise CheckpointError(f"{what}: cannot read {path} ({type(exc).__name__}: {exc})"[:400]) from None
+    if not isinstance(blob, dict) or not isinstance(blob.get("sac"), dict):
+        raise CheckpointError(f"{what}: {path} is not a training state (no 'sac' entry)")
+    return blob
+
+
 def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
     """Initialise a new run's networks from ``init_sac`` / ``init_actor`` (counters start at zero)."""
     if cfg.init_sac:
         path = Path(cfg.init_sac)
         if not path.is_file():
             raise ConfigError(f"init_sac: {path} not found")
-        blob = torch.load(path, map_location="cpu", weights_only=False)
+        blob = load_training_state(path, "init_sac")
         sac.load_state_dict(blob["sac"])
         print(f"warm start: SAC state from {path} ({blob.get('updates')} updates)", flush=True)
     if cfg.init_actor:
@@ -318,7 +337,7 @@ def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path
     if not (resume and (run / "last.pt").is_file()):
         _warm_start(sac, cfg)
     if resume and (run / "last.pt").is_file():
-        blob = torch.load(run / "last.pt", map_location="cpu", weights_only=False)
+        blob = load_training_state(run / "last.pt", "--resume")
         sac.load_state_dict(blob["sac"])
         updates, samples, best = blob["updates"], blob["samples"], tuple(blob["best"])
         minutes_offset = blob["minutes"]

@@ -51,7 +51,7 @@ import py_trees
 import pyarrow as pa
 import rerun as rr
 
-from vlinbt.errors import ConfigError
+from vlinbt.errors import ConfigError, ResourceError
 from vlinbt.geometry import floats
 from vlinbt.outputs import redact, unique_suffix
 from vlinbt.telemetry.arrow_rows import component_field, flat_array, row_chunks
@@ -301,14 +301,17 @@ class Telemetry:
         blueprint = default_blueprint(cameras)
         if self.rrd_path is not None:
             self.rrd_path.parent.mkdir(parents=True, exist_ok=True)
-        if spawn:
-            rr.spawn(connect=False)
-            sinks: list[Any] = [rr.GrpcSink()]
-            if self.rrd_path is not None:
-                sinks.append(rr.FileSink(str(self.rrd_path)))
-            self._rec.set_sinks(*sinks, default_blueprint=blueprint)
-        else:
-            self._rec.save(self.rrd_path, default_blueprint=blueprint)
+        try:
+            if spawn:
+                rr.spawn(connect=False)
+                sinks: list[Any] = [rr.GrpcSink()]
+                if self.rrd_path is not None:
+                    sinks.append(rr.FileSink(str(self.rrd_path)))
+                self._rec.set_sinks(*sinks, default_blueprint=blueprint)
+            else:
+                self._rec.save(self.rrd_path, default_blueprint=blueprint)
+        except (RuntimeError, OSError) as exc:  # a full disk, a file-size limit: the first write fails
+            raise ResourceError(f"cannot start the recording {self.rrd_path or '(viewer)'}: {exc}") from None
         self._stream_time: tuple[int, float | None] | None = None
         self._tree: py_trees.trees.BehaviourTree | None = None
         self._view: TreeView | None = None

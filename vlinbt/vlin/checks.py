@@ -8,6 +8,8 @@ plan under STRIPS semantics on the parsed problem, so a plan is never trusted un
 
 from __future__ import annotations
 
+import itertools
+import time
 from dataclasses import dataclass
 
 from vlinbt.vlin.pddl_reader import Domain, Literal, PddlSyntaxError, Problem, read_problem
@@ -19,6 +21,7 @@ __all__ = [
     "ground",
     "simulate_plan",
     "unreachable_goals",
+    "Reachability",
 ]
 
 # Every category a rejected problem can carry; the order is the order of the layers.
@@ -175,24 +178,46 @@ def simulate_plan(domain: Domain, prob: Problem, plan: list[tuple[str, list[str]
     return None
 
 
-def unreachable_goals(domain: Domain, prob: Problem, limit: int = 200_000) -> list[str]:
-    """Positive goal atoms that stay false even ignoring delete effects (a hint for 'unsolvable')."""
+@dataclass
+class Reachability:
+    """The relaxed-reachability hint: goal atoms no action sequence makes true, ignoring delete effects.
+
+    complete is False when the analysis hit its binding or time budget; ``missing`` is then empty and
+    means nothing (no hint may be given from a truncated analysis)."""
+
+    missing: list[str]
+    complete: bool
+    bindings: int
+
+
+def unreachable_goals(
+    domain: Domain, prob: Problem, limit: int = 200_000, time_limit_s: float = 1.0
+) -> Reachability:
+    """Positive goal atoms that stay false even ignoring delete effects (a hint for 'unsolvable').
+
+    Action bindings are enumerated lazily, one at a time, and counted against ``limit`` and the wall-clock
+    ``time_limit_s`` as they are made: a problem with hundreds of objects costs at most the budget, never
+    the full product of its parameter domains in memory.
+    """
     by_type: dict[str, list[str]] = {}
     for obj, typ in {**domain.constants, **prob.objects}.items():
         for t in domain.types:
             if domain.is_subtype(typ, t):
                 by_type.setdefault(t, []).append(obj)
     reached = {lit.atom for lit in prob.init}
-    budget = limit
+    deadline = time.perf_counter() + time_limit_s
+    made = 0
     changed = True
-    while changed and budget > 0:
+    while changed:
         changed = False
         for schema in domain.actions.values():
-            combos: list[dict[str, str]] = [{}]
-            for var, typ in schema.params:
-                combos = [{**c, var: o} for c in combos for o in by_type.get(typ, [])]
-            budget -= len(combos)
-            for b in combos:
+            names = [var for var, _ in schema.params]
+            pools = [by_type.get(typ, []) for _, typ in schema.params]
+            for values in itertools.product(*pools):
+                made += 1
+                if made > limit or (made % 1024 == 0 and time.perf_counter() > deadline):
+                    return Reachability([], False, made)
+                b = dict(zip(names, values))
                 if all(
                     tuple([p.predicate, *(b.get(a, a) for a in p.args)]) in reached
                     for p in schema.pre
@@ -203,6 +228,4 @@ def unreachable_goals(domain: Domain, prob: Problem, limit: int = 200_000) -> li
                         if atom not in reached:
                             reached.add(atom)
                             changed = True
-    if budget <= 0:
-        return []
-    return [str(g) for g in prob.goal if g.positive and g.atom not in reached]
+    return Reachability([str(g) for g in prob.goal if g.positive and g.atom not in reached], True, made)

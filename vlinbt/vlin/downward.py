@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from vlinbt import interrupts
-from vlinbt.errors import PlanningError
+from vlinbt.errors import PlanningError, ResourceError
 
 __all__ = ["DownwardResult", "FastDownward", "downward_dir", "parse_plan_text"]
 
@@ -184,11 +184,20 @@ class FastDownward:
         """Plan; never raises for a bad problem (the status says what happened)."""
         t0 = time.perf_counter()
         deadline = t0 + self.time_limit_s
-        with tempfile.TemporaryDirectory(prefix="vlinbt-fd-") as tmp:
+        try:
+            tmp_dir = tempfile.TemporaryDirectory(prefix="vlinbt-fd-")
+        except OSError as exc:
+            raise ResourceError(f"cannot create Fast Downward's work folder: {exc.strerror or exc}") from None
+        with tmp_dir as tmp:
             d = Path(tmp)
-            # errors="replace": a lone surrogate (valid in JSON, not in UTF-8) must not crash the write
-            (d / "domain.pddl").write_text(domain_text, encoding="utf-8", errors="replace")
-            (d / "problem.pddl").write_text(problem_text, encoding="utf-8", errors="replace")
+            try:
+                # errors="replace": a lone surrogate (valid in JSON, not in UTF-8) must not crash the write
+                (d / "domain.pddl").write_text(domain_text, encoding="utf-8", errors="replace")
+                (d / "problem.pddl").write_text(problem_text, encoding="utf-8", errors="replace")
+            except OSError as exc:
+                raise ResourceError(
+                    f"cannot write Fast Downward's input files in {d.parent}: {exc.strerror or exc}"
+                ) from None
             if self.use_driver:
                 opts = ["--search", self.search] if self.search else ["--alias", self.alias]
                 cmd = [sys.executable, str(self.driver), *opts, "domain.pddl", "problem.pddl"]

@@ -14,6 +14,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vlinbt.config_files import read_text_file
 from vlinbt.errors import PlanningError
 from vlinbt.vlin.checks import Fault, check_problem, simulate_plan, unreachable_goals
 from vlinbt.vlin.downward import FastDownward
@@ -80,10 +81,7 @@ def _domain(text: str) -> Domain:
 def load_domain(path: str | Path) -> str:
     """Read a domain file and check that it parses; return its text."""
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise PlanningError(f"cannot read domain file {p}: {exc.strerror}") from None
+    text = read_text_file(p, str(p), "domain")  # a regular UTF-8 file under the size cap
     try:
         _domain(text)
     except PlanningError as exc:
@@ -125,13 +123,21 @@ def _planner_fault(domain: Domain, prob, status: str, message: str) -> Fault:
         # A resource limit, time or memory: the same remedy (a simpler problem or a larger limit).
         return Fault("timeout", message)
     if status == "unsolvable":
-        missing = unreachable_goals(domain, prob)
-        hint = (
-            f"; even ignoring delete effects no action sequence makes {' '.join(missing)} true "
-            f"(check the :init facts that action needs, e.g. can-reach, open/closed, maybe-in)"
-            if missing
-            else "; every goal atom is reachable on its own, so the goals conflict or need an arm that is busy"
-        )
+        reach = unreachable_goals(domain, prob)
+        if not reach.complete:
+            hint = (
+                f"; the reachability analysis stopped at its budget ({reach.bindings:,} action bindings), "
+                "so no hint on which goal atom is out of reach"
+            )
+        elif reach.missing:
+            hint = (
+                f"; even ignoring delete effects no action sequence makes {' '.join(reach.missing)} true "
+                f"(check the :init facts that action needs, e.g. can-reach, open/closed, maybe-in)"
+            )
+        else:
+            hint = (
+                "; every goal atom is reachable on its own, so the goals conflict or need an arm that is busy"
+            )
         return Fault("unsolvable", message + hint)
     # The checks above should have caught what the translator rejects; keep its words if not.
     return Fault("syntax", message)
