@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 import torch
 import yaml
-from reliability_support import ROOT, SECRET, ChatServer, assert_clean_failure, run_cli
+from reliability_support import ROOT, ChatServer, assert_clean_failure, run_cli
 
 from vlinbt import interrupts
 from vlinbt.config_files import MAX_TEXT_BYTES, parse_yaml
