@@ -10,9 +10,13 @@ from pathlib import Path
 
 from vlinbt.bench import SUBCOMMANDS
 from vlinbt.errors import VlinbtError
+from vlinbt.outputs import redact, write_text_atomic
 
 
 def main(argv: list[str] | None = None) -> int:
+    from vlinbt.outputs import install_safe_streams
+
+    install_safe_streams()  # records carry interpreter text: printed redacted and escaped
     parser = argparse.ArgumentParser(prog="python -m vlinbt.bench", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     modules = {}
@@ -36,8 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     text = json.dumps(result, indent=2, sort_keys=True)
     print(text)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
+        write_text_atomic(args.json, redact(text) + "\n")
     return 0
 
 
