@@ -28,6 +28,7 @@ from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.geometry import top_down_quat
+from vlinbt.goal_evaluator import evaluate_goal, goal_atoms, literals
 from vlinbt.outputs import redact_data, write_text_atomic
 from vlinbt.scenario import Scenario, allowed_roots
 from vlinbt.sim.world import DRAWER_NAMES, World
@@ -125,8 +126,11 @@ class RunReport:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     ticks: int = 0
-    plan: list[str] = field(default_factory=list)
+    plan: list[str] = field(default_factory=list)  # the first plan
     plans: list[list[str]] = field(default_factory=list)
+    final_plan: list[str] = field(default_factory=list)  # the last plan: the one that ran to the end
+    # each goal atom on ground truth: {atom, holds, measured, why} (vlinbt.goal_evaluator)
+    goal: list[dict] = field(default_factory=list)
     replans: list[dict] = field(default_factory=list)
     retargets: int = 0
     retarget_log: list[dict] = field(default_factory=list)
@@ -283,6 +287,8 @@ class Executor:
         )
         self._log = options.log or (lambda text: None)
         self.stuck_drawers: set[str] = set()  # learned: drawers that did not open
+        self._goal: list = []  # the goal literals of the latest plan (the evaluator checks them)
+        self._goal_rejected = False  # the interpreted goal was not the scenario's expected one
         self.report_written = False  # run() wrote options.report
         self.report_error: str | None = None  # why it could not
 
@@ -300,9 +306,12 @@ class Executor:
                 f"round {r.index}: {'ok' if r.ok else r.category} {r.message}".strip(),
                 "INFO" if r.ok else "WARN",
             )
+        if result.ok or result.category == "goal-already-true":
+            self._goal = goal_atoms(result.problem)  # what the evaluator checks at the end
         if result.ok:
             steps = [step_label(s) for s in result.plan]
             self.report.plans.append(steps)
+            self.report.final_plan = steps
             self.telemetry.document("pddl/problem", result.problem)
             self.telemetry.document("pddl/plan", "\n".join(steps))
             self.telemetry.event("plan", " ".join(steps))
@@ -395,20 +404,44 @@ class Executor:
                 except OSError as exc:
                     self.report_error = f"cannot write the report {opt.report}: {exc.strerror or exc}"
 
-    def _evaluate(self, world: World) -> None:
-        gt = world.ground_truth()
+    def _expected_goal(self) -> list[str] | None:
+        """The scenario's ``success:`` as goal atoms, when it applies: not for an ``--instruction`` of the
+        user's own, which is checked against its own goal."""
+        if self.sc.success is None or self.opt.instruction is not None:
+            return None
         kind, item, place = self.sc.success
+        return [f"({'on' if kind == 'placed_on' else 'in'} {item} {place})"]
+
+    def _evaluate(self, world: World) -> None:
+        """Check the planned goal on ground truth, atom by atom (``vlinbt.goal_evaluator``)."""
+        gt = world.ground_truth()
+        rep = self.report
+        rep.sim_time_s = world.sim_time
+        goal = self._goal
+        if not goal and self.opt.fixed_plan is not None and self._expected_goal():
+            goal = literals(self._expected_goal())
+        drawers = set(DRAWER_NAMES)
+        boxes = {o.name for o in self.sc.world.objects if o.cls == "box"}
         try:
-            ok = gt.on(item, place) if kind == "placed_on" else gt.inside(item, place)
-            err = gt.distance_xy(item, place)
+            checks = evaluate_goal(gt, goal, drawers, boxes)
         except Exception as exc:  # the world may be gone after a crash; the report still gets written
-            ok, err = False, None
-            self.report.failure = self.report.failure or f"evaluation failed: {exc}"
-        self.report.success = bool(ok)
-        self.report.final_pos_error_m = err
-        self.report.sim_time_s = world.sim_time
-        if not ok and self.report.failure is None:
-            self.report.failure = f"goal not met: {item} not {'on' if kind == 'placed_on' else 'in'} {place}"
+            checks = []
+            rep.failure = rep.failure or f"evaluation failed: {type(exc).__name__}: {exc}"
+        rep.goal = [c.to_dict() for c in checks]
+        rep.success = (
+            bool(checks)
+            and all(c.holds for c in checks)
+            and not self._goal_rejected
+            and rep.interrupted is None
+        )
+        rep.final_pos_error_m = next(
+            (c.measured["distance_xy_m"] for c in checks if "distance_xy_m" in c.measured), None
+        )
+        if rep.success:
+            rep.failure = None
+        elif rep.failure is None:
+            missed = [c.atom + (f" ({c.why})" if c.why else "") for c in checks if not c.holds]
+            rep.failure = "goal not met: " + ("; ".join(missed) if missed else "no goal was planned")
 
     def _run_loop(self, world: World, perception, motion, wall0: float) -> None:
         sc, opt, rep, tel = self.sc, self.opt, self.report, self.telemetry
@@ -466,9 +499,24 @@ class Executor:
             if opt.llm_latency_s > 0:  # the first plan waits for the language model too (arms at rest)
                 wait_llm()
             result = self._plan(scene)
+        if not result.ok and result.category == "goal-already-true":
+            tel.event("plan", "perception says the goal already holds; nothing to do")
+            self._log("goal already holds; done")
+            return
         if not result.ok:
             rep.failure = f"planning failed ({result.category}): {result.message}"
             return
+        expected = self._expected_goal()
+        if expected is not None and opt.fixed_plan is None:
+            got = sorted(str(g) for g in self._goal)
+            if got != expected:
+                rep.failure = (
+                    f"the interpreted goal {' '.join(got) or '(none)'} is not the scenario's expected goal "
+                    f"{' '.join(expected)} (success: in {sc.path.name})"
+                )
+                tel.event("result", rep.failure, "ERROR")
+                self._goal_rejected = True
+                return
         rep.plan = list(rep.plans[-1])
         root = py_trees.composites.Sequence(
             "vlinbt", memory=True, children=[self._park_all(world.arm_names), self._compile(result)]

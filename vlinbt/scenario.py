@@ -105,7 +105,7 @@ SCENARIO_SCHEMA = Field(
         "domain": Field("str", required=True, help="path of the PDDL domain, relative to this file"),
         "success": Field(
             "dict",
-            required=True,
+            required=False,
             schema={
                 "placed_on": Field("list", item=Field("str")),
                 "inside": Field("list", item=Field("str")),
@@ -189,7 +189,8 @@ class Scenario:
     seed: int
     instruction: str
     domain_path: Path
-    success: tuple[str, str, str]  # ("placed_on" | "inside", item, place)
+    # ("placed_on" | "inside", item, place): the expected goal of the scenario's instruction, or None
+    success: tuple[str, str, str] | None
     world: WorldConfig
     reach: dict[str, list[str]]
     rates: dict[str, Any]
@@ -227,6 +228,8 @@ class Scenario:
     @property
     def hidden_in(self) -> str | None:
         """The drawer the seed hid the sought item in (for tests and the evaluator only)."""
+        if self.success is None:
+            return None
         item = self.success[1]
         return next((o.drawer for o in self.world.objects if o.name == item), None)
 
@@ -261,7 +264,8 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
     path = scenario_path(name_or_path)
     src = str(path)
     text = read_text_file(path, src, "scenario")
-    cfg = validate(parse_yaml(text, src), SCENARIO_SCHEMA, src)
+    raw = parse_yaml(text, src)
+    cfg = validate(raw, SCENARIO_SCHEMA, src)
     rng = np.random.default_rng(seed)
     scene = cfg["scene"]
     roots = allowed_roots(path)
@@ -376,14 +380,19 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
             )
         )
 
-    kind, args = next(((k, v) for k, v in cfg["success"].items() if v is not None), (None, None))
-    if kind is None or len(args) != 2:
-        raise ConfigError(f"{src}: success: expected placed_on: [item, surface] or inside: [item, container]")
-    for i, n in enumerate(args):
-        if n not in known:
+    success = None  # optional: the goal the scenario's own instruction must be interpreted as
+    if "success" in raw:
+        kind, args = next(((k, v) for k, v in cfg["success"].items() if v is not None), (None, None))
+        if kind is None or len(args) != 2:
             raise ConfigError(
-                f"{src}: success.{kind}[{i}]: unknown object {n!r} (known: {', '.join(sorted(known))})"
+                f"{src}: success: expected placed_on: [item, surface] or inside: [item, container]"
             )
+        for i, n in enumerate(args):
+            if n not in known:
+                raise ConfigError(
+                    f"{src}: success.{kind}[{i}]: unknown object {n!r} (known: {', '.join(sorted(known))})"
+                )
+        success = (kind, args[0], args[1])
 
     faults = cfg["faults"]
     world = WorldConfig(
@@ -410,7 +419,7 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         seed=seed,
         instruction=cfg["instruction"],
         domain_path=domain,
-        success=(kind, args[0], args[1]),
+        success=success,
         world=world,
         reach={n: a["reach"] for n, a in scene["arms"].items()},
         rates=cfg["rates"],

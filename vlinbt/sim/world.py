@@ -17,7 +17,7 @@ import pybullet as p
 from vlinbt.geometry import quat_from_yaw, yaw_of_quat
 from vlinbt.sim import panda
 from vlinbt.sim.camera import Camera, CameraFrame, CameraSpec
-from vlinbt.sim.objects import CATALOGUE, create_desk, create_object
+from vlinbt.sim.objects import CATALOGUE, DESK_TOP_Z, create_desk, create_object
 
 __all__ = [
     "ArmConfig",
@@ -548,6 +548,36 @@ class GroundTruth:
             and local[2] < size[2] / 2
             and self._resting(item)
         )
+
+    def on_desk(self, item: str) -> bool:
+        """Item rests on the desk's top face itself (not on another object, in a drawer or a box)."""
+        ip, _ = self.pose(item)
+        half_h = CATALOGUE[self._w_cls(item)].size[2] / 2
+        return bool(
+            abs(ip[2] - half_h - DESK_TOP_Z) < 0.02
+            and not any(self.inside(item, d) for d in self._w.drawer_links)
+            and self._resting(item)
+        )
+
+    def gripped_by(self, arm: str) -> set[str]:
+        """Objects both fingers of ``arm`` touch."""
+        w = self._w
+        names = {body: name for name, body in w.bodies.items()}
+        touched = [
+            {
+                names.get(cp[2])
+                for cp in p.getContactPoints(bodyA=w.bodies[arm], linkIndexA=f, physicsClientId=w.client)
+            }
+            for f in panda.FINGER_JOINTS
+        ]
+        both = set.intersection(*touched) if touched else set()
+        return {n for n in both if n is not None and n != arm}
+
+    def tilt_rad(self, item: str) -> float:
+        """Angle between the item's up axis and the world's."""
+        _, q = self.pose(item)
+        rot = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+        return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
 
     def _w_cls(self, name: str) -> str:
         return next(o.cls for o in self._w.config.objects if o.name == name)
