@@ -41,6 +41,7 @@ from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 __all__ = ["RunOptions", "RunReport", "Executor", "describe_scene", "MOTION_PLANNERS"]
 
+PROGRESS_EVERY = 15  # ticks between progress calls (0.5 s of sim time at 30 Hz)
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
 
 MAX_TOP_DOWN_REACH_M = (
@@ -115,6 +116,8 @@ class RunOptions:
     llm_latency_s: float = 0.0  # simulated language-model latency added per replan (VLA-only model)
     max_wall_s: float | None = None
     log: Callable[[str], None] | None = None
+    # called every PROGRESS_EVERY ticks with (sim time s, the running leaf's name, replans so far)
+    progress: Callable[[float, str, int], None] | None = None
 
 
 @dataclass
@@ -545,7 +548,13 @@ class Executor:
                     for e in events
                     if e.kind == "moved" and e.name in items and not _in_drawer(perception.estimate(e.name))
                 ]
-            tree.tick()
+            try:
+                tree.tick()
+            except Exception as exc:  # a leaf's bug or bad parameter: the reason, not a traceback
+                rep.failure = f"leaf-error: {_raising_behaviour(exc)} raised {type(exc).__name__}: {exc}"
+                tel.event("result", rep.failure, "ERROR")
+                self._log(rep.failure)
+                return
             take = getattr(motion, "take_planning_time", None)
             delay = take() if take else 0.0
             if delay > 0:  # the arms wait while the motion planner plans
@@ -555,6 +564,9 @@ class Executor:
                 while world.sim_time < until:
                     step_world()
             self._after_tick(world, perception, ctx, tick, t_tick, collisions_seen)
+            if opt.progress is not None and tick % PROGRESS_EVERY == 0:
+                tip = root.tip()
+                opt.progress(world.sim_time, tip.name if tip is not None else "", len(rep.replans))
             status = root.status
             if status == Status.SUCCESS:
                 # let the scene settle before the evaluator looks
@@ -755,6 +767,18 @@ class Executor:
         if not result.ok:
             raise VlinbtError(f"planning failed ({result.category}): {result.message}")
         return py_trees.composites.Sequence("vlinbt", memory=True, children=[self._compile(result)])
+
+
+def _raising_behaviour(exc: BaseException) -> str:
+    """The name of the innermost behaviour on the exception's stack (the leaf that raised)."""
+    name = "?"
+    tb = exc.__traceback__
+    while tb is not None:
+        me = tb.tb_frame.f_locals.get("self")
+        if isinstance(me, py_trees.behaviour.Behaviour):
+            name = me.name
+        tb = tb.tb_next
+    return name
 
 
 def _in_drawer(est) -> bool:

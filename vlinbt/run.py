@@ -82,6 +82,32 @@ def _writable(flag: str, path: Path | None) -> None:
         raise ConfigError(f"{flag}: {path} is not a regular file")
 
 
+class _Progress:
+    """One line on a terminal that says where the run is (sim time, the running leaf, replans), rewritten
+    in place; silent when stdout is not a terminal (a pipe, a file, CI)."""
+
+    def __init__(self, stream) -> None:
+        self.raw = getattr(stream, "raw", stream)  # under the SafeStream: \r and the erase code are ours
+        self.on = bool(getattr(stream, "isatty", lambda: False)())
+        self.shown = False
+
+    def update(self, sim_s: float, leaf: str, replans: int) -> None:
+        if not self.on:
+            return
+        from vlinbt.outputs import printable, redact
+
+        text = f"  sim {sim_s:5.1f} s | {printable(redact(leaf))[:60]} | replans {replans}"
+        self.raw.write("\r\x1b[K" + text)
+        self.raw.flush()
+        self.shown = True
+
+    def clear(self) -> None:
+        if self.shown:
+            self.raw.write("\r\x1b[K")
+            self.raw.flush()
+            self.shown = False
+
+
 class _Run:
     """One CLI run's state that the interrupt path needs: the executor, the recording path, the locks."""
 
@@ -133,6 +159,7 @@ def _main(argv: list[str] | None, run: _Run) -> int:
     from vlinbt.outputs import OutputLock
     from vlinbt.scenario import load_scenario
 
+    progress = _Progress(sys.stdout)
     try:
         sc = load_scenario(args.scenario, seed=args.seed)
         llm_options = {k: v for k, v in (("base_url", args.llm_base_url), ("model", args.llm_model)) if v}
@@ -166,7 +193,8 @@ def _main(argv: list[str] | None, run: _Run) -> int:
             gui=args.gui,
             realtime=args.realtime,
             report=args.report,
-            log=lambda text: print(f"  {text}"),
+            log=lambda text: (progress.clear(), print(f"  {text}")),
+            progress=progress.update,
         )
         ex = Executor(sc, opts)
         run.ex = ex
@@ -174,7 +202,10 @@ def _main(argv: list[str] | None, run: _Run) -> int:
             _print_tree(ex, args.dot)
             return 0
         print(f"vlinbt: {sc.name} (seed {args.seed}): {ex.instruction!r}")
-        rep = ex.run()
+        try:
+            rep = ex.run()
+        finally:
+            progress.clear()
     except VlinbtError as exc:
         print(f"vlinbt: {exc}", file=sys.stderr)
         ex = run.ex

@@ -25,8 +25,8 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     # timed at the first leaf and at a guarded Reach reached with real physics; the headline is the costlier
     cursors = out["cursors"]
     assert set(cursors) == {"first leaf", "guarded reach"}
-    assert cursors["first leaf"]["leaf"].startswith("0. Gripper")
-    assert cursors["guarded reach"]["leaf"] in ("above handle", "at handle")
+    assert cursors["first leaf"]["leaf"].startswith("1. Gripper")
+    assert cursors["guarded reach"]["leaf"].endswith(("above handle", "at handle"))
     assert out["headline_cursor"] in {c["leaf"] for c in cursors.values()}
     assert out["vlinbt_telemetry_us"] == max(c["vlinbt_telemetry_us"] for c in cursors.values())
     for c in cursors.values():

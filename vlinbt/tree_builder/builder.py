@@ -19,6 +19,9 @@ Sequence(memory=True). Every error names the action and the file.
 from __future__ import annotations
 
 import inspect
+import re
+import types
+import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,19 +108,66 @@ def step_label(step: PlanStep) -> str:
     return f"({step[0]} {' '.join(step[1])})".replace(" )", ")")
 
 
+_PARAM = re.compile(r"\$\$|\$([A-Za-z_][A-Za-z0-9_]*)")
+
+
 def _substitute(value: Any, env: dict[str, str], where: str) -> Any:
-    if isinstance(value, str) and value.startswith("$"):
-        key = value[1:]
-        if key not in env:
-            raise ConfigError(
-                f"{where}: unknown parameter ${key} (the action has: {', '.join('$' + k for k in env)})"
-            )
-        return env[key]
+    """``value`` with each ``$name`` replaced by the action's argument, also inside a longer string
+    (``"picked $item"``); ``$$`` is a literal ``$``."""
+    if isinstance(value, str) and "$" in value:
+
+        def one(m: re.Match) -> str:
+            key = m.group(1)
+            if key is None:
+                return "$"
+            if key not in env:
+                raise ConfigError(
+                    f"{where}: unknown parameter ${key} (the action has: {', '.join('$' + k for k in env)})"
+                )
+            return env[key]
+
+        return _PARAM.sub(one, value)
     if isinstance(value, list):
         return [_substitute(v, env, where) for v in value]
     if isinstance(value, dict):
         return {k: _substitute(v, env, where) for k, v in value.items()}
     return value
+
+
+def _type_ok(value: Any, hint: Any) -> bool | None:
+    """Whether ``value`` fits the annotation ``hint``; None when the hint is not one we can check."""
+    if hint is Any:
+        return True
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        results = [_type_ok(value, h) for h in typing.get_args(hint)]
+        return None if all(r is None for r in results) else any(r for r in results if r is not None)
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if origin in (tuple, list) or hint in (tuple, list):
+        return isinstance(value, (list, tuple))
+    return None
+
+
+def _check_types(factory: Any, kwargs: dict[str, Any], leaf_name: str, where: str) -> None:
+    """ConfigError for a parameter whose value does not fit the leaf's annotation (``speed_m_s: fast``)."""
+    target = factory.__init__ if inspect.isclass(factory) else factory
+    try:
+        hints = typing.get_type_hints(target)
+    except Exception:  # annotations that do not resolve: nothing to check against
+        return
+    for key, value in kwargs.items():
+        if key in hints and _type_ok(value, hints[key]) is False:
+            expected = getattr(hints[key], "__name__", None) or str(hints[key]).replace("typing.", "")
+            raise ConfigError(f"{where}: {leaf_name}: parameter {key!r} expects {expected}, got {value!r}")
 
 
 def _make_leaf(
@@ -130,7 +180,7 @@ def _make_leaf(
     kwargs = dict(kwargs)
     if "target" in kwargs:
         kwargs["target"] = parse_target(kwargs["target"], where)
-    name = kwargs.pop("name", None) or _default_name(leaf_name, kwargs, index)
+    given = kwargs.pop("name", None)
     sig = inspect.signature(factory)
     params = sig.parameters
     accepts_var = any(p.kind == p.VAR_KEYWORD for p in params.values())
@@ -150,12 +200,14 @@ def _make_leaf(
     ]
     if missing:
         raise ConfigError(f"{where}: {leaf_name}: missing parameter {missing[0]!r}")
+    _check_types(factory, kwargs, leaf_name, where)
+    name = f"{index}. {given}" if given else _default_name(leaf_name, kwargs, index)
     node = factory(name=name, **kwargs)
     if isinstance(node, list):  # a template expanding to steps
         return py_trees.composites.Sequence(
             name,
             memory=True,
-            children=[_make_leaf(n, a, where, i) for i, (n, a) in enumerate(_iter_steps(node, where))],
+            children=[_make_leaf(n, a, where, i) for i, (n, a) in enumerate(_iter_steps(node, where), 1)],
         )
     if not isinstance(node, py_trees.behaviour.Behaviour):
         raise ConfigError(
@@ -172,7 +224,7 @@ def _default_name(leaf: str, kwargs: dict[str, Any], index: int) -> str:
         bits.append(kwargs["target"].describe() + ("" if not kwargs["target"].offset.any() else " (above)"))
     if "width" in kwargs:
         bits.append("open" if kwargs["width"] > 0.04 else "close")
-    return f"{index}. {leaf} " + " ".join(bits)
+    return " ".join([f"{index}. {leaf}", *(b for b in bits if b)])
 
 
 def _iter_steps(steps: list[Any], where: str):
