@@ -176,7 +176,7 @@ def test_object_not_in_the_scene_is_an_error(pick_place_scene, find_mouse_scene)
 
 
 def test_ambiguous_drawer_asks_which(pick_place_scene):
-    with pytest.raises(InstructionError, match="drawer_left, drawer_middle, drawer_right"):
+    with pytest.raises(InstructionError, match=r"which drawer: drawer_left, drawer_middle or drawer_right\?"):
         ground_goal("put the remote in a drawer", pick_place_scene)
 
 

@@ -2,7 +2,8 @@
 # Quote YAML 1.1 booleans ("on", "off", "yes", "no"): unquoted they load as true/false.
 # Phrases are matched longest first, on lower-cased words; a word that matches nothing here and is not
 # an object name in the scene is an error. Object phrases map to catalogue classes (SceneObject.cls);
-# the scene says which objects of that class exist.
+# the scene says which objects of that class exist. Every section but `plurals`, `relations` and
+# `instruments` is required.
 
 objects:
   mouse: [mouse, computer mouse, pc mouse, wireless mouse, optical mouse]
@@ -10,7 +11,7 @@ objects:
   mouse_pad: [mouse pad, mousepad, mouse mat, mousemat, mouse pad mat, pad, mat]
   desk: [desk, table, desktop, work desk, tabletop, table top, desk surface]
   box: [box, bin, crate, basket, storage box, tray, cardboard box]
-  drawer: [drawer, drawers, cabinet drawer]
+  drawer: [drawer, cabinet drawer]
   # Known to the catalogue but not in the office scenes: naming one gives "not in this scene".
   keyboard: [keyboard]
   cup: [cup, mug, coffee cup]
@@ -20,7 +21,13 @@ objects:
   laptop: [laptop]
   monitor: [monitor, screen, display]
 
-# Words that pick one object of a class by its name ("left drawer" -> the drawer named drawer_left).
+# Every object of a class at once ("close the drawers"). As a destination they are ambiguous.
+plurals:
+  drawer: [drawers, all drawers, all the drawers, all of the drawers, every drawer, each drawer, both drawers,
+           cabinet drawers]
+
+# Words that pick one object of a class by its name ("left drawer" -> the drawer named drawer_left), or,
+# among objects whose names carry no qualifier, by where they are seen (left = furthest towards +y). ("left drawer" -> the drawer named drawer_left).
 qualifiers:
   left: [left, leftmost, first]
   middle: [middle, center, centre, central, second]
@@ -30,7 +37,8 @@ qualifiers:
 robot: [arm, arms, hand, gripper, robot, robot arm]
 
 verbs:
-  find: [find, locate, search, search for, look for, look, seek, hunt for, track down, lost, missing, where]
+  find: [find, found, finding, locate, located, locating, search, search for, look for, look, seek, hunt for,
+         track down, lost, missing, where]
   move: [put, place, bring, move, get, fetch, take, set, drop, store, carry, pick, pick up, grab, stow,
          tidy, tidy up, give, hand me, return, deliver, transfer, lay, pop, stick, leave, goes, go, belongs,
          pack, clean up, keep, throw]
@@ -45,6 +53,16 @@ prepositions:
 
 pronouns: [it, that, this, this one, that one, them]
 
+# Spatial relations the office domain has no predicate for. Naming one refuses the instruction (with the
+# relations a goal can use) instead of reading it as "in" or "on".
+relations: [next to, beside, besides, near, nearby, near to, close to, by, alongside, under, underneath,
+            below, beneath, behind, in front of, above, between, against, left of, right of, across from,
+            opposite, facing, in between]
+
+# "with the left arm", "using the right hand": allowed before the robot's own parts only; "with the mouse"
+# is a relation the domain cannot express.
+instruments: [with, using, use, by means of]
+
 # Where an item goes when the instruction names no destination ("find my mouse").
 home:
   mouse: mouse_pad
@@ -52,11 +70,15 @@ home:
 # Clause separators.
 separators: [and, then, and then, after that, afterwards, next, also]
 
-# Apostrophes are dropped before matching ("can't" -> cant). Negations are deliberately absent: "don't put
-# the remote in the box" must be an error, not the opposite goal.
+# Function words: articles, pronouns for the speaker and listener, politeness, auxiliaries, and the
+# subordinators of "... when you find it" / "once you have found it" (the find clause adds no goal of its
+# own; the item's goal comes from the rest of the instruction). Apostrophes are dropped before matching
+# ("can't" -> cant). Negations are deliberately absent: "don't put the remote in the box" must be an error,
+# not the opposite goal.
 fillers: [the, a, an, my, me, our, your, its, please, pls, kindly, could, can, would, will, you, u, i,
           we, need, want, wanted, like, for, is, are, was, be, been, has, have, had, do, does, did,
           up, down, away, now, again, somewhere, there, here, back, one, some, just, quickly, thanks,
           thank, hey, hi, ok, okay, so, if, mind, im, think, probably, might, maybe, which, should, must,
-          wheres, what, let, lets, try, already, finally, too, of, with, using, use, by, sure, make,
-          all, gone, went, seem, seems, cant, see, around, whats, belong, ive]
+          wheres, what, let, lets, try, already, finally, too, of, sure, make,
+          all, gone, went, seem, seems, cant, see, around, whats, belong, ive,
+          when, whenever, once, after, as soon as, wherever, as, youve, youre, youll]

@@ -1,14 +1,29 @@
 """The embedded default interpreter: deterministic, rule-based, no network.
 
 It reads the instruction against the lexicon (``lexicon.yaml``) and the scene's object catalogue,
-writes :objects and :init from the scene (``problem_writer``) and :goal from the instruction. Every word
-must be grounded: a word it does not know, an object the scene does not hold, or a phrase that fits
-several objects is an ``InstructionError`` naming the word and the objects it knows.
+writes :objects and :init from the scene (``problem_writer``) and :goal from the instruction.
+
+It never guesses. Every word is either a lexicon phrase or a scene object name, and every content word
+ends up in the goal or is refused; each refusal is an ``InstructionError`` that names what it could not use:
+
+- words it does not know (all of them, not only the first);
+- a relation the domain has no predicate for ("next to", "under", "with the mouse"), listed with the
+  relations a goal can use (on, in, open, closed);
+- open/close with nothing a drawer can be ("close it" after a hidden item: the drawer it will be found in
+  is not known before the search, so no goal atom can name it);
+- a place mentioned with no role (neither a destination, a source nor where to search);
+- a mention that fits several objects, listed as candidates with a qualifier where the scene gives one
+  ("which mouse: mouse_a (left, on desk) or mouse_b (right, on desk)?").
+
+Function words (articles, "please", "you", "when", "once", "somewhere") are lexicon ``fillers``.
 
 Grammar, loosely: clauses of [verb] items [preposition destination], joined by "and"/"then"/commas.
 A destination applies to the items mentioned since the last destination; "it" is the last item (or,
-after a preposition, the last place). An item with no destination goes to its home from the lexicon
-("find my mouse" -> on the mouse pad); open/close name drawers.
+after a preposition, the last place; after open/close, the last drawer mentioned or the drawer the last
+item is seen in). An item with no destination goes to its home from the lexicon ("find my mouse" -> on
+the mouse pad); open/close name drawers, "the drawers" every drawer. An object is named by its scene name
+("mouse_a") or a qualifier ("the left mouse"): a qualifier matches a part of the name (drawer_left) or,
+for objects whose names carry none, where they are seen (left is towards +y).
 """
 
 from __future__ import annotations
@@ -31,10 +46,29 @@ __all__ = ["InstructionError", "Lexicon", "RuleInterpreter", "ground_goal", "DEF
 DEFAULT_LEXICON = Path(__file__).with_name("lexicon.yaml")
 
 # Category priority when one phrase is listed under several (first wins).
-_PRIORITY = ("objects", "qualifiers", "robot", "verbs", "prepositions", "pronouns", "separators", "fillers")
+_PRIORITY = (
+    "objects",
+    "plurals",
+    "qualifiers",
+    "robot",
+    "verbs",
+    "prepositions",
+    "pronouns",
+    "relations",
+    "instruments",
+    "separators",
+    "fillers",
+)
+_OPTIONAL = ("plurals", "relations", "instruments")
 _MAX_PHRASE = 5
+# Position qualifiers for 2 or 3 objects of one class, from +y (the robot's left) to -y.
+_SEEN_QUALIFIERS = {2: ("left", "right"), 3: ("left", "middle", "right")}
+_MIN_SEPARATION_M = 0.03
 _KIND = {
     "objects": "object",
+    "plurals": "all",
+    "relations": "relation",
+    "instruments": "with",
     "qualifiers": "qualifier",
     "verbs": "verb",
     "prepositions": "prep",
@@ -47,7 +81,7 @@ _KIND = {
 
 @dataclass(frozen=True)
 class _Unit:
-    kind: str  # object | qualifier | robot | verb | prep | pronoun | sep | symbol
+    kind: str  # object | all | qualifier | robot | verb | prep | pronoun | relation | with | sep | symbol
     value: str
     text: str
 
@@ -61,6 +95,8 @@ class Lexicon:
         self.home: dict[str, str] = dict(data.get("home") or {})
         for cat in _PRIORITY:
             block = data.get(cat)
+            if block is None and cat in _OPTIONAL:
+                continue
             if block is None:
                 raise ConfigError(f"{source}: missing key '{cat}'")
             items = block.items() if isinstance(block, dict) else ((cat, block),)
@@ -109,6 +145,7 @@ def _units(instruction: str, lex: Lexicon, scene: SceneDescription, known: str) 
     words = _words(instruction)
     names = {o.name for o in scene.objects}
     units: list[_Unit] = []
+    unknown: list[str] = []
     i = 0
     while i < len(words):
         w = words[i]
@@ -130,15 +167,85 @@ def _units(instruction: str, lex: Lexicon, scene: SceneDescription, known: str) 
             i += 1
             continue
         if not match:
-            raise InstructionError(
-                f"unknown word '{w}' in instruction {instruction!r}; known objects: {known}"
-            )
+            if w not in unknown:
+                unknown.append(w)
+            i += 1
+            continue
         key = tuple(words[i : i + match])
         cat, value = lex.phrases[key]
         if cat != "fillers":
             units.append(_Unit(_KIND[cat], value, " ".join(key)))
         i += match
+    if unknown:
+        more = f" (and {', '.join(repr(w) for w in unknown[1:])})" if len(unknown) > 1 else ""
+        raise InstructionError(
+            f"unknown word '{unknown[0]}'{more} in instruction {instruction!r}: it names no object, action, "
+            f"place or function word the interpreter knows; known objects: {known}"
+        )
     return units
+
+
+def _relations(scene: SceneDescription) -> str:
+    """The relations a goal can use here, each with the objects it applies to."""
+    surfaces = [o.name for o in scene.of_kind("surface")]
+    containers = [o.name for o in scene.of_kind("box") + scene.of_kind("drawer")]
+    drawers = [o.name for o in scene.of_kind("drawer")]
+    parts = []
+    if surfaces:
+        parts.append(f"'on' (an item on a surface: {', '.join(surfaces)})")
+    if containers:
+        parts.append(f"'in' (an item in a container: {', '.join(containers)})")
+    if drawers:
+        parts.append(f"'open' / 'closed' (a drawer: {', '.join(drawers)})")
+    return "; ".join(parts) or "none (the scene has no surface, container or drawer)"
+
+
+def _unexpressible(
+    phrase: str, instruction: str, scene: SceneDescription, why: str = "", advice: str = ""
+) -> InstructionError:
+    why = why or "the domain has no relation for it, and the interpreter does not guess one"
+    return InstructionError(
+        f"cannot express '{phrase}' in {instruction!r}: {why}; a goal can say {_relations(scene)}"
+        + (f"; {advice}" if advice else "")
+    )
+
+
+def _seen_qualifiers(cands: list[SceneObject]) -> dict[str, str]:
+    """left/middle/right for 2 or 3 seen objects of one class whose names carry no qualifier."""
+    labels = _SEEN_QUALIFIERS.get(len(cands))
+    if labels is None or any(not o.visible or o.position is None for o in cands):
+        return {}
+    if any(q in o.name.split("_") for o in cands for q in _SEEN_QUALIFIERS[3]):
+        return {}
+    order = sorted(cands, key=lambda o: -o.position[1])
+    if any(a.position[1] - b.position[1] < _MIN_SEPARATION_M for a, b in zip(order, order[1:])):
+        return {}  # side by side along y: "left" would be a coin toss
+    return {o.name: q for o, q in zip(order, labels)}
+
+
+def _candidate(o: SceneObject, seen: dict[str, str]) -> str:
+    parts = [seen[o.name]] if o.name in seen else []
+    if o.kind == "item":
+        if o.on is not None:
+            parts.append(f"on {o.on}")
+        elif o.inside is not None:
+            parts.append(f"in {o.inside}")
+        elif not o.visible:
+            parts.append("not seen")
+    return f"{o.name} ({', '.join(parts)})" if parts else o.name
+
+
+def _ambiguous(cls: str, text: str, cands: list[SceneObject]) -> InstructionError:
+    seen = _seen_qualifiers(cands)
+    shown = [_candidate(o, seen) for o in cands]
+    listed = ", ".join(shown[:-1]) + " or " + shown[-1]
+    qual = seen.get(cands[0].name) or next(
+        (q for q in _SEEN_QUALIFIERS[3] if q in cands[0].name.split("_")), None
+    )
+    hint = f"name one by its scene name ('{cands[0].name}')"
+    if qual is not None:
+        hint += f" or by a qualifier ('the {qual} {cls.replace('_', ' ')}')"
+    return InstructionError(f"which {cls.replace('_', ' ')}: {listed}? '{text}' fits {len(cands)}; {hint}")
 
 
 def _resolve(cls: str, qualifier: str | None, text: str, scene: SceneDescription, known: str) -> SceneObject:
@@ -148,27 +255,51 @@ def _resolve(cls: str, qualifier: str | None, text: str, scene: SceneDescription
             f"'{text}' names a {cls}, but there is none in this scene; known objects: {known}"
         )
     if qualifier is not None:
-        cands = [o for o in cands if qualifier in o.name.split("_")]
-        if not cands:
-            raise InstructionError(f"no {qualifier} {cls} in this scene ('{text}'); known objects: {known}")
+        named = [o for o in cands if qualifier in o.name.split("_")]
+        if not named:
+            seen = _seen_qualifiers(cands)
+            named = [o for o in cands if seen.get(o.name) == qualifier]
+        if not named:
+            seen = _seen_qualifiers(cands)
+            listed = ", ".join(_candidate(o, seen) for o in cands)
+            raise InstructionError(
+                f"no {qualifier} {cls} in this scene ('{text}'); the {cls} objects: {listed}"
+            )
+        cands = named
     if len(cands) > 1:
-        names = ", ".join(o.name for o in cands)
-        raise InstructionError(f"'{text}' could be any of {names}; say which (e.g. 'the left {cls}')")
+        raise _ambiguous(cls, text, cands)
     return cands[0]
 
 
-def _mentions(units: list[_Unit], scene: SceneDescription, known: str) -> list[tuple[str, object, str]]:
+def _mentions(
+    units: list[_Unit], instruction: str, scene: SceneDescription, known: str
+) -> list[tuple[str, object, str]]:
     """Merge qualifier + object into one mention and drop the robot's own parts: (kind, payload, text).
 
-    An object's payload is its SceneObject, or ("class", cls) for a bare class that fits several objects
-    ("the drawers"), left unresolved until it must be used.
+    An object's payload is its SceneObject; ("class", cls) for a bare place class that fits several
+    objects ("the drawer"), left unresolved until it must be used; ("all", cls) for a plural ("the
+    drawers"). A bare item class that fits several items is ambiguous at once: an item is always used.
     """
     mentions: list[tuple[str, object, str]] = []  # (kind, payload, text)
     i = 0
     while i < len(units):
         u = units[i]
+        nxt = units[i + 1] if i + 1 < len(units) else None
+        if u.kind == "relation":
+            raise _unexpressible(u.text, instruction, scene)
+        if u.kind == "with":
+            after = units[i + 2] if i + 2 < len(units) else None
+            if nxt is not None and (
+                nxt.kind == "robot"
+                or (nxt.kind == "qualifier" and after is not None and after.kind == "robot")
+            ):
+                i += 1  # "with the left arm": the robot's own part follows and is dropped below
+                continue
+            phrase = f"{u.text} {nxt.text}" if nxt is not None else u.text
+            raise _unexpressible(
+                phrase, instruction, scene, f"'{u.text}' can only name the robot's arm or hand here"
+            )
         if u.kind == "qualifier":
-            nxt = units[i + 1] if i + 1 < len(units) else None
             if nxt is not None and nxt.kind == "robot":
                 i += 2  # "the left arm": the robot's own part, not a goal object
                 continue
@@ -181,11 +312,14 @@ def _mentions(units: list[_Unit], scene: SceneDescription, known: str) -> list[t
             )
             i += 2
             continue
-        if u.kind == "object":
+        if u.kind in ("object", "all"):
             cands = [o for o in scene.objects if o.cls == u.value]
-            payload = cands[0] if len(cands) == 1 else ("class", u.value)
-            if not cands:
-                _resolve(u.value, None, u.text, scene, known)
+            if not cands or (u.kind == "object" and len(cands) > 1 and cands[0].kind == "item"):
+                _resolve(u.value, None, u.text, scene, known)  # raises: none, or which one
+            if len(cands) == 1:
+                payload: object = cands[0]
+            else:
+                payload = ("all" if u.kind == "all" else "class", u.value)
             mentions.append(("obj", payload, u.text))
         elif u.kind == "symbol":
             mentions.append(("obj", scene.get(u.value), u.text))
@@ -204,15 +338,17 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
         raise InstructionError(f"empty instruction; say what to do with one of: {known}")
     units = _units(instruction, lex, scene, known)
 
-    mentions = _mentions(units, scene, known)
+    mentions = _mentions(units, instruction, scene, known)
+    drawer_names = ", ".join(o.name for o in scene.of_kind("drawer")) or "none in this scene"
 
     goals: dict[str, str] = {}  # item or drawer -> goal atom (the last word on it wins)
     order: list[str] = []
     pending: list[SceneObject] = []
-    verb = "move"
+    verb, verb_text, verb_done = "move", "", True
     prep: str | None = None
     last_item: SceneObject | None = None
     last_place: SceneObject | None = None
+    last_drawer: SceneObject | None = None
 
     def concrete(payload, text: str) -> SceneObject:
         if isinstance(payload, SceneObject):
@@ -224,9 +360,47 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
             order.append(key)
         goals[key] = atom
 
+    def open_or_close(drawer: SceneObject, text: str) -> None:
+        nonlocal verb_done, last_place, last_drawer
+        if drawer.kind != "drawer":
+            raise InstructionError(f"only drawers open and close; '{text}' is {drawer.name}")
+        set_goal(drawer.name, f"({'open' if verb == 'open' else 'closed'} {drawer.name})")
+        verb_done = True
+        last_place = last_drawer = drawer
+
+    def unused_verb() -> None:
+        if not verb_done:
+            raise InstructionError(
+                f"'{verb_text}' names no drawer in {instruction!r}; only drawers open and close: say which "
+                f"({drawer_names}) or 'the drawers'"
+            )
+
+    def pronoun_drawer(text: str) -> SceneObject:
+        """What "it" is after open/close: the last drawer named, else the drawer the last item is in."""
+        if last_drawer is not None:
+            return last_drawer
+        where = scene.get(last_item.inside) if last_item is not None and last_item.inside else None
+        if where is not None and where.kind == "drawer":
+            return where
+        phrase = f"{verb_text} {text}"
+        if last_item is None:
+            why = f"'{text}' refers to no drawer mentioned before"
+        elif not last_item.visible and last_item.on is None and last_item.inside is None:
+            why = (
+                f"'{text}' is {last_item.name}, which does not open or close, and the drawer it will be found "
+                "in is not known before the search, so no goal atom can name it"
+            )
+        else:
+            why = f"'{text}' is {last_item.name}, which does not open or close"
+        raise _unexpressible(
+            phrase, instruction, scene, why, f"say which drawer ({drawer_names}) or 'the drawers'"
+        )
+
     def destination(place: SceneObject, text: str) -> None:
-        nonlocal pending, last_place
+        nonlocal pending, last_place, last_drawer
         last_place = place
+        if place.kind == "drawer":
+            last_drawer = place
         if prep == "from":
             return  # a source: where to look, not where to put
         if place.kind == "item":
@@ -237,7 +411,7 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
             pending = [last_item]  # "on the desk and then into the box": the same item again
         if not pending:
             if verb in ("open", "close") and place.kind == "drawer":
-                set_goal(place.name, f"({'open' if verb == 'open' else 'closed'} {place.name})")
+                open_or_close(place, text)
             return  # "look in the drawers": a hint on where to search
         rel = "on" if place.kind == "surface" else "in"
         for item in pending:
@@ -249,12 +423,17 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
             prep = None
             continue
         if kind == "verb":
-            verb, prep = payload, None
+            unused_verb()
+            verb, verb_text, prep = payload, text, None
+            verb_done = verb not in ("open", "close")
             continue
         if kind == "prep":
             prep = payload
             continue
         if kind == "pronoun":
+            if verb in ("open", "close") and prep is None:
+                open_or_close(pronoun_drawer(text), text)
+                continue
             if prep is not None and last_place is not None:
                 destination(last_place, text)
                 prep = None
@@ -265,29 +444,34 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
                 pending.append(last_item)
             continue
         # An object mention.
+        if isinstance(payload, SceneObject) and payload.kind == "drawer":
+            last_drawer = payload
         if isinstance(payload, SceneObject) and payload.kind == "item" and prep is None:
             last_item = payload
             if payload not in pending:
                 pending.append(payload)
             continue
-        if verb == "find" or (prep is None and verb == "move" and not pending):
-            # "search the drawers for my mouse", "find it in a drawer": where to look, not a goal.
+        if verb == "find" or prep == "from":
+            # "search the drawers for my mouse", "find it in a drawer", "out of the left drawer": where
+            # to look, not a goal.
             last_place = payload if isinstance(payload, SceneObject) else last_place
             prep = None
             continue
         if prep is None and verb in ("open", "close"):
-            obj = concrete(payload, text)
-            if obj.kind != "drawer":
-                raise InstructionError(f"only drawers open and close; '{text}' is {obj.name}")
-            set_goal(obj.name, f"({'open' if verb == 'open' else 'closed'} {obj.name})")
-            last_place = obj
+            if isinstance(payload, tuple) and payload[0] == "all":
+                for obj in (o for o in scene.objects if o.cls == payload[1]):
+                    open_or_close(obj, text)
+            else:
+                open_or_close(concrete(payload, text), text)
             continue
-        if prep == "from":
-            last_place = payload if isinstance(payload, SceneObject) else last_place
-            prep = None
-            continue
+        if prep is None and not pending:
+            raise InstructionError(
+                f"'{text}' has no part in {instruction!r}: it is not where something goes, comes from or is "
+                f"looked for; say what goes there (e.g. 'put the {_class_words(last_item)} on the {text}')"
+            )
         destination(concrete(payload, text), text)
         prep = None
+    unused_verb()
 
     for item in pending:
         if item.name in goals:
@@ -307,6 +491,10 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
             f"no goal in {instruction!r}: name an item and where it goes; known objects: {known}"
         )
     return [goals[k] for k in order]
+
+
+def _class_words(item: SceneObject | None) -> str:
+    return item.cls.replace("_", " ") if item is not None else "item"
 
 
 class RuleInterpreter:
