@@ -34,7 +34,8 @@ def test_bad_problem_is_rejected_with_its_category_and_symbol(path, domain_text)
     head = _header(path)
     category, symbol = head["expect"].split(maxsplit=1)
     planner = FastDownward(time_limit_s=float(head.get("planner-time-limit-s", 10.0)))
-    res = check_and_plan(domain_text, path.read_text(), planner)
+    scene = head["scene-objects"].split() if "scene-objects" in head else None
+    res = check_and_plan(domain_text, path.read_text(), planner, scene)
     assert not res.ok
     assert res.category == category, res.message
     assert symbol in res.message
@@ -45,6 +46,33 @@ def test_static_fault_message_names_the_line(domain_text):
     res = check_and_plan(domain_text, (BAD_PROBLEMS / "undefined_object_mousepad.pddl").read_text())
     assert res.message.startswith("line ")
     assert "'mousepad'" in res.message and "mouse_pad" in res.message  # names the fault and the candidates
+
+
+def test_invented_object_is_caught_only_against_the_scene(domain_text):
+    # Declared and used consistently, the stapler passes every other layer and plans: only the scene's
+    # object list tells that it does not exist.
+    path = BAD_PROBLEMS / "not_in_scene_invented_stapler.pddl"
+    assert check_and_plan(domain_text, path.read_text()).ok
+    res = check_and_plan(domain_text, path.read_text(), scene_objects=_header(path)["scene-objects"].split())
+    assert res.category == "not-in-scene"
+    assert "'stapler'" in res.message and "remote" in res.message  # the fault and the scene's objects
+
+
+def test_goal_over_a_scene_fact_names_the_goal_relations(domain_text):
+    res = check_and_plan(domain_text, (BAD_PROBLEMS / "goal_relation_can_reach.pddl").read_text())
+    assert res.category == "goal-relation" and res.message.startswith("line ")
+    relations = res.message.rsplit("goal relations: ", 1)[1].split(", ")
+    assert relations == ["closed", "hand-empty", "holding", "in", "on", "open"]
+
+
+def test_negative_goal_over_a_predicate_no_action_deletes_is_a_goal_relation_fault(domain_text):
+    text = (BAD_PROBLEMS / "timeout_planner_limit.pddl").read_text()
+    text = text.replace("(on mouse mouse_pad)", "(on mouse mouse_pad) (not (can-reach left desk))")
+    assert "(not (can-reach left desk))" in text
+    prob, fault = check_problem(read_domain(domain_text), text)
+    assert (
+        fault is not None and fault.category == "goal-relation" and "makes 'can-reach' false" in fault.message
+    )
 
 
 def test_fast_downward_alone_plans_with_a_wrongly_typed_argument(domain_text):

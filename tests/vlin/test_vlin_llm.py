@@ -79,6 +79,30 @@ def test_loop_gives_up_after_max_rounds_with_the_last_fault(find_mouse_scene):
     assert len(res.rounds) == 2 and len(srv.requests) == 2
 
 
+def test_goal_checks_feed_back_invented_objects_and_relations_the_domain_lacks(find_mouse_scene):
+    good = _good(find_mouse_scene)
+    # The example's stapler, declared and given a place, so only the scene can tell it is not there.
+    invented = good.replace("mouse - item", "mouse stapler - item").replace(
+        "(on mouse mouse_pad)", "(on stapler mouse_pad)"
+    )
+    invented = invented.replace("(hand-empty left)", "(hand-empty left) (on stapler desk)")
+    next_to = good.replace("(on mouse mouse_pad)", "(next-to mouse mouse_pad)")
+    belief_goal = good.replace("(on mouse mouse_pad)", "(maybe-in mouse drawer_left)")
+    with ChatServer([invented, next_to, belief_goal, good]) as srv:
+        interp = OpenAIInterpreter(srv.url, "m", timeout_s=5, max_retries=0)
+        res = plan_instruction("find my mouse", find_mouse_scene, DOMAIN, interp, max_rounds=4)
+    assert res.ok, res.message
+    assert [r.category for r in res.rounds] == ["not-in-scene", "undefined-predicate", "goal-relation", None]
+    fed_back = [req["messages"][-1]["content"] for req in srv.requests[1:]]
+    assert "rejected (not-in-scene)" in fed_back[0] and "'stapler'" in fed_back[0]
+    assert "mouse_pad" in fed_back[0]  # the scene's objects, to pick from
+    assert "'next-to'" in fed_back[1] and "predicates: can-reach, closed" in fed_back[1]
+    assert (
+        "'maybe-in'" in fed_back[2]
+        and "goal relations: closed, hand-empty, holding, in, on, open" in fed_back[2]
+    )
+
+
 def test_loop_stops_when_the_model_repeats_a_rejected_problem(find_mouse_scene):
     bad = _good(find_mouse_scene).replace("(hand-empty left)", "(hand-empty lefty)")
     with ChatServer([bad, "Again:\n" + bad, bad]) as srv:

@@ -2,7 +2,10 @@
 
 Fast Downward's translator plans with an argument of the wrong type, keeps ``(not ...)`` in ``:init``
 and crashes on an undefined type (FACTS.md), so those faults are caught here first, each under its own
-category and with a message that names the offending symbol and its line. ``simulate_plan`` replays a
+category and with a message that names the offending symbol and its line. Given the scene's object
+names, a problem may declare only those (a language model's invented or copied object is
+``not-in-scene``); a goal may use only relations some action changes (``goal-relation``: ``can-reach`` and
+``maybe-in`` are facts of the scene, not goals). ``simulate_plan`` replays a
 plan under STRIPS semantics on the parsed problem, so a plan is never trusted unchecked.
 """
 
@@ -10,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Collection
 from dataclasses import dataclass
 
 from vlinbt.vlin.pddl_reader import Domain, Literal, PddlSyntaxError, Problem, read_problem
@@ -25,16 +29,32 @@ __all__ = [
 ]
 
 # Every category a rejected problem can carry; the order is the order of the layers.
+#   syntax               not PDDL, or not a problem (unbalanced, a disjunctive goal, prose)
+#   domain-mismatch      (:domain X) names another domain
+#   undefined-type       an object's type is not a domain type
+#   duplicate-object     an object declared twice (or also a domain constant)
+#   not-in-scene         an object declared that the scene does not hold (checked when the scene is given)
+#   negative-init        (not ...) in :init
+#   undefined-predicate  a predicate the domain does not define, in :init or :goal
+#   arity                a predicate with the wrong number of arguments
+#   undefined-object     an argument not declared in :objects
+#   type-mismatch        an argument of the wrong type
+#   goal-relation        a goal literal over a predicate no action changes that way (can-reach, maybe-in)
+#   goal-already-true    the goal holds in :init
+#   unsolvable           Fast Downward proved no plan exists (or its plan does not replay)
+#   timeout              the planner ran out of time or memory
 CATEGORIES = (
     "syntax",
     "domain-mismatch",
     "undefined-type",
     "duplicate-object",
+    "not-in-scene",
     "negative-init",
     "undefined-predicate",
     "arity",
     "undefined-object",
     "type-mismatch",
+    "goal-relation",
     "goal-already-true",
     "unsolvable",
     "timeout",
@@ -84,8 +104,21 @@ def _check_literal(lit: Literal, block: str, domain: Domain, objects: dict[str, 
     return None
 
 
-def check_problem(domain: Domain, problem_text: str) -> tuple[Problem | None, Fault | None]:
-    """Run the static layers; return the parsed problem (None on a syntax fault) and the first fault."""
+def _goal_relations(domain: Domain) -> tuple[set[str], set[str]]:
+    """Predicates some action makes true, and predicates some action makes false."""
+    made = {a.predicate for act in domain.actions.values() for a in act.add}
+    unmade = {d.predicate for act in domain.actions.values() for d in act.delete}
+    return made, unmade
+
+
+def check_problem(
+    domain: Domain, problem_text: str, scene_objects: Collection[str] | None = None
+) -> tuple[Problem | None, Fault | None]:
+    """Run the static layers; return the parsed problem (None on a syntax fault) and the first fault.
+
+    ``scene_objects``, when given, are the names the scene holds (arms included): a problem that
+    declares any other object is ``not-in-scene``.
+    """
     try:
         prob = read_problem(problem_text)
     except PddlSyntaxError as exc:
@@ -111,6 +144,14 @@ def check_problem(domain: Domain, problem_text: str) -> tuple[Problem | None, Fa
                 f"line {obj.line}: object '{obj}' is declared twice (first in {first})",
             )
         seen[obj] = obj.line
+    if scene_objects is not None:
+        for obj, _ in prob.object_decls:
+            if obj not in scene_objects:
+                return prob, Fault(
+                    "not-in-scene",
+                    f"line {obj.line}: object '{obj}' is declared in :objects, but the scene holds no such "
+                    f"object (scene objects: {_names(scene_objects)}); use only the scene's objects",
+                )
     for lit in prob.init:
         if not lit.positive:
             return prob, Fault(
@@ -123,6 +164,16 @@ def check_problem(domain: Domain, problem_text: str) -> tuple[Problem | None, Fa
             fault = _check_literal(lit, block, domain, prob.objects)
             if fault is not None:
                 return prob, fault
+    made, unmade = _goal_relations(domain)
+    for lit in prob.goal:
+        if lit.predicate not in (made if lit.positive else unmade):
+            which = "true" if lit.positive else "false"
+            return prob, Fault(
+                "goal-relation",
+                f"line {lit.line}: :goal {lit}: no action of domain '{domain.name}' makes "
+                f"'{lit.predicate}' {which}, so it is a fact of the scene, not a goal; goal relations: "
+                f"{_names(made)}",
+            )
     state = {lit.atom for lit in prob.init}
     if all((lit.atom in state) == lit.positive for lit in prob.goal):
         shown = " ".join(str(g) for g in prob.goal) or "(and)"

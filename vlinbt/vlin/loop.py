@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -94,11 +95,20 @@ def _default_planner() -> FastDownward:
     return FastDownward()
 
 
-def check_and_plan(domain_text: str, problem_text: str, planner: FastDownward | None = None) -> CheckResult:
-    """Check ``problem_text`` against the domain layer by layer, plan it, and replay the plan."""
+def check_and_plan(
+    domain_text: str,
+    problem_text: str,
+    planner: FastDownward | None = None,
+    scene_objects: Collection[str] | None = None,
+) -> CheckResult:
+    """Check ``problem_text`` against the domain layer by layer, plan it, and replay the plan.
+
+    ``scene_objects`` (the scene's object and arm names), when given, are the only objects the problem
+    may declare.
+    """
     t0 = time.perf_counter()
     domain = _domain(domain_text)
-    prob, fault = check_problem(domain, problem_text)
+    prob, fault = check_problem(domain, problem_text, scene_objects)
     t1 = time.perf_counter()
     timings = {"check": (t1 - t0) * 1000}
     if fault is not None:
@@ -153,12 +163,15 @@ def plan_instruction(
 ) -> PlanResult:
     """Interpret, check and plan; feed each rejection back to the interpreter, at most ``max_rounds``.
 
+    Every problem is checked against the scene too: it may declare only the scene's objects and arms.
+
     Stops early when the interpreter repeats a problem it already wrote (a deterministic interpreter
     cannot do better). Raises VlinbtError from the interpreter (unknown word, LLM unreachable).
     """
     if max_rounds < 1:
         raise PlanningError(f"max_rounds must be at least 1, got {max_rounds}")
     domain_text = load_domain(domain_path)
+    in_scene = frozenset([*scene.arms, *(o.name for o in scene.objects)])
     rounds: list[Round] = []
     for k in range(1, max_rounds + 1):
         t0 = time.perf_counter()
@@ -167,7 +180,7 @@ def plan_instruction(
         if any(r.problem == problem for r in rounds):
             log.info("round %d: %s repeated a rejected problem; stopping", k, interpreter.name)
             break
-        res = check_and_plan(domain_text, problem, planner)
+        res = check_and_plan(domain_text, problem, planner, in_scene)
         t2 = time.perf_counter()
         timings = {"interpret": (t1 - t0) * 1000, **res.timings_ms}
         rnd = Round(k, problem, res.ok, res.category, res.message, (t2 - t0) * 1000, timings)

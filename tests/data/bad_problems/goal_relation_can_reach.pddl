@@ -1,0 +1,20 @@
+; a goal over a fact of the scene that no action changes (without this layer: unsolvable)
+; expect: goal-relation can-reach
+(define (problem bad)
+  (:domain office)
+  (:objects
+    left right - arm
+    mouse remote - item
+    desk mouse_pad - surface
+    drawer_left drawer_middle drawer_right - drawer
+    box - box)
+  (:init
+    (hand-empty left) (hand-empty right)
+    (closed drawer_left) (closed drawer_middle) (closed drawer_right) (open box)
+    (can-reach left drawer_left) (can-reach left drawer_middle) (can-reach left desk)
+    (can-reach left mouse_pad) (can-reach left box)
+    (can-reach right drawer_middle) (can-reach right drawer_right) (can-reach right desk)
+    (can-reach right mouse_pad) (can-reach right box)
+    (on remote desk)
+    (maybe-in mouse drawer_left) (maybe-in mouse drawer_middle) (maybe-in mouse drawer_right))
+  (:goal (and (can-reach right drawer_left))))
