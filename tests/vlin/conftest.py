@@ -53,5 +53,23 @@ def pick_place_scene() -> SceneDescription:
 
 
 @pytest.fixture
+def mouse_and_box_scene() -> SceneDescription:
+    """The mouse and the remote on the desk; the pad, the box and three closed drawers."""
+    return office_scene(
+        SceneObject("mouse", "mouse", "item", position=(0.3, 0.1, 0.01), on="desk"),
+        SceneObject("remote", "remote", "item", position=(0.4, -0.15, 0.01), on="desk"),
+    )
+
+
+@pytest.fixture
+def two_mice_scene() -> SceneDescription:
+    """Two mice on the desk, mouse_a towards the left arm (+y), mouse_b towards the right."""
+    return office_scene(
+        SceneObject("mouse_a", "mouse", "item", position=(0.30, 0.12, 0.01), on="desk"),
+        SceneObject("mouse_b", "mouse", "item", position=(0.32, -0.10, 0.01), on="desk"),
+    )
+
+
+@pytest.fixture
 def domain_text() -> str:
     return DOMAIN.read_text()

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
-from conftest import DOMAIN, office_scene
 
 from vlinbt.scenario import load_scenario
 from vlinbt.vlin.interpreter import InstructionError
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.rule_based import RuleInterpreter, ground_goal
-from vlinbt.vlin.scene import SceneObject
 
+DOMAIN = Path(__file__).resolve().parents[2] / "domains" / "office.pddl"
 RELATIONS = ("'on' (an item on a surface", "'in' (an item in a container", "'open' / 'closed' (a drawer")
 
 
@@ -18,22 +19,6 @@ def _refusal(text: str, scene) -> str:
     with pytest.raises(InstructionError) as exc:
         ground_goal(text, scene)
     return str(exc.value)
-
-
-@pytest.fixture
-def mouse_and_box_scene():
-    return office_scene(
-        SceneObject("mouse", "mouse", "item", position=(0.3, 0.1, 0.01), on="desk"),
-        SceneObject("remote", "remote", "item", position=(0.4, -0.15, 0.01), on="desk"),
-    )
-
-
-@pytest.fixture
-def two_mice_scene():
-    return office_scene(
-        SceneObject("mouse_a", "mouse", "item", position=(0.30, 0.12, 0.01), on="desk"),
-        SceneObject("mouse_b", "mouse", "item", position=(0.32, -0.10, 0.01), on="desk"),
-    )
 
 
 # ---------------------------------------------------------------- the four cases found on main
@@ -155,10 +140,18 @@ def test_a_place_with_no_role_is_refused_not_dropped(mouse_and_box_scene):
     assert "'desk' has no part in" in msg
 
 
-def test_the_robots_own_parts_may_follow_with(mouse_and_box_scene):
-    goal = ground_goal("put the remote in the box with the left arm", mouse_and_box_scene)
+def test_the_robots_own_parts_may_be_mentioned_but_not_chosen(mouse_and_box_scene):
+    goal = ground_goal("robot, put the remote in the box with your hand", mouse_and_box_scene)
     assert goal == ["(in remote box)"]
-    assert ground_goal("using your right hand, put the remote in the box", mouse_and_box_scene) == goal
+    msg = _refusal("using the left arm, put the remote in the box", mouse_and_box_scene)
+    assert "cannot express 'left arm'" in msg and "not which arm does it" in msg
+
+
+@pytest.mark.parametrize(
+    "text", ["put the remote here", "put the remote over there", "put the remote around the box"]
+)
+def test_places_that_are_no_scene_object_are_refused(text, mouse_and_box_scene):
+    assert "cannot express '" in _refusal(text, mouse_and_box_scene)
 
 
 # ---------------------------------------------------------------- what the domain can express, done

@@ -33,7 +33,8 @@ qualifiers:
   middle: [middle, center, centre, central, second]
   right: [right, rightmost, third, last]
 
-# Mentions of the robot's own parts; allowed in an instruction, not part of the goal.
+# Mentions of the robot's own parts; allowed in an instruction, not part of the goal. A qualified one
+# ("the left arm") is refused: a goal says what must hold at the end, not which arm does it.
 robot: [arm, arms, hand, gripper, robot, robot arm]
 
 verbs:
@@ -53,11 +54,12 @@ prepositions:
 
 pronouns: [it, that, this, this one, that one, them]
 
-# Spatial relations the office domain has no predicate for. Naming one refuses the instruction (with the
-# relations a goal can use) instead of reading it as "in" or "on".
+# Spatial relations the office domain has no predicate for, and places that name no scene object
+# ("here", "there"). Naming one refuses the instruction (with the relations a goal can use) instead of
+# reading it as "in" or "on" or dropping it.
 relations: [next to, beside, besides, near, nearby, near to, close to, by, alongside, under, underneath,
             below, beneath, behind, in front of, above, between, against, left of, right of, across from,
-            opposite, facing, in between]
+            opposite, facing, in between, around, here, there, over here, over there]
 
 # "with the left arm", "using the right hand": allowed before the robot's own parts only; "with the mouse"
 # is a relation the domain cannot express.
@@ -77,8 +79,8 @@ separators: [and, then, and then, after that, afterwards, next, also]
 # not the opposite goal.
 fillers: [the, a, an, my, me, our, your, its, please, pls, kindly, could, can, would, will, you, u, i,
           we, need, want, wanted, like, for, is, are, was, be, been, has, have, had, do, does, did,
-          up, down, away, now, again, somewhere, there, here, back, one, some, just, quickly, thanks,
+          up, down, away, now, again, somewhere, back, one, some, just, quickly, thanks,
           thank, hey, hi, ok, okay, so, if, mind, im, think, probably, might, maybe, which, should, must,
           wheres, what, let, lets, try, already, finally, too, of, sure, make,
-          all, gone, went, seem, seems, cant, see, around, whats, belong, ive,
+          all, gone, went, seem, seems, cant, see, whats, belong, ive,
           when, whenever, once, after, as soon as, wherever, as, youve, youre, youll]

@@ -43,7 +43,8 @@ MAX_REPLY_CHARS = 200_000
 
 SYSTEM_PROMPT = (
     "You translate a robot instruction into a PDDL problem for a given domain. Use only the domain's "
-    "types, predicates and the objects of the scene. :init lists only true facts (no 'not'). "
+    "types, predicates and the objects of the scene (declare no other object). :init lists only true "
+    "facts (no 'not'). The goal uses only predicates the domain's actions change. "
     "Answer with the complete problem in one ```pddl code block."
 )
 

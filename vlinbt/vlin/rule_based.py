@@ -7,8 +7,9 @@ It never guesses. Every word is either a lexicon phrase or a scene object name, 
 ends up in the goal or is refused; each refusal is an ``InstructionError`` that names what it could not use:
 
 - words it does not know (all of them, not only the first);
-- a relation the domain has no predicate for ("next to", "under", "with the mouse"), listed with the
-  relations a goal can use (on, in, open, closed);
+- a relation the domain has no predicate for ("next to", "under", "with the mouse", "here"), or an arm
+  named for the job ("with the left arm": a goal cannot say which arm), listed with the relations a goal
+  can use (on, in, open, closed);
 - open/close with nothing a drawer can be ("close it" after a hidden item: the drawer it will be found in
   is not known before the search, so no goal atom can name it);
 - a place mentioned with no role (neither a destination, a source nor where to search);
@@ -293,7 +294,7 @@ def _mentions(
                 nxt.kind == "robot"
                 or (nxt.kind == "qualifier" and after is not None and after.kind == "robot")
             ):
-                i += 1  # "with the left arm": the robot's own part follows and is dropped below
+                i += 1  # "with your hand": the robot's own part follows
                 continue
             phrase = f"{u.text} {nxt.text}" if nxt is not None else u.text
             raise _unexpressible(
@@ -301,8 +302,12 @@ def _mentions(
             )
         if u.kind == "qualifier":
             if nxt is not None and nxt.kind == "robot":
-                i += 2  # "the left arm": the robot's own part, not a goal object
-                continue
+                raise _unexpressible(
+                    f"{u.text} {nxt.text}",
+                    instruction,
+                    scene,
+                    "a goal says what must hold at the end, not which arm does it (the planner picks the arm)",
+                )
             if nxt is None or nxt.kind != "object":
                 raise InstructionError(
                     f"'{u.text}' must qualify an object (e.g. '{u.text} drawer'); known objects: {known}"
@@ -328,6 +333,10 @@ def _mentions(
         i += 1
 
     return mentions
+
+
+def _class_words(item: SceneObject | None) -> str:
+    return item.cls.replace("_", " ") if item is not None else "item"
 
 
 def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | None = None) -> list[str]:
@@ -491,10 +500,6 @@ def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | No
             f"no goal in {instruction!r}: name an item and where it goes; known objects: {known}"
         )
     return [goals[k] for k in order]
-
-
-def _class_words(item: SceneObject | None) -> str:
-    return item.cls.replace("_", " ") if item is not None else "item"
 
 
 class RuleInterpreter:
