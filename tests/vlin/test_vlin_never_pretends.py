@@ -193,6 +193,14 @@ def test_a_plural_as_a_destination_is_ambiguous(mouse_and_box_scene):
     assert msg.startswith("which drawer: drawer_left, drawer_middle or drawer_right?")
 
 
+def test_close_it_after_putting_into_a_drawer_closes_it_after_the_put(pick_place_scene):
+    text = "put the remote in the left drawer and close it"
+    assert ground_goal(text, pick_place_scene) == ["(in remote drawer_left)", "(closed drawer_left)"]
+    res = plan_instruction(text, pick_place_scene, DOMAIN, RuleInterpreter())
+    assert res.ok, res.message
+    assert [a for a, _ in res.plan][-2:] == ["put-in", "close-drawer"]
+
+
 # ---------------------------------------------------------------- the office scenarios keep their goals
 
 

@@ -180,8 +180,8 @@ def _units(instruction: str, lex: Lexicon, scene: SceneDescription, known: str) 
     if unknown:
         more = f" (and {', '.join(repr(w) for w in unknown[1:])})" if len(unknown) > 1 else ""
         raise InstructionError(
-            f"unknown word '{unknown[0]}'{more} in instruction {instruction!r}: it names no object, action, "
-            f"place or function word the interpreter knows; known objects: {known}"
+            f"unknown word '{unknown[0]}'{more} in instruction {instruction!r}: not an object, action, "
+            f"relation or function word of the lexicon; known objects: {known}"
         )
     return units
 
