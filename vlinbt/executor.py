@@ -30,7 +30,7 @@ from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.geometry import top_down_quat
 from vlinbt.goal_evaluator import evaluate_goal, goal_atoms, literals
 from vlinbt.outputs import redact_data, write_text_atomic
-from vlinbt.scenario import Scenario, allowed_roots
+from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, Scenario, allowed_roots, restrict_reach
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
@@ -39,14 +39,18 @@ from vlinbt.vlin.loop import PlanResult, plan_instruction
 from vlinbt.vlin.pddl_reader import PddlSyntaxError, read_domain
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
-__all__ = ["RunOptions", "RunReport", "Executor", "describe_scene", "MOTION_PLANNERS"]
+__all__ = [
+    "RunOptions",
+    "RunReport",
+    "Executor",
+    "describe_scene",
+    "restrict_reach",
+    "MAX_TOP_DOWN_REACH_M",
+    "MOTION_PLANNERS",
+]
 
 PROGRESS_EVERY = 15  # ticks between progress calls (0.5 s of sim time at 30 Hz)
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
-
-MAX_TOP_DOWN_REACH_M = (
-    0.60  # horizontal distance from a Panda base within which it grasps top-down near the desk
-)
 
 
 def _rl_planner(robots, checkpoint: str | None = None):
@@ -223,27 +227,6 @@ def describe_scene(
         notes=notes,
     )
     return restrict_reach(scene, scenario)
-
-
-def restrict_reach(scene: SceneDescription, scenario: Scenario) -> SceneDescription:
-    """The scenario says which places an arm may reach; where a place's extent depends on what is where
-    (the desk, the box, the pad), an arm reaches it only if every perceived item on or at it is in reach."""
-    bases = {a.name: np.asarray(a.base) for a in scenario.world.arms}
-
-    def reachable(arm: str, place: str) -> bool:
-        positions = [
-            o.position
-            for o in scene.objects
-            if o.position is not None
-            and o.kind != "drawer"
-            and (o.name == place or (place == "desk" and o.kind == "item" and o.on == "desk"))
-        ]
-        return all(
-            np.hypot(p[0] - bases[arm][0], p[1] - bases[arm][1]) <= MAX_TOP_DOWN_REACH_M for p in positions
-        )
-
-    scene.reach = {arm: [n for n in places if reachable(arm, n)] for arm, places in scene.reach.items()}
-    return scene
 
 
 class Executor:

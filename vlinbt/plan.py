@@ -81,10 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _plan_scenario(args: argparse.Namespace) -> PlanResult:
-    from vlinbt.scenario import load_scenario
+    from vlinbt.scenario import load_scenario, restrict_reach
 
     scen = load_scenario(args.scenario, seed=args.seed)
-    scene = scen.initial_scene()
+    scene = restrict_reach(scen.initial_scene(), scen)  # the reach model vlinbt.run plans with
     for d in args.checked_empty:
         if scene.get(d) is None or scene.get(d).kind != "drawer":
             drawers = ", ".join(o.name for o in scene.of_kind("drawer"))

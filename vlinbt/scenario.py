@@ -40,10 +40,15 @@ __all__ = [
     "TREES_DIR",
     "SCENARIO_SCHEMA",
     "PDDL_NAME",
+    "MAX_TOP_DOWN_REACH_M",
+    "restrict_reach",
 ]
 
 TREES_DIR = PROJECT_ROOT / "trees"
 MAX_REACH_M = 0.80  # a Panda's comfortable horizontal reach from its base axis
+# Within this horizontal distance of its base a Panda grasps and places top-down on the desk: the one reach
+# model of loading (every desk object must be within it of some arm) and of planning (restrict_reach).
+MAX_TOP_DOWN_REACH_M = 0.60
 # A PDDL name: a letter, then letters, digits, '-' or '_' (names also become entity paths and file names).
 PDDL_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_\-]{0,63}")
 
@@ -356,6 +361,31 @@ def _check_disturbances(src: str, disturbances: list, objects: list, arms: list,
             )
 
 
+def restrict_reach(scene: SceneDescription, scenario: Scenario) -> SceneDescription:
+    """The scenario says which places an arm may reach; where a place's extent depends on what is where
+    (the desk, the box, the pad), an arm reaches it only if every perceived object on or at it lies within
+    ``MAX_TOP_DOWN_REACH_M`` of the arm's base. The desk has no position of its own: it counts by the items
+    on it. ``vlinbt.run`` (from perception) and ``vlinbt.plan --scenario`` (from the layout) both apply it,
+    so they write the same problem for the same scene."""
+    bases = {a.name: np.asarray(a.base) for a in scenario.world.arms}
+
+    def reachable(arm: str, place: str) -> bool:
+        positions = [
+            o.position
+            for o in scene.objects
+            if o.position is not None
+            and o.kind != "drawer"
+            and o.name != "desk"
+            and (o.name == place or (place == "desk" and o.kind == "item" and o.on == "desk"))
+        ]
+        return all(
+            np.hypot(p[0] - bases[arm][0], p[1] - bases[arm][1]) <= MAX_TOP_DOWN_REACH_M for p in positions
+        )
+
+    scene.reach = {arm: [n for n in places if reachable(arm, n)] for arm, places in scene.reach.items()}
+    return scene
+
+
 def allowed_roots(scenario_file: Path) -> list[Path]:
     """The folders a scenario's files may come from: the project and the scenario's own folder."""
     return [PROJECT_ROOT, Path(scenario_file).resolve().parent]
@@ -406,10 +436,10 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
             drawer = str(rng.choice(o["in_drawer"]))
         else:
             reach = min(np.hypot(xy[0] - a.base[0], xy[1] - a.base[1]) for a in arms)
-            if reach > MAX_REACH_M:
+            if reach > MAX_TOP_DOWN_REACH_M:
                 raise ConfigError(
-                    f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is {reach:.2f} m from the nearest arm base; "
-                    f"unreachable (at most {MAX_REACH_M} m)"
+                    f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is {reach:.2f} m from the nearest "
+                    f"arm base; unreachable (a top-down grasp or placement reaches {MAX_TOP_DOWN_REACH_M} m)"
                 )
             cx, cy = scene["cabinet"]["xy"]
             if cx - 0.06 <= xy[0] <= cx + 0.25 and abs(xy[1] - cy) <= 0.3:
