@@ -596,7 +596,8 @@ class Executor:
                     self._log("goal already holds; done")
                     break
                 if not result.ok:
-                    rep.failure = f"replanning failed ({result.category}): {result.message}"
+                    why = f"{reason}: {f.text}" if f is not None else reason
+                    rep.failure = f"replanning failed ({result.category}) after {why}: {result.message}"
                     if self.stuck_drawers:  # say what was learned: usually why nothing plans any more
                         rep.failure += f" [learned: {', '.join(sorted(self.stuck_drawers))} stuck]"
                     return

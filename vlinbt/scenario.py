@@ -21,6 +21,7 @@ from vlinbt.errors import ConfigError
 from vlinbt.schema import Field, validate
 from vlinbt.sim.camera import CameraSpec
 from vlinbt.sim.objects import CATALOGUE
+from vlinbt.sim.panda import REACH_M, TOP_DOWN_REACH_M
 from vlinbt.sim.world import (
     DRAWER_NAMES,
     ArmConfig,
@@ -45,10 +46,10 @@ __all__ = [
 ]
 
 TREES_DIR = PROJECT_ROOT / "trees"
-MAX_REACH_M = 0.80  # a Panda's comfortable horizontal reach from its base axis
-# Within this horizontal distance of its base a Panda grasps and places top-down on the desk: the one reach
-# model of loading (every desk object must be within it of some arm) and of planning (restrict_reach).
-MAX_TOP_DOWN_REACH_M = 0.60
+# The Panda's reach (vlinbt.sim.panda): the one reach model of loading (every desk object within a top-down
+# reach of some arm), planning (restrict_reach) and execution (Reach fails with out-of-reach beyond REACH_M).
+MAX_REACH_M = REACH_M
+MAX_TOP_DOWN_REACH_M = TOP_DOWN_REACH_M
 # A PDDL name: a letter, then letters, digits, '-' or '_' (names also become entity paths and file names).
 PDDL_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_\-]{0,63}")
 

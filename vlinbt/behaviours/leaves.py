@@ -20,6 +20,7 @@ from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
 from vlinbt.geometry import distance, floats, quat_angle_between, quat_rotate, yaw_of_quat
 from vlinbt.policy import kinematics as kin
+from vlinbt.sim.panda import REACH_M
 
 __all__ = [
     "VlinbtBehaviour",
@@ -191,6 +192,14 @@ class Reach(VlinbtBehaviour):
                 self.feedback_message = f"{arm}: waiting to see {self.target.subject}"
                 return Status.RUNNING
         state = ctx.robots.state(arm)
+        if self.target.watch is not None:  # a perceived target can be moved out of every reach
+            away = math.hypot(self.goal[0][0] - state.base_pos[0], self.goal[0][1] - state.base_pos[1])
+            if away > REACH_M:
+                return self.failed(
+                    "out-of-reach",
+                    f"{arm}: {self.target.subject} is {away:.2f} m from the {arm} arm's base, beyond its "
+                    f"reach ({REACH_M:.2f} m)",
+                )
         if self.holding and state.finger_width < EMPTY_GRIP_M:
             ctx.grips.pop(arm, None)
             return self.failed("grasp-slipped", f"{arm}: {self.holding} slipped out of the gripper")

@@ -16,6 +16,8 @@ import pybullet_data
 __all__ = [
     "ARM_JOINTS",
     "FINGER_JOINTS",
+    "REACH_M",
+    "TOP_DOWN_REACH_M",
     "EE_LINK",
     "HAND_LINK",
     "LINK_POINTS",
@@ -35,6 +37,10 @@ URDF = "franka_panda/panda.urdf"
 RENDER_URDF = Path(__file__).parent / "assets" / "panda" / "panda.urdf"
 ARM_JOINTS: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS: tuple[int, ...] = (9, 10)
+# Horizontal reach from the base axis: anything beyond REACH_M is out of reach; top-down grasps and
+# placements on the desk work within TOP_DOWN_REACH_M (the reach model of loading and planning).
+REACH_M = 0.80
+TOP_DOWN_REACH_M = 0.60
 HAND_LINK = 8
 EE_LINK = 11  # panda_grasptarget: between the fingertips
 # Links whose world positions describe the arm's shape for the policy and for collision reasoning.
