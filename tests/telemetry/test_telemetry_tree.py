@@ -17,6 +17,7 @@ from vlinbt.telemetry import (
     verify_recording,
 )
 from vlinbt.telemetry.redact import MASK, refresh_secrets
+from vlinbt.telemetry.tree_view import LABEL_MAX, short_label
 
 Status = py_trees.common.Status
 
@@ -62,13 +63,14 @@ def test_node_statuses_read_back_per_tick(tmp_path, tree):
     assert rec.status_at("mission", 4) == "SUCCESS"
     # Logged on change only: one row per transition, not one per tick.
     assert rec.status_changes("mission/fetch/reach_cup") == [(0, "INVALID"), (1, "RUNNING"), (3, "SUCCESS")]
-    # py_trees resets the failed first choice of a memory selector to INVALID on the next tick.
+    # py_trees resets the failed first choice of a memory selector to INVALID on the next tick without
+    # running it; its lane stays red.
     assert rec.status_changes("mission/fetch/look_in_drawer") == [
         (0, "INVALID"),
         (0, "RUNNING"),
         (1, "FAILURE"),
-        (2, "INVALID"),
     ]
+    assert rec.status_at("mission/fetch/look_in_drawer", 4) == "FAILURE"
     # Ticks and sim time are both timelines of the lane rows.
     row = rec.rows("tree/status/mission/grasp", "StateChange:state")[-1]
     assert row.times["tick"] == 4 and row.times["sim_time"] == pytest.approx(4 / 30.0)
@@ -94,8 +96,10 @@ def test_lanes_from_the_ticked_nodes_hold_every_change_a_full_scan_sees(tmp_path
         tele.set_time(t, t / 30.0)
         tree.tick()
         for node, path in zip(view.nodes, view.paths):
-            if expected[path][-1][1] != node.status.name:
-                expected[path].append((t, node.status.name))
+            shown, status = expected[path][-1][1], node.status.name
+            # a lane keeps FAILURE when its node is reset without running
+            if shown != status and (shown, status) != ("FAILURE", "INVALID"):
+                expected[path].append((t, status))
     tele.close()
     assert tree.ticked is not None
     rec = read_recording(rrd)
@@ -182,7 +186,7 @@ def test_feedback_messages_are_recorded_at_status_changes(tmp_path, tree):
     lines = [text for _, text in rec.values("tree/feedback", "TextLog:text")]
     assert ["mission/fetch/reach_cup [RUNNING]: step 1 of 3"] in lines
     assert ["mission/fetch/reach_cup [SUCCESS]: step 3 of 3"] in lines
-    # The graph labels carry the latest feedback under the node name.
+    # The graph labels carry a running node's latest feedback under its name.
     assert _label(rec, "mission/fetch/reach_cup", 2) == "reach cup\nstep 2 of 3"
 
 
@@ -197,9 +201,14 @@ def test_feedback_that_changes_while_the_same_nodes_tick_reaches_the_graph_label
     rec = _recorded(tmp_path, ControlTree(root), 8, feedback_every=2, graph_every=1)
     # reach cup runs ticks 0-5 with the same nodes ticking: its label follows it, every other tick
     assert _label(rec, "mission/reach_cup", 4) == "reach cup\nstep 5 of 6"
-    # it succeeded at 5 (the ticked nodes changed), grasp ran 6-7; the last labels are the final ones
-    assert _label(rec, "mission/reach_cup", 7) == "reach cup\nstep 6 of 6"
-    assert _label(rec, "mission/grasp", 7) == "grasp\nstep 2 of 2"
+    # it succeeded (the ticked nodes changed) and grasp ran; once the mission succeeded both show their
+    # names only, and their last messages are in the feedback log
+    assert _label(rec, "mission/grasp", 5) == "grasp\nstep 1 of 2"
+    assert _label(rec, "mission/reach_cup", 6) == "reach cup"
+    assert _label(rec, "mission/grasp", 6) == "grasp"
+    lines = [text[0] for _, text in rec.values("tree/feedback", "TextLog:text")]
+    assert "mission/reach_cup [SUCCESS]: step 6 of 6" in lines
+    assert "mission/grasp [SUCCESS]: step 2 of 2" in lines
 
 
 def test_replaced_subtree_relogs_the_graph_and_closes_removed_lanes(tmp_path, tree):
@@ -463,23 +472,45 @@ def test_node_paths_are_readable_unique_and_stable():
     assert list(first.values()) == list(second.values())  # uuids differ, paths do not
 
 
-def test_tidy_layout_puts_parents_above_and_centred_over_children():
+def test_compact_layout_lists_leaves_under_their_parent_and_fans_out_subtrees():
+    guard = py_trees.decorators.Inverter(name="guard: cup", child=FinishAfter("a1", 1))
     root = py_trees.composites.Sequence(
         "root",
         memory=True,
         children=[
             py_trees.composites.Selector(
-                "a", memory=True, children=[FinishAfter(f"a{i}", 1) for i in range(3)]
+                "a", memory=True, children=[FinishAfter("a0", 1), guard, FinishAfter("a2", 1)]
             ),
-            FinishAfter("b", 1),
+            py_trees.composites.Sequence("b", memory=True, children=[FinishAfter("b0", 1)]),
         ],
     )
     view = TreeView.of(root)
     pos = dict(zip(view.paths, view.positions.tolist()))
     assert len({tuple(p) for p in pos.values()}) == len(pos)  # no two nodes on one spot
-    assert pos["root/a"][0] == pytest.approx(pos["root/a/a1"][0])
-    assert pos["root"][1] < pos["root/a"][1] < pos["root/a/a0"][1]
-    assert pos["root/a/a0"][0] < pos["root/a/a1"][0] < pos["root/a/a2"][0] < pos["root/b"][0]
+    # a and b hold chains only: each lists them in rows under itself, in a column of its own
+    a0, guard, a1, a2 = (pos[f"root/a/{p}"] for p in ("a0", "guard_cup", "guard_cup/a1", "a2"))
+    assert pos["root/a"][1] < a0[1] < guard[1] < a1[1] < a2[1]
+    assert a0[0] == guard[0] == a2[0] > pos["root/a"][0] and a1[0] > guard[0]  # the chain indents
+    assert pos["root/b"][0] > a1[0] and pos["root/b"][1] == pos["root/a"][1]
+    # the root fans out over its two subtrees, centred
+    assert pos["root"][1] < pos["root/a"][1]
+    assert pos["root"][0] == pytest.approx(0.5 * (pos["root/a"][0] + pos["root/b"][0]))
+    assert view.labels[view.paths.index("root/a/guard_cup")] == "guard: cup"
+
+
+def test_short_labels_drop_ordinals_and_parentheses_and_name_vlinbt_leaves():
+    from vlinbt.behaviours import Reach, TargetSpec
+
+    assert short_label(py_trees.composites.Sequence("1. OpenDrawer left drawer_left", memory=True)) == (
+        "OpenDrawer left drawer_left"
+    )
+    assert short_label(py_trees.composites.Sequence("(inspect drawer_left mouse)", memory=True)) == (
+        "inspect drawer_left mouse"
+    )
+    reach = Reach("above handle", "left", TargetSpec("park", True), tolerance=0.05, orient_tolerance=0.3)
+    assert short_label(reach) == "Reach above handle"
+    long = short_label(FinishAfter("pick-from-drawer right mouse drawer_middle", 1))
+    assert len(long) == LABEL_MAX and long.endswith("\u2026")
 
 
 def test_default_rrd_path_names_scenario_seed_and_time():
@@ -493,17 +524,22 @@ def test_default_rrd_path_names_scenario_seed_and_time():
 def test_recording_carries_the_default_blueprint(tmp_path):
     rrd = tmp_path / "run.rrd"
     Telemetry(rrd_path=rrd, cameras=("front", "wrist")).close()
-    views = {(kind, origin) for kind, origin, _ in read_recording(rrd).views}
+    views = {(kind, origin, name) for kind, origin, name in read_recording(rrd).views}
     assert views == {
-        ("Graph", "tree/graph"),
-        ("StateTimeline", "tree/status"),
-        ("3D", "world"),
-        ("2D", "world/cameras/front"),
-        ("2D", "world/cameras/wrist"),
-        ("TimeSeries", "metrics"),
-        ("TextLog", "events"),
-        ("TextLog", "tree/feedback"),
-        ("TextDocument", "documents"),
+        ("Graph", "tree/graph", "behaviour tree"),
+        ("StateTimeline", "tree/status", "node status"),
+        ("3D", "world", "scene"),
+        ("2D", "world/cameras/front", "front"),
+        ("2D", "world/cameras/front", "front depth"),
+        ("2D", "world/cameras/wrist", "wrist"),
+        ("2D", "world/cameras/wrist", "wrist depth"),
+        ("TimeSeries", "metrics", "distance to goal (m)"),
+        ("TimeSeries", "metrics", "latency (ms)"),
+        ("TimeSeries", "metrics", "count"),
+        ("TextLog", "events", "events"),
+        ("TextLog", "tree/feedback", "node feedback"),
+        ("TextDocument", "documents/pddl/plan", "plan"),
+        ("TextDocument", "documents/pddl/problem", "PDDL problem"),
     }
 
 

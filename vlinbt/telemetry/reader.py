@@ -2,7 +2,8 @@
 
 ``read_recording(path)`` loads every chunk of the file's first recording into plain Python rows, with
 helpers for what vlinbt logs: node status at a tick, events, documents, scalar series, images; and
-the views of the default blueprint stored beside it.
+the default blueprint stored beside it (``BlueprintView``: each view's kind, origin, contents and
+properties; ``Recording.blueprint``: every blueprint entity's components).
 No datafusion needed: chunks are turned into rows from their Arrow record batches.
 """
 
@@ -22,7 +23,7 @@ from rerun.chunk import RrdReader
 
 from vlinbt.telemetry.blueprint import DOCUMENTS, EVENTS, METRICS, TREE_STATUS
 
-__all__ = ["Row", "Event", "Recording", "read_recording", "verify_recording"]
+__all__ = ["Row", "Event", "BlueprintView", "Recording", "read_recording", "verify_recording"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,41 @@ class Event:
     kind: str
     level: str | None
     text: str
+
+
+@dataclass(frozen=True)
+class BlueprintView:
+    """One view of the default blueprint: ``id`` its blueprint entity (``/view/<uuid>``), ``kind``
+    (``"TextDocument"``, ``"TimeSeries"``...), ``origin``, ``name``, ``contents`` (its entity-path
+    query lines) and ``properties`` (archetype name, such as ``"ForceLink"``, -> its components)."""
+
+    id: str
+    kind: str
+    origin: str
+    name: str
+    contents: tuple[str, ...]
+    properties: dict[str, dict[str, Any]]
+
+    def shows(self, entity: str) -> bool:
+        """Whether the view's contents take ``entity`` (``$origin`` substituted; ``path/**`` is the path
+        and everything under it; an exclusion wins over an inclusion)."""
+        entity = _abs(entity)
+        included = False
+        for line in self.contents:
+            line = line.strip()
+            sign, expr = (line[0], line[1:].strip()) if line[:1] in "+-" else ("+", line)
+            if _matches(_abs(expr.replace("$origin", self.origin)), entity):
+                if sign == "-":
+                    return False
+                included = True
+        return included
+
+
+def _matches(expr: str, entity: str) -> bool:
+    if expr.endswith("/**"):
+        base = expr[:-3].rstrip("/") or "/"
+        return entity == base or entity.startswith(base.rstrip("/") + "/")
+    return entity == expr.rstrip("/")
 
 
 def _column_values(col: pa.Array) -> list[Any]:
@@ -93,6 +129,25 @@ class Recording:
     application_id: str
     rows_by_entity: dict[str, list[Row]] = field(default_factory=dict)
     views: list[tuple[str, str, str]] = field(default_factory=list)  # default blueprint: (kind, origin, name)
+    blueprint: dict[str, dict[str, Any]] = field(default_factory=dict)  # blueprint entity -> components
+
+    def blueprint_views(self, kind: str | None = None) -> list[BlueprintView]:
+        """The default blueprint's views (of one kind), in the order of their blueprint entities."""
+        out = []
+        for entity, comp in sorted(self.blueprint.items()):
+            if "ViewBlueprint:class_identifier" not in comp:
+                continue
+            view_kind = comp["ViewBlueprint:class_identifier"][0]
+            if kind is not None and view_kind != kind:
+                continue
+            props = {
+                sub[len(entity) + 1 :]: c for sub, c in self.blueprint.items() if sub.startswith(entity + "/")
+            }
+            contents = tuple(props.get("ViewContents", {}).get("ViewContents:query", ["$origin/**"]))
+            name = comp.get("ViewBlueprint:display_name") or [""]
+            origin = _abs(comp["ViewBlueprint:space_origin"][0])
+            out.append(BlueprintView(entity, view_kind, origin, name[0], contents, props))
+        return out
 
     def entities(self) -> list[str]:
         """Every entity path that has at least one row."""
@@ -189,26 +244,32 @@ def read_recording(path: Path | str) -> Recording:
     for rows in by_entity.values():
         # Row ids are time-ordered TUIDs: within one tick, rows keep the order they were logged in.
         rows.sort(key=lambda r: (not r.static, r.times.get("tick", -1), r.row_id))
-    return Recording(path, app, dict(by_entity), _blueprint_views(reader))
+    blueprint = _blueprint(reader)
+    views = sorted(
+        (
+            c["ViewBlueprint:class_identifier"][0],
+            c["ViewBlueprint:space_origin"][0],
+            (c.get("ViewBlueprint:display_name") or [""])[0],
+        )
+        for c in blueprint.values()
+        if c.get("ViewBlueprint:class_identifier") and c.get("ViewBlueprint:space_origin")
+    )
+    return Recording(path, app, dict(by_entity), views, blueprint)
 
 
-def _blueprint_views(reader: RrdReader) -> list[tuple[str, str, str]]:
-    """The views of the file's blueprint store (the default blueprint given to ``save``), if any."""
-    views = []
+def _blueprint(reader: RrdReader) -> dict[str, dict[str, Any]]:
+    """The file's blueprint store (the default blueprint given to ``save``): each entity's components,
+    the last value logged of each (static rows win)."""
+    out: dict[str, dict[str, Any]] = defaultdict(dict)
     for store in reader.blueprints():
         for chunk in reader.stream(store=store).to_chunks():
             batch = chunk.to_record_batch()
-            if "ViewBlueprint:class_identifier" not in batch.schema.names:
-                continue
-            for row in batch.to_pylist():
-                kind, origin = (
-                    row.get("ViewBlueprint:class_identifier"),
-                    row.get("ViewBlueprint:space_origin"),
-                )
-                name = row.get("ViewBlueprint:display_name")
-                if kind and origin:
-                    views.append((kind[0], origin[0], name[0] if name else ""))
-    return sorted(views)
+            names = [
+                f.name for f in batch.schema if (f.metadata or {}).get(b"rerun:kind", b"").decode() == "data"
+            ]
+            for row in batch.select(names).to_pylist():
+                out[chunk.entity_path].update({k: v for k, v in row.items() if v is not None})
+    return dict(out)
 
 
 def verify_recording(path: Path | str, timeout_s: float = 60.0) -> tuple[bool, str]:

@@ -87,7 +87,7 @@ _LEVEL_ALIASES = {"WARNING": "WARN", "FATAL": "CRITICAL"}
 _ARM_COLORS = (0xFB8C00FF, 0x8E24AAFF, 0x00897BFF, 0x6D4C41FF)
 _ESTIMATE_COLOR = 0xFFB300FF
 _TRUTH_COLOR = 0x43A047FF
-_LABEL_MAX = 48
+_FEEDBACK_MAX = 32  # characters of a running node's feedback shown under its label
 FILE_FLUSH_EVERY = 1800  # ticks between two batched sends to a file (no live viewer)
 _TRAJECTORY_MAX_POINTS = 5000
 _MIN_STEP_M = 1e-3  # trajectory points closer than this to the previous one are dropped
@@ -335,6 +335,7 @@ class Telemetry:
         self._robots: dict[str, RobotModel] = {}
         self._trajectories: dict[str, _Path] = {}  # by the arm name as given
         self._last_logged: dict[str, Any] = {}
+        self._quiet_labels: set[str] = set()  # entities whose labels the viewer is told not to draw
         # "estimated" / "truth" -> (tick, sim_time, poses) as given to objects(), and the last one queued
         self._pose_samples: dict[str, list[tuple[int, float | None, Mapping]]] = {
             "estimated": [],
@@ -445,19 +446,28 @@ class Telemetry:
                 rec.log(lane, self._state_config, static=True)
                 self._configured_lanes.add(lane)
             # New lanes, and kept lanes whose node (possibly a new one at the same path) changed state.
-            if self._lane_state.get(lane) is not node.status:
+            if self._lane_state.get(lane) is not node.status and not self._lane_holds(lane, node.status):
                 rec.log(lane, self._state_changes[node.status])
                 self._lane_state[lane] = node.status
         for lane in old_lanes - set(self._lanes):
-            rec.log(lane, rr.StateChange.from_fields(clear_unset=True))  # a gap: the node is gone
-            self._lane_state.pop(lane, None)
+            # The node is gone: a gap, except after a failure, which stays shown (see _lane_holds).
+            if self._lane_state.pop(lane, None) is not Status.FAILURE:
+                rec.log(lane, rr.StateChange.from_fields(clear_unset=True))
 
     def _labels(self) -> list[str]:
+        """Each node's short label, and under it the feedback of a node that is running."""
         assert self._view is not None
-        out = []
-        for name, fb in zip(self._view.labels, self._feedback):
-            out.append(f"{name}\n{fb[:_LABEL_MAX]}" if fb else name)
-        return out
+        running = Status.RUNNING
+        return [
+            f"{name}\n{fb[:_FEEDBACK_MAX]}" if fb and status is running else name
+            for name, fb, status in zip(self._view.labels, self._feedback, self._statuses)
+        ]
+
+    def _lane_holds(self, lane: str, status: Status) -> bool:
+        """Whether ``lane`` keeps showing what it shows instead of ``status``: a lane that shows FAILURE
+        keeps it when its node is reset to INVALID without running (a parent stopping it, a replan
+        removing it), so a failure stays red until the node runs again."""
+        return status is Status.INVALID and self._lane_state.get(lane) is Status.FAILURE
 
     def _colors(self) -> np.ndarray:
         return np.fromiter(
@@ -520,9 +530,13 @@ class Telemetry:
             self._color_arr[i] = self._color_of[status]
             self.status_changes += 1
             lane = self._lanes[i]
-            self._stream().log(lane, self._state_changes[status])
-            self._lane_state[lane] = status
+            if not self._lane_holds(lane, status):
+                self._stream().log(lane, self._state_changes[status])
+                self._lane_state[lane] = status
             fb = view.nodes[i].feedback_message
+            if fb or self._feedback[i]:  # a running node's label shows its feedback, others not
+                self._feedback[i] = fb
+                self._graph_labels_stale = True
             if fb != self._lane_feedback[i]:
                 self._lane_feedback[i] = fb
                 self._feedback_rows.append(
@@ -786,6 +800,10 @@ class Telemetry:
         lengths = [len(k[2]) for k in keep]
         if sum(lengths) == 0:
             return
+        if entity.endswith("/truth") and entity not in self._quiet_labels:
+            # the truth box sits on its estimate: one name beside each object is enough
+            self._quiet_labels.add(entity)
+            rec.log(entity, rr.Boxes3D.from_fields(show_labels=False), static=True)
         arr = np.concatenate([k[3] for k in keep])
         labels = [n for k in keep for n in k[2]]
         columns = rr.Boxes3D.columns(
@@ -953,7 +971,11 @@ class Telemetry:
             if path.take_samples():
                 name = sanitise(arm)
                 strip = rr.LineStrips3D(
-                    [path.points()], radii=0.003, colors=[self._arm_color(name)], labels=[name]
+                    [path.points()],
+                    radii=0.003,
+                    colors=[self._arm_color(name)],
+                    labels=[name],
+                    show_labels=False,
                 )
                 self._stream().log(f"{WORLD}/trajectories/{name}", strip)
 

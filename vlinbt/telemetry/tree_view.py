@@ -1,4 +1,4 @@
-"""A py_trees tree as the viewer draws it: stable node paths, edges and a tidy top-down layout.
+"""A py_trees tree as the viewer draws it: stable node paths, short labels, edges and a compact layout.
 
 Pure py_trees + numpy (no rerun) so the layout and the naming can be tested and reused on their own.
 A node's path is the chain of its ancestors' names, sanitised for use as a Rerun entity path
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import py_trees
 
-__all__ = ["TreeView", "sanitise", "node_paths", "structure_signature", "STATUS_NAMES"]
+__all__ = ["TreeView", "sanitise", "short_label", "node_paths", "structure_signature", "STATUS_NAMES"]
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_\-.]+")
 
@@ -27,9 +27,16 @@ STATUS_NAMES: dict[py_trees.common.Status, str] = {
     py_trees.common.Status.INVALID: "INVALID",
 }
 
-# Horizontal gap between neighbouring leaves and vertical gap between depths, in graph-view units.
-X_GAP = 150.0
-Y_GAP = 110.0
+# The layout's grid, in graph-view units (a label's text is about 12 units high and 7 a character):
+# one row of a list, a list's indent, the gap between two depths where subtrees fan out, and the width of
+# one column, wide enough for a full-length label indented twice beside its neighbour's.
+LABEL_MAX = 28  # characters of a short label
+ROW_H = 30.0
+INDENT = 18.0
+DEPTH_H = 70.0
+COLUMN_W = 7.0 * LABEL_MAX + 2 * INDENT + 12.0
+
+_ORDINAL = re.compile(r"^\d+\.\s+")
 
 
 @functools.lru_cache(maxsize=4096)
@@ -70,10 +77,11 @@ def _walk(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviour.B
 
 @dataclass(frozen=True)
 class TreeView:
-    """A snapshot of a tree's structure: nodes in pre-order with paths, parents, edges and positions.
+    """A snapshot of a tree's structure: nodes in pre-order with paths, labels, parents, edges, positions.
 
-    ``nodes[i]`` is the behaviour object, ``paths[i]`` its stable path, ``parents[i]`` the index of its
-    parent (-1 for the root), ``positions`` an (n, 2) array for the graph view (root on top, y down).
+    ``nodes[i]`` is the behaviour object, ``paths[i]`` its stable path, ``labels[i]`` its short label
+    (``short_label``), ``parents[i]`` the index of its parent (-1 for the root), ``positions`` an (n, 2)
+    array for the graph view (``_compact_layout``: root on top, y down).
     ``signature`` identifies the structure (object identities and paths) so a change can be detected;
     ``ids`` is the cheaper check the post-tick handler runs.
     """
@@ -88,7 +96,7 @@ class TreeView:
 
     @classmethod
     def of(cls, root: py_trees.behaviour.Behaviour) -> TreeView:
-        """Take a snapshot of the tree under ``root`` and compute its tidy layout."""
+        """Take a snapshot of the tree under ``root`` and compute its layout."""
         walked = _walk(root)
         nodes = tuple(n for n, _ in walked)
         paths = tuple(p for _, p in walked)
@@ -99,9 +107,9 @@ class TreeView:
         return cls(
             nodes=nodes,
             paths=paths,
-            labels=tuple(n.name for n in nodes),
+            labels=tuple(short_label(n) for n in nodes),
             parents=parents,
-            positions=_tidy_layout(nodes, parents),
+            positions=_compact_layout(parents),
             signature=tuple((id(n), p) for n, p in walked),
             ids=tuple(map(id, root.iterate())),
         )
@@ -115,26 +123,66 @@ class TreeView:
         return len(self.nodes)
 
 
-def _tidy_layout(nodes: tuple[py_trees.behaviour.Behaviour, ...], parents: tuple[int, ...]) -> np.ndarray:
-    """Leaves on consecutive columns in left-to-right order, each parent centred over its children.
+def short_label(node: py_trees.behaviour.Behaviour) -> str:
+    """What the graph writes on a node: its name without the builder's ordinal (``3. ``) or an action's
+    parentheses; a leaf's behaviour class in front when the name does not say it (``Reach above
+    handle``, for vlinbt's own leaves); at most ``LABEL_MAX`` characters. The node's full path is its id in the graph."""
+    name = _ORDINAL.sub("", node.name.strip()).strip()
+    if name.startswith("(") and name.endswith(")"):
+        name = name[1:-1].strip()
+    kind = type(node).__name__
+    if not node.children and type(node).__module__.startswith("vlinbt") and kind not in name:
+        name = f"{kind} {name}"
+    return name if len(name) <= LABEL_MAX else name[: LABEL_MAX - 1] + "\u2026"
 
-    The simple half of Reingold-Tilford: no subtree compaction, but never an overlap, and O(n).
+
+def _compact_layout(parents: tuple[int, ...]) -> np.ndarray:
+    """A top-down layout in columns: depth grows downwards, and a node whose children are all chains
+    (a leaf, or a node with one child that is a chain: a guard over its leaf) lists them in rows under
+    itself, indented by their depth in the chain, in one column; any other node's subtrees stand side by
+    side, the node centred over its first and last child. A plan's action lists its leaves like a
+    to-do list, so the width is about one column per action, not one per leaf. O(n); never an overlap.
     """
-    n = len(nodes)
+    n = len(parents)
     children: list[list[int]] = [[] for _ in range(n)]
-    depth = np.zeros(n)
     for i in range(1, n):
         if parents[i] >= 0:
             children[parents[i]].append(i)
-            depth[i] = depth[parents[i]] + 1
-    x = np.zeros(n)
-    next_leaf = 0.0
-    for i in range(n):  # pre-order puts leaves left to right
-        if not children[i]:
-            x[i] = next_leaf
-            next_leaf += 1.0
-    # Reversed pre-order reaches every child before its parent, so a parent can centre over them.
-    for i in reversed(range(n)):
+    chain = [False] * n
+    for i in reversed(range(n)):  # pre-order reversed: children before parents
+        kids = children[i]
+        chain[i] = not kids or (len(kids) == 1 and chain[kids[0]])
+    pos = np.zeros((n, 2))
+    next_column = 0
+    # Iterative pre-order: (node, y); a listed node's rows are placed with it.
+    stack: list[tuple[int, float]] = [(0, 0.0)] if n else []
+    order: list[int] = []  # nodes laid out as columns/fans, in pre-order (to centre parents afterwards)
+    while stack:
+        i, y = stack.pop()
+        kids = children[i]
+        pos[i, 1] = y
+        order.append(i)
+        if not kids:
+            pos[i, 0] = next_column * COLUMN_W
+            next_column += 1
+        elif all(chain[k] for k in kids):  # a list: one column, a row per chain node
+            x = next_column * COLUMN_W
+            next_column += 1
+            pos[i, 0] = x
+            row = 0
+            for k in kids:
+                level = 1
+                while True:
+                    row += 1
+                    pos[k] = (x + INDENT * level, y + DEPTH_H * 0.5 + ROW_H * row)
+                    if not children[k]:
+                        break
+                    k = children[k][0]
+                    level += 1
+            children[i] = []  # placed: nothing to centre over
+        else:
+            stack.extend((k, y + DEPTH_H) for k in reversed(kids))
+    for i in reversed(order):
         if children[i]:
-            x[i] = 0.5 * (x[children[i][0]] + x[children[i][-1]])
-    return np.stack([x * X_GAP, depth * Y_GAP], axis=1).astype(np.float32)
+            pos[i, 0] = 0.5 * (pos[children[i][0], 0] + pos[children[i][-1], 0])
+    return pos.astype(np.float32)
