@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ompl import util as ou
 
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, load_tasks
 from vlinbt.policy.env import VecReach
@@ -21,6 +22,12 @@ from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 # such tasks with the nearest branches; the branch choice resolves them).
 GOAL_CLASH_TASKS = (116, 196)
 DEADLOCK_TASKS = (140, 230, 318)
+# The detours are searched for a fixed number of RRT-Connect iterations, not 0.5 s of wall time (on a busy
+# machine 0.5 s bought so few that task 318 timed out in 3 runs of 4), with OMPL's sampling seeded here,
+# at collection, before any test in the process plans: the same search on every machine. 2,000 iterations
+# found each detour on its first plan for seeds 1 to 4.
+DETOUR_ITERATIONS = 2000
+ou.RNG.setSeed(1)
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +75,7 @@ def test_goals_are_replaced_by_jointly_collision_free_branches(test_tasks, k):
 def test_rrt_detour_resolves_deadlocks_the_lookahead_alone_cannot(test_tasks, k):
     ok0, hit0, ex0, _ = _run(test_tasks, k, plan=False)
     assert not ok0 and not hit0 and ex0.stats["plans"] == 0  # holds safely but never gets there
-    ok, hit, ex, _ = _run(test_tasks, k)
+    ok, hit, ex, _ = _run(test_tasks, k, plan_iterations=DETOUR_ITERATIONS)
     assert ex.stats["plans"] >= 1
     assert ok and not hit
 

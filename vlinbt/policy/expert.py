@@ -207,7 +207,8 @@ class CollisionAwareExpert:
        whose next ``LOOKAHEAD_STEPS`` along the straight joint line stay collision-free;
     4. an episode that has not been able to go straight for ``STUCK_TICKS`` ticks (deadlock: one arm parked
        in the other's way, or the straight line runs through the desk or the arm itself) plans a joint
-       path to the goals with OMPL RRT-Connect (``vlinbt.policy.rrt.plan_joint_path``) and follows it.
+       path to the goals with OMPL RRT-Connect (``vlinbt.policy.rrt.plan_joint_path``: at most
+       ``plan_time`` s, or ``plan_iterations`` iterations when given) and follows it.
 
     All checks run in the env's own PyBullet world, restored afterwards. Decisions are re-made from the
     current state, except that a detour plan is followed while the arms stay on it.
@@ -219,6 +220,7 @@ class CollisionAwareExpert:
         n_arms: int,
         *,
         plan_time: float = 0.5,
+        plan_iterations: int | None = None,
         plan: bool = True,
         env_goals: bool = True,
         repair: bool = True,
@@ -236,7 +238,7 @@ class CollisionAwareExpert:
         if any(len(m) != n_arms or set(m) - set("DRH") for m in self.modes) or "H" * n_arms not in self.modes:
             raise ValueError(f"modes {self.modes}: combinations of D/R/H, one letter per arm, with all-H")
         self.ik = ResolvingIKExpert(n_envs * n_arms, **kw)
-        self.plan_time, self.plan_enabled = plan_time, plan
+        self.plan_time, self.plan_iterations, self.plan_enabled = plan_time, plan_iterations, plan
         self.paths: list[np.ndarray | None] = [None] * n_envs
         self.cursor = np.zeros(n_envs, dtype=int)
         self.blocked = np.zeros(n_envs, dtype=int)
@@ -299,7 +301,9 @@ class CollisionAwareExpert:
         from vlinbt.policy.rrt import plan_joint_path
 
         t0 = time.perf_counter()
-        path = plan_joint_path(env.world, i, env.q[i].copy(), goal.copy(), self.plan_time)
+        path = plan_joint_path(
+            env.world, i, env.q[i].copy(), goal.copy(), self.plan_time, max_iterations=self.plan_iterations
+        )
         self.stats["plan_s"] += time.perf_counter() - t0
         self.stats["plans"] += 1
         if path is None:

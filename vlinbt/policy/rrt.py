@@ -61,14 +61,18 @@ def plan_joint_path(
     goal: np.ndarray,
     time_limit: float = 0.5,
     resolution: float = 0.02,
+    max_iterations: int | None = None,
 ) -> np.ndarray | None:
     """RRT-Connect in the joint space of all arms of one copy of ``world``, start/goal (n_arms, 7).
 
     Returns the densified path (steps, n_arms, 7) from start to goal (consecutive points at most
     MAX_DELTA_Q apart on every joint; segments checked every ``resolution`` rad of joint-space distance
-    by OMPL), or None when no exact solution is found in ``time_limit`` s. The copy's joints are restored
-    to ``start`` afterwards.
+    by OMPL), or None when no exact solution is found in ``time_limit`` s. With ``max_iterations`` the
+    search stops after that many iterations instead, however long they take: the same search on a busy
+    machine as on an idle one (OMPL's sampling is the same too once ``ompl.util.RNG.setSeed`` was called
+    before the process's first plan). The copy's joints are restored to ``start`` afterwards.
     """
+    from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
 
@@ -97,7 +101,11 @@ def plan_joint_path(
     ss.setStartAndGoalStates(s0, s1)
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
     try:
-        solved = ss.solve(time_limit)
+        if max_iterations is None:
+            solved = ss.solve(time_limit)
+        else:
+            checks = iter(range(max_iterations))  # RRT-Connect checks the condition once an iteration
+            solved = ss.solve(ob.PlannerTerminationCondition(lambda: next(checks, None) is None))
         out = None
         if bool(solved) and str(solved) == "Exact solution":
             path = ss.getSolutionPath()
