@@ -501,11 +501,9 @@ def test_compact_layout_lists_leaves_under_their_parent_and_fans_out_subtrees():
 def test_short_labels_drop_ordinals_and_parentheses_and_name_vlinbt_leaves():
     from vlinbt.behaviours import Reach, TargetSpec
 
-    assert short_label(py_trees.composites.Sequence("1. OpenDrawer left drawer_left", memory=True)) == (
-        "OpenDrawer left drawer_left"
-    )
-    assert short_label(py_trees.composites.Sequence("(inspect drawer_left mouse)", memory=True)) == (
-        "inspect drawer_left mouse"
+    assert short_label(py_trees.composites.Sequence("1. Pick left mouse", memory=True)) == "Pick left mouse"
+    assert short_label(py_trees.composites.Sequence("(inspect drawer_left cup)", memory=True)) == (
+        "inspect drawer_left cup"
     )
     reach = Reach("above handle", "left", TargetSpec("park", True), tolerance=0.05, orient_tolerance=0.3)
     assert short_label(reach) == "Reach above handle"

@@ -50,9 +50,9 @@ METRIC_UNITS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("count", ("replans", "retargets")),
 )
 
-# Where the 3D view's eye starts and what it looks at (world frame, metres): above and behind the right
-# arm, looking past both arms (bases at y = +-0.35) at the drawers' cabinet and the desk top.
-DESK_EYE = ((-0.55, -0.9, 1.25), (0.4, 0.0, 0.2))
+# Where the 3D view's eye starts and what it looks at (world frame, metres): behind and above the two
+# arms (bases at y = +-0.35), looking down over them at the drawers' cabinet and the desk top.
+DESK_EYE = ((-0.9, -0.45, 1.5), (0.4, 0.0, 0.2))
 
 
 def _metric_plot(name: str, series: Sequence[str]) -> rrb.TimeSeriesView:
@@ -114,7 +114,7 @@ def default_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
                 graph,
                 scene,
                 rrb.Vertical(*cam_views) if len(cam_views) > 1 else cam_views[0],
-                column_shares=[4, 4, 3],
+                column_shares=[5, 3, 3],
             ),
             rrb.Horizontal(
                 rrb.StateTimelineView(origin=TREE_STATUS, name="node status"),

@@ -30,9 +30,9 @@ STATUS_NAMES: dict[py_trees.common.Status, str] = {
 # The layout's grid, in graph-view units (a label's text is about 12 units high and 7 a character):
 # one row of a list, a list's indent, the gap between two depths where subtrees fan out, and the width of
 # one column, wide enough for a full-length label indented twice beside its neighbour's.
-LABEL_MAX = 28  # characters of a short label
+LABEL_MAX = 24  # characters of a short label
 ROW_H = 30.0
-INDENT = 18.0
+INDENT = 14.0
 DEPTH_H = 70.0
 COLUMN_W = 7.0 * LABEL_MAX + 2 * INDENT + 12.0
 
