@@ -101,8 +101,9 @@ def default_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
     scene = rrb.Spatial3DView(
         origin=WORLD,
         name="scene",
-        # Camera frames are shown in their own views: in 3D the depth images become point clouds
-        # floating in front of each camera, and the image planes hide the desk.
+        # Camera frames are shown in their own views: in 3D a depth image under its pinhole becomes
+        # points, and the pixels that saw nothing lie at the far clipping distance (slabs in front of
+        # each camera, away from the desk); the image planes hide the desk.
         contents=["+ $origin/**", "- $origin/cameras/**"],
         eye_controls=rrb.archetypes.EyeControls3D(
             kind="Orbital", position=eye, look_target=target, eye_up=(0, 0, 1)
