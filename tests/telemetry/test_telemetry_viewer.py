@@ -146,3 +146,16 @@ def test_a_failed_leaf_stays_red_in_its_lane_after_the_replan_removes_it(run):
     ]
     assert opened and rec.status_at(opened[0], replan_tick - 1) == "SUCCESS"
     assert rec.status_at(opened[0], replan_tick + 1) is None
+
+
+def test_trajectories_grow_over_the_run_instead_of_appearing_at_its_end(run):
+    report, rec = run
+    for arm in ("left", "right"):
+        rows = rec.rows(f"world/trajectories/{arm}", "LineStrips3D:strips")
+        ticks = [r.tick for r in rows]
+        assert len(rows) >= 5 and ticks == sorted(ticks), ticks  # a row a second while the hand moves
+        assert ticks[0] < report.ticks // 4  # not only once the batch went out at the end
+        lengths = [len(r.data["LineStrips3D:strips"][0]) for r in rows]
+        assert lengths == sorted(lengths) and lengths[0] < lengths[-1]  # the path so far, each time
+        rows_sim = [r.times.get("sim_time") for r in rows]
+        assert all(t is not None for t in rows_sim)  # scrubbing on sim_time shows it too

@@ -91,6 +91,7 @@ _FEEDBACK_MAX = 32  # characters of a running node's feedback shown under its la
 FILE_FLUSH_EVERY = 1800  # ticks between two batched sends to a file (no live viewer)
 _TRAJECTORY_MAX_POINTS = 5000
 _MIN_STEP_M = 1e-3  # trajectory points closer than this to the previous one are dropped
+_TRAJECTORY_ROW_TICKS = 30  # least ticks between two rows of a path (1 s at 30 Hz), and one a flush
 _STATUS_WORD = STATUS_NAMES
 _STATUS_OF = operator.attrgetter("status")
 _GRAPH_COLORS = rr.GraphNodes.descriptor_colors()
@@ -132,37 +133,48 @@ class _Series:
 
 
 class _Path:
-    """An end-effector path: points as Python tuples, sent as an array; samples are queued as they come
-    and thinned when the batch is sent."""
+    """An end-effector path: points as Python tuples; samples (each with its tick and sim time) are
+    queued as they come and thinned when the batch is sent, as rows of the path so far."""
 
-    __slots__ = ("pts", "last", "samples", "last_sample")
+    __slots__ = ("pts", "last", "samples", "times", "last_sample", "row_tick")
 
     def __init__(self) -> None:
         self.pts: list[tuple[float, float, float]] = []
         self.last: tuple[float, float, float] | None = None
         self.samples: list[list[float]] = []
+        self.times: list[tuple[int, float | None]] = []  # (tick, sim time) of each queued sample
         self.last_sample: list[float] | None = None
+        self.row_tick: int | None = None  # the tick of the last row sent
 
-    def take_samples(self) -> bool:
-        """Append the queued samples, each unless within ``_MIN_STEP_M`` of the last point; True when any was."""
+    def take_samples(self) -> list[tuple[int, float | None, np.ndarray]]:
+        """Append the queued samples, each unless within ``_MIN_STEP_M`` of the last point, and return
+        the rows to send: ``(tick, sim time, the path up to then)`` at the first point added at least
+        ``_TRAJECTORY_ROW_TICKS`` after the row before, and at the last point added; [] when none was."""
         samples, self.samples = self.samples, []
-        if not samples:
-            return False
-        added = False
-        last, pts, min_sq = self.last, self.pts, _MIN_STEP_M**2
-        for x, y, z in samples:
+        times, self.times = self.times, []
+        rows: list[tuple[int, float | None, int]] = []  # (tick, sim, points so far)
+        last, pts, min_sq, row_tick = self.last, self.pts, _MIN_STEP_M**2, self.row_tick
+        pending = None
+        for (x, y, z), (tick, sim) in zip(samples, times):
             if last is not None and (x - last[0]) ** 2 + (y - last[1]) ** 2 + (z - last[2]) ** 2 < min_sq:
                 continue
             last = (x, y, z)
             pts.append(last)
-            added = True
-        self.last = last
+            pending = (tick, sim, len(pts))
+            if row_tick is None or abs(tick - row_tick) >= _TRAJECTORY_ROW_TICKS:
+                rows.append(pending)
+                row_tick, pending = tick, None
+        if pending is not None:
+            rows.append(pending)
+            row_tick = pending[0]
+        self.last, self.row_tick = last, row_tick
+        if not rows:
+            return []
+        arr = np.asarray(pts, dtype=np.float32).reshape(-1, 3)
+        out = [(tick, sim, arr[max(0, n - _TRAJECTORY_MAX_POINTS) : n]) for tick, sim, n in rows]
         if len(pts) > _TRAJECTORY_MAX_POINTS:  # keep the newest half
             del pts[: len(pts) - _TRAJECTORY_MAX_POINTS // 2]
-        return added
-
-    def points(self) -> np.ndarray:
-        return np.asarray(self.pts, dtype=np.float32).reshape(-1, 3)
+        return out
 
 
 def _equal(a: Mapping[str, tuple] | None, b: Mapping[str, tuple] | None) -> bool:
@@ -832,9 +844,13 @@ class Telemetry:
         if point != path.last_sample:  # a hand at rest gives the same point again and again
             path.last_sample = point
             path.samples.append(point)
+            path.times.append((self._tick, self._sim))
 
-    def _add_trajectory_points(self, arm: str, points: np.ndarray) -> None:
-        """Extend an arm's end-effector path by many points ((S, 3), in order; for ``TickTrace``)."""
+    def _add_trajectory_points(
+        self, arm: str, points: np.ndarray, ticks: np.ndarray, sims: np.ndarray | None
+    ) -> None:
+        """Extend an arm's end-effector path by many points ((S, 3), in order, taken at ``ticks`` and
+        ``sims`` (s, NaN or None: none); for ``TickTrace``)."""
         if not len(points):
             return
         path = self._trajectories.get(arm)
@@ -843,11 +859,15 @@ class Telemetry:
         new = np.ones(len(points), dtype=bool)  # exact repeats of the point before are dropped at once
         new[1:] = (points[1:] != points[:-1]).any(axis=1)
         pts = points[new].tolist()
+        tick_list = np.asarray(ticks, dtype=np.int64)[new].tolist()
+        sim_list = [None] * len(pts) if sims is None else np.asarray(sims, dtype=float)[new].tolist()
+        times = [(t, None if s != s else s) for t, s in zip(tick_list, sim_list)]  # NaN: no sim time
         if pts and pts[0] == path.last_sample:
-            del pts[0]
+            del pts[0], times[0]
         if pts:
             path.last_sample = pts[-1]
             path.samples.extend(pts)
+            path.times.extend(times)
 
     def target(self, arm: str, pos: Sequence[float], quat: Sequence[float] | None = None) -> None:
         """An arm's current goal pose (a point, and axes when the orientation matters); logged on change."""
@@ -967,17 +987,22 @@ class Telemetry:
             model.flush(rec)
         self._flush_poses(rec)
         for arm in sorted(self._trajectories):
-            path = self._trajectories[arm]
-            if path.take_samples():
-                name = sanitise(arm)
-                strip = rr.LineStrips3D(
-                    [path.points()],
-                    radii=0.003,
-                    colors=[self._arm_color(name)],
-                    labels=[name],
-                    show_labels=False,
+            rows = self._trajectories[arm].take_samples()
+            if not rows:
+                continue
+            name = sanitise(arm)
+            entity = f"{WORLD}/trajectories/{name}"
+            if entity not in self._quiet_labels:  # how the path looks, once
+                self._quiet_labels.add(entity)
+                style = rr.LineStrips3D.from_fields(
+                    radii=[0.003], colors=[self._arm_color(name)], labels=[name], show_labels=False
                 )
-                self._stream().log(f"{WORLD}/trajectories/{name}", strip)
+                rec.log(entity, style, static=True)
+            indexes = [rr.TimeColumn("tick", sequence=[r[0] for r in rows])]
+            if all(r[1] is not None for r in rows):
+                indexes.append(rr.TimeColumn("sim_time", duration=[r[1] for r in rows]))
+            columns = rr.LineStrips3D.columns(strips=[r[2] for r in rows]).partition([1] * len(rows))
+            rec.send_columns(entity, indexes=indexes, columns=columns)
 
     def flush(self, wait: bool = True) -> None:
         """Send queued batches now; with ``wait``, also wait until the sinks have the data."""

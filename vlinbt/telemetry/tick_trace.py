@@ -215,10 +215,11 @@ class TickTrace:
         if at:
             series["policy_latency_ms"] = (np.asarray(latency), None if len(at) == n else np.asarray(at))
 
-        for arm, (_, distinct, _) in zip(self.arms, by_arm):
+        for arm, (_, distinct, owner) in zip(self.arms, by_arm):
             if distinct:  # else every sample repeats the state the last flush ended with
                 points = np.array([st.ee_pos for st in distinct], dtype=float).reshape(-1, 3)
-                tel._add_trajectory_points(arm, points)
+                first = np.searchsorted(owner, np.arange(len(distinct)))  # the sample each state came at
+                tel._add_trajectory_points(arm, points, ticks[first], sims[first])
         drawn = [k for k, s in enumerate(samples) if s[7]]
         for i, arm in enumerate(self.arms):
             keep, last = [], self._last_drawn[i]
