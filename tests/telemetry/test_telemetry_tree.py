@@ -108,7 +108,7 @@ def test_lanes_from_the_ticked_nodes_hold_every_change_a_full_scan_sees(tmp_path
         assert rec.status_changes(path) == expected[path], path
 
 
-def test_status_lanes_are_configured_with_status_colours(tmp_path, tree):
+def test_status_lanes_are_configured_with_status_colours_and_the_node_name(tmp_path, tree):
     rrd = tmp_path / "run.rrd"
     with Telemetry(rrd_path=rrd) as tele:
         tele.attach(tree)
@@ -119,6 +119,9 @@ def test_status_lanes_are_configured_with_status_colours(tmp_path, tree):
     values = config[0].data["StateConfiguration:values"]
     colors = dict(zip(values, config[0].data["StateConfiguration:colors"]))
     assert colors == STATUS_COLORS
+    # the bar of a state says whose lane it is (the lane's title, its entity path, is cut off)
+    labels = dict(zip(values, config[0].data["StateConfiguration:labels"]))
+    assert labels["RUNNING"] == "grasp \u00b7 RUNNING" and labels["FAILURE"] == "grasp \u00b7 FAILURE"
 
 
 def test_graph_has_directed_edges_layout_and_status_colours(tmp_path, tree):

@@ -336,11 +336,7 @@ class Telemetry:
         self._lane_state: dict[str, Status] = {}  # the status last logged to each lane
         self._configured_lanes: set[str] = set()
         self._state_changes = {s: rr.StateChange(state=name) for s, name in STATUS_NAMES.items()}
-        self._state_config = rr.StateConfiguration(
-            values=list(STATUS_COLORS),
-            labels=list(STATUS_COLORS),
-            colors=np.array(list(STATUS_COLORS.values()), dtype=np.uint32),
-        )
+        self._state_colors = np.array(list(STATUS_COLORS.values()), dtype=np.uint32)
         self._color_of = {s: STATUS_COLORS[name] for s, name in STATUS_NAMES.items()}
         self._series: dict[str, _Series] = {}
         self._series_fields: dict[str, pa.Field] = {}
@@ -453,9 +449,16 @@ class Telemetry:
             ),
             rr.GraphEdges(view.edges, graph_type="directed"),
         )
-        for lane, node in zip(self._lanes, view.nodes):
+        for lane, node, label in zip(self._lanes, view.nodes, view.labels):
             if lane not in self._configured_lanes:
-                rec.log(lane, self._state_config, static=True)
+                # The viewer writes a state's label in its bar: the node's name with the status, since
+                # the lane's own title (its entity path) is cut off at the pane's edge.
+                config = rr.StateConfiguration(
+                    values=list(STATUS_COLORS),
+                    labels=[f"{label} \u00b7 {status}" for status in STATUS_COLORS],
+                    colors=self._state_colors,
+                )
+                rec.log(lane, config, static=True)
                 self._configured_lanes.add(lane)
             # New lanes, and kept lanes whose node (possibly a new one at the same path) changed state.
             if self._lane_state.get(lane) is not node.status and not self._lane_holds(lane, node.status):
