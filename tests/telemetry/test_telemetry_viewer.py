@@ -136,6 +136,10 @@ def test_a_failed_leaf_stays_red_in_its_lane_after_the_replan_removes_it(run):
     ]
     changes = rec.status_changes(lane)
     assert changes[-1] == (replan_tick, "FAILURE")
+    # the bar names its node (the lane's title, this entity path, is cut off at the pane's edge)
+    config = rec.rows(f"tree/status/{lane}", "StateConfiguration:labels")[0].data
+    labels = dict(zip(config["StateConfiguration:values"], config["StateConfiguration:labels"]))
+    assert labels["FAILURE"].startswith("Inspect mouse drawer") and labels["FAILURE"].endswith("FAILURE")
     for tick in (replan_tick, replan_tick + 30, report.ticks - 1):
         assert rec.status_at(lane, tick) == "FAILURE"
     # a lane of the same plan that succeeded ends when the replan removes its node
