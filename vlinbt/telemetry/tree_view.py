@@ -125,8 +125,8 @@ class TreeView:
 
 def short_label(node: py_trees.behaviour.Behaviour) -> str:
     """What the graph writes on a node: its name without the builder's ordinal (``3. ``) or an action's
-    parentheses; a leaf's behaviour class in front when the name does not say it (``Reach above
-    handle``, for vlinbt's own leaves); at most ``LABEL_MAX`` characters. The node's full path is its id in the graph."""
+    parentheses; a vlinbt leaf's behaviour class in front when the name does not say it (``Reach above
+    handle``); at most ``LABEL_MAX`` characters. The node's full path is its id in the graph."""
     name = _ORDINAL.sub("", node.name.strip()).strip()
     if name.startswith("(") and name.endswith(")"):
         name = name[1:-1].strip()
