@@ -19,7 +19,7 @@ __all__ = ["add_arguments", "run", "render_markdown", "SMALL"]
 SMALL: list[tuple[str, list[str]]] = [
     ("plan", ["--repeats", "10"]),
     ("perception", ["--placements", "30"]),
-    ("policy", ["--tasks", "100"]),
+    ("policy", ["--tasks", "100", "--busy-neighbour"]),
     ("ticks", ["--ticks", "600", "--repeats", "9"]),
     ("retarget", ["--seeds", "2"]),
     ("tables", ["--runs", "3"]),
@@ -105,9 +105,25 @@ def render_markdown(out: dict) -> str:
             f"{_fmt(pol.get('median_pos_error_m'), ' mm', 1000)} | ≥ 95% / ≤ 2% / ≤ 5 mm | "
             "`python -m vlinbt.policy.evaluate --split test --tasks 2000 --json` |"
         )
-        lines.append(
-            f"| policy inference per arm step (1 thread) | {_fmt(pol.get('inference_ms_per_arm_step'), ' ms', 1, 3)} | ≤ 0.5 ms | |"
-        )
+        lat = v.get("latency")
+        if lat:
+            q, b, pool = lat["quiet"], lat["busy"], lat["busy_blas_pool"]
+            lines.append(
+                "| policy inference per arm step, 1 BLAS thread: quiet / busy neighbour "
+                f"(busy with a {lat.get('blas_pool_threads')}-thread BLAS pool) | "
+                f"{_fmt(q['inference_ms_per_arm_step'], ' ms', 1, 3)} / {_fmt(b['inference_ms_per_arm_step'], ' ms', 1, 3)} "
+                f"({_fmt(pool['inference_ms_per_arm_step'], ' ms', 1, 2)}) | ≤ 0.5 ms busy | "
+                "`python -m vlinbt.bench policy --busy-neighbour` |"
+            )
+            lines.append(
+                "| goal tracker per tick (both arms): quiet / busy neighbour; a new goal | "
+                f"{_fmt(q['goal_tracker_ms_per_tick'], ' ms', 1, 3)} / {_fmt(b['goal_tracker_ms_per_tick'], ' ms', 1, 3)}; "
+                f"{_fmt(q['goal_tracker_ms_first_tick'], ' ms')} | ≤ 0.5 ms busy | |"
+            )
+        else:
+            lines.append(
+                f"| policy inference per arm step (1 thread) | {_fmt(pol.get('inference_ms_per_arm_step'), ' ms', 1, 3)} | ≤ 0.5 ms | |"
+            )
     if "ticks" in r:
         v = r["ticks"]
         lines.append(

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 __all__ = [
@@ -203,6 +204,7 @@ class GoalTracker:
         self._exact[sel] = False
         self.on_via[sel] = False
 
+    @one_blas_thread
     def update(
         self,
         rows: np.ndarray,

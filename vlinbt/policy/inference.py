@@ -2,7 +2,8 @@
 
 ``ReachPolicy.act`` takes world-frame ``ArmState`` s of all arms (index 0 left, 1 right) and world-frame
 grasp targets, builds each arm's observation in its own base frame with one past frame, runs the actor
-once for all arms with a target (deterministic mean, one thread) and returns per-arm joint steps, each
+once for all arms with a target (deterministic mean; torch and numpy's BLAS on one thread,
+``vlinbt.policy.threads``) and returns per-arm joint steps, each
 within MAX_DELTA_Q. An arm's history restarts on ``reset`` and when its target jumps (> 5 cm or
 0.5 rad); small target motions (a tracked object drifting) keep the history, as the policy expects.
 """
@@ -29,6 +30,7 @@ from vlinbt.policy.features import (
     to_base,
 )
 from vlinbt.policy.model import Actor, goal_prior, load_actor
+from vlinbt.policy.threads import one_blas_thread
 from vlinbt.policy.world import shared_line_checker
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -40,6 +42,7 @@ __all__ = [
     "arm_state_from_arrays",
     "base_link_origin",
     "time_policy",
+    "time_policy_steps",
     "NumpyActor",
 ]
 
@@ -108,6 +111,7 @@ class NumpyActor:
         self.frame_dim = actor.cfg.frame_dim
         self.residual = actor.cfg.residual
 
+    @one_blas_thread
     def mean_action(self, obs: np.ndarray) -> np.ndarray:
         """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
         b, t, _ = obs.shape
@@ -244,6 +248,7 @@ class ReachPolicy:
                     other_q[jj] = arms[j].q
         return GoalScene(base, partner, other_base, other_q)
 
+    @one_blas_thread
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
         out = [np.zeros(7) for _ in range(len(arms))]
@@ -256,6 +261,7 @@ class ReachPolicy:
             out[i] = a[j]
         return out
 
+    @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
         """The arms with a target and their observations (k, 2, FRAME_DIM), advancing the history."""
         n = len(arms)
@@ -322,12 +328,37 @@ class ReachPolicy:
 
 def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:
     """Milliseconds per arm-step of ``ReachPolicy.act`` on real PyBullet ArmStates (first task, kinematic)."""
+    return time_policy_steps(checkpoint, tasks, steps)["inference_ms_per_arm_step"]
+
+
+def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[str, float]:
+    """``ReachPolicy.act`` driven for ``steps`` control steps on the first task's arms in PyBullet.
+
+    One call before the timing builds what is built once (the line checker's collision world), then
+    the history is reset, so the first timed step chooses the goals from scratch as a new Reach does.
+    Returns ``inference_ms_per_arm_step`` (the mean of all of ``act`` over the steps, per arm),
+    ``goal_tracker_ms_per_tick`` (the mean of ``GoalTracker.update``, one call a tick for all arms, over
+    the ticks after the first; 0 for an actor without the IK goal block) and
+    ``goal_tracker_ms_first_tick`` (that first call, which chose the goals).
+    """
     import pybullet as p
 
     from vlinbt.sim.panda import load_panda, read_arm_state, reset_arm
 
     torch.set_num_threads(1)
     policy = ReachPolicy.load(checkpoint)
+    goal_s: list[float] = []
+    if policy.goals is not None:
+        update = policy.goals.update
+
+        def timed_update(*args, **kwargs):
+            t = time.perf_counter()
+            try:
+                return update(*args, **kwargs)
+            finally:
+                goal_s.append(time.perf_counter() - t)
+
+        policy.goals.update = timed_update  # type: ignore[method-assign]
     client = p.connect(p.DIRECT)
     try:
         n = tasks.n_arms
@@ -335,6 +366,9 @@ def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:
         for a in range(n):
             reset_arm(client, bodies[a], tasks.q_start[0, a])
         targets = [(tasks.target_pos[0, a], tasks.target_quat[0, a]) for a in range(n)]
+        policy.act([read_arm_state(client, b) for b in bodies], targets)
+        policy.reset()
+        goal_s.clear()
         total = 0.0
         for _ in range(steps):
             states = [read_arm_state(client, b) for b in bodies]
@@ -343,6 +377,10 @@ def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:
             total += time.perf_counter() - t0
             for a in range(n):
                 reset_arm(client, bodies[a], states[a].q + dq[a])
-        return 1000.0 * total / (steps * n)
+        return {
+            "inference_ms_per_arm_step": 1000.0 * total / (steps * n),
+            "goal_tracker_ms_per_tick": 1000.0 * sum(goal_s[1:]) / max(len(goal_s) - 1, 1),
+            "goal_tracker_ms_first_tick": 1000.0 * goal_s[0] if goal_s else 0.0,
+        }
     finally:
         p.disconnect(client)

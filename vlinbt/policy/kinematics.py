@@ -4,13 +4,14 @@ The policy room steps arms kinematically (set joints, read poses) millions of ti
 re-solves IK every control tick; PyBullet's ``calculateInverseKinematics`` costs ~0.3 ms per call and
 cannot be batched, so the chain is re-implemented here from the joint origins of pybullet_data's
 ``franka_panda/panda.urdf``. Frames match PyBullet's ``getLinkState(...)[4:6]`` (URDF link frames); the
-test suite checks this against PyBullet.
+test suite checks this against PyBullet. ``solve_ik`` runs with one BLAS thread (``vlinbt.policy.threads``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS
 
 __all__ = [
@@ -228,6 +229,7 @@ def pose_error(
     return p_t - p, _rotvec(r_t @ r.transpose(0, 2, 1))
 
 
+@one_blas_thread
 def solve_ik(
     p_t: np.ndarray,
     r_t: np.ndarray,

@@ -23,6 +23,7 @@ import numpy as np
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.expert import scale_step
 from vlinbt.policy.inference import base_link_origin
+from vlinbt.policy.threads import one_blas_thread
 from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q, ArmState
 
@@ -179,6 +180,7 @@ class RRTConnectPlanner:
                 return q[i]
         return None
 
+    @one_blas_thread
     def plan(self, arms: Sequence[ArmState], targets: Sequence) -> bool:
         """Plan joint paths for the arms that have a target, jointly; the others are static obstacles.
 
