@@ -3,9 +3,9 @@
 ``ReachPolicy.act`` takes world-frame ``ArmState`` s of all arms (index 0 left, 1 right) and world-frame
 grasp targets, builds each arm's observation in its own base frame with one past frame, runs the actor
 once for all arms with a target (deterministic mean; torch and numpy's BLAS on one thread,
-``vlinbt.policy.threads``) and returns per-arm joint steps, each
-within MAX_DELTA_Q. An arm's history restarts on ``reset`` and when its target jumps (> 5 cm or
-0.5 rad); small target motions (a tracked object drifting) keep the history, as the policy expects.
+``vlinbt.policy.threads``) and returns per-arm joint steps, each within MAX_DELTA_Q. An arm's history
+restarts on ``reset`` and when its target jumps (> 5 cm or 0.5 rad); small target motions (a tracked
+object drifting) keep the history, as the policy expects.
 """
 
 from __future__ import annotations
