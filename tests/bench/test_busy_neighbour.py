@@ -36,11 +36,13 @@ def test_bench_all_reports_quiet_and_busy_latency():
     lat = {
         "quiet": {
             "inference_ms_per_arm_step": 0.41,
+            "inference_ms_per_arm_step_median": 0.4,
             "goal_tracker_ms_per_tick": 0.05,
             "goal_tracker_ms_first_tick": 12.0,
         },
         "busy": {
             "inference_ms_per_arm_step": 0.47,
+            "inference_ms_per_arm_step_median": 0.45,
             "goal_tracker_ms_per_tick": 0.06,
             "goal_tracker_ms_first_tick": 14.0,
         },
@@ -49,5 +51,5 @@ def test_bench_all_reports_quiet_and_busy_latency():
     }
     out = {"generated_utc": "now", "results": {"policy": {"sac_actor": {}, "latency": lat}}, "errors": {}}
     text = bench_all.render_markdown(out)
-    assert "0.410 ms / 0.470 ms (8.00 ms)" in text and "2-thread BLAS pool" in text
+    assert "0.410 ms / 0.470 ms (0.400 / 0.450 ms; 8.00 ms)" in text and "2-thread BLAS pool" in text
     assert "0.050 ms / 0.060 ms; 12.0 ms" in text

@@ -108,12 +108,13 @@ def render_markdown(out: dict) -> str:
         lat = v.get("latency")
         if lat:
             q, b, pool = lat["quiet"], lat["busy"], lat["busy_blas_pool"]
+            key, med = "inference_ms_per_arm_step", "inference_ms_per_arm_step_median"
             lines.append(
-                "| policy inference per arm step, 1 BLAS thread: quiet / busy neighbour "
-                f"(busy with a {lat.get('blas_pool_threads')}-thread BLAS pool) | "
-                f"{_fmt(q['inference_ms_per_arm_step'], ' ms', 1, 3)} / {_fmt(b['inference_ms_per_arm_step'], ' ms', 1, 3)} "
-                f"({_fmt(pool['inference_ms_per_arm_step'], ' ms', 1, 2)}) | ≤ 0.5 ms busy | "
-                "`python -m vlinbt.bench policy --busy-neighbour` |"
+                "| policy inference per arm step, 1 BLAS thread: quiet / busy neighbour, mean (median; "
+                f"busy with a {lat.get('blas_pool_threads')}-thread BLAS pool) | "
+                f"{_fmt(q[key], ' ms', 1, 3)} / {_fmt(b[key], ' ms', 1, 3)} "
+                f"({_fmt(q.get(med), '', 1, 3)} / {_fmt(b.get(med), ' ms', 1, 3)}; {_fmt(pool[key], ' ms', 1, 2)}) "
+                "| ≤ 0.5 ms busy | `python -m vlinbt.bench policy --busy-neighbour` |"
             )
             lines.append(
                 "| goal tracker per tick (both arms): quiet / busy neighbour; a new goal | "
