@@ -30,6 +30,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rrd", type=Path, help="save the Rerun recording here")
     ap.add_argument("--spawn", action="store_true", help="stream to a live Rerun viewer")
     ap.add_argument("--no-telemetry", action="store_true", help="record nothing")
+    ap.add_argument(
+        "--full-rate-frames",
+        action="store_true",
+        help="record every camera frame (default: a frame only when the camera's view changed, or 2 s on)",
+    )
     ap.add_argument("--report", type=Path, help="write the JSON report here")
     ap.add_argument(
         "--print-tree", action="store_true", help="print the compiled tree of the first plan and exit"
@@ -75,6 +80,12 @@ def _writable(flag: str, path: Path | None) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.full_rate_frames:
+        import os
+
+        from vlinbt.telemetry.recorder import CAMERA_FRAMES_ENV
+
+        os.environ[CAMERA_FRAMES_ENV] = "all"  # read by the run's Telemetry
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.scenario import load_scenario
 

@@ -104,6 +104,75 @@ def test_robot_link_transforms_reproduce_pybullet_poses_each_tick(tmp_path, worl
     assert {r.tick for r in right_rows} == {0}
 
 
+def test_camera_frames_are_kept_only_when_the_view_changed_or_two_seconds_on(tmp_path, world):
+    cid, arms = world
+    width, height = 160, 120
+    view = p.computeViewMatrix([1.4, 0.0, 0.9], [0.0, 0.0, 0.3], [0, 0, 1])
+    proj = p.computeProjectionMatrixFOV(60, width / height, 0.05, 5.0)
+    k = intrinsics_from_projection(proj, width, height)
+    pos, quat = optical_pose_from_view(view)
+
+    def frame():
+        _, _, rgba, zbuf, _ = p.getCameraImage(width, height, view, proj, physicsClientId=cid)
+        return np.reshape(rgba, (height, width, 4)).astype(np.uint8), depth_from_zbuffer(
+            np.reshape(zbuf, (height, width)), proj
+        )
+
+    rrd = tmp_path / "still.rrd"
+    tele = Telemetry(rrd_path=rrd)
+    assert tele.camera_frames == "changed"
+    still = frame()
+    for tick in range(4):  # nothing moves: the first frame is kept, the next three are the same picture
+        tele.set_time(tick, tick / 10)
+        tele.camera("front", *still, k, pos, quat)
+    reset_arm(cid, arms["left"], HOME_Q + 0.5)  # an arm moves in view
+    tele.set_time(4, 0.4)
+    tele.camera("front", *frame(), k, pos, quat)
+    tele.set_time(5, 0.5)
+    tele.camera("front", *frame(), k, pos, quat)  # still again
+    tele.set_time(30, 3.0)
+    tele.camera("front", *frame(), k, pos, quat)  # 2 s after the last kept frame: kept anyway
+    skipped = tele.camera_frames_skipped
+    tele.close()
+    rec = read_recording(rrd)
+    assert [r.tick for r in rec.rows("world/cameras/front/rgb", "EncodedImage:blob")] == [0, 4, 30]
+    assert [r.tick for r in rec.rows("world/cameras/front/depth", "DepthImage:buffer")] == [0, 4, 30]
+    assert skipped == 4
+
+
+def test_full_rate_frames_come_from_the_environment(monkeypatch, tmp_path):
+    from vlinbt.errors import ConfigError
+    from vlinbt.telemetry.recorder import CAMERA_FRAMES_ENV
+
+    monkeypatch.setenv(CAMERA_FRAMES_ENV, "all")
+    assert Telemetry(enabled=False).camera_frames == "all"
+    monkeypatch.delenv(CAMERA_FRAMES_ENV)
+    assert Telemetry(enabled=False).camera_frames == "changed"
+    with pytest.raises(ConfigError, match="camera_frames"):
+        Telemetry(enabled=False, camera_frames="some")
+
+
+def test_a_render_panda_is_drawn_with_the_meshes_it_was_loaded_with(tmp_path, world):
+    from vlinbt.sim.panda import RENDER_URDF
+
+    cid, arms = world
+    stock = load_panda(cid, [1.0, 0.0, 0.0], [0, 0, 0, 1], full_visuals=True)
+    rrd = tmp_path / "meshes.rrd"
+    with Telemetry(rrd_path=rrd) as tele:
+        tele.set_time(0, 0.0)
+        tele.robot("left", cid, arms["left"])
+        tele.robot("stock", cid, stock)
+    rec = read_recording(rrd)
+
+    def blob(arm: str) -> bytes:
+        mesh = f"world/robots/{arm}/panda/visual_geometries/panda_link3/visual_0"
+        return rec.rows(mesh, "Asset3D:blob")[0].data["Asset3D:blob"][0].tobytes()
+
+    own = (RENDER_URDF.parent / "meshes" / "collision" / "link3.obj").read_bytes()
+    assert blob("left") == own  # the mesh the simulator renders
+    assert blob("stock") != own and len(blob("stock")) > 2 * len(own)  # pybullet_data's visual mesh
+
+
 def test_robot_meshes_are_logged_once_in_per_arm_frames(tmp_path, world):
     cid, arms = world
     rrd = tmp_path / "robots.rrd"
@@ -135,7 +204,7 @@ def test_camera_frames_from_getcameraimage_read_back(tmp_path, world):
     pos, quat = optical_pose_from_view(view)
 
     rrd = tmp_path / "camera.rrd"
-    tele = Telemetry(rrd_path=rrd)
+    tele = Telemetry(rrd_path=rrd, camera_frames="all")
     for t in (0, 3):
         tele.set_time(t, t / 30.0)
         tele.camera("front", rgba, depth, k, pos, quat)
@@ -152,9 +221,12 @@ def test_camera_frames_from_getcameraimage_read_back(tmp_path, world):
     )
     assert decoded.shape == (height, width, 3)
     assert np.abs(decoded.astype(float) - rgba[:, :, :3]).mean() < 8.0  # JPEG quality 80
+    assert len(rec.rows("world/cameras/front/depth", "DepthImage:buffer")) == 2  # "all": every frame
     buf = rec.latest("world/cameras/front/depth", "DepthImage:buffer", 3)[0]
-    np.testing.assert_array_equal(np.frombuffer(buf.tobytes(), np.float32).reshape(height, width), depth)
-    assert rec.latest("world/cameras/front/depth", "DepthImage:meter", 3) == [1.0]
+    stored = np.frombuffer(buf.tobytes(), np.uint16).reshape(height, width)
+    assert buf.nbytes == height * width * 2  # 16-bit millimetres
+    assert rec.latest("world/cameras/front/depth", "DepthImage:meter", 3) == [1000.0]
+    np.testing.assert_allclose(stored / 1000.0, depth, atol=0.0005 + 1e-6)
     assert float(depth.min()) > 0.5 and float(depth.max()) <= 5.0  # the plane and arms are in view, in metres
     pinhole = np.array(rec.latest("world/cameras/front", "Pinhole:image_from_camera", 3)[0]).reshape(3, 3)
     np.testing.assert_allclose(pinhole.T, k, rtol=1e-6)  # stored column-major

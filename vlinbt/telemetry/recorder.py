@@ -21,7 +21,9 @@ tick before pushed telemetry's code and data out of the CPU caches), so:
   compare) and converted and sent every ``flush_every`` ticks (``FILE_FLUSH_EVERY``, a minute, for a
   file): scalar series in Arrow record batches (C arrays until then), one ``send_columns`` per arm and
   per object entity, trajectories as strips;
-- targets and camera poses are logged only when they move;
+- targets and camera poses are logged only when they move; a camera frame is kept (JPEG colour, depth
+  as uint16 millimetres) only when it shows a change from the camera's last kept frame, or 2 s of sim
+  time after it (``camera_frames="changed"``, the default), or every frame (``"all"``);
 - a control loop hands its per-tick signals over through a ``TickTrace`` (``tick_trace``): one append a
   tick, a tuple a sample (5 Hz), object ground truth every 2 s and when perception sees an object move;
   the series (``tick_ms``, progress, distances, paths, robot poses) are derived with numpy when the
@@ -38,6 +40,7 @@ from __future__ import annotations
 import atexit
 import math
 import operator
+import os
 import warnings
 import weakref
 from array import array
@@ -64,6 +67,7 @@ from vlinbt.telemetry.blueprint import (
     WORLD,
     default_blueprint,
 )
+from vlinbt.telemetry.camera import FrameChange, depth_millimetres
 from vlinbt.telemetry.redact import redact
 from vlinbt.telemetry.tick_trace import TickTrace
 from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
@@ -71,7 +75,14 @@ from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 if TYPE_CHECKING:
     from vlinbt.telemetry.robot_model import RobotModel
 
-__all__ = ["Telemetry", "default_rrd_path", "STATUS_COLORS", "LEVELS", "FILE_FLUSH_EVERY"]
+__all__ = [
+    "Telemetry",
+    "default_rrd_path",
+    "STATUS_COLORS",
+    "LEVELS",
+    "FILE_FLUSH_EVERY",
+    "CAMERA_FRAMES_ENV",
+]
 
 Status = py_trees.common.Status
 
@@ -89,6 +100,7 @@ _ESTIMATE_COLOR = 0xFFB300FF
 _TRUTH_COLOR = 0x43A047FF
 _LABEL_MAX = 48
 FILE_FLUSH_EVERY = 1800  # ticks between two batched sends to a file (no live viewer)
+CAMERA_FRAMES_ENV = "VLINBT_CAMERA_FRAMES"  # "all" or "changed": the default of ``camera_frames``
 _TRAJECTORY_MAX_POINTS = 5000
 _MIN_STEP_M = 1e-3  # trajectory points closer than this to the previous one are dropped
 _STATUS_WORD = STATUS_NAMES
@@ -251,6 +263,10 @@ class Telemetry:
         feedback_every: ticks between checks for feedback messages that changed without a status change.
         graph_every: least ticks between two graph re-logs (colours, labels); the status lanes are exact
             per tick whatever this is, and a change is never dropped, only shown up to this late.
+        camera_frames: ``"changed"`` keeps a camera frame when it differs from that camera's last kept
+            one (``vlinbt.telemetry.camera.FrameChange``) or 2 s of sim time after it; ``"all"`` keeps
+            every frame given (full rate). None: the environment's ``VLINBT_CAMERA_FRAMES``, else
+            ``"changed"`` (``python -m vlinbt.run --full-rate-frames`` sets it to ``"all"``).
     """
 
     def __init__(
@@ -264,8 +280,16 @@ class Telemetry:
         flush_every: int | None = None,
         feedback_every: int = 10,
         graph_every: int = 3,
+        camera_frames: str | None = None,
     ) -> None:
         self.enabled = enabled
+        if camera_frames is None:
+            camera_frames = os.environ.get(CAMERA_FRAMES_ENV) or "changed"
+        if camera_frames not in ("changed", "all"):
+            raise ConfigError(f"Telemetry: camera_frames must be 'changed' or 'all', not {camera_frames!r}")
+        self.camera_frames = camera_frames
+        self.camera_frames_skipped = 0  # frames given to ``camera`` and not kept (nothing had changed)
+        self._frame_change = FrameChange() if camera_frames == "changed" else None
         self.rrd_path = Path(rrd_path) if rrd_path is not None else None
         self.status_changes = 0  # lane rows logged by the handler
         # ticks after which the handler found the tree perhaps changed (visited other nodes, or they
@@ -864,11 +888,13 @@ class Telemetry:
         cam_pos: Sequence[float],
         cam_quat: Sequence[float],
     ) -> None:
-        """One camera frame: JPEG RGB, metric depth, pinhole K, and the camera pose in the world.
+        """One camera frame: JPEG RGB, depth, pinhole K, and the camera pose in the world.
 
         ``cam_pos``/``cam_quat`` (xyzw) place the optical frame (x right, y down, z forward) in the world;
         ``vlinbt.telemetry.camera.optical_pose_from_view`` computes them from a PyBullet view matrix.
-        ``depth`` is in metres (``depth_from_zbuffer`` converts PyBullet's buffer).
+        ``depth`` is in metres (``depth_from_zbuffer`` converts PyBullet's buffer) and is stored as uint16
+        millimetres (``meter=1000``). The pose and K are logged when they change; the images only when
+        ``camera_frames`` keeps the frame.
         """
         if self._closed:
             return
@@ -897,9 +923,13 @@ class Telemetry:
                     image_plane_distance=0.15,
                 ),
             )
+        depth_mm = None if depth is None else depth_millimetres(depth)
+        if self._frame_change is not None and not self._frame_change.changed(base, rgb, depth_mm, self._sim):
+            self.camera_frames_skipped += 1
+            return
         self._stream().log(f"{base}/rgb", rr.Image(rgb).compress(jpeg_quality=80))
-        if depth is not None:
-            self._stream().log(f"{base}/depth", rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0))
+        if depth_mm is not None:
+            self._stream().log(f"{base}/depth", rr.DepthImage(depth_mm, meter=1000.0))
 
     def _arm_color(self, arm: str) -> int:
         keys = sorted({sanitise(k) for k in (*self._robots, *self._trajectories)} | {arm})

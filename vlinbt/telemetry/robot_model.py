@@ -100,12 +100,14 @@ class RobotModel:
     ) -> RobotModel:
         """Log the body's URDF meshes (static) under ``<world_entity>/robots/<arm>``; return the model.
 
-        ``urdf`` is the file the body was loaded from; PyBullet does not keep it, so the default is
-        pybullet_data's Panda (the only robot vlinbt loads) and any other body needs it given.
+        ``urdf`` is the file the body was loaded from; PyBullet does not keep it, so the default is a
+        Panda (the only robot vlinbt loads): vlinbt's own (``vlinbt.sim.panda.RENDER_URDF``, collision
+        meshes as visuals, 0.4 MB in a recording) when the body's meshes are that file's, else
+        pybullet_data's (its visual meshes, 4.6 MB); any other body needs it given.
         """
         info = p.getBodyInfo(body, physicsClientId=client)
         root_link = info[0].decode()
-        urdf = urdf if urdf is not None else _default_urdf(info[1].decode())
+        urdf = urdf if urdf is not None else _default_urdf(info[1].decode(), client, body)
         entity = f"{world_entity}/robots/{arm}"
         prefix = f"{arm}/"
         tree = rru.UrdfTree.from_file_path(resolved_urdf(urdf), None, frame_prefix=prefix)
@@ -307,10 +309,17 @@ def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def _default_urdf(robot_name: str) -> Path:
-    """pybullet_data's Panda URDF, for a body whose URDF robot name is ``panda``."""
+def _default_urdf(robot_name: str, client: int, body: int) -> Path:
+    """The Panda URDF a body whose URDF robot name is ``panda`` was loaded from: vlinbt's render Panda
+    when the body's visual meshes lie beside it, else pybullet_data's."""
     if robot_name != "panda":
         raise ConfigError(
             f"telemetry.robot: body is robot {robot_name!r}; pass urdf=PATH (only the Panda is known by default)"
         )
+    from vlinbt.sim.panda import RENDER_URDF
+
+    own = RENDER_URDF.parent.resolve()
+    meshes = [Path(v[4].decode()) for v in p.getVisualShapeData(body, physicsClientId=client) if v[4]]
+    if meshes and all(m.resolve().is_relative_to(own) for m in meshes):
+        return RENDER_URDF
     return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
