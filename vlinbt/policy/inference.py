@@ -337,7 +337,8 @@ def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[s
     One call before the timing builds what is built once (the line checker's collision world), then
     the history is reset, so the first timed step chooses the goals from scratch as a new Reach does.
     Returns ``inference_ms_per_arm_step`` (the mean of all of ``act`` over the steps, per arm; the
-    ``_median`` step's too, which other processes' time slices move less),
+    ``_median`` step's too, which other processes' time slices move less; ``inference_cpu_ms_per_arm_step``
+    the calling thread's CPU time, without the waits for a core),
     ``goal_tracker_ms_per_tick`` (the mean of ``GoalTracker.update``, one call a tick for all arms, over
     the ticks after the first; 0 for an actor without the IK goal block) and
     ``goal_tracker_ms_first_tick`` (that first call, which chose the goals).
@@ -370,17 +371,19 @@ def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[s
         policy.act([read_arm_state(client, b) for b in bodies], targets)
         policy.reset()
         goal_s.clear()
-        per_step = []
+        per_step, cpu = [], 0.0
         for _ in range(steps):
             states = [read_arm_state(client, b) for b in bodies]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             dq = policy.act(states, targets)
             per_step.append(time.perf_counter() - t0)
+            cpu += time.thread_time() - c0
             for a in range(n):
                 reset_arm(client, bodies[a], states[a].q + dq[a])
         return {
             "inference_ms_per_arm_step": 1000.0 * sum(per_step) / (steps * n),
             "inference_ms_per_arm_step_median": 1000.0 * float(np.median(per_step)) / n,
+            "inference_cpu_ms_per_arm_step": 1000.0 * cpu / (steps * n),
             "goal_tracker_ms_per_tick": 1000.0 * sum(goal_s[1:]) / max(len(goal_s) - 1, 1),
             "goal_tracker_ms_first_tick": 1000.0 * goal_s[0] if goal_s else 0.0,
         }
