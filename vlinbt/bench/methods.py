@@ -4,7 +4,8 @@
 
 - ``vlin_rrt`` (the paper's VLIN-RRT): VLIN task planning, motion by OMPL RRT-Connect executed open loop.
   A target that moves (the guard re-targets the running Reach) means planning the motion again, and the
-  executor charges every RRT planning time to sim time (the arms wait).
+  executor charges every RRT planning time to sim time (the arms wait): the planner's CPU time, so the
+  row does not depend on what else the machine runs.
 - ``rl_only`` (RL-Only): the RL motion planner runs a fixed, hand-written action sequence per scenario
   (``RunOptions.fixed_plan``); no VLIN, no replanning. Its Reach leaves still follow perception (the policy
   takes the current target pose), but it cannot adapt when the hidden object is elsewhere: for find_mouse
