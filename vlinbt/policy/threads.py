@@ -6,9 +6,10 @@ thread on another core; when another process keeps that core busy, the wait is a
 and a 0.5 ms policy step becomes 7-20 ms. ``one_blas_thread`` runs a function with the BLAS pool set to
 one thread and restores the pool's size afterwards, so the rest of the process keeps its threads.
 
-The limit is entered once however deeply decorated functions nest: inner calls only count. BLAS splits
-a product over the rows and columns of its result, not its inner sum, so one thread gives the same
-numbers to the bit.
+The pool's size is the process's: while a decorated call runs, other threads' products also get one
+thread. The limit is entered once however deeply decorated functions nest: inner calls only count.
+BLAS splits a product over the rows and columns of its result, not its inner sum, so one thread gives
+the same numbers to the bit (the tests compare them).
 """
 
 from __future__ import annotations
