@@ -46,7 +46,8 @@ def test_footprint_fit_recovers_a_pixel_sampled_rectangle(cls, yaw, x, y, phase)
     model = CAT[cls]
     pts = sampled_rectangle(np.array([x, y]), yaw, model.size[0], model.size[1], phase=phase)
     centre, est_yaw, ext, quality = fit_footprint(pts, model, sample_step=0.006)
-    assert np.linalg.norm(centre - [x, y]) < 0.004  # grid quantisation only
+    # grid quantisation only: at most half a 6 mm step on each axis, so 3 mm * sqrt(2) = 4.24 mm in all
+    assert np.linalg.norm(centre - [x, y]) < 0.0045
     assert abs(wrap_yaw(est_yaw - yaw, 180.0)) < np.deg2rad(6.0)
     assert quality > 0.9  # a 6 mm grid on a 5.8 cm side loses up to one row of samples
 

@@ -406,33 +406,40 @@ def _full_disk(kib: int) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "kib, needles, report_written",
+    "kib, needles, report_written, recording_verifies",
     [
-        (0, ("cannot start the recording", "cannot write the report"), False),  # nothing fits
-        (1, ("could not be finished",), True),  # the report fits, the recording stops at 1 KiB
+        (0, ("cannot start the recording", "cannot write the report"), False, False),  # nothing fits
+        (1, ("cannot start the recording",), True, False),  # the report fits, a recording would not
+        (2048, ("the recording was stopped at tick",), True, True),  # room runs out mid-run
     ],
 )
-def test_a_full_disk_fails_the_run_in_one_line_and_never_leaves_a_truncated_report(
-    tmp_path, kib, needles, report_written
+def test_a_full_disk_fails_the_run_in_one_line_and_never_leaves_a_truncated_file(
+    tmp_path, kib, needles, report_written, recording_verifies
 ):
-    scen = _scenario(tmp_path, limits__max_sim_time_s=1.0)
+    scen = _scenario(tmp_path, limits__max_sim_time_s=4.0)
     report, rrd = tmp_path / "out" / "r.json", tmp_path / "out" / "r.rrd"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
+    env["VLINBT_RECORDING_RESERVE_MB"] = "1"  # a recording keeps 1 MB free (32 MB by default)
     cmd = [sys.executable, "-m", "vlinbt.run", "--scenario", str(scen), "--motion", "ik"]
     cmd += ["--report", str(report), "--rrd", str(rrd)]
     p = subprocess.run(
-        [*_full_disk(kib), *cmd], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
+        [*_full_disk(kib), *cmd], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240
     )
     assert p.returncode == 1, p.stdout[-2000:] + p.stderr[-2000:]
     assert "Traceback" not in p.stderr
     for needle in needles:
         assert needle in p.stderr, p.stderr[-2000:]
-    assert "open it with" not in p.stdout  # a truncated recording is never offered
+    assert "open it with" not in p.stdout  # a recording that is not whole is never offered
     assert [f.name for f in report.parent.iterdir() if f.suffix == ".tmp"] == []
     if report_written:
-        assert "could not be finished" in json.loads(report.read_text())["recording_error"]
+        assert json.loads(report.read_text())["recording_error"]
     else:
         assert not report.exists()  # atomic: no 0-byte or half JSON
+    if recording_verifies:  # stopped while there was room: a whole recording of the run so far
+        verify = subprocess.run(
+            [str(RERUN), "rrd", "verify", str(rrd)], capture_output=True, text=True, timeout=120
+        )
+        assert verify.returncode == 0, verify.stdout + verify.stderr
 
 
 def test_write_text_atomic_keeps_the_old_file_when_the_write_fails(tmp_path):

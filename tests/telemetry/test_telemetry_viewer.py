@@ -146,7 +146,7 @@ def test_a_failed_leaf_stays_red_in_its_lane_after_the_replan_removes_it(run):
     opened = [
         e.removeprefix("/tree/status/")
         for e in rec.entities()
-        if e.startswith("/tree/status/vlinbt/plan_1/") and e.endswith("/grip_handle")
+        if e.startswith("/tree/status/vlinbt/plan_1/") and e.rsplit("/", 1)[1].endswith("._grip_handle")
     ]
     assert opened and rec.status_at(opened[0], replan_tick - 1) == "SUCCESS"
     assert rec.status_at(opened[0], replan_tick + 1) is None

@@ -41,6 +41,7 @@ import atexit
 import math
 import operator
 import os
+import resource
 import warnings
 import weakref
 from array import array
@@ -75,9 +76,22 @@ from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 if TYPE_CHECKING:
     from vlinbt.telemetry.robot_model import RobotModel
 
+# Room a file recording keeps free on its disk: below it the recording is finished early (see _out_of_room).
+# VLINBT_RECORDING_RESERVE_MB overrides it (a small disk, a test).
+RECORDING_RESERVE_BYTES = 32 * 1024 * 1024
+
+
+def _reserve_bytes() -> int:
+    try:
+        return int(float(os.environ.get("VLINBT_RECORDING_RESERVE_MB", "")) * 1e6)
+    except ValueError:
+        return RECORDING_RESERVE_BYTES
+
+
 __all__ = [
     "Telemetry",
     "default_rrd_path",
+    "RECORDING_RESERVE_BYTES",
     "STATUS_COLORS",
     "LEVELS",
     "FILE_FLUSH_EVERY",
@@ -118,6 +132,20 @@ def default_rrd_path(scenario: str, seed: int, root: Path | str = "runs") -> Pat
     (the process id and random bits keep two runs started in the same second apart)."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path(root) / f"{sanitise(Path(scenario).stem)}-{seed}-{stamp}-{unique_suffix()}.rrd"
+
+
+def _room_for(path: Path) -> int | None:
+    """Bytes ``path`` may still grow by: the free space of its disk, and the process's file-size limit
+    (``ulimit -f``) less its current size; None when that cannot be told."""
+    try:
+        st = os.statvfs(path.parent)
+        room = st.f_bavail * st.f_frsize
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+        if soft != resource.RLIM_INFINITY:
+            room = min(room, soft - (os.path.getsize(path) if path.exists() else 0))
+    except OSError:
+        return None
+    return room
 
 
 def _entity(root: str, name: str) -> str:
@@ -337,6 +365,13 @@ class Telemetry:
         blueprint = default_blueprint(cameras)
         if self.rrd_path is not None:
             self.rrd_path.parent.mkdir(parents=True, exist_ok=True)
+            self._reserve = _reserve_bytes()
+            room = _room_for(self.rrd_path)
+            if room is not None and room < self._reserve:
+                raise ResourceError(
+                    f"cannot start the recording {self.rrd_path}: only {max(room, 0) / 1e6:.1f} MB of room "
+                    f"(a recording keeps {self._reserve / 1e6:.0f} MB free)"
+                )
         try:
             if spawn:
                 rr.spawn(connect=False)
@@ -405,7 +440,28 @@ class Telemetry:
         self._tick = tick
         self._sim = sim_time_s
         if abs(tick - self._last_flush_tick) >= self._flush_every:  # abs: a restarted clock still flushes
+            if self._out_of_room():
+                return
             self._flush_batches()
+
+    def _out_of_room(self) -> bool:
+        """Stop recording, cleanly, before the file's disk (or the process's file-size limit) runs out.
+
+        Rerun's file writer dies on a failed write and a later ``log`` can then block for ever on its full
+        queue, so the recording is finished (footer and all) while there is still room, and the run goes
+        on unrecorded; ``close_error`` says where it stopped. Checked before each camera frame and batch."""
+        if self.rrd_path is None or self._closed:
+            return False
+        room = _room_for(self.rrd_path)
+        if room is None or room >= self._reserve:
+            return False
+        why = f"only {max(room, 0) / 1e6:.1f} MB of room left for {self.rrd_path}"
+        self.close()
+        if self.close_error is None:
+            self.close_error = (
+                f"the recording was stopped at tick {self._tick}: {why}; it holds the run until then"
+            )
+        return True
 
     def _stream(self) -> rr.RecordingStream:
         """The recording stream with its timelines at the current tick / sim time."""
@@ -942,7 +998,7 @@ class Telemetry:
         millimetres (``meter=1000``). The pose and K are logged when they change; the images only when
         ``camera_frames`` keeps the frame.
         """
-        if self._closed:
+        if self._closed or self._out_of_room():
             return
         base = f"{WORLD}/cameras/{sanitise(name)}"
         rgb = np.asarray(rgb)
