@@ -5,11 +5,11 @@ instruction only, and a goal that already holds is a success, not a failure."""
 from __future__ import annotations
 
 import pytest
-import yaml
+from scenario_copies import copy_scenario
 
 from vlinbt.executor import Executor, RunOptions
 from vlinbt.goal_evaluator import OPEN_MIN_M, evaluate_goal, literals
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import load_scenario
 from vlinbt.sim import World
 from vlinbt.sim.world import DRAWER_NAMES
 
@@ -90,15 +90,12 @@ def test_an_instruction_of_the_users_own_is_checked_against_its_own_goal(tmp_pat
 
 
 def _scenario(tmp_path, drop=(), **changes):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
-    raw.update(changes)
-    for key in drop:
-        del raw[key]
-    path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump(raw))
-    return load_scenario(path, seed=0)
+    def change(raw):
+        raw.update(changes)
+        for key in drop:
+            del raw[key]
+
+    return load_scenario(copy_scenario(tmp_path, change), seed=0)
 
 
 def test_a_scenario_instruction_read_as_another_goal_fails_before_moving(tmp_path):

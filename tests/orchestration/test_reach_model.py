@@ -10,7 +10,7 @@ import subprocess
 import sys
 
 import pytest
-import yaml
+from scenario_copies import copy_scenario
 
 from vlinbt.errors import ConfigError
 from vlinbt.executor import Executor, RunOptions
@@ -19,13 +19,7 @@ from vlinbt.telemetry import Telemetry
 
 
 def _find_mouse(tmp_path, mutate):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
-    mutate(raw)
-    path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump(raw))
-    return path
+    return copy_scenario(tmp_path, mutate)
 
 
 def _back(raw):  # both arms 15 cm further from the desk

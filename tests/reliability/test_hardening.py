@@ -19,6 +19,7 @@ import pytest
 import torch
 import yaml
 from reliability_support import ROOT, ChatServer, assert_clean_failure, run_cli
+from scenario_copies import copy_scenario
 
 from vlinbt import interrupts
 from vlinbt.config_files import MAX_TEXT_BYTES, parse_yaml
@@ -40,18 +41,17 @@ UNSHAPED_KEY = "Zq9unshapedKeyValue4471"  # no 'sk-' shape: only the environment
 
 
 def _scenario(tmp_path: Path, name: str = "s.yaml", **changes) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
-    for dotted, value in changes.items():
-        node = raw
-        *parents, leaf = dotted.split("__")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = value
-    path = tmp_path / name
-    path.write_text(yaml.safe_dump(raw))
-    return path
+    """find_mouse copied with ``changes``: ``limits__max_sim_time_s=1.0`` sets ``limits.max_sim_time_s``."""
+
+    def change(raw):
+        for dotted, value in changes.items():
+            node = raw
+            *parents, leaf = dotted.split("__")
+            for p in parents:
+                node = node.setdefault(p, {})
+            node[leaf] = value
+
+    return copy_scenario(tmp_path, change, filename=name)
 
 
 @pytest.fixture
@@ -363,16 +363,19 @@ def test_an_early_interrupt_claims_no_artefact_it_did_not_write(tmp_path):
         assert "no report or recording was written" in err
 
 
-def _slow_problem() -> str:
-    # 200 surfaces a single arm can reach: the translator grounds tens of thousands of actions (seconds)
-    n = 200
-    surf = " ".join(f"s{k}" for k in range(n))
-    items = " ".join(f"i{k}" for k in range(n))
-    init = " ".join(f"(on i{k} s{k}) (can-reach left s{k})" for k in range(n))
+def _office_problem(name: str, objects: str, init: str, goal: str) -> str:
     return (
-        f"(define (problem slow) (:domain office) (:objects left - arm {items} - item {surf} - surface "
-        f"drawer_left - drawer) (:init (hand-empty left) (closed drawer_left) {init}) "
-        "(:goal (and (in i0 drawer_left))))"
+        f"(define (problem {name}) (:domain office) (:objects {objects}) (:init {init}) (:goal (and {goal})))"
+    )
+
+
+def _slow_problem(n: int = 200) -> str:
+    # n surfaces one arm can reach: the translator grounds tens of thousands of actions (seconds)
+    items, surf = (" ".join(f"{p}{k}" for k in range(n)) for p in ("i", "s"))
+    init = " ".join(f"(on i{k} s{k}) (can-reach left s{k})" for k in range(n))
+    objects = f"left - arm {items} - item {surf} - surface drawer_left - drawer"
+    return _office_problem(
+        "slow", objects, f"(hand-empty left) (closed drawer_left) {init}", "(in i0 drawer_left)"
     )
 
 
@@ -475,14 +478,10 @@ def test_a_dripping_endpoint_is_cut_off_at_the_request_deadline(api_key, good_pr
 
 # ------------------------------------------------------------------------------ 15. planner analysis budget
 def _wide_problem(n: int = 200) -> str:
-    arms = " ".join(f"a{k}" for k in range(n))
-    items = " ".join(f"i{k}" for k in range(n))
-    surf = " ".join(f"s{k}" for k in range(n))
+    arms, items, surf = (" ".join(f"{p}{k}" for k in range(n)) for p in ("a", "i", "s"))
     init = " ".join(f"(hand-empty a{k})" for k in range(n))
-    return (
-        f"(define (problem wide) (:domain office) (:objects {arms} - arm {items} - item {surf} - surface "
-        f"drawer_left - drawer) (:init (closed drawer_left) {init}) (:goal (and (on i0 s0))))"
-    )
+    objects = f"{arms} - arm {items} - item {surf} - surface drawer_left - drawer"
+    return _office_problem("wide", objects, f"(closed drawer_left) {init}", "(on i0 s0)")
 
 
 def test_the_unreachable_goal_analysis_stops_at_its_budget_and_gives_no_hint():

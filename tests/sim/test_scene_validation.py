@@ -5,23 +5,20 @@ moves that put an object off the desk, into the cabinet or out of every arm's re
 from __future__ import annotations
 
 import pytest
-import yaml
+from scenario_copies import copy_scenario
 
 from vlinbt.errors import ConfigError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import load_scenario
 
 
 def _dynamic(tmp_path, mutate):
-    raw = yaml.safe_load((TREES_DIR / "dynamic_pick_place.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
-    for o in raw["scene"]["objects"].values():
-        o.pop("jitter_xy", None)
-        o.pop("jitter_yaw", None)
-    mutate(raw)
-    path = tmp_path / "s.yaml"
-    path.write_text(yaml.safe_dump(raw))
-    return path
+    def fixed_layout(raw):  # no jitter: the positions are the test's
+        for o in raw["scene"]["objects"].values():
+            o.pop("jitter_xy", None)
+            o.pop("jitter_yaw", None)
+        mutate(raw)
+
+    return copy_scenario(tmp_path, fixed_layout, name="dynamic_pick_place")
 
 
 def _objects(raw):
