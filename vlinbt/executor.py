@@ -3,7 +3,8 @@
 Each control tick: step physics -> perception update when a frame is due -> tree.tick() (guards first,
 then the running leaves) -> post-tick telemetry. Root FAILURE escalates: VLIN replans from the perceived
 state plus what was learned, and the plan's subtree is replaced between ticks (bounded replans). Root
-SUCCESS ends the run; the scenario's goal, checked on ground truth, decides success for the report.
+SUCCESS ends the run; every atom of the planned goal, checked on ground truth (``vlinbt.goal_evaluator``),
+decides success for the report.
 """
 
 from __future__ import annotations
