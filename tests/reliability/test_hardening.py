@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -493,3 +494,13 @@ def test_the_unreachable_goal_analysis_stops_at_its_budget_and_gives_no_hint():
     assert time.perf_counter() - t0 < 60  # 8 million bindings were never built (it took minutes and GBs)
     assert res.category == "unsolvable" and "stopped at its budget" in res.message
     assert "even ignoring delete effects" not in res.message
+
+
+def test_every_test_the_readme_names_for_a_promise_exists():
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## What is guaranteed", 1)[1].split("\n## ", 1)[0]
+    named = set(re.findall(r"`(test_\w+)`", section))
+    defined = set()
+    for f in (ROOT / "tests" / "reliability").glob("test_*.py"):
+        defined |= set(re.findall(r"^def (test_\w+)\(", f.read_text(), re.M))
+    assert len(named) >= 15 and named <= defined, sorted(named - defined)
