@@ -31,7 +31,7 @@ from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.geometry import top_down_quat
 from vlinbt.goal_evaluator import evaluate_goal, goal_atoms, literals
 from vlinbt.outputs import redact_data, write_text_atomic
-from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, Scenario, allowed_roots, restrict_reach
+from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, Scenario, allowed_roots, object_kind, restrict_reach
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
@@ -201,7 +201,7 @@ def describe_scene(
         is_open = bool(est is not None and est.opening is not None and est.opening > 0.10)
         objects.append(SceneObject(d, "drawer", "drawer", is_open=is_open))
     for o in scenario.world.objects:
-        kind = {"mouse_pad": "surface", "box": "box"}.get(o.cls, "item")
+        kind = object_kind(o.cls)
         est = perception.estimate(o.name)
         held = o.name in holding.values()
         known = est is not None and (est.visible or sim_time - est.stamp < 5.0)
@@ -413,7 +413,7 @@ class Executor:
         if not goal and self.opt.fixed_plan is not None and self._expected_goal():
             goal = literals(self._expected_goal())
         drawers = set(DRAWER_NAMES)
-        boxes = {o.name for o in self.sc.world.objects if o.cls == "box"}
+        boxes = {o.name for o in self.sc.world.objects if object_kind(o.cls) == "box"}
         try:
             checks = evaluate_goal(gt, goal, drawers, boxes)
         except Exception as exc:  # the world may be gone after a crash; the report still gets written

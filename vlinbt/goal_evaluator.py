@@ -49,6 +49,7 @@ class AtomCheck:
     holds: bool
     measured: dict[str, Any] = field(default_factory=dict)
     why: str = ""
+    checked: bool = True  # False: the atom could not be measured (so neither it nor its negation holds)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -111,8 +112,8 @@ def _check(gt, drawers: set[str], boxes: set[str], lit: Literal) -> AtomCheck:
             gripped = sorted(gt.gripped_by(args[0]))
             return AtomCheck(atom, not gripped, {"gripped": gripped})
     except (KeyError, StopIteration) as exc:  # a name the world does not have
-        return AtomCheck(atom, False, {}, f"not in the simulated world: {exc}")
-    return AtomCheck(atom, False, {}, f"the evaluator cannot measure '{pred}' on ground truth")
+        return AtomCheck(atom, False, {}, f"not in the simulated world: {exc}", checked=False)
+    return AtomCheck(atom, False, {}, f"the evaluator cannot measure '{pred}' on ground truth", checked=False)
 
 
 def evaluate_goal(gt, literals: list[Literal], drawers: set[str], boxes: set[str]) -> list[AtomCheck]:
@@ -122,10 +123,7 @@ def evaluate_goal(gt, literals: list[Literal], drawers: set[str], boxes: set[str
         res = _check(gt, drawers, boxes, lit)
         if not lit.positive:
             res = AtomCheck(
-                f"(not {res.atom})",
-                not res.holds and not res.why.startswith("the evaluator"),
-                res.measured,
-                res.why,
+                f"(not {res.atom})", res.checked and not res.holds, res.measured, res.why, res.checked
             )
         out.append(res)
     return out

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from vlinbt.errors import ResourceError, VlinbtError
+from vlinbt.outputs import printable, redact
 
 __all__ = ["main", "build_parser"]
 
@@ -99,8 +100,6 @@ class _Progress:
     def update(self, sim_s: float, leaf: str, replans: int) -> None:
         if not self.on:
             return
-        from vlinbt.outputs import printable, redact
-
         text = f"  sim {sim_s:5.1f} s | {printable(redact(leaf))[:60]} | replans {replans}"
         self.raw.write("\r\x1b[K" + text)
         self.raw.flush()

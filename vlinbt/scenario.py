@@ -43,6 +43,7 @@ __all__ = [
     "PDDL_NAME",
     "MAX_TOP_DOWN_REACH_M",
     "restrict_reach",
+    "object_kind",
 ]
 
 TREES_DIR = PROJECT_ROOT / "trees"
@@ -212,7 +213,7 @@ class Scenario:
         for d in DRAWER_NAMES:
             objects.append(SceneObject(d, "drawer", "drawer", is_open=False))
         for o in self.world.objects:
-            kind = {"mouse_pad": "surface", "box": "box"}.get(o.cls, "item")
+            kind = object_kind(o.cls)
             hidden = o.drawer is not None
             objects.append(
                 SceneObject(
@@ -284,8 +285,9 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-def _kind(cls: str) -> str:
-    return {"mouse_pad": "surface", "box": "container"}.get(cls, "item")
+def object_kind(cls: str) -> str:
+    """The scene kind of a catalogue class: "surface" (the pad), "box", or "item" (what a hand carries)."""
+    return {"mouse_pad": "surface", "box": "box"}.get(cls, "item")
 
 
 def _plain(xy) -> list[float]:
@@ -328,7 +330,7 @@ def _check_layout(src: str, objects: list, arms: list, cabinet_xy: tuple, seed: 
                 )
     for i, a in enumerate(on_desk):
         for b in on_desk[i + 1 :]:
-            kinds = {_kind(a.cls), _kind(b.cls)}
+            kinds = {object_kind(a.cls), object_kind(b.cls)}
             if kinds == {"item", "surface"}:  # an item may start on the pad
                 continue
             if _overlap(feet[a.name], feet[b.name]):
