@@ -24,13 +24,14 @@ from py_trees.common import Status
 from vlinbt import interrupts
 from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.leaves import Reach
-from vlinbt.behaviours.motion import IkServo, Waypoints
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.geometry import top_down_quat
 from vlinbt.goal_evaluator import evaluate_goal, goal_atoms, literals
+from vlinbt.motion import check_motion_planner, make_motion_planner
 from vlinbt.outputs import redact_data, write_text_atomic
+from vlinbt.ports import FailureReason
 from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, Scenario, allowed_roots, object_kind, restrict_reach
 from vlinbt.sim.world import DRAWER_NAMES, World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
@@ -47,62 +48,10 @@ __all__ = [
     "describe_scene",
     "restrict_reach",
     "MAX_TOP_DOWN_REACH_M",
-    "MOTION_PLANNERS",
 ]
 
 PROGRESS_EVERY = 15  # ticks between progress calls (0.5 s of sim time at 30 Hz)
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
-
-
-def _rl_planner(robots, checkpoint: str | None = None):
-    from vlinbt.policy.inference import ReachPolicy
-
-    return ReachPolicy.load(checkpoint)
-
-
-class TimedRRT:
-    """OMPL RRT-Connect behind the MotionPlanner interface, charging its planning time to the robot:
-    ``take_planning_time()`` says how long the arms must wait for the plans made since the last call.
-
-    The time charged is the planner's CPU time (``RRTConnectPlanner.last_plan_s``), so the sim time a
-    run takes does not depend on the machine's load; ``planning_wall_s`` adds up the wall clock."""
-
-    closed_loop = False  # plans once per goal: Reach gives it the goal, not a moving carrot
-
-    def __init__(self, n_arms: int):
-        from vlinbt.policy.rrt import RRTConnectPlanner
-
-        self.planner = RRTConnectPlanner(n_arms=n_arms)
-        self.plans = 0
-        self.planning_s = 0.0
-        self.planning_wall_s = 0.0
-        self._pending = 0.0
-
-    def reset(self, arm: int | None = None) -> None:
-        self.planner.reset(arm)
-
-    def act(self, arms, targets):
-        before = self.planner.plan_count
-        out = self.planner.act(arms, targets)
-        if self.planner.plan_count != before:
-            self.plans += 1
-            self.planning_s += self.planner.last_plan_s
-            self.planning_wall_s += self.planner.last_plan_wall_s
-            self._pending += self.planner.last_plan_s
-        return out
-
-    def take_planning_time(self) -> float:
-        t, self._pending = self._pending, 0.0
-        return t
-
-
-# name -> factory(robots, checkpoint) -> MotionPlanner
-MOTION_PLANNERS: dict[str, Callable[..., Any]] = {
-    "rl": _rl_planner,
-    "ik": lambda robots, checkpoint=None: IkServo(robots),
-    "waypoints": lambda robots, checkpoint=None: Waypoints(robots),
-    "rrt": lambda robots, checkpoint=None: TimedRRT(len(robots.names)),
-}
 
 
 @dataclass
@@ -265,10 +214,7 @@ class Executor:
             scenario.bindings, str(scenario.path), scenario.path.parent, allowed_roots(scenario.path)
         )
         self.interpreter = make_interpreter(options.llm, **options.llm_options)
-        if options.motion not in MOTION_PLANNERS:
-            raise ConfigError(
-                f"--motion: unknown planner {options.motion!r} (known: {', '.join(MOTION_PLANNERS)})"
-            )
+        check_motion_planner(options.motion)
         self.report = RunReport(
             scenario.name,
             scenario.seed,
@@ -335,7 +281,7 @@ class Executor:
         try:
             world = World(sc.world, seed=sc.seed, gui=opt.gui)
             perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
-            motion = MOTION_PLANNERS[opt.motion](world.robots, opt.checkpoint)
+            motion = make_motion_planner(opt.motion, world.robots, opt.checkpoint)
             self._run_loop(world, perception, motion, wall0)
         except KeyboardInterrupt as exc:
             signame = signal.Signals(getattr(exc, "signum", signal.SIGINT)).name
@@ -544,8 +490,7 @@ class Executor:
                 tel.event("result", rep.failure, "ERROR")
                 self._log(rep.failure)
                 return
-            take = getattr(motion, "take_planning_time", None)
-            delay = take() if take else 0.0
+            delay = motion.take_planning_time()
             if delay > 0:  # the arms wait while the motion planner plans
                 for a in world.arm_names:
                     world.robots.hold(a)
@@ -565,14 +510,14 @@ class Executor:
                 break
             if opt.escalate_on_move and moved and status == Status.RUNNING:
                 ctx.fail(
-                    "target-moved",
+                    FailureReason.TARGET_MOVED,
                     "perception saw a target move (VLA-only escalates every change)",
                     "executor",
                 )
                 status = Status.FAILURE
             if status == Status.FAILURE:
                 f = ctx.failure
-                reason = f.reason if f else "unknown"
+                reason = f.reason if f else FailureReason.UNKNOWN
                 rep.replans.append(
                     {"reason": reason, "tick": tick, "text": f.text if f else "", "leaf": f.leaf if f else ""}
                 )
@@ -590,9 +535,9 @@ class Executor:
                     world.robots.hold(a)
                 if reason == "collision":
                     self._back_off(world, step_world)
-                if reason == "drawer-stuck" and f is not None:
+                if reason == FailureReason.DRAWER_STUCK and f is not None and f.place is not None:
                     # learned fact for the interpreter: this drawer will not open, plan around it
-                    self.stuck_drawers.update(d for d in DRAWER_NAMES if d in f.text.split())
+                    self.stuck_drawers.add(f.place)
                 if opt.llm_latency_s > 0:  # the arms wait for the language model, sim time runs on
                     wait_llm()
                 ctx.failure = None

@@ -8,8 +8,8 @@ import pytest
 
 from vlinbt.behaviours import Reach, TargetSpec
 from vlinbt.behaviours.context import Grip, RunContext
-from vlinbt.behaviours.motion import IkServo
 from vlinbt.geometry import quat_rotate
+from vlinbt.motion import IkServo
 from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import World

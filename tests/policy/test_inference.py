@@ -8,7 +8,8 @@ import pytest
 
 from vlinbt.errors import CheckpointError
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.inference import DEFAULT_CHECKPOINT, MotionPlanner, ReachPolicy, base_link_origin
+from vlinbt.policy.inference import DEFAULT_CHECKPOINT, ReachPolicy, base_link_origin
+from vlinbt.ports import MotionPlanner
 from vlinbt.sim.panda import HOME_Q, MAX_DELTA_Q, load_panda, read_arm_state, reset_arm
 
 BASES = [np.array([0.0, 0.35, 0.0]), np.array([0.0, -0.35, 0.0])]

@@ -100,7 +100,7 @@ def test_a_plan_is_charged_its_cpu_time_and_counted_once_per_new_target(monkeypa
 
 
 def test_timed_rrt_charges_each_plan_once():
-    from vlinbt.executor import TimedRRT
+    from vlinbt.motion import TimedRRT
 
     client, body, target = _one_arm_task()
     try:

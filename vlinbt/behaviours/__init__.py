@@ -1,7 +1,7 @@
 """py_trees leaves and guards for vlinbt, and the public registry for custom leaves."""
 
 from vlinbt.behaviours import templates  # noqa: F401  (registers Pick, Place, PutIn, OpenDrawer, CloseDrawer)
-from vlinbt.behaviours.context import Failure, Grip, MotionPlanner, RunContext, RunStats
+from vlinbt.behaviours.context import Failure, FailureReason, Grip, RunContext, RunStats
 from vlinbt.behaviours.guards import TargetGuard
 from vlinbt.behaviours.leaves import (
     CheckDrawer,
@@ -20,10 +20,10 @@ __all__ = [
     "CheckDrawer",
     "CheckGrasp",
     "Failure",
+    "FailureReason",
     "Grip",
     "Gripper",
     "Inspect",
-    "MotionPlanner",
     "PullDrawer",
     "Reach",
     "RunContext",

@@ -1,37 +1,16 @@
-"""What every vlinbt leaf receives once, through ``setup(context=...)``: the robot and camera faces,
-perception, the motion planner, the clock, limits and the run's shared bookkeeping."""
+"""What every vlinbt leaf receives once, through ``setup(context=...)``: the robot's face, perception's view,
+the motion planner (all three typed by ``vlinbt.ports``), the clock, limits and the run's shared bookkeeping."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
 
 import numpy as np
 
-from vlinbt.sim.panda import ArmState
+from vlinbt.ports import Failure, FailureReason, MotionPlanner, PerceptionView, RobotIO
 
-__all__ = ["MotionPlanner", "RunStats", "Failure", "Grip", "RunContext"]
-
-
-class MotionPlanner(Protocol):
-    """Per-tick motion: joint changes that bring each arm's grasp frame to its target."""
-
-    def reset(self, arm: int | None = None) -> None: ...
-
-    def act(
-        self, arms: list[ArmState], targets: list[tuple[np.ndarray, np.ndarray] | None]
-    ) -> list[np.ndarray]: ...
-
-
-@dataclass
-class Failure:
-    """Why a subtask failed: ``reason`` is a short key (not-found, grasp-failed, drawer-stuck, ...)."""
-
-    reason: str
-    text: str
-    leaf: str
-    tick: int
+__all__ = ["RunStats", "Failure", "FailureReason", "Grip", "RunContext"]
 
 
 @dataclass
@@ -59,13 +38,13 @@ class RunStats:
 class RunContext:
     """The run's world as the leaves may see it. Holds no ground truth."""
 
-    robots: Any  # vlinbt.sim.world.Robots
-    perception: Any  # vlinbt.perception.Perception
+    robots: RobotIO
+    perception: PerceptionView
     motion: MotionPlanner
     clock: Callable[[], float]  # sim time (s), owned by the executor
     tick: Callable[[], int]
     control_dt: float
-    limits: dict[str, Any] = field(default_factory=dict)
+    limits: dict[str, float] = field(default_factory=dict)
     stats: RunStats = field(default_factory=RunStats)
     grips: dict[str, Grip] = field(default_factory=dict)
     checked_empty: set[str] = field(default_factory=set)
@@ -84,7 +63,16 @@ class RunContext:
     def holding(self) -> dict[str, str | None]:
         return {a: (self.grips[a].item if a in self.grips else None) for a in self.arm_names}
 
-    def fail(self, reason: str, text: str, leaf: str) -> None:
+    def fail(
+        self,
+        reason: FailureReason,
+        text: str,
+        leaf: str,
+        *,
+        item: str | None = None,
+        place: str | None = None,
+        distance_m: float | None = None,
+    ) -> None:
         """Record why a subtask failed; the executor reads it when the root fails and escalates."""
-        self.failure = Failure(reason, text, leaf, self.tick())
+        self.failure = Failure(FailureReason(reason), text, leaf, self.tick(), item, place, distance_m)
         self.events("failure", f"{leaf}: {text}", "WARN")

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 import py_trees
 from py_trees.common import Status
 
-from vlinbt.behaviours.context import RunContext
+from vlinbt.behaviours.context import FailureReason, RunContext
 from vlinbt.behaviours.leaves import Reach
 
 __all__ = ["TargetGuard"]
@@ -94,7 +94,9 @@ class TargetGuard(py_trees.decorators.Decorator):
             self.initialise()
         self._check()
         if self._lost:
-            self.ctx.fail("target-lost", f"lost sight of {self.watch}", self.name)
+            self.ctx.fail(
+                FailureReason.TARGET_LOST, f"lost sight of {self.watch}", self.name, item=self.watch
+            )
             self.decorated.stop(Status.INVALID)
             new_status = Status.FAILURE
         else:

@@ -15,7 +15,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from vlinbt.behaviours.context import Grip, RunContext
+from vlinbt.behaviours.context import FailureReason, Grip, RunContext
 from vlinbt.behaviours.registry import register
 from vlinbt.behaviours.targets import Pose, TargetSpec
 from vlinbt.geometry import distance, floats, quat_angle_between, quat_rotate, yaw_of_quat
@@ -55,9 +55,18 @@ class VlinbtBehaviour(py_trees.behaviour.Behaviour):
     def now(self) -> float:
         return self.ctx.clock()
 
-    def failed(self, reason: str, text: str) -> Status:
+    def failed(
+        self,
+        reason: FailureReason,
+        text: str,
+        *,
+        item: str | None = None,
+        place: str | None = None,
+        distance_m: float | None = None,
+    ) -> Status:
+        """Record why this subtask failed (``RunContext.fail``) and say it; returns FAILURE."""
         self.feedback_message = text
-        self.ctx.fail(reason, text, self.name)
+        self.ctx.fail(reason, text, self.name, item=item, place=place, distance_m=distance_m)
         return Status.FAILURE
 
 
@@ -188,7 +197,11 @@ class Reach(VlinbtBehaviour):
             self.goal = self.target.resolve(ctx, arm, self.start)
             if self.goal is None:
                 if self.now() - self.t0 > ctx.limits.get("target_lost_s", 2.0):
-                    return self.failed("target-lost", f"{arm}: cannot locate {self.target.subject}")
+                    return self.failed(
+                        FailureReason.TARGET_LOST,
+                        f"{arm}: cannot locate {self.target.subject}",
+                        item=self.target.subject,
+                    )
                 self.feedback_message = f"{arm}: waiting to see {self.target.subject}"
                 return Status.RUNNING
         state = ctx.robots.state(arm)
@@ -196,17 +209,23 @@ class Reach(VlinbtBehaviour):
             away = math.hypot(self.goal[0][0] - state.base_pos[0], self.goal[0][1] - state.base_pos[1])
             if away > REACH_M:
                 return self.failed(
-                    "out-of-reach",
+                    FailureReason.OUT_OF_REACH,
                     f"{arm}: {self.target.subject} is {away:.2f} m from the {arm} arm's base, beyond its "
                     f"reach ({REACH_M:.2f} m)",
+                    item=self.target.subject,
+                    distance_m=float(away),
                 )
         if self.holding and state.finger_width < EMPTY_GRIP_M:
             ctx.grips.pop(arm, None)
-            return self.failed("grasp-slipped", f"{arm}: {self.holding} slipped out of the gripper")
+            return self.failed(
+                FailureReason.GRASP_SLIPPED,
+                f"{arm}: {self.holding} slipped out of the gripper",
+                item=self.holding,
+            )
         contacts = ctx.robots.contacts(arm)
         if contacts:
             return self.failed(
-                "collision",
+                FailureReason.COLLISION,
                 f"{arm}: collision while reaching {self.target.describe()} ({', '.join(contacts[:2])})",
             )
         dp, do = _pose_error(state, self.goal)
@@ -228,10 +247,11 @@ class Reach(VlinbtBehaviour):
                 return Status.SUCCESS
         if self.now() - self.t0 > timeout:
             return self.failed(
-                "motion-timeout",
+                FailureReason.MOTION_TIMEOUT,
                 f"{arm}: {self.target.describe()} not reached in {timeout:.0f} s ({dp * 1000:.0f} mm off)",
+                distance_m=float(dp),
             )
-        carrot = self.descend_lead is not None and getattr(ctx.motion, "closed_loop", True)
+        carrot = self.descend_lead is not None and ctx.motion.closed_loop
         self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
@@ -340,8 +360,9 @@ class CheckGrasp(VlinbtBehaviour):
         w, f = r.finger_width(self.arm), r.finger_force(self.arm)
         if w < self.min_width or f < self.min_force:
             return self.failed(
-                "grasp-failed",
+                FailureReason.GRASP_FAILED,
                 f"{self.arm}: no grasp on {self.item} (fingers {w * 100:.1f} cm, force {f:.1f} N)",
+                item=self.item,
             )
         state = r.state(self.arm)
         est = self.ctx.perception.estimate(self.item)
@@ -349,8 +370,9 @@ class CheckGrasp(VlinbtBehaviour):
             # the fingers stopped wider than the item's short side: it is held across a corner or tilted,
             # and would slip while carried; let go and try again from where it lies
             return self.failed(
-                "grasp-failed",
+                FailureReason.GRASP_FAILED,
                 f"{self.arm}: {self.item} held askew (fingers {w * 100:.1f} cm for a {est.size[1] * 100:.1f} cm side)",
+                item=self.item,
             )
         hand_yaw = yaw_of_quat(state.ee_quat)
         if est is not None:
@@ -419,15 +441,21 @@ class PullDrawer(Reach):
             self.feedback_message = f"{arm}: pulled {self.drawer} {progress * 100:.0f} cm"
             return Status.SUCCESS
         if state.finger_width < EMPTY_GRIP_M:
-            return self.failed("drawer-stuck", f"{arm}: lost the handle of {self.drawer}")
+            return self.failed(
+                FailureReason.DRAWER_STUCK, f"{arm}: lost the handle of {self.drawer}", place=self.drawer
+            )
         if progress > self.best + 0.003:
             self.best, self.best_t = progress, self.now()
         elif self.now() - self.best_t > self.stall_s:
             return self.failed(
-                "drawer-stuck", f"{self.drawer} did not open (stuck after {progress * 100:.0f} cm)"
+                FailureReason.DRAWER_STUCK,
+                f"{self.drawer} did not open (stuck after {progress * 100:.0f} cm)",
+                place=self.drawer,
             )
         if self.now() - self.t0 > (self.timeout_s or 6.0):
-            return self.failed("motion-timeout", f"{arm}: pulling {self.drawer} timed out")
+            return self.failed(
+                FailureReason.MOTION_TIMEOUT, f"{arm}: pulling {self.drawer} timed out", place=self.drawer
+            )
         carrot = self.origin - self.sign * np.array([min(progress + self.lead, self.distance), 0.0, 0.0])
         self._step_toward(
             (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
@@ -462,7 +490,9 @@ class CheckDrawer(VlinbtBehaviour):
         if self.now() - self.t0 > self.timeout_s:
             seen = "unseen" if opening is None else f"{opening * 100:.0f} cm"
             return self.failed(
-                "drawer-stuck", f"{self.drawer} did not {'open' if self.want_open else 'close'} ({seen})"
+                FailureReason.DRAWER_STUCK,
+                f"{self.drawer} did not {'open' if self.want_open else 'close'} ({seen})",
+                place=self.drawer,
             )
         return Status.RUNNING
 
@@ -491,9 +521,16 @@ class Inspect(VlinbtBehaviour):
             return Status.SUCCESS
         if seen is False and elapsed >= self.dwell_s:
             self.ctx.checked_empty.add(self.drawer)
-            return self.failed("not-found", f"{self.item} is not in {self.drawer}")
+            return self.failed(
+                FailureReason.NOT_FOUND,
+                f"{self.item} is not in {self.drawer}",
+                item=self.item,
+                place=self.drawer,
+            )
         if elapsed > self.timeout_s:
-            return self.failed("cannot-see", f"cannot see into {self.drawer}")
+            return self.failed(
+                FailureReason.CANNOT_SEE, f"cannot see into {self.drawer}", item=self.item, place=self.drawer
+            )
         return Status.RUNNING
 
 

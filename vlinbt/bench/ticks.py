@@ -205,8 +205,8 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
 
 def run(args: argparse.Namespace) -> dict:
     from vlinbt.behaviours.context import RunContext
-    from vlinbt.behaviours.motion import IkServo
     from vlinbt.executor import Executor, RunOptions
+    from vlinbt.motion import IkServo
     from vlinbt.perception import Perception, PerceptionConfig
     from vlinbt.scenario import load_scenario
     from vlinbt.sim import World

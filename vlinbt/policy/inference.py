@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -32,10 +31,10 @@ from vlinbt.policy.features import (
 from vlinbt.policy.model import Actor, goal_prior, load_actor
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.policy.world import shared_line_checker
+from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
 __all__ = [
-    "MotionPlanner",
     "ReachPolicy",
     "DEFAULT_CHECKPOINT",
     "resolve_checkpoint",
@@ -51,19 +50,6 @@ _SHOULDER_HEIGHT = 0.333  # panda_joint1 origin z in panda.urdf
 _RETARGET_POS = 0.05
 _RETARGET_ROT = 0.5
 _MAX_ARMS = 8  # arm indices a ReachPolicy keeps IK goals for
-
-Target = tuple[np.ndarray, np.ndarray] | None
-
-
-@runtime_checkable
-class MotionPlanner(Protocol):
-    """Anything that turns arm states and grasp targets into per-arm joint steps every tick."""
-
-    def reset(self, arm: int | None = None) -> None:
-        """Forget what was planned or remembered for one arm (or all)."""
-
-    def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
-        """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
 
 
 def base_link_origin(arm: ArmState) -> np.ndarray:
@@ -137,7 +123,10 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 class ReachPolicy:
-    """The trained reach actor behind the ``MotionPlanner`` interface."""
+    """The trained reach actor behind the ``vlinbt.ports.MotionPlanner`` port (closed loop: it follows a
+    moving goal every tick, and its inference is part of the tick)."""
+
+    closed_loop = True
 
     def __init__(self, actor: Actor, path: Path | None = None, meta: dict | None = None) -> None:
         self.actor = actor.eval()
@@ -165,6 +154,9 @@ class ReachPolicy:
         p = resolve_checkpoint(path)
         actor, meta = load_actor(p)
         return cls(actor, p, meta)
+
+    def take_planning_time(self) -> float:
+        return 0.0
 
     def reset(self, arm: int | None = None) -> None:
         """Clear the history of one arm, or of all arms."""

@@ -1,4 +1,4 @@
-"""Analytic motion planners behind the MotionPlanner interface, for baselines and comparisons.
+"""Analytic motion planners behind the ``vlinbt.ports.MotionPlanner`` port, for baselines and comparisons.
 
 ``IkServo`` re-solves PyBullet IK from the current joints every tick and steps at most MAX_DELTA_Q toward
 the solution (closed loop). ``Waypoints`` executes a precomputed joint path open loop: it is planned once
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vlinbt.ports import RobotIO, Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
 __all__ = ["IkServo", "Waypoints"]
@@ -20,13 +21,16 @@ class IkServo:
 
     closed_loop = True
 
-    def __init__(self, robots):
+    def __init__(self, robots: RobotIO):
         self.robots = robots
 
     def reset(self, arm: int | None = None) -> None:
         pass
 
-    def act(self, arms: list[ArmState], targets) -> list[np.ndarray]:
+    def take_planning_time(self) -> float:
+        return 0.0  # one IK solve per tick is part of the tick
+
+    def act(self, arms: list[ArmState], targets: list[Target]) -> list[np.ndarray]:
         out = []
         for name, state, target in zip(self.robots.names, arms, targets):
             if target is None:
@@ -43,7 +47,7 @@ class Waypoints:
 
     closed_loop = False  # plans once per goal: Reach gives it the goal, not a moving carrot
 
-    def __init__(self, robots, replan_m: float = 0.005):
+    def __init__(self, robots: RobotIO, replan_m: float = 0.005):
         self.robots = robots
         self.replan_m = replan_m
         self._plans: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -55,7 +59,10 @@ class Waypoints:
         else:
             self._plans.pop(arm, None)
 
-    def act(self, arms: list[ArmState], targets) -> list[np.ndarray]:
+    def take_planning_time(self) -> float:
+        return 0.0  # an IK solve per goal, not charged to the robot
+
+    def act(self, arms: list[ArmState], targets: list[Target]) -> list[np.ndarray]:
         out = []
         for i, (name, state, target) in enumerate(zip(self.robots.names, arms, targets)):
             if target is None:

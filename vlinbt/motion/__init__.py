@@ -1,0 +1,62 @@
+"""Motion planners behind the ``vlinbt.ports.MotionPlanner`` port, and the registry ``--motion`` names.
+
+``MOTION_PLANNERS`` maps a name to a factory ``(robots, checkpoint) -> MotionPlanner``: ``rl`` (the trained
+reach actor, ``vlinbt.policy.ReachPolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
+interpolation, planned once per goal) and ``rrt`` (OMPL RRT-Connect, its planning time charged to the
+robot). ``register_motion_planner`` adds one of your own (``docs/architecture.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from vlinbt.errors import ConfigError
+from vlinbt.motion.rrt import TimedRRT
+from vlinbt.motion.servo import IkServo, Waypoints
+from vlinbt.ports import MotionPlanner, RobotIO
+
+__all__ = [
+    "MOTION_PLANNERS",
+    "MotionPlannerFactory",
+    "IkServo",
+    "Waypoints",
+    "TimedRRT",
+    "check_motion_planner",
+    "make_motion_planner",
+    "register_motion_planner",
+]
+
+MotionPlannerFactory = Callable[[RobotIO, "str | None"], MotionPlanner]
+
+
+def _learned(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
+    from vlinbt.policy.inference import ReachPolicy  # torch loads only when the policy is asked for
+
+    return ReachPolicy.load(checkpoint)
+
+
+MOTION_PLANNERS: dict[str, MotionPlannerFactory] = {
+    "rl": _learned,
+    "ik": lambda robots, checkpoint=None: IkServo(robots),
+    "waypoints": lambda robots, checkpoint=None: Waypoints(robots),
+    "rrt": lambda robots, checkpoint=None: TimedRRT(len(robots.names)),
+}
+
+
+def register_motion_planner(name: str, factory: MotionPlannerFactory) -> None:
+    """Make ``factory`` available as ``--motion NAME``; a name already taken is a ConfigError."""
+    if name in MOTION_PLANNERS:
+        raise ConfigError(f"motion planner {name!r} is already registered")
+    MOTION_PLANNERS[name] = factory
+
+
+def check_motion_planner(name: str) -> None:
+    """ConfigError naming the known planners when ``name`` is not one of them."""
+    if name not in MOTION_PLANNERS:
+        raise ConfigError(f"--motion: unknown planner {name!r} (known: {', '.join(MOTION_PLANNERS)})")
+
+
+def make_motion_planner(name: str, robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
+    """The planner ``name`` for these arms."""
+    check_motion_planner(name)
+    return MOTION_PLANNERS[name](robots, checkpoint)
