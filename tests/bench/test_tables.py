@@ -8,8 +8,10 @@ import statistics
 import pytest
 
 from vlinbt.bench.__main__ import main as bench_main
-from vlinbt.bench.methods import METHODS, MethodSettings, make_options
+from vlinbt.bench.baselines import EscalateOnMove, FixedPlan
+from vlinbt.bench.methods import METHODS, MethodSettings, make_options, method_llm_latency_s
 from vlinbt.bench.tables import aggregate, run_one
+from vlinbt.scenario import load_scenario
 
 FIGURES = {
     "success_rate",
@@ -152,13 +154,20 @@ def test_methods_configure_the_same_executor_differently():
         "vla_only": "waypoints",
         "vlinbt": "rl",
     }
-    assert opts["rl_only"].fixed_plan[0] == ("open-drawer", ["left", "drawer_left"])
-    assert opts["vla_only"].escalate_on_move and not opts["vlinbt"].escalate_on_move
+    sc = load_scenario("find_mouse", seed=3)
+    fixed = opts["rl_only"].task_planner(sc, None)
+    assert isinstance(fixed, FixedPlan) and not fixed.replans
+    assert fixed.plan("", None).plan[0] == ("open-drawer", ["left", "drawer_left"])
+    assert isinstance(opts["vla_only"].escalation(sc), EscalateOnMove) and opts["vlinbt"].escalation is None
     assert all(o.seed == 3 for o in opts.values())
     ik = MethodSettings(motion_override="ik")
     assert make_options("vlinbt", "find_mouse", 0, ik).motion == "ik"
     assert make_options("vlin_rrt", "find_mouse", 0, ik).motion == "rrt"
-    assert statistics.fmean([opts[m].llm_latency_s for m in ("vlin_rrt", "vla_only", "vlinbt")]) > 0
+    settings = MethodSettings()
+    assert (
+        statistics.fmean([method_llm_latency_s(m, settings) for m in ("vlin_rrt", "vla_only", "vlinbt")]) > 0
+    )
+    assert method_llm_latency_s("rl_only", settings) == 0.0
 
 
 def test_reuse_takes_finished_runs_from_the_records_and_runs_only_the_rest(bench, tmp_path):

@@ -1,4 +1,4 @@
-"""The four methods of the paper's Tables I and II, each a configuration of the same executor.
+"""The four methods of the paper's Tables I and II, each the same executor built from other parts.
 
 ``METHODS`` maps a method name to a factory ``(scenario_name, seed, MethodSettings) -> RunOptions``:
 
@@ -7,19 +7,21 @@
   executor charges every RRT planning time to sim time (the arms wait): the planner's CPU time, so the
   row does not depend on what else the machine runs.
 - ``rl_only`` (RL-Only): the RL motion planner runs a fixed, hand-written action sequence per scenario
-  (``RunOptions.fixed_plan``); no VLIN, no replanning. Its Reach leaves still follow perception (the policy
+  (``vlinbt.bench.baselines.FixedPlan``, the run's task planner); no VLIN, no replanning. Its Reach leaves still follow perception (the policy
   takes the current target pose), but it cannot adapt when the hidden object is elsewhere: for find_mouse
   it always opens the left drawer; for dynamic_pick_place it picks the remote with the right arm and puts
   it in the box.
 - ``vla_only`` (VLA-Only): VLIN plans and every perception change is escalated to a VLIN replan
-  (``RunOptions.escalate_on_move``: an object seen to move, other than the item in a hand or in a drawer,
-  which move because the robot carries them or pulls the drawer); motion by open-loop joint waypoints planned once per goal.
+  (``vlinbt.bench.baselines.EscalateOnMove``: an object seen to move, other than the item in a hand or in a
+  drawer, which move because the robot carries them or pulls the drawer); motion by open-loop joint
+  waypoints planned once per goal.
 - ``vlinbt`` (Ours): VLIN + RL leaves + guards (re-target without replanning) + escalation only when a
   subtask fails; the default ``RunOptions`` with ``motion="rl"``.
 
 Language-model latency. The rule-based interpreter answers in milliseconds and the executor does not
 advance sim time while it plans, so a language model's response time is *modelled*: ``llm_latency_s``
-sim seconds during which the arms hold still, per VLIN call (``RunOptions.llm_latency_s``). It is a
+sim seconds during which the arms hold still, per VLIN call (``vlinbt.bench.baselines.ModelledLatency``
+wraps the VLIN task planner). It is a
 model, not a measurement. The presets are ``ttft_s + output_tokens / tokens_per_s`` for a PDDL problem of
 about 400 output tokens from a ~2k-token prompt:
 
@@ -47,6 +49,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from vlinbt.bench.baselines import EscalateOnMove, FixedPlan, ModelledLatency
 from vlinbt.errors import ConfigError
 from vlinbt.executor import RunOptions
 
@@ -59,6 +62,7 @@ __all__ = [
     "LlmLatencyModel",
     "MethodSettings",
     "make_options",
+    "method_llm_latency_s",
 ]
 
 
@@ -125,7 +129,15 @@ def _motion(method: str, s: MethodSettings) -> str:
     return s.motion_override if (m == "rl" and s.motion_override) else m
 
 
+def method_llm_latency_s(method: str, settings: MethodSettings) -> float:
+    """Sim seconds each of the method's task plans waits for the modelled language model."""
+    if method == "rl_only":
+        return 0.0  # no language model at all
+    return settings.llm_latency_s if method in settings.llm_latency_for else 0.0
+
+
 def _base(method: str, seed: int, s: MethodSettings) -> RunOptions:
+    latency = method_llm_latency_s(method, s)
     return RunOptions(
         seed=seed,
         llm=s.llm,
@@ -133,7 +145,7 @@ def _base(method: str, seed: int, s: MethodSettings) -> RunOptions:
         motion=_motion(method, s),
         checkpoint=s.checkpoint,
         telemetry=False,
-        llm_latency_s=s.llm_latency_s if method in s.llm_latency_for else 0.0,
+        task_planner=(lambda scenario, vlin: ModelledLatency(vlin, latency)) if latency > 0 else None,
         max_wall_s=s.max_wall_s,
     )
 
@@ -149,14 +161,14 @@ def _rl_only(scenario: str, seed: int, s: MethodSettings) -> RunOptions:
             f"(vlinbt/bench/methods.py FIXED_PLANS has: {', '.join(FIXED_PLANS)})"
         )
     opt = _base("rl_only", seed, s)
-    opt.fixed_plan = [(a, list(args)) for a, args in FIXED_PLANS[scenario]]
-    opt.llm_latency_s = 0.0  # no language model at all
+    steps = FIXED_PLANS[scenario]
+    opt.task_planner = lambda sc, vlin: FixedPlan(steps)
     return opt
 
 
 def _vla_only(scenario: str, seed: int, s: MethodSettings) -> RunOptions:
     opt = _base("vla_only", seed, s)
-    opt.escalate_on_move = True
+    opt.escalation = lambda sc: EscalateOnMove([o.name for o in sc.world.objects])
     return opt
 
 

@@ -34,6 +34,7 @@ from vlinbt.bench.methods import (
     VLIN_METHODS,
     MethodSettings,
     make_options,
+    method_llm_latency_s,
 )
 from vlinbt.errors import ConfigError
 
@@ -185,7 +186,7 @@ def run_one(task: tuple) -> dict[str, Any]:
 
         opt = make_options(method, scenario, seed, settings)
         rec["motion"] = opt.motion
-        rec["llm_latency_s"] = opt.llm_latency_s
+        rec["llm_latency_s"] = method_llm_latency_s(method, settings)
         sc = load_scenario(scenario, seed=seed)
         if max_sim_s is not None:
             sc.limits["max_sim_time_s"] = min(float(sc.limits["max_sim_time_s"]), max_sim_s)
@@ -320,7 +321,7 @@ def _reusable(path: Path, tasks: list) -> list[dict[str, Any]]:
         limit = float(load_scenario(sc, seed=seed).limits["max_sim_time_s"])
         if max_sim_s is not None:
             limit = min(limit, max_sim_s)
-        wanted[(sc, m, seed)] = (opt.motion, float(opt.llm_latency_s), limit)
+        wanted[(sc, m, seed)] = (opt.motion, method_llm_latency_s(m, settings), limit)
     found: dict[tuple, dict[str, Any]] = {}
     for n, line in enumerate(lines, 1):
         if not line.strip():
@@ -385,7 +386,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for m in args.methods:
             entry = aggregate([r for r in records if r["scenario"] == sc and r["method"] == m])
             entry["motion"] = make_options(m, sc, 0, settings).motion
-            entry["llm_latency_s"] = make_options(m, sc, 0, settings).llm_latency_s
+            entry["llm_latency_s"] = method_llm_latency_s(m, settings)
             result[sc][m] = entry
     if args.markdown is not None:
         meta = {

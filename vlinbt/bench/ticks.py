@@ -146,12 +146,14 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     revision moves as a processed camera frame would move it, so the guards re-read their targets at the
     camera rate they do in a run.
     """
+    from vlinbt.executor.recording import RunRecording
     from vlinbt.telemetry import Telemetry
     from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
 
     frame_every = clock["frame_every"]
     window = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on: one flush period each
     seen: set = set()
+    observers: list = []  # the executor's tick observers: none with telemetry off, the recording with it on
 
     def vlinbt_tick() -> None:
         t = time.perf_counter()
@@ -160,10 +162,13 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         world.invalidate_state()
         if tick_no % frame_every == 0:
             perception.revision += 1
-        perception.update(world.sim_time)
-        ex.telemetry.set_time(tick_no, world.sim_time)
+        frames = perception.update(world.sim_time)
+        for obs in observers:
+            obs.on_step(tick_no, world.sim_time, frames)
         real.tick()
-        ex._after_tick(world, perception, ctx, tick_no, t, seen)
+        ex._count_collisions(ctx, seen)
+        for obs in observers:
+            obs.on_tick(tick_no, t)
 
     def bare_root_tick() -> None:  # py_trees' tick generator alone, without BehaviourTree's visitor pass
         for _ in bare.root.tick():
@@ -179,8 +184,13 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
             "vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=(), flush_every=10**9
         )
         telemetry_off = Telemetry(enabled=False)
-        ex.telemetry = telemetry_on  # first contact loads the robot meshes: not a per-tick cost
-        telemetry_on.attach(real)
+        ex.telemetry = telemetry_on
+        # first contact loads the robot meshes: not a per-tick cost
+        recording = RunRecording(
+            telemetry_on, world, perception, ctx, list(perception.tracks), lambda: (ctx.stats.retargets, 0)
+        )
+        recording.on_tree(real)
+        observers[:] = [recording]
         for _ in range(2 * frame_every):
             vlinbt_tick()
         real.post_tick_handlers.clear()
@@ -189,9 +199,9 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
             results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks))
             for io, suffix in ((frozen, ""), (live, "_live")):
                 ctx.robots = io
-                ex.telemetry = telemetry_off
+                ex.telemetry, observers[:] = telemetry_off, []
                 results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
-                ex.telemetry = telemetry_on
+                ex.telemetry, observers[:] = telemetry_on, [recording]
                 telemetry_on.attach(real)
                 # the window's batched rows are sent inside the timed region: every tick pays its share
                 # of the sends, at a file recording's flush period
@@ -242,7 +252,6 @@ def run(args: argparse.Namespace) -> dict:
         ex.report.plans.append([])
         real = ControlTree(plan_tree)  # the executor's tree class
         real.setup(context=ctx)
-        ex._tree = real
         leaf = None
         if cursor == "guarded reach":
             # real physics, perception and a closed-loop IK servo until a guarded Reach runs; then freeze

@@ -1,0 +1,44 @@
+"""How to run a scenario: ``RunOptions`` (the CLI's flags) and the parts a run may be built from."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vlinbt.ports import Escalation, TaskPlanner, TickObserver
+from vlinbt.scenario import Scenario
+
+__all__ = ["RunOptions", "TaskPlannerFactory", "EscalationFactory"]
+
+# (scenario, the default VLIN task planner) -> the run's task planner (a baseline may wrap or replace it)
+TaskPlannerFactory = Callable[[Scenario, TaskPlanner], TaskPlanner]
+# scenario -> the run's escalation policy
+EscalationFactory = Callable[[Scenario], Escalation]
+LlmOption = str | float
+
+
+@dataclass
+class RunOptions:
+    """How to run a scenario. The last four fields inject parts: None means the defaults (VLIN task planning
+    with ``llm``; escalate to VLIN only when a subtask fails; the recording when telemetry is on)."""
+
+    seed: int = 0
+    instruction: str | None = None
+    llm: str = "rule"
+    llm_options: dict[str, LlmOption] = field(default_factory=dict)
+    motion: str = "rl"
+    checkpoint: str | None = None
+    rrd: Path | None = None
+    spawn: bool = False
+    telemetry: bool = True
+    gui: bool = False
+    realtime: bool = False
+    report: Path | None = None
+    max_wall_s: float | None = None
+    log: Callable[[str], None] | None = None
+    # called every PROGRESS_EVERY ticks with (sim time s, the running leaf's name, replans so far)
+    progress: Callable[[float, str, int], None] | None = None
+    task_planner: TaskPlannerFactory | None = None
+    escalation: EscalationFactory | None = None
+    observers: list[TickObserver] = field(default_factory=list)  # called beside the recording

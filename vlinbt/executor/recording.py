@@ -1,0 +1,114 @@
+"""The run's recording as a tick observer (``vlinbt.ports.TickObserver``): what the executor hands the
+Rerun layer (``vlinbt.telemetry``) after each step and tick.
+
+After every control step: the sim clock and the camera frames perception processed. After every tick: the
+tick's wall time. Every ``TickTrace.sample_every`` ticks (5 Hz): arm states, each running goal leaf's goal,
+estimated object poses beside ground truth (the recording may show ground truth; the leaves never read it).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+from py_trees.common import Status
+
+from vlinbt.behaviours.context import RunContext
+from vlinbt.behaviours.leaves import Reach
+from vlinbt.policy.kinematics import matrix_to_quat
+from vlinbt.ports import PerceptionView
+from vlinbt.sim.camera import CameraFrame
+from vlinbt.sim.world import World
+from vlinbt.telemetry import Telemetry
+from vlinbt.tree_builder import ControlTree
+
+__all__ = ["RunRecording"]
+
+_RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
+
+
+class RunRecording:
+    """Records one run. Creating it draws the robots; ``counts()`` gives (retargets, replans) so far."""
+
+    def __init__(
+        self,
+        telemetry: Telemetry,
+        world: World,
+        perception: PerceptionView,
+        ctx: RunContext,
+        object_names: list[str],
+        counts: Callable[[], tuple[int, int]],
+    ):
+        self.telemetry = telemetry
+        self.world = world
+        self.perception = perception
+        self.ctx = ctx
+        self.object_names = object_names
+        self.counts = counts
+        self.trace = telemetry.tick_trace(world.arm_names, world.client, world.bodies, ctx.stats.policy_ms)
+        self._truth = world.ground_truth().pose_tuple
+        self._tree: ControlTree | None = None
+        self._reaches: list[Reach] = []  # the tree's goal leaves (they change only with the tree)
+        self._running_revision: int | None = None
+        self._running: list[Reach] = []
+        self._goals_logged: dict[str, object] = {}  # arm -> the goal tuple last logged
+
+    def on_tree(self, tree: ControlTree) -> None:
+        if self._tree is None:
+            self.telemetry.attach(tree)
+        else:
+            self.telemetry.tree_changed(tree)
+        self._tree = tree
+        self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
+        self._running_revision = None
+
+    def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
+        tel = self.telemetry
+        tel.set_time(tick, sim_time)
+        for f in frames:
+            tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
+
+    def on_tick(self, tick: int, tick_start: float) -> None:
+        trace = self.trace
+        sim_time = self.world.sim_time
+        if tick % trace.sample_every == 0:
+            robots = self.ctx.robots
+            reaches = self._running_reaches()
+            retargets, replans = self.counts()
+            trace.sample(
+                tick,
+                sim_time,
+                [robots.state(a) for a in self.world.arm_names],
+                [(node.arm, node.goal) for node in reaches],
+                retargets,
+                replans,
+                robots=True,  # robots drawn at every sample (5 Hz)
+            )
+            self._log_objects(reaches)
+        # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
+        trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
+
+    def _log_objects(self, reaches: list[Reach]) -> None:
+        """Estimated poses (position, yaw) beside ground truth, and each running goal leaf's goal."""
+        est = {}
+        names = self.object_names
+        for name in names:
+            e = self.perception.pose(name)
+            if e is not None:
+                est[name] = e
+        self.trace.objects(est, self._truth, names)
+        # A Reach replaces its goal tuple when it retargets: an unchanged one needs no new look.
+        logged = self._goals_logged
+        for node in reaches:
+            goal = node.goal
+            if goal is not None and logged.get(node.arm) is not goal:
+                logged[node.arm] = goal
+                self.telemetry.target(node.arm, goal[0], goal[1])
+
+    def _running_reaches(self) -> list[Reach]:
+        # which goal leaves run changes only when the telemetry sees the tree's statuses change
+        revision = self.telemetry.tree_revision
+        if revision != self._running_revision:
+            self._running_revision = revision
+            self._running = [n for n in self._reaches if n.status is _RUNNING]
+        return self._running
