@@ -7,6 +7,7 @@ RobotIO        ``vlinbt.sim.world.Robots``         leaves, motion planners      
                                                                                     commands, contacts
 PerceptionView ``vlinbt.perception.Perception``    leaves, guards, the scene for    estimates, visibility, change
                                                    VLIN                             events
+PerceptionPip… ``vlinbt.perception.Perception``    the executor                     the view + ``update(sim_time)``
 MotionPlanner  ``vlinbt.motion`` (registry)        Reach-like leaves                per-tick joint steps, declared
                                                                                     capabilities
 TaskPlanner    ``vlinbt.vlin.VlinPlanner``;        the executor                     scene + instruction -> plan
@@ -47,6 +48,7 @@ __all__ = [
     "Failure",
     "RobotIO",
     "PerceptionView",
+    "PerceptionPipeline",
     "MotionPlanner",
     "TaskPlanner",
     "Escalation",
@@ -58,7 +60,10 @@ Target = tuple[np.ndarray, np.ndarray] | None
 
 
 class FailureReason(StrEnum):
-    """Why a subtask failed. The value is the key the report, the recording and VLIN's feedback show."""
+    """Why a subtask failed. The value is the key the report, the recording and VLIN's feedback show.
+
+    ``FailureReason.of(text)`` is the member with that value, or the text itself for a reason of a
+    leaf's own."""
 
     NOT_FOUND = "not-found"  # an inspected container does not hold the item
     CANNOT_SEE = "cannot-see"  # no camera sees into the container
@@ -72,17 +77,25 @@ class FailureReason(StrEnum):
     MOTION_TIMEOUT = "motion-timeout"  # the motion did not arrive in its time limit
     UNKNOWN = "unknown"  # the tree failed and no leaf said why
 
+    @classmethod
+    def of(cls, reason: FailureReason | str) -> FailureReason | str:
+        try:
+            return cls(reason)
+        except ValueError:
+            return str(reason)
+
 
 @dataclass(frozen=True)
 class Failure:
     """Why a subtask failed: the reason, a sentence for people, the leaf and tick, and what it concerns.
 
-    ``item`` is the object the leaf handled, ``place`` the drawer, box or surface involved, ``distance_m``
-    the measured distance where one decided the failure (a target out of reach). The executor acts on
-    these fields, never on ``text``.
+    ``reason`` is a ``FailureReason``; a leaf of your own may name a reason of its own (a string such as
+    "not-settled"), which escalates like any failure. ``item`` is the object the leaf handled, ``place``
+    the drawer, box or surface involved, ``distance_m`` the measured distance where one decided the
+    failure (a target out of reach). The executor acts on these fields, never on ``text``.
     """
 
-    reason: FailureReason
+    reason: FailureReason | str
     text: str
     leaf: str
     tick: int
@@ -166,6 +179,14 @@ class PerceptionView(Protocol):
     def seen_in(self, item: str, container: str) -> bool | None:
         """Whether the item was seen in the container; None while no camera has looked in."""
         ...
+
+
+@runtime_checkable
+class PerceptionPipeline(PerceptionView, Protocol):
+    """The executor's side of perception: the view, plus ``update``, which processes the camera frames
+    due at ``sim_time`` and returns them (the recording logs them). Leaves see only the view."""
+
+    def update(self, sim_time: float) -> list[CameraFrame]: ...
 
 
 @runtime_checkable

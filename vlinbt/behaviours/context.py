@@ -65,7 +65,7 @@ class RunContext:
 
     def fail(
         self,
-        reason: FailureReason,
+        reason: FailureReason | str,
         text: str,
         leaf: str,
         *,
@@ -73,6 +73,7 @@ class RunContext:
         place: str | None = None,
         distance_m: float | None = None,
     ) -> None:
-        """Record why a subtask failed; the executor reads it when the root fails and escalates."""
-        self.failure = Failure(FailureReason(reason), text, leaf, self.tick(), item, place, distance_m)
+        """Record why a subtask failed (a ``FailureReason``, or a reason of the leaf's own); the executor reads
+        it when the root fails and escalates."""
+        self.failure = Failure(FailureReason.of(reason), text, leaf, self.tick(), item, place, distance_m)
         self.events("failure", f"{leaf}: {text}", "WARN")

@@ -57,7 +57,7 @@ class VlinbtBehaviour(py_trees.behaviour.Behaviour):
 
     def failed(
         self,
-        reason: FailureReason,
+        reason: FailureReason | str,
         text: str,
         *,
         item: str | None = None,

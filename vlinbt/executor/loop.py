@@ -37,7 +37,7 @@ from vlinbt.ports import (
     Failure,
     FailureReason,
     MotionPlanner,
-    PerceptionView,
+    PerceptionPipeline,
     TaskPlanner,
     TickObserver,
 )
@@ -162,7 +162,10 @@ class Executor:
         world = None
         try:
             world = World(sc.world, seed=sc.seed, gui=opt.gui)
-            perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
+            if opt.perception is not None:
+                perception = opt.perception(world.cameras, sc)
+            else:
+                perception = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
             motion = make_motion_planner(opt.motion, world.robots, opt.checkpoint)
             self._run_loop(world, perception, motion, wall0)
         except KeyboardInterrupt as exc:
@@ -245,7 +248,7 @@ class Executor:
             rep.failure = "goal not met: " + ("; ".join(missed) if missed else "no goal was planned")
 
     # ------------------------------------------------------------------ the loop
-    def _start(self, world: World, perception: PerceptionView, motion: MotionPlanner) -> RunContext:
+    def _start(self, world: World, perception: PerceptionPipeline, motion: MotionPlanner) -> RunContext:
         """The leaves' context, the recording (which draws the robots now) and the stepping parameters."""
         rates = self.sc.rates
         self._substeps = max(1, rates["physics_hz"] // rates["control_hz"])
@@ -281,7 +284,7 @@ class Executor:
             self._observers.insert(0, recording)
         return ctx
 
-    def _step(self, world: World, perception: PerceptionView) -> None:
+    def _step(self, world: World, perception: PerceptionPipeline) -> None:
         """One control step of physics, then perception and the observers."""
         world.step(self._substeps)
         self._tick += 1
@@ -291,16 +294,16 @@ class Executor:
         for obs in self._observers:
             obs.on_step(self._tick, world.sim_time, frames)
 
-    def _run_until(self, world: World, perception: PerceptionView, sim_time: float) -> None:
+    def _run_until(self, world: World, perception: PerceptionPipeline, sim_time: float) -> None:
         """Step (whole control steps) until ``sim_time``, the arms keeping their commands."""
         while world.sim_time < sim_time:
             self._step(world, perception)
 
-    def _wait(self, world: World, perception: PerceptionView, seconds: float) -> None:
+    def _wait(self, world: World, perception: PerceptionPipeline, seconds: float) -> None:
         """Let sim time run on for ``seconds``, the arms keeping their commands."""
         self._run_until(world, perception, world.sim_time + seconds)
 
-    def _wait_for_planner(self, world: World, perception: PerceptionView) -> None:
+    def _wait_for_planner(self, world: World, perception: PerceptionPipeline) -> None:
         """The arms hold still while the task planner's modelled latency passes (sim time runs on)."""
         latency = self.task_planner.latency_s
         if latency > 0:
@@ -308,7 +311,7 @@ class Executor:
             self._wait(world, perception, latency)
             self.report.llm_wait_s += world.sim_time - start
 
-    def _first_plan(self, world: World, perception: PerceptionView) -> PlanResult | None:
+    def _first_plan(self, world: World, perception: PerceptionPipeline) -> PlanResult | None:
         """Plan from what perception sees; None (with the report's failure set) when there is nothing to run."""
         rep, tel = self.report, self.telemetry
         scene = describe_scene(self.sc, perception, self.ctx, world.sim_time, self.stuck_drawers)
@@ -336,7 +339,7 @@ class Executor:
         return result
 
     def _run_loop(
-        self, world: World, perception: PerceptionView, motion: MotionPlanner, wall0: float
+        self, world: World, perception: PerceptionPipeline, motion: MotionPlanner, wall0: float
     ) -> None:
         opt, rep = self.opt, self.report
         limits = self.sc.limits
@@ -414,7 +417,7 @@ class Executor:
             rep.policy_ms_median = float(np.median(ctx.stats.policy_ms))
 
     def _escalate(
-        self, world: World, perception: PerceptionView, tree: ControlTree, ctx: RunContext
+        self, world: World, perception: PerceptionPipeline, tree: ControlTree, ctx: RunContext
     ) -> bool | None:
         """The tree failed: replan and swap the plan's subtree. None: go on; True: the goal already holds (stop,
         evaluate); False: the run ends here (the report's failure says why)."""
@@ -470,7 +473,7 @@ class Executor:
                 self.telemetry.event("collision", f"{c.arm} link {c.link} touched {c.other}", "WARN")
 
     def _back_off(
-        self, world: World, perception: PerceptionView, lift_m: float = 0.05, ticks: int = 12
+        self, world: World, perception: PerceptionPipeline, lift_m: float = 0.05, ticks: int = 12
     ) -> None:
         """After a collision, move each touching arm straight up a little so the next plan starts free."""
         r = world.robots

@@ -6,22 +6,26 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vlinbt.ports import Escalation, TaskPlanner, TickObserver
+from vlinbt.ports import Escalation, PerceptionPipeline, TaskPlanner, TickObserver
 from vlinbt.scenario import Scenario
+from vlinbt.sim.world import Cameras
 
-__all__ = ["RunOptions", "TaskPlannerFactory", "EscalationFactory"]
+__all__ = ["RunOptions", "TaskPlannerFactory", "EscalationFactory", "PerceptionFactory"]
 
 # (scenario, the default VLIN task planner) -> the run's task planner (a baseline may wrap or replace it)
 TaskPlannerFactory = Callable[[Scenario, TaskPlanner], TaskPlanner]
 # scenario -> the run's escalation policy
 EscalationFactory = Callable[[Scenario], Escalation]
+# (the world's cameras, scenario) -> the run's perception
+PerceptionFactory = Callable[[Cameras, Scenario], PerceptionPipeline]
 LlmOption = str | float
 
 
 @dataclass
 class RunOptions:
-    """How to run a scenario. The last four fields inject parts: None means the defaults (VLIN task planning
-    with ``llm``; escalate to VLIN only when a subtask fails; the recording when telemetry is on)."""
+    """How to run a scenario. The last five fields inject parts: None means the defaults (VLIN task planning
+    with ``llm``; escalate to VLIN only when a subtask fails; ``vlinbt.perception.Perception``) and the
+    observers run after the recording (when telemetry is on)."""
 
     seed: int = 0
     instruction: str | None = None
@@ -41,4 +45,5 @@ class RunOptions:
     progress: Callable[[float, str, int], None] | None = None
     task_planner: TaskPlannerFactory | None = None
     escalation: EscalationFactory | None = None
+    perception: PerceptionFactory | None = None
     observers: list[TickObserver] = field(default_factory=list)  # called beside the recording
