@@ -276,7 +276,7 @@ def test_placing_on_the_desk_picks_a_free_spot_between_the_arms(office):
     spec = TargetSpec("place_on", "desk", item="remote")
     assert spec.watch is None  # no guard: the desk does not move
     pose = spec.resolve(ctx, "right", world.robots.state("right"))
-    assert pose is not None  # it used to be "cannot locate desk", then target-lost
+    assert pose is not None  # the desk is no perceived object, yet the spot resolves
     pos = pose[0]
     bases = [world.robots.state(a).base_pos for a in ("left", "right")]
     assert abs(pos[1] - np.mean([b[1] for b in bases])) <= 0.12 + 1e-9  # between the arms
@@ -311,9 +311,9 @@ def test_an_open_loop_planner_is_given_the_goal_not_the_carrot(office):
 
 
 def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
-    """An item in an open drawer can lie partly under the cabinet's top (find_mouse seed 10's mouse did, by
-    1.3 cm, before drawer pulls stopped jerking); the ``out_of`` target moves the hand out along the drawer until the item's footprint is
-    OUT_OF_CLEAR_M in front of the cabinet, and leaves a hand whose item is clear where it is."""
+    """An item in an open drawer can lie partly under the cabinet's top; the ``out_of`` target moves the hand
+    out along the drawer until the item's footprint is OUT_OF_CLEAR_M in front of the cabinet, and leaves a
+    hand whose item is clear where it is."""
     import dataclasses
     import math
 
@@ -328,7 +328,6 @@ def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
         per = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
         drawer = sc.hidden_in
         # the drawer pulled out 17 cm as OpenDrawer does, the mouse 12.5 cm behind the drawer's front, where
-        # seed 10's pull used to leave it (it slid 4 cm back while the hand jerked the drawer open) and where
         # anything pushed to the back of a drawer lies
         cab, mouse = world.bodies["cabinet"], world.bodies["mouse"]
         p.resetJointState(cab, world.drawer_links[drawer], 0.17, physicsClientId=world.client)

@@ -233,14 +233,14 @@ def test_hands_come_down_onto_items_and_places_from_straight_above():
 
     finals = 0
     for leaves in (
-        pick("p", "left", "mouse"),
-        place("q", "right", "mouse", "mouse_pad"),
-        put_in("r", "right", "remote", "box"),
+        pick("left", "mouse"),
+        place("right", "mouse", "mouse_pad"),
+        put_in("right", "remote", "box"),
     ):
-        for spec in leaves:
-            ((kind, kw),) = spec.items()
+        for step in leaves:
+            kind, kw = step.leaf, step.params
             target = kw.get("target", {})
             if kind == "Reach" and not target.get("offset") and {"grasp", "place_on", "put_in"} & set(target):
                 finals += 1
-                assert kw.get("descend_lead", 0) > 0, kw["name"]
+                assert kw.get("descend_lead", 0) > 0, step.name
     assert finals == 3

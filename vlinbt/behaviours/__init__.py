@@ -1,26 +1,29 @@
-"""py_trees leaves and guards for vlinbt, and the public registry for custom leaves."""
+"""py_trees leaves and guards for vlinbt, and the public registry for custom leaves.
+
+One module per concept: ``base`` (VlinbtBehaviour, GoalLeaf), ``motion_step`` (one motion-planner action),
+``reach`` (Reach), ``gripper`` (Gripper, CheckGrasp), ``drawer`` (PullDrawer, CheckDrawer, Inspect),
+``wait`` (Wait), ``guards`` (TargetGuard), ``targets`` (TargetSpec), ``templates`` (Pick, Place, PutIn,
+OpenDrawer, CloseDrawer and their Step), ``context`` (RunContext), ``registry`` (register, lookup).
+"""
 
 from vlinbt.behaviours import templates  # noqa: F401  (registers Pick, Place, PutIn, OpenDrawer, CloseDrawer)
+from vlinbt.behaviours.base import GoalLeaf, VlinbtBehaviour
 from vlinbt.behaviours.context import Failure, FailureReason, Grip, RunContext, RunStats
+from vlinbt.behaviours.drawer import CheckDrawer, Inspect, PullDrawer
+from vlinbt.behaviours.gripper import CheckGrasp, Gripper
 from vlinbt.behaviours.guards import TargetGuard
-from vlinbt.behaviours.leaves import (
-    CheckDrawer,
-    CheckGrasp,
-    Gripper,
-    Inspect,
-    PullDrawer,
-    Reach,
-    VlinbtBehaviour,
-    Wait,
-)
+from vlinbt.behaviours.reach import Reach
 from vlinbt.behaviours.registry import available, lookup, register
 from vlinbt.behaviours.targets import TargetSpec, parse_target
+from vlinbt.behaviours.templates import Step
+from vlinbt.behaviours.wait import Wait
 
 __all__ = [
     "CheckDrawer",
     "CheckGrasp",
     "Failure",
     "FailureReason",
+    "GoalLeaf",
     "Grip",
     "Gripper",
     "Inspect",
@@ -28,6 +31,7 @@ __all__ = [
     "Reach",
     "RunContext",
     "RunStats",
+    "Step",
     "TargetGuard",
     "TargetSpec",
     "VlinbtBehaviour",

@@ -6,7 +6,7 @@ When perception reports the watched object moved, the guard re-targets the runni
 
 Perception changes only when it processes a camera frame (10 Hz against 30 Hz control by default): a guard
 re-reads estimates and events only when ``perception.revision`` moved, and between frames only advances the
-target-lost clock. A perception without ``revision`` is read every tick.
+target-lost clock.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import py_trees
 from py_trees.common import Status
 
 from vlinbt.behaviours.context import FailureReason, RunContext
-from vlinbt.behaviours.leaves import Reach
+from vlinbt.behaviours.reach import Reach
 
 __all__ = ["TargetGuard"]
 
@@ -47,8 +47,8 @@ class TargetGuard(py_trees.decorators.Decorator):
 
     def _check(self) -> None:
         ctx = self.ctx
-        revision = getattr(ctx.perception, "revision", None)
-        if revision is not None and revision == self._revision and self.reach.status == Status.RUNNING:
+        revision = ctx.perception.revision
+        if revision == self._revision and self.reach.status == Status.RUNNING:
             self._update_lost()  # nothing new seen since the last check
             return
         self._revision = revision if self.reach.status == Status.RUNNING else None
@@ -64,7 +64,7 @@ class TargetGuard(py_trees.decorators.Decorator):
                 "leaf": self.reach.name,
                 "object": self.watch,
                 "event_id": moved.id,
-                "frame_time_s": getattr(moved, "stamp", None),
+                "frame_time_s": moved.stamp,
                 "frame_tick": ctx.stats.last_frame_tick,
                 "frame_wall_s": ctx.stats.last_frame_wall_s,
             }
@@ -83,7 +83,7 @@ class TargetGuard(py_trees.decorators.Decorator):
 
     def _update_lost(self) -> None:
         est, ctx = self._est, self.ctx
-        if est is not None and not getattr(est, "visible", True) and self.reach.status == Status.RUNNING:
+        if est is not None and not est.visible and self.reach.status == Status.RUNNING:
             # counted from when this guard started watching at the earliest: a target last seen before a
             # wait (a replan, the language model) gets its full allowance to come back into view
             lost_for = ctx.clock() - max(est.stamp, self._t_start)

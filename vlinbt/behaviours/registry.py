@@ -1,7 +1,8 @@
 """The public registry of behaviour leaves and subtree templates.
 
-Register a leaf class (a ``py_trees.behaviour.Behaviour`` subclass) or a template function (returning a
-``py_trees`` subtree) under a name that scenario bindings use::
+Register a leaf class (a ``py_trees.behaviour.Behaviour`` subclass, built with ``name=`` and the step's
+parameters) or a template function (called with the step's parameters, returning the list of
+``vlinbt.behaviours.Step`` it expands to) under a name that scenario bindings use::
 
     from vlinbt.behaviours import register
 

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from vlinbt.behaviours.context import RunContext
 from vlinbt.errors import ConfigError
 from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
 from vlinbt.sim.panda import ArmState
@@ -73,7 +74,7 @@ class TargetSpec:
             return "park"
         return f"{self.kind} {self.subject}"
 
-    def resolve(self, ctx, arm: str, start: ArmState) -> Pose | None:
+    def resolve(self, ctx: RunContext, arm: str, start: ArmState) -> Pose | None:
         """World (pos, quat) of the grasp frame, or None when perception cannot say yet."""
         p = ctx.perception
         ref_yaw = yaw_of_quat(start.ee_quat)
@@ -102,12 +103,12 @@ class TargetSpec:
             return np.array([x, y, z]) + self.offset, top_down_quat(yaw)
         raise AssertionError(self.kind)
 
-    def _out_of_drawer(self, ctx, arm: str, start: ArmState) -> Pose | None:
+    def _out_of_drawer(self, ctx: RunContext, arm: str, start: ArmState) -> Pose | None:
         """The hand's start pose drawn out of the cabinet (along -x, drawers open that way) until the held
         item's footprint ends OUT_OF_CLEAR_M in front of the cabinet's front (from the furniture map),
         without pushing it into the drawer's own front; the start pose when it is clear already. An item
         picked from an open drawer can lie partly under the cabinet's top: lifting it straight up hits
-        the top and tilts it in the hand (find_mouse seed 10: 22 N on the mouse, 34 degrees)."""
+        the top and tilts it in the hand."""
         d = ctx.perception.drawer(self.subject)
         grip = ctx.grips.get(arm)
         est = ctx.perception.estimate(grip.item) if grip is not None else None
@@ -128,7 +129,7 @@ class TargetSpec:
         pose[0][0] -= shift
         return pose
 
-    def _release_pose(self, ctx, arm: str, start: ArmState, ref_yaw: float) -> Pose | None:
+    def _release_pose(self, ctx: RunContext, arm: str, start: ArmState, ref_yaw: float) -> Pose | None:
         p = ctx.perception
         grip = ctx.grips.get(arm)
         height_in_hand = grip.height_in_hand if grip else 0.02
@@ -140,7 +141,7 @@ class TargetSpec:
         elif self.kind == "place_on" and self.subject == DESK:
             # the desk is no perceived object: set the item down between the arms, where either can pick
             # it up (a handover), clear of what perception sees on the desk
-            centre, top, yaw_t = _free_desk_spot(ctx, p), 0.0, ref_yaw
+            centre, top, yaw_t = _free_desk_spot(ctx), 0.0, ref_yaw
         else:
             est = p.estimate(self.subject)
             if est is None:
@@ -171,7 +172,7 @@ class TargetSpec:
         return np.array([xy[0], xy[1], z]) + self.offset, quat
 
 
-def _free_desk_spot(ctx, perception) -> np.ndarray:
+def _free_desk_spot(ctx: RunContext) -> np.ndarray:
     """A point on the desk midway between the arms' bases, HANDOVER_X in front of them, moved along the
     desk's x (then y) until no perceived object is within HANDOVER_CLEAR_M of it."""
     bases = [ctx.robots.state(a).base_pos for a in ctx.arm_names]
@@ -179,7 +180,8 @@ def _free_desk_spot(ctx, perception) -> np.ndarray:
     x0 = float(np.mean([b[0] for b in bases])) + HANDOVER_X
     held = {g.item for g in ctx.grips.values()}
     seen = []
-    for name in getattr(perception, "tracks", {}):
+    perception = ctx.perception
+    for name in perception.names:
         if name in held:
             continue  # what the hands carry is not on the desk
         pose = perception.pose(name)

@@ -11,9 +11,11 @@ Each PDDL action maps, through its binding, to a subtree template: a list of ste
           - Reach: {arm: $arm, target: {grasp: $item, offset: [0, 0, 0.08]}, tolerance: 0.02}
           ...
 
-Reach leaves whose target follows a perceived object are wrapped in a TargetGuard. Consecutive plan steps
-of different arms with no causal link between them run together in a Parallel; the rest in
-Sequence(memory=True). Every error names the action and the file.
+A step names a registered leaf class (built with the step's parameters) or a template function (called
+with them; it returns the ``Step``s it expands to, built in a Sequence). Reach leaves whose target follows
+a perceived object are wrapped in a TargetGuard. Consecutive plan steps of different arms with no causal
+link between them run together in a Parallel; the rest in Sequence(memory=True). Every error names the
+action and the file.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import inspect
 import re
 import types
 import typing
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,9 +32,10 @@ from typing import Any
 import py_trees
 
 from vlinbt.behaviours.guards import TargetGuard
-from vlinbt.behaviours.leaves import Reach
+from vlinbt.behaviours.reach import Reach
 from vlinbt.behaviours.registry import lookup
 from vlinbt.behaviours.targets import parse_target
+from vlinbt.behaviours.templates import Step
 from vlinbt.config_files import PROJECT_ROOT, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
 from vlinbt.vlin.pddl_reader import Domain
@@ -170,17 +173,16 @@ def _check_types(factory: Any, kwargs: dict[str, Any], leaf_name: str, where: st
             raise ConfigError(f"{where}: {leaf_name}: parameter {key!r} expects {expected}, got {value!r}")
 
 
-def _make_leaf(
-    leaf_name: str, kwargs: dict[str, Any], where: str, index: int
-) -> py_trees.behaviour.Behaviour:
+def _make_leaf(leaf: Step, where: str, index: int) -> py_trees.behaviour.Behaviour:
+    leaf_name = leaf.leaf
     try:
         factory = lookup(leaf_name)
     except ConfigError as exc:
         raise ConfigError(f"{where}: {exc}") from None
-    kwargs = dict(kwargs)
+    kwargs = dict(leaf.params)
     if "target" in kwargs:
         kwargs["target"] = parse_target(kwargs["target"], where)
-    given = kwargs.pop("name", None)
+    given = leaf.name
     sig = inspect.signature(factory)
     params = sig.parameters
     accepts_var = any(p.kind == p.VAR_KEYWORD for p in params.values())
@@ -202,13 +204,17 @@ def _make_leaf(
         raise ConfigError(f"{where}: {leaf_name}: missing parameter {missing[0]!r}")
     _check_types(factory, kwargs, leaf_name, where)
     name = f"{index}. {given}" if given else _default_name(leaf_name, kwargs, index)
-    node = factory(name=name, **kwargs)
-    if isinstance(node, list):  # a template expanding to steps
+    if not inspect.isclass(factory):  # a template expanding to steps
+        steps = factory(**kwargs)
+        if not isinstance(steps, list) or not all(isinstance(s, Step) for s in steps):
+            raise ConfigError(
+                f"{where}: {leaf_name}: the registered template returned {type(steps).__name__}, "
+                "not a list of Step"
+            )
         return py_trees.composites.Sequence(
-            name,
-            memory=True,
-            children=[_make_leaf(n, a, where, i) for i, (n, a) in enumerate(_iter_steps(node, where), 1)],
+            name, memory=True, children=[_make_leaf(s, where, i) for i, s in enumerate(steps, 1)]
         )
+    node = factory(name=name, **kwargs)
     if not isinstance(node, py_trees.behaviour.Behaviour):
         raise ConfigError(
             f"{where}: {leaf_name}: the registered factory returned {type(node).__name__}, not a behaviour"
@@ -227,7 +233,9 @@ def _default_name(leaf: str, kwargs: dict[str, Any], index: int) -> str:
     return " ".join([f"{index}. {leaf}", *(b for b in bits if b)])
 
 
-def _iter_steps(steps: list[Any], where: str):
+def _iter_steps(steps: list[Any], where: str) -> Iterator[Step]:
+    """A binding's raw steps (``{Leaf: {params...}}`` each) as Steps; ``name:`` among the parameters names
+    the node."""
     for i, s in enumerate(steps):
         if not isinstance(s, dict) or len(s) != 1:
             raise ConfigError(
@@ -238,7 +246,8 @@ def _iter_steps(steps: list[Any], where: str):
             args = {}
         if not isinstance(args, dict):
             raise ConfigError(f"{where}.steps[{i}].{name}: expected a mapping of parameters, got {args!r}")
-        yield name, args
+        params = dict(args)
+        yield Step(name, params, params.pop("name", None))
 
 
 def _action_subtree(
@@ -266,10 +275,10 @@ def _action_subtree(
         )
     env = dict(zip(params, args))
     children = []
-    for i, (leaf, kwargs) in enumerate(_iter_steps(steps, where)):
-        children.append(
-            _make_leaf(leaf, _substitute(kwargs, env, f"{where}.steps[{i}]"), f"{where}.steps[{i}]", i + 1)
-        )
+    for i, raw in enumerate(_iter_steps(steps, where)):
+        at = f"{where}.steps[{i}]"
+        leaf = Step(raw.leaf, _substitute(raw.params, env, at), _substitute(raw.name, env, at))
+        children.append(_make_leaf(leaf, at, i + 1))
     return py_trees.composites.Sequence(step_label(step), memory=True, children=children)
 
 

@@ -1,0 +1,64 @@
+"""What every vlinbt leaf is: ``VlinbtBehaviour``, and ``GoalLeaf``, a leaf that drives one arm's grasp frame
+toward a goal pose.
+
+Every leaf keeps the py_trees lifecycle: ``__init__`` configures only, ``setup(context=...)`` receives the
+RunContext once, ``initialise()`` runs when the leaf starts, ``update()`` does one non-blocking control step
+and returns RUNNING / SUCCESS / FAILURE, ``terminate()`` cleans up (also when pre-empted). On FAILURE a leaf
+records why with ``self.failed(...)``: that reason, and the item and place it concerns, is what escalation
+to VLIN reports.
+"""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Status
+
+from vlinbt.behaviours.context import FailureReason, RunContext
+from vlinbt.behaviours.targets import Pose
+
+__all__ = ["VlinbtBehaviour", "GoalLeaf", "EMPTY_GRIP_M"]
+
+EMPTY_GRIP_M = 0.004  # fingers closer than this hold nothing
+
+
+class VlinbtBehaviour(py_trees.behaviour.Behaviour):
+    """Base for vlinbt leaves: holds the RunContext handed over in ``setup``."""
+
+    ctx: RunContext
+
+    def setup(self, **kwargs) -> None:
+        try:
+            self.ctx = kwargs["context"]
+        except KeyError:
+            raise KeyError(f"{self.name}: setup() needs context=RunContext(...)") from None
+
+    def now(self) -> float:
+        return self.ctx.clock()
+
+    def failed(
+        self,
+        reason: FailureReason,
+        text: str,
+        *,
+        item: str | None = None,
+        place: str | None = None,
+        distance_m: float | None = None,
+    ) -> Status:
+        """Record why this subtask failed (``RunContext.fail``) and say it; returns FAILURE."""
+        self.feedback_message = text
+        self.ctx.fail(reason, text, self.name, item=item, place=place, distance_m=distance_m)
+        return Status.FAILURE
+
+
+class GoalLeaf(VlinbtBehaviour):
+    """A leaf that moves one ``arm``'s grasp frame toward ``goal``, a world pose (position, quaternion xyzw),
+    None until the leaf has one. The leaf replaces the ``goal`` tuple whenever the goal changes, never edits
+    it in place: a reader (the recording) may tell a new goal by identity. Reach and PullDrawer are such
+    leaves."""
+
+    arm: str
+    goal: Pose | None = None
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and hasattr(self, "ctx"):  # pre-empted: the arm stands still
+            self.ctx.robots.hold(self.arm)

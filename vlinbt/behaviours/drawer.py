@@ -1,0 +1,157 @@
+"""The drawer's leaves: ``PullDrawer`` pulls (or pushes) a gripped handle, ``CheckDrawer`` sees whether it
+is open, ``Inspect`` looks into an open one for an item."""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+
+from vlinbt.behaviours.base import EMPTY_GRIP_M, GoalLeaf, VlinbtBehaviour
+from vlinbt.behaviours.context import FailureReason
+from vlinbt.behaviours.motion_step import step_toward
+from vlinbt.behaviours.registry import register
+
+__all__ = ["PullDrawer", "CheckDrawer", "Inspect", "PULL_ACCEL_M_S2"]
+
+# PullDrawer's hand speeds up at most this fast (m/s^2): below the ~5.9 m/s^2 that the mouse's friction on
+# a drawer floor (combined coefficient 0.6) can give it, so what lies in the drawer comes out with it.
+PULL_ACCEL_M_S2 = 1.5
+
+
+@register("PullDrawer")
+class PullDrawer(GoalLeaf):
+    """Pull a grasped drawer handle straight out along the cabinet's -x axis by ``distance`` m.
+
+    The motion planner is sent to a carrot ``lead`` m ahead of the hand on the pull line, so it tracks a
+    straight line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full
+    speed, what lies in the drawer would slide toward its back. A negative ``distance`` pushes the drawer
+    shut. FAILURE when the hand stops making progress (the drawer is stuck) or the handle slips, and after
+    ``timeout_s``. Its ``goal`` is the hand's pose when the pull started (the pull line's origin).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        arm: str,
+        drawer: str,
+        distance: float = 0.17,
+        lead: float = 0.03,
+        stall_s: float = 1.5,
+        timeout_s: float | None = 6.0,
+    ):
+        super().__init__(name)
+        self.arm, self.drawer, self.lead, self.stall_s = arm, drawer, lead, stall_s
+        self.timeout_s = timeout_s
+        self.sign = 1.0 if distance >= 0 else -1.0
+        self.distance = abs(distance)
+        self.goal = None
+
+    def initialise(self) -> None:
+        self.start = self.ctx.robots.state(self.arm)
+        self.t0 = self.now()
+        self.goal = self.start.ee_pos.copy(), self.start.ee_quat.copy()
+        self.ctx.motion.reset(self.ctx.arm_index(self.arm))
+        self.origin = self.start.ee_pos.copy()
+        self.best, self.best_t = 0.0, self.now()
+        self.feedback_message = f"{self.arm}: pulling {self.drawer}"
+
+    def update(self) -> Status:
+        ctx, arm = self.ctx, self.arm
+        state = ctx.robots.state(arm)
+        progress = self.sign * float(self.origin[0] - state.ee_pos[0])
+        if progress >= self.distance - 0.01:
+            ctx.robots.hold(arm)
+            self.feedback_message = f"{arm}: pulled {self.drawer} {progress * 100:.0f} cm"
+            return Status.SUCCESS
+        if state.finger_width < EMPTY_GRIP_M:
+            return self.failed(
+                FailureReason.DRAWER_STUCK, f"{arm}: lost the handle of {self.drawer}", place=self.drawer
+            )
+        if progress > self.best + 0.003:
+            self.best, self.best_t = progress, self.now()
+        elif self.now() - self.best_t > self.stall_s:
+            return self.failed(
+                FailureReason.DRAWER_STUCK,
+                f"{self.drawer} did not open (stuck after {progress * 100:.0f} cm)",
+                place=self.drawer,
+            )
+        if self.now() - self.t0 > (self.timeout_s or 6.0):
+            return self.failed(
+                FailureReason.MOTION_TIMEOUT, f"{arm}: pulling {self.drawer} timed out", place=self.drawer
+            )
+        carrot = self.origin - self.sign * np.array([min(progress + self.lead, self.distance), 0.0, 0.0])
+        step_toward(
+            ctx, arm, (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
+        )
+        self.feedback_message = f"{arm}: pulling {self.drawer}, {progress * 100:.0f} cm"
+        return Status.RUNNING
+
+
+@register("CheckDrawer")
+class CheckDrawer(VlinbtBehaviour):
+    """Ask perception whether a drawer is open (or closed) as expected."""
+
+    def __init__(
+        self, name: str, drawer: str, open: bool = True, min_opening: float = 0.12, timeout_s: float = 1.5
+    ):
+        super().__init__(name)
+        self.drawer, self.want_open, self.min_opening, self.timeout_s = drawer, open, min_opening, timeout_s
+
+    def initialise(self) -> None:
+        self.t0 = self.now()
+
+    def update(self) -> Status:
+        d = self.ctx.perception.drawer(self.drawer)
+        opening = None if d is None else d.opening
+        if opening is not None:
+            ok = opening >= self.min_opening if self.want_open else opening < 0.02
+            if ok:
+                self.feedback_message = (
+                    f"{self.drawer} {'open' if self.want_open else 'closed'} ({opening * 100:.0f} cm)"
+                )
+                return Status.SUCCESS
+        if self.now() - self.t0 > self.timeout_s:
+            seen = "unseen" if opening is None else f"{opening * 100:.0f} cm"
+            return self.failed(
+                FailureReason.DRAWER_STUCK,
+                f"{self.drawer} did not {'open' if self.want_open else 'close'} ({seen})",
+                place=self.drawer,
+            )
+        return Status.RUNNING
+
+
+@register("Inspect")
+class Inspect(VlinbtBehaviour):
+    """The sensing action: does perception see ``item`` in the open ``drawer``?
+
+    SUCCESS when seen. FAILURE "not-found" after ``dwell_s`` of frames that see into the drawer without the
+    item; the drawer is then recorded as checked and empty, which the next interpretation uses.
+    """
+
+    def __init__(self, name: str, drawer: str, item: str, dwell_s: float = 0.4, timeout_s: float = 2.5):
+        super().__init__(name)
+        self.drawer, self.item, self.dwell_s, self.timeout_s = drawer, item, dwell_s, timeout_s
+
+    def initialise(self) -> None:
+        self.t0 = self.now()
+        self.feedback_message = f"looking for {self.item} in {self.drawer}"
+
+    def update(self) -> Status:
+        seen = self.ctx.perception.seen_in(self.item, self.drawer)
+        elapsed = self.now() - self.t0
+        if seen:
+            self.feedback_message = f"{self.item} found in {self.drawer}"
+            return Status.SUCCESS
+        if seen is False and elapsed >= self.dwell_s:
+            self.ctx.checked_empty.add(self.drawer)
+            return self.failed(
+                FailureReason.NOT_FOUND,
+                f"{self.item} is not in {self.drawer}",
+                item=self.item,
+                place=self.drawer,
+            )
+        if elapsed > self.timeout_s:
+            return self.failed(
+                FailureReason.CANNOT_SEE, f"cannot see into {self.drawer}", item=self.item, place=self.drawer
+            )
+        return Status.RUNNING
