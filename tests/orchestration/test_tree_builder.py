@@ -6,7 +6,7 @@ from __future__ import annotations
 import py_trees
 import pytest
 
-from vlinbt.behaviours import Reach, TargetGuard
+from vlinbt.behaviours import GoalLeaf, PullDrawer, Reach, TargetGuard
 from vlinbt.errors import ConfigError
 from vlinbt.scenario import PROJECT_ROOT
 from vlinbt.tree_builder import compile_plan, independent_groups, load_bindings
@@ -49,6 +49,15 @@ def test_reach_to_a_perceived_object_is_guarded_and_relative_reach_is_not(bindin
     assert [r.target.kind for r in lift] == ["lift", "out_of", "lift"]
     assert lift[1].target.subject == "drawer_left"
     assert all(r.holding == "mouse" for r in lift)
+
+
+def test_the_drawer_pull_is_a_goal_leaf_but_no_reach(bindings):
+    """The recording draws the goal of every running GoalLeaf: Reach and PullDrawer both are one."""
+    root = compile_plan([("open-drawer", ["left", "drawer_left"])], bindings, DOMAIN)
+    pulls = [n for n in root.iterate() if isinstance(n, PullDrawer)]
+    assert len(pulls) == 1 and not isinstance(pulls[0], Reach) and isinstance(pulls[0], GoalLeaf)
+    assert pulls[0].arm == "left" and pulls[0].goal is None  # no goal before it starts
+    assert all(isinstance(n, GoalLeaf) for n in root.iterate() if isinstance(n, Reach))
 
 
 def test_parameters_are_substituted_into_leaves(bindings):
