@@ -95,7 +95,7 @@ class TargetGuard(py_trees.decorators.Decorator):
         self._check()
         if self._lost:
             self.ctx.fail(
-                FailureReason.TARGET_LOST, f"lost sight of {self.watch}", self.name, item=self.watch
+                FailureReason.TARGET_LOST, f"lost sight of {self.watch}", self.name, **self.reach.concerns()
             )
             self.decorated.stop(Status.INVALID)
             new_status = Status.FAILURE

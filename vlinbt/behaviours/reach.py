@@ -103,7 +103,6 @@ class Reach(GoalLeaf):
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
-        self.goal_changed_tick: int | None = None
         self.first_action_tick: int | None = None
         self.pending_retarget: dict | None = None  # the guard's log entry, completed by the next action
 
@@ -138,7 +137,6 @@ class Reach(GoalLeaf):
             # A goal that moved less than the settle tolerance keeps the settle clock: a target that
             # creeps because the held item drags it (a pad pushed along) would otherwise never settle.
             self._best = (float("inf"), self.now())
-        self.goal_changed_tick = self.ctx.tick()
         self.first_action_tick = None
         return True
 

@@ -22,7 +22,7 @@ from typing import Any
 
 from vlinbt.errors import ConfigError
 
-__all__ = ["register", "lookup", "available", "load_plugins", "ENTRY_POINT_GROUP"]
+__all__ = ["register", "lookup", "available", "load_plugins", "import_module_leaves", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "vlinbt.behaviours"
 _REGISTRY: dict[str, Any] = {}
