@@ -1,7 +1,8 @@
 """The public registry of behaviour leaves and subtree templates.
 
-Register a leaf class (a ``py_trees.behaviour.Behaviour`` subclass) or a template function (returning a
-``py_trees`` subtree) under a name that scenario bindings use::
+Register a leaf class (a ``py_trees.behaviour.Behaviour`` subclass, built with ``name=`` and the step's
+parameters) or a template function (called with the step's parameters, returning the list of
+``vlinbt.behaviours.Step`` it expands to) under a name that scenario bindings use::
 
     from vlinbt.behaviours import register
 
@@ -21,7 +22,7 @@ from typing import Any
 
 from vlinbt.errors import ConfigError
 
-__all__ = ["register", "lookup", "available", "load_plugins", "ENTRY_POINT_GROUP"]
+__all__ = ["register", "lookup", "available", "load_plugins", "import_module_leaves", "ENTRY_POINT_GROUP"]
 
 ENTRY_POINT_GROUP = "vlinbt.behaviours"
 _REGISTRY: dict[str, Any] = {}

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from py_trees.common import Status
 
 from vlinbt.behaviours.context import RunContext
-from vlinbt.behaviours.leaves import Reach
+from vlinbt.behaviours.base import GoalLeaf
 from vlinbt.policy.kinematics import matrix_to_quat
 from vlinbt.ports import PerceptionView
 from vlinbt.sim.camera import CameraFrame
@@ -48,9 +48,9 @@ class RunRecording:
         self.trace = telemetry.tick_trace(world.arm_names, world.client, world.bodies, ctx.stats.policy_ms)
         self._truth = world.ground_truth().pose_tuple
         self._tree: ControlTree | None = None
-        self._reaches: list[Reach] = []  # the tree's goal leaves (they change only with the tree)
+        self._reaches: list[GoalLeaf] = []  # the tree's goal leaves (they change only with the tree)
         self._running_revision: int | None = None
-        self._running: list[Reach] = []
+        self._running: list[GoalLeaf] = []
         self._goals_logged: dict[str, object] = {}  # arm -> the goal tuple last logged
 
     def on_tree(self, tree: ControlTree) -> None:
@@ -59,7 +59,7 @@ class RunRecording:
         else:
             self.telemetry.tree_changed(tree)
         self._tree = tree
-        self._reaches = [n for n in tree.root.iterate() if isinstance(n, Reach)]
+        self._reaches = [n for n in tree.root.iterate() if isinstance(n, GoalLeaf)]
         self._running_revision = None
 
     def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
@@ -88,7 +88,7 @@ class RunRecording:
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
         trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
 
-    def _log_objects(self, reaches: list[Reach]) -> None:
+    def _log_objects(self, reaches: list[GoalLeaf]) -> None:
         """Estimated poses (position, yaw) beside ground truth, and each running goal leaf's goal."""
         est = {}
         names = self.object_names
@@ -97,7 +97,7 @@ class RunRecording:
             if e is not None:
                 est[name] = e
         self.trace.objects(est, self._truth, names)
-        # A Reach replaces its goal tuple when it retargets: an unchanged one needs no new look.
+        # A goal leaf replaces its goal tuple when it retargets: an unchanged one needs no new look.
         logged = self._goals_logged
         for node in reaches:
             goal = node.goal
@@ -105,7 +105,7 @@ class RunRecording:
                 logged[node.arm] = goal
                 self.telemetry.target(node.arm, goal[0], goal[1])
 
-    def _running_reaches(self) -> list[Reach]:
+    def _running_reaches(self) -> list[GoalLeaf]:
         # which goal leaves run changes only when the telemetry sees the tree's statuses change
         revision = self.telemetry.tree_revision
         if revision != self._running_revision:

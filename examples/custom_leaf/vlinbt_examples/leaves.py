@@ -38,5 +38,7 @@ class Settle(VlinbtBehaviour):
                 self.feedback_message = f"{self.item} is still"
                 return Status.SUCCESS
         if self.now() - self.t0 > self.timeout_s:
-            return self.failed("not-settled", f"{self.item} did not come to rest in {self.timeout_s:.0f} s")
+            return self.failed(
+                "not-settled", f"{self.item} did not come to rest in {self.timeout_s:.0f} s", item=self.item
+            )
         return Status.RUNNING
