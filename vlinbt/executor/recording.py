@@ -13,8 +13,8 @@ from collections.abc import Callable, Sequence
 
 from py_trees.common import Status
 
-from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.base import GoalLeaf
+from vlinbt.behaviours.context import RunContext
 from vlinbt.policy.kinematics import matrix_to_quat
 from vlinbt.ports import PerceptionView
 from vlinbt.sim.camera import CameraFrame
