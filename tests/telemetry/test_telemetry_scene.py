@@ -8,15 +8,10 @@ import pybullet as p
 import pybullet_data
 import pytest
 
+from vlinbt.policy.kinematics import matrix_to_quat
+from vlinbt.sim.camera import intrinsics_matrix
 from vlinbt.sim.panda import EE_LINK, HOME_Q, load_panda, reset_arm
-from vlinbt.telemetry import (
-    Telemetry,
-    depth_from_zbuffer,
-    intrinsics_from_projection,
-    optical_pose_from_view,
-    read_recording,
-    verify_recording,
-)
+from vlinbt.telemetry import Telemetry, read_recording, verify_recording
 
 BASES = {
     "left": ([0.0, 0.35, 0.0], [0.0, 0.0, 0.0, 1.0]),
@@ -32,6 +27,34 @@ def world():
     arms = {arm: load_panda(cid, pos, quat) for arm, (pos, quat) in BASES.items()}
     yield cid, arms
     p.disconnect(cid)
+
+
+NEAR, FAR = 0.05, 5.0  # the test cameras' clip distances (m)
+
+
+def _optical_pose(eye, target) -> tuple[np.ndarray, np.ndarray]:
+    """Position and xyzw orientation of a camera's optical frame (x right, y down, z forward) looking
+    from ``eye`` at ``target`` with the world's z up, as perception's frames give it."""
+    eye = np.asarray(eye, dtype=float)
+    forward = np.asarray(target, dtype=float) - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return eye, matrix_to_quat(np.column_stack([right, -up, forward]))
+
+
+def _metric_depth(zbuffer) -> np.ndarray:
+    """Depth along the optical axis (float32 metres) from PyBullet's [0, 1] depth buffer."""
+    z = np.asarray(zbuffer, dtype=np.float64)
+    return (FAR * NEAR / (FAR - (FAR - NEAR) * z)).astype(np.float32)
+
+
+def _trajectory_point(tele, arm: str, tick: int, point) -> None:
+    """One end-effector point queued at ``tick`` (sim time ``tick / 30``), as a tick trace queues them."""
+    tele.batches.trajectory_points(
+        arm, np.array([point], dtype=float), np.array([tick]), np.array([tick / 30.0])
+    )
 
 
 def _compose(a, b):
@@ -108,14 +131,14 @@ def test_camera_frames_are_kept_only_when_the_view_changed_or_two_seconds_on(tmp
     cid, arms = world
     width, height = 160, 120
     view = p.computeViewMatrix([1.4, 0.0, 0.9], [0.0, 0.0, 0.3], [0, 0, 1])
-    proj = p.computeProjectionMatrixFOV(60, width / height, 0.05, 5.0)
-    k = intrinsics_from_projection(proj, width, height)
-    pos, quat = optical_pose_from_view(view)
+    proj = p.computeProjectionMatrixFOV(60, width / height, NEAR, FAR)
+    k = intrinsics_matrix(width, height, 60)
+    pos, quat = _optical_pose([1.4, 0.0, 0.9], [0.0, 0.0, 0.3])
 
     def frame():
         _, _, rgba, zbuf, _ = p.getCameraImage(width, height, view, proj, physicsClientId=cid)
-        return np.reshape(rgba, (height, width, 4)).astype(np.uint8), depth_from_zbuffer(
-            np.reshape(zbuf, (height, width)), proj
+        return np.reshape(rgba, (height, width, 4)).astype(np.uint8), _metric_depth(
+            np.reshape(zbuf, (height, width))
         )
 
     rrd = tmp_path / "still.rrd"
@@ -132,12 +155,10 @@ def test_camera_frames_are_kept_only_when_the_view_changed_or_two_seconds_on(tmp
     tele.camera("front", *frame(), k, pos, quat)  # still again
     tele.set_time(30, 3.0)
     tele.camera("front", *frame(), k, pos, quat)  # 2 s after the last kept frame: kept anyway
-    skipped = tele.camera_frames_skipped
     tele.close()
     rec = read_recording(rrd)
     assert [r.tick for r in rec.rows("world/cameras/front/rgb", "EncodedImage:blob")] == [0, 4, 30]
     assert [r.tick for r in rec.rows("world/cameras/front/depth", "DepthImage:buffer")] == [0, 4, 30]
-    assert skipped == 4
 
 
 def test_full_rate_frames_come_from_the_environment(monkeypatch, tmp_path):
@@ -196,12 +217,12 @@ def test_camera_frames_from_getcameraimage_read_back(tmp_path, world):
     width, height = 160, 120
     eye, target = [1.4, 0.0, 0.9], [0.0, 0.0, 0.3]
     view = p.computeViewMatrix(eye, target, [0, 0, 1])
-    proj = p.computeProjectionMatrixFOV(60, width / height, 0.05, 5.0)
+    proj = p.computeProjectionMatrixFOV(60, width / height, NEAR, FAR)
     _, _, rgba, zbuf, _ = p.getCameraImage(width, height, view, proj, physicsClientId=cid)
     rgba = np.reshape(rgba, (height, width, 4)).astype(np.uint8)
-    depth = depth_from_zbuffer(np.reshape(zbuf, (height, width)), proj)
-    k = intrinsics_from_projection(proj, width, height)
-    pos, quat = optical_pose_from_view(view)
+    depth = _metric_depth(np.reshape(zbuf, (height, width)))
+    k = intrinsics_matrix(width, height, 60)
+    pos, quat = _optical_pose(eye, target)
 
     rrd = tmp_path / "camera.rrd"
     tele = Telemetry(rrd_path=rrd, camera_frames="all")
@@ -237,16 +258,6 @@ def test_camera_frames_from_getcameraimage_read_back(tmp_path, world):
     assert len(rec.rows("world/cameras/front", "Transform3D:translation")) == 1
 
 
-def test_optical_pose_looks_from_eye_to_target():
-    eye, target = np.array([1.4, 0.2, 0.9]), np.array([0.0, 0.0, 0.3])
-    pos, quat = optical_pose_from_view(p.computeViewMatrix(eye.tolist(), target.tolist(), [0, 0, 1]))
-    np.testing.assert_allclose(pos, eye, atol=1e-6)
-    rot = np.array(p.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
-    forward, down = rot[:, 2], rot[:, 1]
-    np.testing.assert_allclose(forward, (target - eye) / np.linalg.norm(target - eye), atol=1e-6)
-    assert down[2] < 0  # image y points down in the world
-
-
 def test_objects_targets_and_trajectories_are_logged_on_change(tmp_path):
     rrd = tmp_path / "scene.rrd"
     tele = Telemetry(rrd_path=rrd, flush_every=5)
@@ -258,7 +269,7 @@ def test_objects_targets_and_trajectories_are_logged_on_change(tmp_path):
             {"cup": ([0.5, 0.01, 0.05], [0, 0, 0, 1])},
         )
         tele.target("left", cup, [1.0, 0.0, 0.0, 0.0])
-        tele.trajectory("left", [0.3 + 0.01 * t, 0.0, 0.4])
+        _trajectory_point(tele, "left", t, [0.3 + 0.01 * t, 0.0, 0.4])
     tele.close()
 
     rec = read_recording(rrd)
@@ -276,16 +287,16 @@ def test_objects_targets_and_trajectories_are_logged_on_change(tmp_path):
 
 
 def test_long_trajectories_keep_their_newest_points_within_the_cap(tmp_path):
-    from vlinbt.telemetry.recorder import _TRAJECTORY_MAX_POINTS
+    from vlinbt.telemetry.batches import TRAJECTORY_MAX_POINTS
 
     rrd = tmp_path / "long.rrd"
     tele = Telemetry(rrd_path=rrd, flush_every=1000)
     tele.set_time(0, 0.0)
     for i in range(12_000):
-        tele.trajectory("left", [0.002 * i, 0.0, 0.0])
+        _trajectory_point(tele, "left", 0, [0.002 * i, 0.0, 0.0])
     tele.close()
     strip = read_recording(rrd).latest("world/trajectories/left", "LineStrips3D:strips", 0)[0]
-    assert _TRAJECTORY_MAX_POINTS // 2 <= len(strip) <= _TRAJECTORY_MAX_POINTS
+    assert TRAJECTORY_MAX_POINTS // 2 <= len(strip) <= TRAJECTORY_MAX_POINTS
     np.testing.assert_allclose(strip[-1], [0.002 * 11_999, 0.0, 0.0], rtol=1e-6)
     xs = [p[0] for p in strip]
     assert xs == sorted(xs)  # in order, no gap from the trimming

@@ -9,16 +9,15 @@ import pytest
 from conftest import FinishAfter, mission_tree
 
 from vlinbt.errors import ConfigError
+from vlinbt.outputs import MASK, refresh_secrets
 from vlinbt.telemetry import (
     STATUS_COLORS,
     Telemetry,
     TreeView,
     default_rrd_path,
-    node_paths,
     read_recording,
     verify_recording,
 )
-from vlinbt.telemetry.redact import MASK, refresh_secrets
 from vlinbt.telemetry.tree_view import LABEL_MAX, short_label
 
 Status = py_trees.common.Status
@@ -359,20 +358,20 @@ def test_scalars_are_batched_and_complete_after_close(tmp_path):
 
 
 def test_scalars_at_different_rates_read_back_each_at_its_own_ticks(tmp_path):
-    """One record batch carries every series: one sampled every third tick has no data in between,
-    one that restarts its clock goes in a batch of its own."""
+    """Series queued at different rates read back each at its own ticks (one sampled every third tick
+    has no data in between), and one whose clock went back keeps its rows."""
     rrd = tmp_path / "rates.rrd"
     tele = Telemetry(rrd_path=rrd, flush_every=12)
     for t in range(30):
         tele.set_time(t, t / 30.0)
-        tele.scalar("tick_ms", 0.1 * t)
+        tele.scalars({"tick_ms": 0.1 * t})
         if t % 3 == 0:
             tele.scalars({"replans": t // 3, "distance_to_goal/left": 1.0 / (t + 1)})
         if t % 5 == 0:
-            tele.scalar("policy_latency_ms", 0.5)
+            tele.scalars({"policy_latency_ms": 0.5})
     for t in (3, 1):  # a clock that went back: not the ticks of tick_ms' rows
         tele.set_time(t, t / 30.0)
-        tele.scalar("restarted", float(t))
+        tele.scalars({"restarted": float(t)})
     tele.close()
     ok, said = verify_recording(rrd)
     assert ok, said
@@ -396,7 +395,6 @@ def test_disabled_telemetry_opens_nothing_and_leaves_the_tree_alone(tmp_path, tr
         tele.scalars({"tick_ms": 0.3})
         tele.event("replan", "x")
         tele.document("plan", "(reach)")
-        tele.trajectory("left", [0.0, 0.0, 0.0])
         tele.target("left", [0.0, 0.0, 0.0], None)
         tele.objects({"cup": ([0, 0, 0], [0, 0, 0, 1])}, None)
     tele.close()
@@ -467,14 +465,14 @@ def test_node_paths_are_readable_unique_and_stable():
             children=[FinishAfter("reach/cup", 1), FinishAfter("reach/cup", 1), FinishAfter("  ", 1)],
         )
 
-    first, second = node_paths(build()), node_paths(build())
-    assert list(first.values()) == [
+    first, second = TreeView.of(build()).paths, TreeView.of(build()).paths
+    assert list(first) == [
         "Deliver_cup",
         "Deliver_cup/reach_cup",
         "Deliver_cup/reach_cup_2",
         "Deliver_cup/_",
     ]
-    assert list(first.values()) == list(second.values())  # uuids differ, paths do not
+    assert first == second  # uuids differ, paths do not
 
 
 def test_compact_layout_lists_leaves_under_their_parent_and_fans_out_subtrees():

@@ -3,8 +3,8 @@
 ``Telemetry`` logs the tree (graph + per-node status lanes) from a post-tick handler, events and
 documents, batched scalars, the robots, objects, targets, trajectories and camera frames, under the
 entity layout in ``vlinbt.telemetry.blueprint``; ``TickTrace`` is a control loop's per-tick hand-over
-(raw rows, turned into series when the batch is sent). ``robot``, ``trajectory``, ``scalar(s)``
-remain for callers without a trace. ``read_recording`` reads a file back for tests and tools.
+(raw rows, turned into series when the batches are sent). ``robot``, ``objects`` and ``scalars`` serve
+callers without a trace. ``read_recording`` reads a file back for tests and tools.
 No behaviour imports this package.
 
 How an executor drives it::
@@ -28,11 +28,11 @@ How an executor drives it::
 """
 
 from vlinbt.telemetry.blueprint import default_blueprint
-from vlinbt.telemetry.camera import depth_from_zbuffer, intrinsics_from_projection, optical_pose_from_view
 from vlinbt.telemetry.reader import Event, Recording, Row, read_recording, verify_recording
-from vlinbt.telemetry.recorder import STATUS_COLORS, Telemetry, default_rrd_path
+from vlinbt.telemetry.recorder import Telemetry, default_rrd_path
 from vlinbt.telemetry.tick_trace import TickTrace
-from vlinbt.telemetry.tree_view import TreeView, node_paths, sanitise
+from vlinbt.telemetry.tree_status import STATUS_COLORS
+from vlinbt.telemetry.tree_view import TreeView, sanitise
 
 __all__ = [
     "Telemetry",
@@ -46,9 +46,5 @@ __all__ = [
     "Event",
     "STATUS_COLORS",
     "TreeView",
-    "node_paths",
     "sanitise",
-    "optical_pose_from_view",
-    "intrinsics_from_projection",
-    "depth_from_zbuffer",
 ]

@@ -29,7 +29,7 @@ import rerun as rr
 import rerun.urdf as rru
 
 from vlinbt.errors import ConfigError
-from vlinbt.geometry import floats
+from vlinbt.geometry import floats, quat_multiply
 
 __all__ = ["RobotModel", "resolved_urdf"]
 
@@ -242,7 +242,7 @@ class RobotModel:
         rev = ~self.prismatic[rows]
         half = 0.5 * vals[rev]
         motion = np.concatenate([self.axes[rows][rev] * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1)
-        quat[rev] = _quat_multiply(self.origin_q[rows][rev], motion)
+        quat[rev] = quat_multiply(self.origin_q[rows][rev].T, motion.T).T  # row-wise, on (4, n) columns
         pri = self.prismatic[rows]
         trans[pri] += np.einsum(
             "nij,nj->ni", self.origin_r[rows][pri], self.axes[rows][pri] * vals[pri, None]
@@ -292,21 +292,6 @@ def _equal(a: tuple, b: tuple) -> bool:
         return bool(a == b)
     except ValueError:
         return False
-
-
-def _quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise Hamilton product of (n, 4) xyzw quaternions."""
-    ax, ay, az, aw = a.T
-    bx, by, bz, bw = b.T
-    return np.stack(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ],
-        axis=1,
-    )
 
 
 def _default_urdf(robot_name: str, client: int, body: int) -> Path:

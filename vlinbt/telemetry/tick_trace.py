@@ -4,7 +4,8 @@ A control tick already has what its telemetry shows: when it began and ended, th
 read (read-only arrays, new each physics step, so they are kept, not copied), each running Reach's goal
 (a tuple the Reach replaces when it retargets) and the run's counters. The trace keeps them as they are
 (one C-array extend a tick; one tuple a sample, every ``sample_every`` ticks) and derives every series
-when the telemetry sends its batch, with numpy over all queued rows at once:
+when the telemetry sends its batches, with numpy over all queued rows at once, into
+``Telemetry.batches``:
 
 - ``tick_ms`` from each tick's start and end;
 - ``retargets``, ``replans``, ``distance_to_goal/<arm>`` (end effector to the goal of the arm's running
@@ -12,15 +13,14 @@ when the telemetry sends its batch, with numpy over all queued rows at once:
 - each arm's end-effector trajectory per sample, and its joint transforms per sample taken with
   ``robots=True``.
 
-What is derived is what the executor used to log call by call. Samples that repeat an arm state or a
-goal object (no physics step, no retarget between them) are converted once.
+Samples that repeat an arm state or a goal object (no physics step, no retarget between them) are
+converted once.
 
 Rates, and why: a tick costs tens of microseconds and every telemetry call in it is paid cold (what the
 tick touched before pushed telemetry's code and data out of the CPU caches), so the per-tick part is
 one C-array extend (``rows``, which the executor extends in line; ``tick`` does it as a call), and
 everything else is sampled. The executor samples every ``sample_every`` ticks (6: 5 Hz at 30 Hz
-control; progress and paths were 10 Hz before, robots and objects 5 Hz already): the viewer
-interpolates nothing, but five frames a second read well. Object poses go through
+control): the viewer interpolates nothing, but five frames a second read well. Object poses go through
 ``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
 sample) at every ``truth_every``-th call (every 2 s at 5 Hz) and, in between, for each object whose estimate
 moved more than ``truth_step_m`` since its truth was last read, so an object perception sees move has its
@@ -32,18 +32,28 @@ from __future__ import annotations
 import time
 from array import array
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from vlinbt.telemetry.recorder import Telemetry
+from vlinbt.telemetry.batches import Batches
 
-__all__ = ["TickTrace", "SAMPLE_EVERY"]
+__all__ = ["TickTrace", "Recorder", "SAMPLE_EVERY"]
 
 SAMPLE_EVERY = 6  # control ticks between two samples: 5 Hz at 30 Hz
 
 _perf_counter = time.perf_counter
+
+
+class Recorder(Protocol):
+    """What a trace needs of the ``Telemetry`` that made it: its batches, and robots and objects logged
+    through it (which do nothing once it is closed)."""
+
+    batches: Batches
+
+    def robot(self, arm: str, client: int, body: int) -> None: ...
+
+    def objects(self, estimates: Mapping[str, tuple], truth: Mapping[str, tuple] | None = None) -> None: ...
 
 
 class TickTrace:
@@ -61,7 +71,7 @@ class TickTrace:
 
     def __init__(
         self,
-        telemetry: Telemetry,
+        telemetry: Recorder,
         arms: Sequence[str],
         client: int,
         bodies: Mapping[str, int],
@@ -70,6 +80,7 @@ class TickTrace:
         # What the executor reads every tick, first (neighbours in the instance's values)
         self.rows = array("d")  # per tick, (tick, sim time, seconds), flat: see ``tick``
         self.telemetry = telemetry
+        self._batches = telemetry.batches
         self.policy_ms: list[float] = [] if policy_ms is None else policy_ms
         self.sample_every = SAMPLE_EVERY  # control ticks between two samples (the executor's cadence)
         self.arms = tuple(arms)
@@ -150,7 +161,7 @@ class TickTrace:
         """Derive the series of every queued row and hand them to the telemetry (which sends them): in
         one block when every sample is at a tick of the tick rows (the executor's case), the sample
         series then present only at the samples' rows."""
-        tel = self.telemetry
+        batches = self._batches
         rows = np.frombuffer(self.rows, dtype=float).reshape(-1, 3)
         self.rows = array("d")
         samples, self._samples = self._samples, []
@@ -159,7 +170,7 @@ class TickTrace:
         if len(rows):
             series["tick_ms"] = rows[:, 2] * 1000.0
         if not samples:
-            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+            batches.scalar_columns(tick_rows, rows[:, 1], series)
             return
         ticks = np.fromiter((s[0] for s in samples), dtype=np.int64, count=len(samples))
         sims = np.fromiter((s[1] for s in samples), dtype=float, count=len(samples))
@@ -169,7 +180,7 @@ class TickTrace:
             if not ((tick_rows[at_row] == ticks).all() and (np.diff(at_row) > 0).all()):
                 at_row = None
         if at_row is None:  # samples of their own (a trace without tick rows, a restarted clock)
-            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+            batches.scalar_columns(tick_rows, rows[:, 1], series)
             series = {}
         at_samples = None  # the mask of the samples' rows, one object for every series at all of them
         for name, (values, at) in self._flush_samples(samples, ticks, sims).items():
@@ -185,18 +196,17 @@ class TickTrace:
             elif at is None or len(at) == len(samples):
                 series[name] = values
             else:  # a series with values at only some samples goes in a batch of its own rows
-                tel._add_scalar_columns(ticks[at], sims[at], {name: values})
+                batches.scalar_columns(ticks[at], sims[at], {name: values})
         if at_row is not None:
-            tel._add_scalar_columns(tick_rows, rows[:, 1], series)
+            batches.scalar_columns(tick_rows, rows[:, 1], series)
         else:
-            tel._add_scalar_columns(ticks, sims, series)
+            batches.scalar_columns(ticks, sims, series)
 
     def _flush_samples(
         self, samples: list[tuple], ticks: np.ndarray, sims: np.ndarray
     ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
         """Queue the samples' trajectory points and robot poses; return their scalar series, each as
         (values, the samples they are at or None for all)."""
-        tel = self.telemetry
         n = len(samples)
         series: dict[str, tuple[np.ndarray, np.ndarray | None]] = {
             "retargets": (np.fromiter((s[4] for s in samples), dtype=float, count=n), None),
@@ -219,7 +229,7 @@ class TickTrace:
             if distinct:  # else every sample repeats the state the last flush ended with
                 points = np.array([st.ee_pos for st in distinct], dtype=float).reshape(-1, 3)
                 first = np.searchsorted(owner, np.arange(len(distinct)))  # the sample each state came at
-                tel._add_trajectory_points(arm, points, ticks[first], sims[first])
+                self._batches.trajectory_points(arm, points, ticks[first], sims[first])
         drawn = [k for k, s in enumerate(samples) if s[7]]
         for i, arm in enumerate(self.arms):
             keep, last = [], self._last_drawn[i]
@@ -259,7 +269,7 @@ class TickTrace:
             ],
             axis=1,
         )
-        self.telemetry._robots[arm].sample_block(ticks, sims, joints, bases)
+        self._batches.robot_samples(arm, ticks, sims, joints, bases)
 
     def _distinct(self, i: int, states: list[Any]) -> tuple[Any, list[Any], np.ndarray]:
         """Arm ``i``'s states without repeats: a sample with the state object of the one before (no

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import py_trees
 
-__all__ = ["TreeView", "sanitise", "short_label", "node_paths", "structure_signature", "STATUS_NAMES"]
+__all__ = ["TreeView", "sanitise", "short_label", "STATUS_NAMES"]
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9_\-.]+")
 
@@ -47,16 +47,6 @@ def sanitise(name: str) -> str:
     return cleaned or "_"
 
 
-def node_paths(root: py_trees.behaviour.Behaviour) -> dict[object, str]:
-    """Map each node's ``id`` (uuid) to its stable, readable path of sanitised names."""
-    return {node.id: path for node, path in _walk(root)}
-
-
-def structure_signature(root: py_trees.behaviour.Behaviour) -> tuple[tuple[int, str], ...]:
-    """What identifies a tree's structure: each node's object identity and path, in pre-order."""
-    return tuple((id(n), p) for n, p in _walk(root))
-
-
 def _walk(root: py_trees.behaviour.Behaviour) -> list[tuple[py_trees.behaviour.Behaviour, str]]:
     out: list[tuple[py_trees.behaviour.Behaviour, str]] = []
     stack: list[tuple[py_trees.behaviour.Behaviour, str]] = [(root, sanitise(root.name))]
@@ -81,9 +71,9 @@ class TreeView:
 
     ``nodes[i]`` is the behaviour object, ``paths[i]`` its stable path, ``labels[i]`` its short label
     (``short_label``), ``parents[i]`` the index of its parent (-1 for the root), ``positions`` an (n, 2)
-    array for the graph view (``_compact_layout``: root on top, y down).
-    ``signature`` identifies the structure (object identities and paths) so a change can be detected;
-    ``ids`` is the cheaper check the post-tick handler runs.
+    array for the graph view (``_compact_layout``: root on top, y down); ``ids`` the nodes' object
+    identities in ``root.iterate()`` order, which the post-tick handler compares to tell a changed
+    structure.
     """
 
     nodes: tuple[py_trees.behaviour.Behaviour, ...]
@@ -91,8 +81,7 @@ class TreeView:
     labels: tuple[str, ...]
     parents: tuple[int, ...]
     positions: np.ndarray
-    signature: tuple[tuple[int, str], ...]
-    ids: tuple[int, ...]  # object identities in ``root.iterate()`` order: a cheap structure check
+    ids: tuple[int, ...]
 
     @classmethod
     def of(cls, root: py_trees.behaviour.Behaviour) -> TreeView:
@@ -110,7 +99,6 @@ class TreeView:
             labels=tuple(short_label(n) for n in nodes),
             parents=parents,
             positions=_compact_layout(parents),
-            signature=tuple((id(n), p) for n, p in walked),
             ids=tuple(map(id, root.iterate())),
         )
 
@@ -118,9 +106,6 @@ class TreeView:
     def edges(self) -> list[tuple[str, str]]:
         """Directed parent -> child edges as pairs of node paths."""
         return [(self.paths[p], self.paths[i]) for i, p in enumerate(self.parents) if p >= 0]
-
-    def __len__(self) -> int:
-        return len(self.nodes)
 
 
 def short_label(node: py_trees.behaviour.Behaviour) -> str:
