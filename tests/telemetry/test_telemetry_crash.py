@@ -23,8 +23,8 @@ PRODUCER = textwrap.dedent(
     import signal, sys, time
     from pathlib import Path
     # Ctrl-C as a shell delivers it, whatever SIGINT disposition the child inherited (an ignored one
-    # would mean no KeyboardInterrupt). Two full CI runs once hung here until the 60 s timeout with no
-    # output; the inherited disposition is printed so a recurrence says whether that was the cause.
+    # would mean no KeyboardInterrupt). The inherited disposition is printed, so a run that hangs here
+    # says whether an ignored SIGINT is why.
     print("inherited SIGINT:", signal.getsignal(signal.SIGINT), file=sys.stderr, flush=True)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     sys.path.insert(0, {here!r})

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pybullet as p
@@ -51,7 +50,7 @@ def test_trace_rows_become_tick_ms_progress_paths_and_robot_poses(tmp_path, arms
             if t < 9:
                 expected_dist[t] = float(np.linalg.norm(states[0].ee_pos - goal[0]))
             trace.sample(t, t / 30.0, states, goals, t // 6, 0, t % 6 == 0)
-        trace.tick(t, t / 30.0, time.perf_counter() - 0.002)  # a tick that took 2 ms
+        trace.rows.extend((t, t / 30.0, 0.002))  # a tick that took 2 ms
     tele.close()
     ok, said = verify_recording(rrd)
     assert ok, said

@@ -551,7 +551,7 @@ def test_batched_rows_are_written_exactly_as_rerun_writes_them(tmp_path):
     import rerun as rr
     from rerun.chunk import RrdReader
 
-    from vlinbt.telemetry.arrow_rows import component_field, send_rows
+    from vlinbt.telemetry.arrow_rows import component_field, row_chunks
 
     rrd = tmp_path / "cmp.rrd"
     rec = rr.RecordingStream("cmp")
@@ -559,20 +559,22 @@ def test_batched_rows_are_written_exactly_as_rerun_writes_them(tmp_path):
     idx = [rr.TimeColumn("tick", sequence=[1, 2]), rr.TimeColumn("sim_time", duration=[0.1, 0.2])]
     rec.send_columns("a", indexes=idx, columns=[*rr.Scalars.columns(scalars=[1.0, 2.0])])
     rec.send_columns("c", indexes=idx, columns=[*rr.TextLog.columns(text=["x", "y"], level=["DEBUG"] * 2)])
-    send_rows(
-        rec,
-        [1, 2],
-        [0.1, 0.2],
-        [(component_field("b", rr.Scalars.descriptor_scalars(), pa.float64()), pa.array([1.0, 2.0]))],
+    rec.send_chunks(
+        row_chunks(
+            [1, 2],
+            [0.1, 0.2],
+            [(component_field("b", rr.Scalars.descriptor_scalars(), pa.float64()), pa.array([1.0, 2.0]))],
+        )
     )
-    send_rows(
-        rec,
-        [1, 2],
-        [0.1, 0.2],
-        [
-            (component_field("d", rr.TextLog.descriptor_text(), pa.string()), pa.array(["x", "y"])),
-            (component_field("d", rr.TextLog.descriptor_level(), pa.string()), pa.array(["DEBUG"] * 2)),
-        ],
+    rec.send_chunks(
+        row_chunks(
+            [1, 2],
+            [0.1, 0.2],
+            [
+                (component_field("d", rr.TextLog.descriptor_text(), pa.string()), pa.array(["x", "y"])),
+                (component_field("d", rr.TextLog.descriptor_level(), pa.string()), pa.array(["DEBUG"] * 2)),
+            ],
+        )
     )
     rec.flush()
     rec.disconnect()

@@ -21,7 +21,7 @@ How an executor drives it::
                 trace.sample(tick, sim_time_s, arm_states, goals, retargets, replans, robots=True)
                 trace.objects(estimates, truth_of, names)  # ground truth read when due
             tele.target(arm, pos, quat)              # on change
-            trace.tick(tick, sim_time_s, t_start)  # last: tick_ms
+            trace.rows.extend((tick, sim_time_s, time.perf_counter() - t_start))  # last: tick_ms
             tele.event("replan", reason, "WARN")  # as things happen; tree_changed(tree) after replace_subtree
     finally:
         tele.close()                             # complete file even after an exception or Ctrl-C

@@ -14,10 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 import pyarrow as pa
-import rerun as rr
 from rerun.chunk import Chunk
 
-__all__ = ["component_field", "flat_array", "send_rows", "row_chunks"]
+__all__ = ["component_field", "flat_array", "row_chunks"]
 
 _TICK = pa.field(
     "tick", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"tick"}
@@ -47,22 +46,6 @@ def component_field(entity: str, descriptor: object, value_type: pa.DataType) ->
     )
 
 
-def send_rows(
-    rec: rr.RecordingStream,
-    ticks: Sequence[int] | np.ndarray,
-    sims: Sequence[float | None] | np.ndarray,
-    columns: Sequence[tuple[pa.Field, pa.Array]],
-) -> None:
-    """Send ``len(ticks)`` rows; each column is a flat array with one value per row.
-
-    ``sim_time`` (seconds; None or NaN where a row has none) is included only when every row has one.
-    """
-    chunks = row_chunks(ticks, sims, columns)
-    if chunks:
-        # Chunk.from_record_batch + send_chunks is about 3x cheaper than send_record_batch for small batches.
-        rec.send_chunks(chunks)
-
-
 def flat_array(
     values: np.ndarray | Sequence[float], dtype: type = np.float64, type_: pa.DataType | None = None
 ) -> pa.Array:
@@ -78,7 +61,10 @@ def row_chunks(
     sims: Sequence[float | None] | np.ndarray,
     columns: Sequence[tuple[pa.Field, pa.Array] | tuple[pa.Field, pa.Array, np.ndarray]],
 ) -> list[Chunk]:
-    """The chunks ``send_rows`` sends (one per entity), for a caller that sends many batches at once.
+    """``len(ticks)`` rows as chunks (one per entity), for one ``send_chunks`` call that takes many
+    batches at once (``Chunk.from_record_batch`` + ``send_chunks`` is about 3x cheaper than
+    ``send_record_batch`` for small batches). Each column is a flat array with one value per row;
+    ``sim_time`` (seconds; None or NaN where a row has none) is included only when every row has one.
 
     A column may come with a mask (``(field, values, present)``): then it has a value only in the rows
     where ``present`` is True (``values`` holds those, in order) and null in the others, which Rerun

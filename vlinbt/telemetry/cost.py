@@ -4,7 +4,7 @@
 ten reactive subtasks (guard, selector of "done?" check and a motion leaf that runs for a few ticks,
 then a "settle" leaf), 61 nodes, so statuses change every few ticks as in a real run. Reported:
 
-- ``tree_only``: post-tick handler + ``set_time`` (the on-tick logging the brief's budget is about),
+- ``tree_only``: post-tick handler + ``set_time`` (the logging every tick pays),
   with motion leaves of 4-6 ticks (a stress case) and of 30-32 ticks (``tree_only_30_tick_leaves``);
 - ``tree_and_scalars``: plus four scalars per tick (batched);
 - ``robots``: two Pandas' link transforms per tick (batched), measured on their own;

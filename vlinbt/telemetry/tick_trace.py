@@ -18,7 +18,8 @@ converted once.
 
 Rates, and why: a tick costs tens of microseconds and every telemetry call in it is paid cold (what the
 tick touched before pushed telemetry's code and data out of the CPU caches), so the per-tick part is
-one C-array extend (``rows``, which the executor extends in line; ``tick`` does it as a call), and
+one C-array extend (``rows``, which the executor extends in line by ``(tick, sim time, seconds the
+tick took)``), and
 everything else is sampled. The executor samples every ``sample_every`` ticks (6: 5 Hz at 30 Hz
 control): the viewer interpolates nothing, but five frames a second read well. Object poses go through
 ``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
@@ -29,7 +30,6 @@ true pose beside the estimate at the sample it moved.
 
 from __future__ import annotations
 
-import time
 from array import array
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
@@ -41,8 +41,6 @@ from vlinbt.telemetry.batches import Batches
 __all__ = ["TickTrace", "Recorder", "SAMPLE_EVERY"]
 
 SAMPLE_EVERY = 6  # control ticks between two samples: 5 Hz at 30 Hz
-
-_perf_counter = time.perf_counter
 
 
 class Recorder(Protocol):
@@ -78,7 +76,7 @@ class TickTrace:
         policy_ms: list[float] | None = None,
     ) -> None:
         # What the executor reads every tick, first (neighbours in the instance's values)
-        self.rows = array("d")  # per tick, (tick, sim time, seconds), flat: see ``tick``
+        self.rows = array("d")  # per tick, (tick, sim time, seconds the tick took), flat
         self.telemetry = telemetry
         self._batches = telemetry.batches
         self.policy_ms: list[float] = [] if policy_ms is None else policy_ms
@@ -99,11 +97,6 @@ class TickTrace:
         self._estimates: Mapping[str, tuple] | None = None  # the last estimates handed over
         for arm in self.arms:
             telemetry.robot(arm, client, bodies[arm])
-
-    def tick(self, tick: int, sim_time: float, t_start: float) -> None:
-        """The end of a control tick that began at ``t_start`` (``time.perf_counter()``). A loop may
-        extend ``rows`` by ``(tick, sim_time, seconds)`` itself instead: the same row, one call fewer."""
-        self.rows.extend((tick, sim_time, _perf_counter() - t_start))
 
     def sample(
         self,
