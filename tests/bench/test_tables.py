@@ -107,7 +107,7 @@ def test_vla_only_escalates_perceived_moves_and_waits_for_the_language_model(ben
 
 
 def test_the_lower_bound_note_compares_vlinbt_less_its_wait_with_rl_only_seed_by_seed():
-    from vlinbt.bench.tables import _twin_note
+    from vlinbt.bench.table_report import _twin_note
 
     def rec(method, seed, t, wait, ok=True):
         return {"method": method, "seed": seed, "success": ok, "sim_time_s": t, "llm_wait_s": wait}
@@ -125,7 +125,7 @@ def test_the_lower_bound_note_compares_vlinbt_less_its_wait_with_rl_only_seed_by
     assert "the 2 seeds both solve" in note and "-0.05 s on average (-0.20 to +0.10 s)" in note
     # records from before the executor reported the wait: the modelled wait times the VLIN calls
     old = {"llm_latency_s": 5.3, "planning_ms": [90.0, 80.0]}
-    from vlinbt.bench.tables import llm_wait_s
+    from vlinbt.bench.table_report import llm_wait_s
 
     assert llm_wait_s(old) == pytest.approx(10.6)
 

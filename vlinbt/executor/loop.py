@@ -12,7 +12,6 @@ every atom of the planned goal, checked on ground truth (``vlinbt.goal_evaluator
 
 from __future__ import annotations
 
-import json
 import signal
 import time
 
@@ -25,12 +24,13 @@ from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, ResourceError, VlinbtError
+from vlinbt.executor.arm_moves import back_off, park_all, park_poses
 from vlinbt.executor.escalation import EscalateOnFailure
 from vlinbt.executor.options import RunOptions
-from vlinbt.executor.report import RunReport, json_default
+from vlinbt.executor.outcome import evaluate_run, expected_goal, raising_behaviour, result_summary
+from vlinbt.executor.report import RunReport
 from vlinbt.executor.scene import describe_scene
-from vlinbt.geometry import top_down_quat
-from vlinbt.goal_evaluator import evaluate_goal, goal_atoms, literals
+from vlinbt.goal_evaluator import goal_atoms, literals
 from vlinbt.motion import check_motion_planner, make_motion_planner
 from vlinbt.ports import (
     Escalation,
@@ -41,8 +41,8 @@ from vlinbt.ports import (
     TaskPlanner,
     TickObserver,
 )
-from vlinbt.scenario import Scenario, allowed_roots, object_kind, restrict_reach
-from vlinbt.sim.world import DRAWER_NAMES, World
+from vlinbt.scenario import Scenario, allowed_roots, restrict_reach
+from vlinbt.sim.world import World
 from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
 from vlinbt.vlin.interpreter import make_interpreter
@@ -124,9 +124,7 @@ class Executor:
         if result.ok or result.category == "goal-already-true":
             # what the evaluator checks at the end: the planned goal; a plan with no problem (a fixed
             # action sequence) is checked against the scenario's expected goal
-            self._goal = (
-                goal_atoms(result.problem) if result.problem else literals(self._expected_goal() or [])
-            )
+            self._goal = goal_atoms(result.problem) if result.problem else literals(self._expected() or [])
         if result.ok:
             steps = [step_label(s) for s in result.plan]
             self.report.plans.append(steps)
@@ -137,6 +135,9 @@ class Executor:
             self.telemetry.event("plan", " ".join(steps))
             self._log("plan: " + " ".join(steps))
         return result
+
+    def _expected(self) -> list[str] | None:
+        return expected_goal(self.sc, own_instruction=self.opt.instruction is not None)
 
     # ------------------------------------------------------------------ run
     def run(self) -> RunReport:
@@ -193,13 +194,9 @@ class Executor:
         rep.wall_time_s = time.perf_counter() - wall0
         try:
             if world is not None:
-                self._evaluate(world)
+                evaluate_run(rep, world, self._goal, self.sc, self._goal_rejected)
         finally:
-            keys = ("success", "sim_time_s", "ticks", "retargets", "collisions", "final_pos_error_m")
-            summary = {k: getattr(rep, k) for k in (*keys, "failure", "interrupted")}
-            self.telemetry.event(
-                "result", json.dumps(summary, default=json_default), "INFO" if rep.success else "WARN"
-            )
+            self.telemetry.event("result", result_summary(rep), "INFO" if rep.success else "WARN")
             self.telemetry.close()
             if self.telemetry.close_error is not None:
                 rep.recording_error = self.telemetry.close_error
@@ -211,41 +208,6 @@ class Executor:
                     self.report_written = True
                 except OSError as exc:
                     self.report_error = f"cannot write the report {opt.report}: {exc.strerror or exc}"
-
-    def _expected_goal(self) -> list[str] | None:
-        """The scenario's ``success:`` as goal atoms, when it applies: not for an ``--instruction`` of the
-        user's own, which is checked against its own goal."""
-        if self.sc.success is None or self.opt.instruction is not None:
-            return None
-        kind, item, place = self.sc.success
-        return [f"({'on' if kind == 'placed_on' else 'in'} {item} {place})"]
-
-    def _evaluate(self, world: World) -> None:
-        """Check the planned goal on ground truth, atom by atom (``vlinbt.goal_evaluator``)."""
-        gt = world.ground_truth()
-        rep = self.report
-        rep.sim_time_s = world.sim_time
-        boxes = {o.name for o in self.sc.world.objects if object_kind(o.cls) == "box"}
-        try:
-            checks = evaluate_goal(gt, self._goal, set(DRAWER_NAMES), boxes)
-        except Exception as exc:  # the world may be gone after a crash; the report still gets written
-            checks = []
-            rep.failure = rep.failure or f"evaluation failed: {type(exc).__name__}: {exc}"
-        rep.goal = [c.to_dict() for c in checks]
-        rep.success = (
-            bool(checks)
-            and all(c.holds for c in checks)
-            and not self._goal_rejected
-            and rep.interrupted is None
-        )
-        rep.final_pos_error_m = next(
-            (c.measured["distance_xy_m"] for c in checks if "distance_xy_m" in c.measured), None
-        )
-        if rep.success:
-            rep.failure = None
-        elif rep.failure is None:
-            missed = [c.atom + (f" ({c.why})" if c.why else "") for c in checks if not c.holds]
-            rep.failure = "goal not met: " + ("; ".join(missed) if missed else "no goal was planned")
 
     # ------------------------------------------------------------------ the loop
     def _start(self, world: World, perception: PerceptionPipeline, motion: MotionPlanner) -> RunContext:
@@ -261,13 +223,7 @@ class Executor:
             control_dt=self._substeps / rates["physics_hz"],
             limits=dict(self.sc.limits),
             events=self.telemetry.event,
-            park_poses={
-                a.name: (
-                    np.array([a.base[0] + 0.25, a.base[1] + (0.17 if a.base[1] > 0 else -0.17), 0.38]),
-                    top_down_quat(0.0),
-                )
-                for a in self.sc.world.arms
-            },
+            park_poses=park_poses(self.sc.world.arms),
         )
         self.ctx = ctx
         if self.telemetry.enabled:
@@ -324,7 +280,7 @@ class Executor:
         if not result.ok:
             rep.failure = f"planning failed ({result.category}): {result.message}"
             return None
-        expected = self._expected_goal()
+        expected = self._expected()
         if expected is not None and result.problem:
             got = sorted(str(g) for g in self._goal)
             if got != expected:
@@ -349,7 +305,7 @@ class Executor:
         if result is None:
             return
         root = py_trees.composites.Sequence(
-            "vlinbt", memory=True, children=[self._park_all(world.arm_names), self._compile(result)]
+            "vlinbt", memory=True, children=[park_all(world.arm_names), self._compile(result)]
         )
         tree = ControlTree(root)
         tree.setup(context=ctx)
@@ -366,7 +322,7 @@ class Executor:
             try:
                 tree.tick()
             except Exception as exc:  # a leaf's bug or bad parameter: the reason, not a traceback
-                rep.failure = f"leaf-error: {_raising_behaviour(exc)} raised {type(exc).__name__}: {exc}"
+                rep.failure = f"leaf-error: {raising_behaviour(exc)} raised {type(exc).__name__}: {exc}"
                 self.telemetry.event("result", rep.failure, "ERROR")
                 self._log(rep.failure)
                 return
@@ -438,7 +394,7 @@ class Executor:
         for a in world.arm_names:
             world.robots.hold(a)
         if reason == FailureReason.COLLISION:
-            self._back_off(world, perception)
+            back_off(world.robots, lambda: self._step(world, perception))
         if reason == FailureReason.DRAWER_STUCK and f.place is not None:
             self.stuck_drawers.add(f.place)  # learned: this drawer will not open, plan around it
         self._wait_for_planner(world, perception)
@@ -472,34 +428,6 @@ class Executor:
                 self.report.collisions += 1
                 self.telemetry.event("collision", f"{c.arm} link {c.link} touched {c.other}", "WARN")
 
-    def _back_off(
-        self, world: World, perception: PerceptionPipeline, lift_m: float = 0.05, ticks: int = 12
-    ) -> None:
-        """After a collision, move each touching arm straight up a little so the next plan starts free."""
-        r = world.robots
-        arms = {c.arm for c in r.collisions()}
-        goals = {a: (r.state(a).ee_pos + np.array([0.0, 0.0, lift_m]), r.state(a).ee_quat) for a in arms}
-        for _ in range(ticks):
-            for a, (pos, quat) in goals.items():
-                r.move_by(a, r.inverse_kinematics(a, pos, quat) - r.state(a).q)
-            self._step(world, perception)
-        for a in arms:
-            r.hold(a)
-
-    @staticmethod
-    def _park_all(arms: list[str]) -> py_trees.behaviour.Behaviour:
-        """Prelude: every arm to its parking pose, out of the shared workspace and the overhead view."""
-        from vlinbt.behaviours import Reach, TargetSpec
-
-        return py_trees.composites.Parallel(
-            "park arms",
-            policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-            children=[
-                Reach(f"park {a}", a, TargetSpec("park", True), tolerance=0.05, orient_tolerance=0.3)
-                for a in arms
-            ],
-        )
-
     def _compile(self, result: PlanResult) -> py_trees.behaviour.Behaviour:
         return compile_plan(result.plan, self.bindings, self.domain, name=f"plan {len(self.report.plans)}")
 
@@ -512,15 +440,3 @@ class Executor:
         if not result.ok:
             raise VlinbtError(f"planning failed ({result.category}): {result.message}")
         return py_trees.composites.Sequence("vlinbt", memory=True, children=[self._compile(result)])
-
-
-def _raising_behaviour(exc: BaseException) -> str:
-    """The name of the innermost behaviour on the exception's stack (the leaf that raised)."""
-    name = "?"
-    tb = exc.__traceback__
-    while tb is not None:
-        me = tb.tb_frame.f_locals.get("self")
-        if isinstance(me, py_trees.behaviour.Behaviour):
-            name = me.name
-        tb = tb.tb_next
-    return name
