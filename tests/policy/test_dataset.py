@@ -6,6 +6,7 @@ import numpy as np
 import pybullet as p
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.dataset import (
     DESK_PROBE_LINKS,
     TEST_SPLIT_PATH,
@@ -14,7 +15,6 @@ from vlinbt.policy.dataset import (
     generate,
     load_tasks,
 )
-from vlinbt.policy.world import CollisionWorld
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS, read_arm_state
 
 

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from ompl import util as ou
 
+from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, load_tasks
 from vlinbt.policy.env import VecReach
-from vlinbt.policy.expert import CollisionAwareExpert, scale_step
-from vlinbt.policy.features import BranchChoice, GoalTracker
-from vlinbt.policy.rrt import plan_joint_path
-from vlinbt.policy.world import CollisionWorld
+from vlinbt.policy.expert import CollisionAwareExpert
+from vlinbt.policy.goal_tracker import BranchChoice, GoalTracker
+from vlinbt.policy.joint_paths import plan_joint_path, scale_step
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 # Shipped test-split tasks on which the expert of commit 57e4b26 (straight lines + retract/hold

@@ -8,18 +8,10 @@ import torch
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.evaluate import split_tasks
-from vlinbt.policy.expert import scale_step
-from vlinbt.policy.features import (
-    FRAME_DIM,
-    GOAL_DIM,
-    V1_FRAME_DIM,
-    V2_FRAME_DIM,
-    GoalTracker,
-    ahead_in_both_frames,
-    arm_frames,
-    links_ahead,
-)
+from vlinbt.policy.features import FRAME_DIM, OBS, ahead_in_both_frames, arm_frames, links_ahead
+from vlinbt.policy.goal_tracker import GoalTracker
 from vlinbt.policy.inference import ReachPolicy, arm_state_from_arrays
+from vlinbt.policy.joint_paths import scale_step
 from vlinbt.policy.model import Actor, NetConfig, load_actor
 from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
@@ -80,8 +72,8 @@ def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
     )
     ok = np.ones(n, bool)
     f = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other, (goal, ok))
-    block = f[:, V1_FRAME_DIM:V2_FRAME_DIM]
-    assert block.shape == (n, GOAL_DIM) and f.shape[1] == FRAME_DIM
+    block = f[:, OBS.goal_step.start : OBS.both_ahead.start]
+    assert block.shape == (n, OBS.both_ahead.start - OBS.goal_step.start) and f.shape[1] == FRAME_DIM
     np.testing.assert_allclose(block[:, :7], scale_step(goal - q) / MAX_DELTA_Q, atol=1e-6)
     assert (block[:, 14] == 1.0).all()
     # At the goal: lowest link height (world z, links after the base), nearest other-arm link distance.
@@ -91,9 +83,11 @@ def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
     np.testing.assert_allclose(block[:, 15 + 6], low, atol=1e-5)
     np.testing.assert_allclose(block[:, 15 + 7], np.minimum(near, 1.0), atol=1e-5)
     # Alone, the other-arm clearance reads 1 everywhere; without a goal the block is zeros.
-    alone = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, None, (goal, ok))[:, V1_FRAME_DIM:]
+    alone = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, None, (goal, ok))[
+        :, OBS.goal_step.start :
+    ]
     assert (alone[:, [16, 19, 22]] == 1.0).all()
-    none = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other)[:, V1_FRAME_DIM:]
+    none = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other)[:, OBS.goal_step.start :]
     assert (none == 0).all()
     # Both arms moving: the other arm on its own straight line to its own goal.
     other_q = np.tile(HOME_Q, (n, 1))
@@ -104,8 +98,8 @@ def test_goal_block_is_the_straight_step_and_the_clearance_along_it():
     np.testing.assert_allclose(ahead[:, -1], kin.fk_links(other_goal, other_bm)[2], atol=1e-9)
     both = arm_frames(base_pos, base_rot, q, ee, rot, links, ee, rot, other, (goal, ok), ahead)
     at_both = np.linalg.norm(at_goal[:, :, None] - ahead[:, -1][:, None], axis=-1).reshape(n, -1).min(axis=1)
-    np.testing.assert_allclose(both[:, V2_FRAME_DIM + 2], np.minimum(at_both, 1.0), atol=1e-5)
-    np.testing.assert_array_equal(both[:, :V2_FRAME_DIM], f[:, :V2_FRAME_DIM])
+    np.testing.assert_allclose(both[:, OBS.both_ahead.start + 2], np.minimum(at_both, 1.0), atol=1e-5)
+    np.testing.assert_array_equal(both[:, : OBS.both_ahead.start], f[:, : OBS.both_ahead.start])
 
 
 def test_the_env_and_the_deployed_policy_build_the_same_observation():
@@ -140,14 +134,14 @@ def test_an_actor_trained_on_the_v1_frame_reads_its_prefix_of_the_current_one(tm
     from vlinbt.policy.model import save_actor
 
     path = tmp_path / "v1.pt"
-    save_actor(path, Actor(NetConfig(frame_dim=V1_FRAME_DIM, embed=16, hidden=16)))
+    save_actor(path, Actor(NetConfig(frame_dim=OBS.goal_step.start, embed=16, hidden=16)))
     actor, _ = load_actor(path)
     policy = ReachPolicy(actor)
     assert policy.goals is None  # it does not read the IK goal block: no IK per step
     rng = np.random.default_rng(3)
     obs = rng.normal(size=(4, 2, FRAME_DIM)).astype(np.float32)
     junk = obs.copy()
-    junk[..., V1_FRAME_DIM:] = 99.0
+    junk[..., OBS.goal_step.start :] = 99.0
     np.testing.assert_array_equal(policy.fast.mean_action(obs), policy.fast.mean_action(junk))
     np.testing.assert_allclose(
         policy.fast.mean_action(obs), actor.mean_action(torch.from_numpy(obs)).detach().numpy(), atol=1e-5
@@ -166,7 +160,7 @@ def test_the_expert_steers_to_the_goal_the_observation_shows():
     expert.reset(np.arange(8))
     agree = []
     for _ in range(5):
-        step = env.obs()[:, 0, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] * MAX_DELTA_Q
+        step = env.obs()[:, 0, -1, OBS.goal_step] * MAX_DELTA_Q
         a = expert.act(env)[:, 0]
         agree.append(np.abs(a - step).max(axis=1) < 1e-4)
         env.step(a[:, None])
@@ -191,7 +185,7 @@ def test_an_arm_without_a_target_counts_as_holding_still_in_the_ahead_block():
     policy = ReachPolicy(Actor(NetConfig(embed=16, hidden=16)))
     live, obs = policy.observe(arms, [(tasks.target_pos[0, 0], tasks.target_quat[0, 0]), None])
     assert live == [0]
-    ahead = obs[0, -1, V2_FRAME_DIM:]
+    ahead = obs[0, -1, OBS.both_ahead]
     goal = policy.goals.goal[0]
     own = links_ahead(env.q[0, 0][None], goal[None], env.base_mat[0, 0][None])[0]  # world frame
     other_now = env.links[0, 1]
@@ -202,17 +196,17 @@ def test_an_arm_without_a_target_counts_as_holding_still_in_the_ahead_block():
 def test_goal_tracker_answers_a_repeated_target_without_redoing_the_exact_check(monkeypatch):
     """The same target as last tick, for which the goal was exact, is answered from memory (no FK); a
     moved target, or a row that was reset, is checked and refined as before."""
-    from vlinbt.policy import features
+    from vlinbt.policy import goal_tracker
     from vlinbt.policy import kinematics as kin
 
     q = np.tile(np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.7]), (2, 1))
     p, r = kin.fk(q + 0.05)
-    tr = features.GoalTracker(2)
+    tr = goal_tracker.GoalTracker(2)
     g1 = tr.update(np.arange(2), q, p, r).copy()
     g2 = tr.update(np.arange(2), q, p, r).copy()  # now exact: remembered
     calls = []
     real_fk = kin.fk
-    monkeypatch.setattr(features.kin, "fk", lambda *a, **k: calls.append(1) or real_fk(*a, **k))
+    monkeypatch.setattr(goal_tracker.kin, "fk", lambda *a, **k: calls.append(1) or real_fk(*a, **k))
     g3 = tr.update(np.arange(2), q, p, r)
     assert calls == [] and tr.ok.all()
     np.testing.assert_array_equal(g3, g2)
@@ -258,8 +252,8 @@ def _line_hits(env, checker) -> np.ndarray:
 def test_branch_choice_finds_clear_straight_lines_where_the_nearest_branch_collides():
     """On shipped dual test tasks the nearest IK branches' straight lines often hit the desk, the arm
     itself or the other arm; the tracker's scored and mesh-verified branches rarely do."""
-    from vlinbt.policy.features import BranchChoice
-    from vlinbt.policy.world import LineChecker
+    from vlinbt.policy.collision_checks import LineChecker
+    from vlinbt.policy.goal_tracker import BranchChoice
 
     tasks = split_tasks("test", 60, 2)
     checker = LineChecker()
@@ -299,7 +293,7 @@ def test_branch_choice_of_a_row_does_not_depend_on_the_rows_solved_with_it():
 
 
 def test_line_checker_sees_the_desk_the_arm_itself_and_the_other_arm():
-    from vlinbt.policy.world import LineChecker
+    from vlinbt.policy.collision_checks import LineChecker
 
     checker = LineChecker()
     try:
@@ -357,8 +351,8 @@ def test_a_row_without_a_clear_straight_line_goes_through_a_via_point():
     """Where every checked branch's straight line collides, the tracker's goal is first a via point whose
     two segments the mesh check finds clear (the other arm moving on its line), then the branch: the
     straight line to the goal then succeeds where it collided."""
-    from vlinbt.policy.features import BranchChoice
-    from vlinbt.policy.world import shared_line_checker
+    from vlinbt.policy.collision_checks import shared_line_checker
+    from vlinbt.policy.goal_tracker import BranchChoice
 
     tasks = split_tasks("test", 600, 2).subset(_NO_CLEAR_LINE)
     n = len(tasks)

@@ -71,15 +71,10 @@ def test_steps_are_bounded_and_zero_without_a_target(policy, office):
     np.testing.assert_array_equal(dq[1], np.zeros(7))
 
 
-@pytest.mark.parametrize("which", ["default", "direct"])
-def test_policy_reaches_easy_targets_with_both_arms(policy, office, which):
-    """The default (a residual actor) and the opt-in direct checkpoint (``reach_actor_direct.pt``, the
-    default before it) both drive real PyBullet arms to easy dual-arm targets through ``ReachPolicy``."""
-    if which == "direct":
-        policy = ReachPolicy.load(DEFAULT_CHECKPOINT.parent / "reach_actor_direct.pt")
-        assert not policy.actor.cfg.residual and not policy.fast.residual
-    else:
-        assert policy.actor.cfg.residual and policy.fast.residual
+def test_policy_reaches_easy_targets_with_both_arms(policy, office):
+    """The shipped checkpoint (a residual actor) drives real PyBullet arms to easy dual-arm targets
+    through ``ReachPolicy``."""
+    assert policy.actor.cfg.residual and policy.fast.residual
     client, bodies = office
     rng = np.random.default_rng(3)
     reached = 0

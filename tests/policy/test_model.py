@@ -117,11 +117,11 @@ def test_widening_the_observation_keeps_the_learned_function():
 
 def test_off_line_labels_weigh_more_in_the_bc_loss():
     """Labels that leave the observed straight goal step (the avoidance decisions) get bc_avoid_weight."""
-    from vlinbt.policy.features import V1_FRAME_DIM
+    from vlinbt.policy.features import OBS
 
     b = _batch(32)
-    straight = b["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7].clamp(-1, 1)
-    b["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] = straight
+    straight = b["obs"][:, -1, OBS.goal_step].clamp(-1, 1)
+    b["obs"][:, -1, OBS.goal_step] = straight
     b["expert"] = straight.clone()
     b["expert"][:8] = -straight[:8]  # a quarter of the labels are decisions off the straight line
     plain = SAC(NetConfig(embed=32, hidden=32), SACConfig())
@@ -140,25 +140,25 @@ def test_off_line_labels_weigh_more_in_the_bc_loss():
 
 def _goal_step_batch(b: int = 8) -> torch.Tensor:
     """Observations whose straight goal step is a valid one (largest joint +-1), as the tracker writes it."""
-    from vlinbt.policy.features import V1_FRAME_DIM
+    from vlinbt.policy.features import OBS
 
     obs = _batch(b)["obs"]
     step = torch.randn(b, 7, generator=torch.Generator().manual_seed(3))
     step = step / step.abs().amax(-1, keepdim=True)
-    obs[:, :, V1_FRAME_DIM : V1_FRAME_DIM + 7] = step[:, None]
+    obs[:, :, OBS.goal_step] = step[:, None]
     return obs
 
 
 def test_a_residual_actor_with_zeroed_departures_goes_straight_to_the_goal():
     """The skip connection: a residual actor whose mean rows are zero outputs the observed straight
     goal step (x 0.995), whatever its encoder computes; a direct actor with the same weights does not."""
-    from vlinbt.policy.features import V1_FRAME_DIM
+    from vlinbt.policy.features import OBS
     from vlinbt.policy.model import zero_departures
 
     obs = _goal_step_batch()
     res = Actor(NetConfig(embed=32, hidden=32, residual=True))
     zero_departures(res)
-    straight = obs[:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7]
+    straight = obs[:, -1, OBS.goal_step]
     torch.testing.assert_close(res.mean_action(obs), 0.995 * straight, atol=1e-5, rtol=0)
     direct = Actor(NetConfig(embed=32, hidden=32))
     direct.load_state_dict(res.state_dict())
@@ -181,7 +181,7 @@ def test_numpy_inference_path_matches_a_residual_actor_and_the_flag_round_trips(
 
 
 def test_a_residual_actor_needs_the_goal_block():
-    from vlinbt.policy.features import V1_FRAME_DIM
+    from vlinbt.policy.features import OBS
 
     with pytest.raises(ValueError, match="IK goal block"):
-        Actor(NetConfig(frame_dim=V1_FRAME_DIM, residual=True))
+        Actor(NetConfig(frame_dim=OBS.goal_step.start, residual=True))

@@ -11,7 +11,8 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.dataset import Tasks
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.expert import CollisionAwareExpert
-from vlinbt.policy.rrt import RRTConnectPlanner, cpu_time_limit
+from vlinbt.policy.joint_paths import cpu_time_limit
+from vlinbt.policy.rrt import RRTConnectPlanner
 from vlinbt.sim.panda import HOME_Q, MAX_DELTA_Q, load_panda, read_arm_state, reset_arm
 
 

@@ -21,16 +21,10 @@ import gymnasium as gym
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.collision_checks import CollisionWorld, shared_line_checker
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
-from vlinbt.policy.features import (
-    HISTORY,
-    OBS_SHAPE,
-    GoalScene,
-    GoalTracker,
-    ahead_in_both_frames,
-    arm_frames,
-)
-from vlinbt.policy.world import CollisionWorld, shared_line_checker
+from vlinbt.policy.features import HISTORY, OBS_SHAPE, ahead_in_both_frames, arm_frames
+from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 __all__ = ["ReachConfig", "VecReach", "WsReachEnv"]
@@ -102,10 +96,6 @@ class VecReach:
         self._kinematics(np.array([i]))
         f = self._frames(np.array([i]))
         self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
-
-    def set_targets(self, i: int, pos: np.ndarray, rot: np.ndarray) -> None:
-        """Move episode ``i``'s targets (world frame) without resetting it (a moving object)."""
-        self.t_pos[i], self.t_rot[i] = pos, rot
 
     def _kinematics(self, idx: np.ndarray) -> None:
         e, n = len(idx), self.n_arms

@@ -20,9 +20,15 @@ import numpy as np
 import torch
 
 from vlinbt.errors import VlinbtError
+from vlinbt.policy.baselines import DLSController, IKInterpController
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, WsReachConfig, generate, load_tasks
 from vlinbt.policy.env import ReachConfig, VecReach
-from vlinbt.policy.expert import CollisionAwareExpert, DLSController, IKInterpController, scale_step
+from vlinbt.policy.expert import CollisionAwareExpert
+from vlinbt.policy.inference import resolve_checkpoint, time_policy
+from vlinbt.policy.joint_paths import scale_step
+from vlinbt.policy.metrics import outcome_metrics
+from vlinbt.policy.model import load_actor
+from vlinbt.policy.rrt import evaluate_rrt
 from vlinbt.sim.panda import MAX_DELTA_Q
 
 __all__ = [
@@ -101,20 +107,6 @@ class LocalController:
     def act(self, env: VecReach) -> np.ndarray:
         p, r = env.targets_in_base()
         return self.ctl.act(env.q.reshape(-1, 7), p, r).reshape(env.n_envs, env.n_arms, 7)
-
-
-def outcome_metrics(n, n_arms, succ, coll, pos_err, ang_err, steps) -> dict:
-    """The figures every controller's evaluation reports, from per-task outcome arrays."""
-    return {
-        "tasks": int(n),
-        "arms": int(n_arms),
-        "success_rate": float(succ.mean()),
-        "collision_rate": float(coll.mean()),
-        "median_pos_error_m": float(np.median(pos_err)),
-        "mean_pos_error_m": float(pos_err.mean()),
-        "median_orient_error_rad": float(np.median(ang_err)),
-        "mean_steps": float(steps.mean()),
-    }
 
 
 def run_tasks(
@@ -205,8 +197,6 @@ def split_tasks(split: str, n: int, n_arms: int, seed: int = 0) -> Tasks:
 
 def _inference_ms(checkpoint: str | None, tasks: Tasks, steps: int = 300) -> float:
     """Latency of ``ReachPolicy.act`` per arm-step on real PyBullet ArmStates (one thread)."""
-    from vlinbt.policy.inference import time_policy
-
     return time_policy(checkpoint, tasks, steps)
 
 
@@ -230,17 +220,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         tasks = split_tasks(args.split, args.tasks, args.arms)
         if args.baseline is None:
-            from vlinbt.policy.inference import resolve_checkpoint
-            from vlinbt.policy.model import load_actor
-
             path = resolve_checkpoint(args.checkpoint)
             actor, _ = load_actor(path)
             res = run_tasks(tasks, lambda e, n: ActorController(actor), args.envs, progress=not args.json)
             res["controller"] = f"sac_actor:{path}"
             res["inference_ms_per_arm_step"] = _inference_ms(str(path), tasks)
         elif args.baseline == "rrt":
-            from vlinbt.policy.rrt import evaluate_rrt
-
             res = evaluate_rrt(tasks, progress=not args.json)
         else:
             kind = args.baseline

@@ -1,4 +1,4 @@
-"""Closed-loop IK experts (demonstrations and baselines) and the two analytic local controllers.
+"""Closed-loop IK experts: the teacher of the reach actor's behaviour cloning and DAgger, and a baseline.
 
 ``ResolvingIKExpert`` re-solves IK every tick: a damped-least-squares solve seeded at the current joints
 (so its answer is the nearby branch, a function of the state), compared with the goal it held last tick;
@@ -10,9 +10,7 @@ joint (a straight line in joint space).
 relabelling: jointly collision-free goal branches, a straight-line collision lookahead with retract/hold
 fallbacks, and an OMPL RRT-Connect detour when the arms deadlock (see its docstring).
 
-``DLSController`` (damped least squares on the pose error) and ``IKInterpController`` (PyBullet-style
-one-shot IK, then joint interpolation) are the two analytic baselines of the issue.
-All work in each arm's base frame on batches of arms.
+Both work in each arm's base frame on batches of arms.
 """
 
 from __future__ import annotations
@@ -22,22 +20,10 @@ import time
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.joint_paths import plan_joint_path, scale_step
 from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
-__all__ = [
-    "CollisionAwareExpert",
-    "tucked",
-    "ResolvingIKExpert",
-    "DLSController",
-    "IKInterpController",
-    "scale_step",
-]
-
-
-def scale_step(d: np.ndarray, limit: float = MAX_DELTA_Q) -> np.ndarray:
-    """Scale rows of joint differences so the largest joint change is at most ``limit``."""
-    n = np.abs(d).max(axis=-1, keepdims=True)
-    return d * np.minimum(1.0, limit / np.maximum(n, 1e-12))
+__all__ = ["CollisionAwareExpert", "tucked", "ResolvingIKExpert"]
 
 
 class ResolvingIKExpert:
@@ -124,44 +110,6 @@ class ResolvingIKExpert:
         return scale_step(self.goals(q, p_t, r_t) - q)
 
 
-class DLSController:
-    """Damped-least-squares Jacobian control on the grasp pose error (the issue's 47 % baseline)."""
-
-    def __init__(self, gain: float = 1.0, damping: float = 0.05) -> None:
-        self.gain, self.damping = gain, damping
-
-    def act(self, q: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> np.ndarray:
-        jac, p, r = kin.jacobian(q)
-        ep, er = kin.pose_error(p, r, p_t, r_t)
-        e = np.concatenate([ep, er], axis=1) * self.gain
-        jjt = jac @ jac.transpose(0, 2, 1) + np.eye(6) * self.damping**2
-        dq = (jac.transpose(0, 2, 1) @ np.linalg.solve(jjt, e[..., None]))[..., 0]
-        return scale_step(dq)
-
-
-class IKInterpController:
-    """One IK solve per goal (seeded at the start joints), then straight joint interpolation toward it."""
-
-    def __init__(self, rows: int, iters: int = 100) -> None:
-        self.iters = iters
-        self.goal = np.zeros((rows, 7))
-        self.has_goal = np.zeros(rows, dtype=bool)
-        self.last_target = np.full((rows, 3), np.nan)
-
-    def reset(self, rows: np.ndarray | slice) -> None:
-        self.has_goal[rows] = False
-
-    def act(self, q: np.ndarray, p_t: np.ndarray, r_t: np.ndarray) -> np.ndarray:
-        moved = np.linalg.norm(p_t - self.last_target, axis=1) > 1e-6
-        need = ~self.has_goal | moved | np.isnan(self.last_target[:, 0])
-        if np.any(need):
-            g, _, _ = kin.solve_ik(p_t[need], r_t[need], q[need], iters=self.iters, null_gain=0.0)
-            self.goal[need] = g
-            self.has_goal[need] = True
-            self.last_target[need] = p_t[need]
-        return scale_step(self.goal - q)
-
-
 # Lookahead distances (in MAX_DELTA_Q steps) at which a candidate motion is checked for collisions.
 LOOKAHEAD_STEPS = (1, 3, 6, 10)
 # Preference order of per-arm motion modes: D = straight to the IK goal, R = retract to a tucked pose
@@ -207,7 +155,7 @@ class CollisionAwareExpert:
        whose next ``LOOKAHEAD_STEPS`` along the straight joint line stay collision-free;
     4. an episode that has not been able to go straight for ``STUCK_TICKS`` ticks (deadlock: one arm parked
        in the other's way, or the straight line runs through the desk or the arm itself) plans a joint
-       path to the goals with OMPL RRT-Connect (``vlinbt.policy.rrt.plan_joint_path``: at most
+       path to the goals with OMPL RRT-Connect (``vlinbt.policy.joint_paths.plan_joint_path``: at most
        ``plan_time`` s, or ``plan_iterations`` iterations when given) and follows it.
 
     All checks run in the env's own PyBullet world, restored afterwards. Decisions are re-made from the
@@ -298,8 +246,6 @@ class CollisionAwareExpert:
         return False
 
     def _plan(self, env, i: int, goal: np.ndarray) -> bool:
-        from vlinbt.policy.rrt import plan_joint_path
-
         t0 = time.perf_counter()
         path = plan_joint_path(
             env.world, i, env.q[i].copy(), goal.copy(), self.plan_time, max_iterations=self.plan_iterations

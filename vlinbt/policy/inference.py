@@ -18,19 +18,11 @@ import numpy as np
 import torch
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.features import (
-    OBS_SHAPE,
-    V1_FRAME_DIM,
-    V2_FRAME_DIM,
-    GoalScene,
-    GoalTracker,
-    ahead_in_both_frames,
-    arm_frames,
-    to_base,
-)
+from vlinbt.policy.collision_checks import shared_line_checker
+from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
+from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.model import Actor, goal_prior, load_actor
 from vlinbt.policy.threads import one_blas_thread
-from vlinbt.policy.world import shared_line_checker
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -143,7 +135,7 @@ class ReachPolicy:
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
-            if actor.cfg.frame_dim > V1_FRAME_DIM
+            if OBS.holds(OBS.goal_step, actor.cfg.frame_dim)
             else None
         )
 
@@ -296,7 +288,7 @@ class ReachPolicy:
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
-            if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
+            if other is not None and OBS.holds(OBS.both_ahead, self.actor.cfg.frame_dim):
                 own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
                 ahead = np.stack(

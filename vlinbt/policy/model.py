@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from vlinbt.errors import CheckpointError
-from vlinbt.policy.features import FRAME_DIM, FRAME_DIMS, HISTORY, V1_FRAME_DIM
+from vlinbt.policy.features import FRAME_DIM, HISTORY, OBS
 
 __all__ = [
     "NetConfig",
@@ -60,7 +60,7 @@ class NetConfig:
 def goal_prior(obs):
     """atanh(0.995 x the current frame's straight goal step): the pre-tanh mean that makes a residual
     actor's zero output the straight step (works on torch tensors and numpy arrays)."""
-    step = obs[:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7] * _PRIOR_SCALE
+    step = obs[:, -1, OBS.goal_step] * _PRIOR_SCALE
     return torch.atanh(step) if isinstance(step, torch.Tensor) else np.arctanh(step)
 
 
@@ -87,7 +87,7 @@ class Encoder(nn.Module):
     """LSTM over an arm's frame history -> embedding (B, embed).
 
     It reads the first ``frame_dim`` columns of each frame: a network trained before blocks were
-    appended to the layout (``FRAME_DIMS``) takes current observations unchanged.
+    appended to the layout (``OBS.widths``) takes current observations unchanged.
     """
 
     def __init__(self, cfg: NetConfig) -> None:
@@ -109,8 +109,8 @@ class Actor(nn.Module):
 
     def __init__(self, cfg: NetConfig) -> None:
         super().__init__()
-        if cfg.residual and cfg.frame_dim <= V1_FRAME_DIM:
-            raise ValueError(f"a residual actor needs the IK goal block (frame_dim > {V1_FRAME_DIM})")
+        if cfg.residual and not OBS.holds(OBS.goal_step, cfg.frame_dim):
+            raise ValueError(f"a residual actor needs the IK goal block (frame_dim > {OBS.goal_step.start})")
         self.cfg = cfg
         self.enc = Encoder(cfg)
         self.body = _mlp(cfg.embed, cfg.hidden, 2 * cfg.act_dim)
@@ -187,8 +187,8 @@ class SAC:
         a, logp, mean = self.actor.sample(batch["obs"])
         per = ((mean - batch["expert"]) ** 2).sum(-1)
         bc = per.mean()
-        if c.bc_avoid_weight > 0 and self.net.frame_dim > V1_FRAME_DIM:
-            straight = batch["obs"][:, -1, V1_FRAME_DIM : V1_FRAME_DIM + 7]
+        if c.bc_avoid_weight > 0 and OBS.holds(OBS.goal_step, self.net.frame_dim):
+            straight = batch["obs"][:, -1, OBS.goal_step]
             off = ((batch["expert"] - straight).abs().amax(-1) > _OFF_LINE).float()
             w = 1.0 + c.bc_avoid_weight * off
             loss = c.bc_weight * (w * per).sum() / w.sum()
@@ -289,10 +289,10 @@ def load_actor(path: str | Path) -> tuple[Actor, dict]:
         net = NetConfig(**blob["net"])
     except TypeError as exc:
         raise CheckpointError(f"{path}: bad 'net' config ({exc})") from None
-    if net.frame_dim not in FRAME_DIMS or net.history != HISTORY:
+    if net.frame_dim not in OBS.widths or net.history != HISTORY:
         raise CheckpointError(
             f"{path}: observation shape ({net.history}, {net.frame_dim}) does not match this code's "
-            f"({HISTORY}, one of {FRAME_DIMS}, current {FRAME_DIM}); retrain or use a matching checkpoint"
+            f"({HISTORY}, one of {OBS.widths}, current {FRAME_DIM}); retrain or use a matching checkpoint"
         )
     actor = Actor(net)
     try:

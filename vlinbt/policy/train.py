@@ -19,7 +19,6 @@ import csv
 import datetime as dt
 import json
 import multiprocessing as mp
-import pickle
 import queue
 import sys
 import time
@@ -29,16 +28,27 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from vlinbt.errors import CheckpointError, ConfigError, VlinbtError
-from vlinbt.policy.dataset import TaskGenerator, WsReachConfig, generate
+from vlinbt.errors import ConfigError, VlinbtError
+from vlinbt.policy.dataset import generate
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.evaluate import ActorController, run_tasks
 from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.features import FRAME_DIM, HISTORY
-from vlinbt.policy.model import SAC, Actor, NetConfig, SACConfig, save_actor, widen_inputs, zero_departures
+from vlinbt.policy.model import (
+    SAC,
+    Actor,
+    NetConfig,
+    SACConfig,
+    load_actor,
+    save_actor,
+    widen_inputs,
+    zero_departures,
+)
+from vlinbt.policy.task_sampler import TaskGenerator, WsReachConfig
+from vlinbt.policy.training_run import Replay, load_training_state, plot_curves, ship
 from vlinbt.sim.panda import MAX_DELTA_Q
 
-__all__ = ["TrainConfig", "load_config", "train", "ship", "main"]
+__all__ = ["TrainConfig", "load_config", "train", "main", "ship", "load_training_state"]
 
 
 @dataclass
@@ -214,89 +224,6 @@ def _collector(cfg: TrainConfig, data_q: mp.Queue, weights_q: mp.Queue, stop: mp
 
 
 # ----------------------------------------------------------------------------------------------- learner
-class Replay:
-    """Per-arm transitions; next_obs is rebuilt from obs[1:] + the stored next frame."""
-
-    def __init__(self, size: int) -> None:
-        self.size, self.n, self.ptr = size, 0, 0
-        self.obs = np.zeros((size, HISTORY, FRAME_DIM), np.float32)
-        self.next = np.zeros((size, FRAME_DIM), np.float32)
-        self.act = np.zeros((size, 7), np.float32)
-        self.expert = np.zeros((size, 7), np.float32)
-        self.rew = np.zeros(size, np.float32)
-        self.done = np.zeros(size, np.float32)
-
-    def add(self, b: dict[str, np.ndarray]) -> None:
-        k = len(b["rew"])
-        idx = (self.ptr + np.arange(k)) % self.size
-        self.obs[idx], self.next[idx], self.act[idx] = b["obs"], b["next"], b["act"]
-        self.expert[idx], self.rew[idx], self.done[idx] = (
-            np.clip(b["expert"], -0.995, 0.995),
-            b["rew"],
-            b["done"],
-        )
-        self.ptr = (self.ptr + k) % self.size
-        self.n = min(self.n + k, self.size)
-
-    def sample(self, rng: np.random.Generator, bs: int) -> dict[str, torch.Tensor]:
-        i = rng.integers(0, self.n, bs)
-        obs = self.obs[i]
-        nxt = np.concatenate([obs[:, 1:], self.next[i][:, None]], axis=1)
-        t = torch.from_numpy
-        return {
-            "obs": t(obs),
-            "next_obs": t(nxt),
-            "act": t(self.act[i]),
-            "expert": t(self.expert[i]),
-            "rew": t(self.rew[i]),
-            "done": t(self.done[i]),
-        }
-
-
-def _plot(csv_path: Path, png_path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    rows = list(csv.DictReader(csv_path.open()))
-    if not rows:
-        return
-    x = [float(r["minutes"]) for r in rows]
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for key in ("eval/dual_success", "eval/single_success", "eval/dual_collision"):
-        ax[0].plot(x, [float(r[key]) for r in rows], label=key)
-    ax[0].set_xlabel("minutes")
-    ax[0].set_ylim(0, 1)
-    ax[0].legend()
-    ax[0].grid(alpha=0.3)
-    ax[1].semilogy(x, [max(float(r["loss/bc"]), 1e-6) for r in rows], label="loss/bc")
-    ax[1].set_xlabel("minutes")
-    ax[1].legend()
-    ax[1].grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=90)
-    plt.close(fig)
-
-
-def load_training_state(path: Path, what: str) -> dict:
-    """A training state file (``last.pt``: SAC networks, optimisers, counters) loaded with
-    ``weights_only=True``: tensors and plain values only, so a crafted file cannot run code. Anything else
-    is a CheckpointError naming ``what`` and the file."""
-    try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as exc:
-        first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
-        raise CheckpointError(
-            f"{what}: {path} holds more than tensors and plain values; refused to load it ({first})"
-        ) from None
-    except (OSError, RuntimeError, EOFError, ValueError) as exc:
-        raise CheckpointError(f"{what}: cannot read {path} ({type(exc).__name__}: {exc})"[:400]) from None
-    if not isinstance(blob, dict) or not isinstance(blob.get("sac"), dict):
-        raise CheckpointError(f"{what}: {path} is not a training state (no 'sac' entry)")
-    return blob
-
-
 def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
     """Initialise a new run's networks from ``init_sac`` / ``init_actor`` (counters start at zero)."""
     if cfg.init_sac:
@@ -307,8 +234,6 @@ def _warm_start(sac: SAC, cfg: TrainConfig) -> None:
         sac.load_state_dict(blob["sac"])
         print(f"warm start: SAC state from {path} ({blob.get('updates')} updates)", flush=True)
     if cfg.init_actor:
-        from vlinbt.policy.model import load_actor
-
         actor, meta = load_actor(cfg.init_actor)
         sd = actor.state_dict()
         if widen_inputs(sd, sac.net.frame_dim):  # trained on a shorter frame: new blocks start at zero
@@ -420,7 +345,7 @@ def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path
             },
             run / "last.pt",
         )
-        _plot(csv_path, run / "curves.png")
+        plot_curves(csv_path, run / "curves.png")
 
     try:
         while time.time() < deadline:
@@ -479,32 +404,6 @@ def train(cfg: TrainConfig, resume: bool = False, config_path: str = "") -> Path
     return run / "best_actor.pt"
 
 
-def ship(cfg: TrainConfig, config_path: str, dest: Path | None = None) -> Path:
-    """Copy RUN_DIR/best_actor.pt to the shipped checkpoint with a JSON sidecar (config, command, metrics)."""
-    import shutil
-
-    from vlinbt.policy.inference import DEFAULT_CHECKPOINT
-    from vlinbt.policy.model import load_actor
-
-    dest = dest or DEFAULT_CHECKPOINT
-    src = Path(cfg.run_dir) / "best_actor.pt"
-    _, meta = load_actor(src)  # refuses a corrupt file before it replaces the shipped one
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, dest)
-    shutil.copyfile(config_path, dest.parent / "train.json")
-    sidecar = {
-        "checkpoint": dest.name,
-        "produced_by": f"python -m vlinbt.policy.train --config {config_path}",
-        "shipped_by": f"python -m vlinbt.policy.train --config {config_path} --ship",
-        "config_file": "train.json",
-        "run_dir": cfg.run_dir,
-        "selected": "highest held-out val success (dual, then single) among periodic evaluations",
-        **{k: meta.get(k) for k in ("minutes", "updates", "samples", "val_dual", "val_single")},
-    }
-    dest.with_suffix(".json").write_text(json.dumps(sidecar, indent=2) + "\n")
-    return dest
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m vlinbt.policy.train", description=__doc__.splitlines()[0])
     ap.add_argument("--config", required=True)
@@ -516,7 +415,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load_config(args.config)
         if args.ship:
-            print(ship(cfg, args.config))
+            print(ship(cfg.run_dir, args.config))
             return 0
     except VlinbtError as exc:
         print(f"vlinbt.policy.train: {exc}", file=sys.stderr)

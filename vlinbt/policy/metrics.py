@@ -1,0 +1,21 @@
+"""The figures every reach controller's evaluation reports (``vlinbt.policy.evaluate``, the RRT baseline)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["outcome_metrics"]
+
+
+def outcome_metrics(n, n_arms, succ, coll, pos_err, ang_err, steps) -> dict:
+    """The figures every controller's evaluation reports, from per-task outcome arrays."""
+    return {
+        "tasks": int(n),
+        "arms": int(n_arms),
+        "success_rate": float(succ.mean()),
+        "collision_rate": float(coll.mean()),
+        "median_pos_error_m": float(np.median(pos_err)),
+        "mean_pos_error_m": float(pos_err.mean()),
+        "median_orient_error_rad": float(np.median(ang_err)),
+        "mean_steps": float(steps.mean()),
+    }
