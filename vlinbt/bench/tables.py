@@ -503,7 +503,7 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
         "",
         "## Known limits of the baselines here",
         "",
-        "- VLIN-RRT's collision world (`vlinbt/policy/world.py`) holds the arms and the desk plane only, not "
+        "- VLIN-RRT's collision world (`vlinbt/policy/collision_checks.py`) holds the arms and the desk plane only, not "
         "the cabinet: its joint-space paths into an open drawer clip the cabinet and the open-loop arm "
         "stalls there until the reach times out: a limit of this implementation, not of RRT-Connect.",
         "- VLA-Only escalates every object perception sees move, except the item in a hand or in a drawer "

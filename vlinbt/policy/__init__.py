@@ -1,7 +1,8 @@
 """Learned reach planning for the Pandas: WsReach dataset, Gymnasium env, SAC + LSTM, inference, RRT baseline.
 
 Importing this package registers ``gymnasium.make("vlinbt/WsReach-v0")``. The behaviours use only
-``ReachPolicy`` (and the ``MotionPlanner`` protocol) from ``vlinbt.policy.inference``.
+``ReachPolicy`` from ``vlinbt.policy.inference`` (behind ``vlinbt.ports.MotionPlanner``, through
+``vlinbt.motion``).
 """
 
 from __future__ import annotations

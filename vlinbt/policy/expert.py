@@ -360,7 +360,7 @@ class CollisionAwareExpert:
     def _first_arm(self, goal: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Per episode, the arm that gets the first letter of each mode combination (the right of way).
 
-        ``index``: arm 0 (what the first demonstrations used; a policy shared by both arms cannot see it).
+        ``index``: arm 0 (a policy shared by both arms cannot see which arm that is).
         ``farther`` / ``nearer``: the arm with the larger / smaller remaining joint distance to its goal,
         which both arms can evaluate from what they observe (their own and the other's straight line).
         """

@@ -1,4 +1,4 @@
-"""What the behaviours call every control tick: ``ReachPolicy`` (the learned SAC actor) and ``MotionPlanner``.
+"""What the behaviours call every control tick: ``ReachPolicy``, the learned SAC actor behind ``vlinbt.ports.MotionPlanner``.
 
 ``ReachPolicy.act`` takes world-frame ``ArmState`` s of all arms (index 0 left, 1 right) and world-frame
 grasp targets, builds each arm's observation in its own base frame with one past frame, runs the actor
@@ -177,7 +177,7 @@ class ReachPolicy:
 
         The cache is keyed on the base pose the driver reports, which is bit-stable while the base stays
         put; the first link point, from which the origin is recovered, is not (PyBullet's forward
-        kinematics moves it by ~1e-8 m as joint 1 turns), and keying on it missed the cache every tick
+        kinematics moves it by ~1e-8 m as joint 1 turns), so a key on it would miss the cache every tick
         (and, downstream, the IK goal's same-target shortcut).
         """
         keys = [(i, self._base_of(arms[i], i, key_only=True)) for i in live]
