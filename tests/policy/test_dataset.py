@@ -7,14 +7,8 @@ import pybullet as p
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import CollisionWorld
-from vlinbt.policy.dataset import (
-    DESK_PROBE_LINKS,
-    TEST_SPLIT_PATH,
-    WsReachConfig,
-    certainly_hits_desk,
-    generate,
-    load_tasks,
-)
+from vlinbt.policy.dataset import TEST_SPLIT_PATH, WsReachConfig, generate, load_tasks
+from vlinbt.policy.task_sampler import DESK_PROBE_LINKS, certainly_hits_desk
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS, read_arm_state
 
 

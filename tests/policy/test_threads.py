@@ -5,15 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 import pytest
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController, threadpool_limits
 
 from vlinbt.policy import inference
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.inference import ReachPolicy
-from vlinbt.policy.threads import blas_limit, blas_threads, one_blas_thread
+from vlinbt.policy.threads import blas_limit, one_blas_thread
 from vlinbt.sim.panda import HOME_Q, load_panda, read_arm_state
 
 BASES = [np.array([0.0, 0.35, 0.0]), np.array([0.0, -0.35, 0.0])]
+
+
+def blas_threads() -> int:
+    """The largest thread count of the loaded BLAS libraries right now (1 inside ``one_blas_thread``)."""
+    libs = ThreadpoolController().select(user_api="blas").lib_controllers
+    return max((lib.get_num_threads() for lib in libs), default=1)
 
 
 @pytest.fixture()

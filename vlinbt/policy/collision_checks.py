@@ -1,8 +1,8 @@
 """A headless PyBullet world of Pandas on a desk plane, used only to check collisions.
 
 Poses come from ``vlinbt.policy.kinematics`` (numpy); PyBullet answers one question: does any arm touch
-itself, another arm or the desk (z = 0)? Several independent copies of the scene can live in one client,
-far apart, so that one ``performCollisionDetection`` call checks a whole batch of environments.
+itself, another arm or the desk (z = 0)? Several independent copies of the scene share one client, so
+that one ``CollisionWorld`` checks a whole batch of environments.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ __all__ = ["CollisionWorld", "IGNORED_SELF_PAIRS", "LineChecker", "shared_line_c
 # them has no collision shape), so that pair is not a collision.
 IGNORED_SELF_PAIRS = frozenset({(6, 8), (8, 6)})
 _JOINTS = list(ARM_JOINTS)
-_COPY_SPACING = 20.0  # m between scene copies; far beyond any Panda's reach
 
 
 class CollisionWorld:

@@ -24,7 +24,7 @@ from vlinbt.policy.baselines import DLSController, IKInterpController
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, WsReachConfig, generate, load_tasks
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.expert import CollisionAwareExpert
-from vlinbt.policy.inference import resolve_checkpoint, time_policy
+from vlinbt.policy.inference import resolve_checkpoint, time_policy_steps
 from vlinbt.policy.joint_paths import scale_step
 from vlinbt.policy.metrics import outcome_metrics
 from vlinbt.policy.model import load_actor
@@ -195,11 +195,6 @@ def split_tasks(split: str, n: int, n_arms: int, seed: int = 0) -> Tasks:
     return tasks.arms(n_arms)
 
 
-def _inference_ms(checkpoint: str | None, tasks: Tasks, steps: int = 300) -> float:
-    """Latency of ``ReachPolicy.act`` per arm-step on real PyBullet ArmStates (one thread)."""
-    return time_policy(checkpoint, tasks, steps)
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m vlinbt.policy.evaluate", description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default=None, help="actor checkpoint (default: the shipped one)")
@@ -224,7 +219,9 @@ def main(argv: list[str] | None = None) -> int:
             actor, _ = load_actor(path)
             res = run_tasks(tasks, lambda e, n: ActorController(actor), args.envs, progress=not args.json)
             res["controller"] = f"sac_actor:{path}"
-            res["inference_ms_per_arm_step"] = _inference_ms(str(path), tasks)
+            res["inference_ms_per_arm_step"] = time_policy_steps(str(path), tasks)[
+                "inference_ms_per_arm_step"
+            ]
         elif args.baseline == "rrt":
             res = evaluate_rrt(tasks, progress=not args.json)
         else:

@@ -32,7 +32,6 @@ __all__ = [
     "resolve_checkpoint",
     "arm_state_from_arrays",
     "base_link_origin",
-    "time_policy",
     "time_policy_steps",
     "NumpyActor",
 ]
@@ -308,11 +307,6 @@ class ReachPolicy:
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
         return live, obs
-
-
-def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:
-    """Milliseconds per arm-step of ``ReachPolicy.act`` on real PyBullet ArmStates (first task, kinematic)."""
-    return time_policy_steps(checkpoint, tasks, steps)["inference_ms_per_arm_step"]
 
 
 def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[str, float]:

@@ -58,16 +58,6 @@ class RRTConnectPlanner:
         self.last_plan_wall_s = 0.0  # its wall-clock time (s), which grows with the machine's load
         self.last_plan_ok = False
 
-    @property
-    def path(self) -> np.ndarray | None:
-        """The joint path of all arms (steps, n_arms, 7) when every arm has one of equal length (tests)."""
-        if len(self.paths) != self.n_arms or any(v is None for v in self.paths.values()):
-            return None
-        lengths = {len(v) for v in self.paths.values()}
-        if len(lengths) != 1:
-            return None
-        return np.stack([self.paths[a] for a in range(self.n_arms)], axis=1)
-
     def close(self) -> None:
         self.world.close()
 

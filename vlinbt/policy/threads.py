@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar
 
-__all__ = ["one_blas_thread", "blas_threads", "blas_limit"]
+__all__ = ["one_blas_thread", "blas_limit"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -75,11 +75,6 @@ def one_blas_thread(fn: F) -> F:
             _exit()
 
     return limited  # type: ignore[return-value]
-
-
-def blas_threads() -> int:
-    """The largest thread count of the loaded BLAS libraries right now (1 inside ``one_blas_thread``)."""
-    return max((lib.get_num_threads() for lib in _blas_libraries()), default=1)
 
 
 @contextmanager
