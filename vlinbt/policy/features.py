@@ -1,44 +1,37 @@
 """Per-arm observation features, each in that arm's base frame; shared by the env and ``ReachPolicy``.
 
-One frame of one arm is a flat float vector of ``FRAME_DIM`` columns, laid out as ``OBS`` names them
-(``ObsLayout``; code reads a block as ``frame[..., OBS.goal_step]``, never by column numbers):
+One frame of one arm is a flat float vector of ``FRAME_DIM`` columns, in blocks that ``OBS`` (an
+``ObsLayout``) names, in this order; code reads a block as ``frame[..., OBS.goal_step]``:
 
-=========================  ====  =====================================================================
-block (``OBS`` field)      dims  why
-=========================  ====  =====================================================================
-desk normal + base height   4    the base pose relative to the desk plane (its only meaning here)
- (``base``)
-q scaled to [-1, 1] (``q``) 7    joint configuration (limits matter)
-grasp pos, rot 6D           9    end-effector pose (rotation as first two matrix columns: continuous)
- (``grasp``)
-target pos, rot 6D          9    target pose
- (``target``)
-error x10, rotvec           6    target minus current, coarse scale
- (``error``)
-error fine (x100, clip 1)   6    the last centimetres, where precision is decided
- (``error_fine``)
-links (``links``)          27    LINK_POINTS positions (arm shape)
-links - target             27    target-relative link positions
- (``links_to_target``)
-other arm links + flag     28    the other arm's LINK_POINTS in this base frame; flag 0 when alone
- (``other_links``)
-DLS step dir, fine          14    damped-least-squares joint step J^+ e: direction (max |.| = 1) and
- (``dls``)                        clip(10 x step, +-1); the local "which way" that IK would take
-proximity                   9    closest own-to-other link pair (distance, vector), lowest link height
- (``proximity``)                  above the desk, closest hand-to-upper-arm pair (distance, vector):
-                                  the three ways an arm collides, made explicit
-IK goal step, far, flag    15    the joints of the IK goal ``GoalTracker`` keeps per arm
- (``goal_step``,                  (``vlinbt.policy.goal_tracker``): the straight joint step toward it
- ``goal_far``, ``goal_ok``)       (largest joint = 1), clip((goal - q) / 0.5, +-1), and 1 when the
-                                  solve converged
-clearance ahead             9    along that straight joint line, 3 and 10 steps ahead and at the goal
- (``clearance_ahead``)            (numpy FK): lowest link height above the desk, nearest distance to
-                                  the other arm's links (as they are now), nearest hand-to-upper-arm
-                                  distance: where the straight line would collide, before it does
-both arms ahead             3    at the same three points, the nearest distance between this arm's
- (``both_ahead``)                 links and the other arm's links on *its* straight line to *its* goal
-                                  (``links_ahead``; capped at 1 m, 1 when alone): the two moving together
-=========================  ====  =====================================================================
+===================  ====  ==========================================================================
+``OBS`` field        dims  what, and why
+===================  ====  ==========================================================================
+``base``              4    desk normal and base height: the base pose relative to the desk plane
+``q``                 7    joint configuration scaled to [-1, 1] (limits matter)
+``grasp``             9    grasp position and rotation 6D (first two matrix columns: continuous)
+``target``            9    target position and rotation 6D
+``error``             6    target minus current (position, rotation vector) x10, coarse scale
+``error_fine``        6    the same x100, clipped to 1: the last centimetres, where precision is decided
+``links``            27    LINK_POINTS positions (arm shape)
+``links_to_target``  27    link positions relative to the target
+``other_links``      28    the other arm's LINK_POINTS in this base frame, and a flag (0 when alone)
+``dls``              14    damped-least-squares joint step J^+ e: direction (max |.| = 1) and
+                           clip(10 x step, +-1); the local "which way" that IK would take
+``proximity``         9    closest own-to-other link pair (distance, vector), lowest link height above
+                           the desk, closest hand-to-upper-arm pair (distance, vector): the three ways
+                           an arm collides, made explicit
+``goal_step``         7    the straight joint step toward the IK goal that ``GoalTracker``
+                           (``vlinbt.policy.goal_tracker``) keeps per arm (largest joint = 1)
+``goal_far``          7    clip((goal - q) / 0.5, +-1)
+``goal_ok``           1    1 when the goal's IK solve converged
+``clearance_ahead``   9    along that straight joint line, 3 and 10 steps ahead and at the goal (numpy
+                           FK): lowest link height above the desk, nearest distance to the other arm's
+                           links (as they are now), nearest hand-to-upper-arm distance: where the
+                           straight line would collide, before it does
+``both_ahead``        3    at the same three points, the nearest distance between this arm's links and
+                           the other arm's links on *its* straight line to *its* goal (``links_ahead``;
+                           capped at 1 m, 1 when alone): the two moving together
+===================  ====  ==========================================================================
 
 The policy sees two frames (current and previous), so ``OBS_SHAPE = (2, FRAME_DIM)`` per arm.
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
@@ -50,7 +51,7 @@ def base_link_origin(arm: ArmState) -> np.ndarray:
     URDF base frame for panda.urdf; panda_link2's origin is always 0.333 m up the base z axis, so this
     is exact whichever convention ``ArmState.base_pos`` follows.
     """
-    r = kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float))
+    r = quat_to_matrix(np.asarray(arm.base_quat, float))
     return np.asarray(arm.link_positions[0], float) - r[:, 2] * _SHOULDER_HEIGHT
 
 
@@ -192,15 +193,13 @@ class ReachPolicy:
         ``key_only``: that pose's cache key)."""
         quat = np.asarray(arm.base_quat, float)
         key = quat.tobytes() + np.asarray(arm.base_pos, float).tobytes()
-        made = self._memo(
-            self._base, i, key, lambda: (kin.quat_to_matrix_batch(quat[None])[0], base_link_origin(arm))
-        )
+        made = self._memo(self._base, i, key, lambda: (quat_to_matrix(quat), base_link_origin(arm)))
         return key if key_only else made
 
     def _target_rot(self, i: int, quat) -> np.ndarray:
         """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
         q = np.asarray(quat, float)
-        return self._memo(self._trot, i, q.tobytes(), lambda: kin.quat_to_matrix_batch(q[None])[0])
+        return self._memo(self._trot, i, q.tobytes(), lambda: quat_to_matrix(q))
 
     def _retargeted(self, i: int, pos: np.ndarray, rot: np.ndarray) -> bool:
         last = self._last_target.get(i)

@@ -62,7 +62,8 @@ _T_GRASP = _T_HAND @ _origin(*_GRASP)
 
 
 def quat_to_matrix_batch(q: np.ndarray) -> np.ndarray:
-    """(..., 4) xyzw quaternions to (..., 3, 3) rotation matrices."""
+    """(..., 4) xyzw quaternions to (..., 3, 3) rotation matrices: ``vlinbt.geometry.quat_to_matrix``'s
+    formula over a batch (one quaternion: use that)."""
     q = np.asarray(q, dtype=float)
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     m = np.empty(q.shape[:-1] + (3, 3))

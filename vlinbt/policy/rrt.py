@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.env import VecReach
@@ -76,9 +77,9 @@ class RRTConnectPlanner:
 
     def _goal(self, arm: ArmState, target, q_all: np.ndarray, a: int) -> np.ndarray | None:
         """A collision-free IK solution for one arm (others at their current joints), nearest its joints."""
-        r_b = kin.quat_to_matrix_batch(arm.base_quat)
+        r_b = quat_to_matrix(np.asarray(arm.base_quat, float))
         p_t = r_b.T @ (np.asarray(target[0]) - base_link_origin(arm))
-        r_t = r_b.T @ kin.quat_to_matrix_batch(np.asarray(target[1]))
+        r_t = r_b.T @ quat_to_matrix(np.asarray(target[1], float))
         seeds = np.concatenate([arm.q[None], self.rng.uniform(JOINT_LOWER, JOINT_UPPER, (15, 7))])
         q, ep, er = kin.solve_ik(
             np.tile(p_t, (16, 1)), np.tile(r_t, (16, 1, 1)), seeds, iters=80, null_gain=0.0
