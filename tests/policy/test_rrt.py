@@ -12,7 +12,7 @@ from vlinbt.policy.dataset import Tasks
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.joint_paths import cpu_time_limit
-from vlinbt.policy.rrt import RRTConnectPlanner
+from vlinbt.policy.rrt_connect import RRTConnectPlanner
 from vlinbt.sim.panda import HOME_Q, MAX_DELTA_Q, load_panda, read_arm_state, reset_arm
 
 

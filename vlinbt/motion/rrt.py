@@ -1,4 +1,4 @@
-"""OMPL RRT-Connect (``vlinbt.policy.rrt.RRTConnectPlanner``) behind the ``vlinbt.ports.MotionPlanner`` port."""
+"""OMPL RRT-Connect (``vlinbt.policy.rrt_connect.RRTConnectPlanner``) behind the ``vlinbt.ports.MotionPlanner`` port."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ class TimedRRT:
     closed_loop = False  # plans once per goal: Reach gives it the goal, not a moving carrot
 
     def __init__(self, n_arms: int):
-        from vlinbt.policy.rrt import RRTConnectPlanner
+        from vlinbt.policy.rrt_connect import RRTConnectPlanner
 
         self.planner = RRTConnectPlanner(n_arms=n_arms)
         self.plans = 0

@@ -20,15 +20,15 @@ import numpy as np
 import torch
 
 from vlinbt.errors import VlinbtError
-from vlinbt.policy.baselines import DLSController, IKInterpController
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, WsReachConfig, generate, load_tasks
 from vlinbt.policy.env import ReachConfig, VecReach
 from vlinbt.policy.expert import CollisionAwareExpert
 from vlinbt.policy.inference import resolve_checkpoint, time_policy_steps
 from vlinbt.policy.joint_paths import scale_step
+from vlinbt.policy.local_controllers import DLSController, IKInterpController
 from vlinbt.policy.metrics import outcome_metrics
 from vlinbt.policy.model import load_actor
-from vlinbt.policy.rrt import evaluate_rrt
+from vlinbt.policy.rrt_connect import evaluate_rrt
 from vlinbt.sim.panda import MAX_DELTA_Q
 
 __all__ = [
