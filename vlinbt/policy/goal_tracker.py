@@ -19,7 +19,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
-__all__ = ["BranchChoice", "GoalScene", "GoalTracker", "joint_line"]
+__all__ = ["BranchChoice", "GoalScene", "GoalTracker", "joint_line", "HAND_POINTS", "UPPER_POINTS"]
 
 _EXACT_POS, _EXACT_ROT = 2e-4, 2e-3  # a goal this close to its target is not refined again
 HAND_POINTS = [6, 7, 8]  # LINK_POINTS indices of the flange, hand and grasp frame
