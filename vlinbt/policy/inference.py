@@ -1,4 +1,4 @@
-"""What the behaviours call every control tick: ``ReachPolicy`` (the learned SAC actor) and ``MotionPlanner``.
+"""What the behaviours call every control tick: ``ReachPolicy``, the learned SAC actor behind ``vlinbt.ports.MotionPlanner``.
 
 ``ReachPolicy.act`` takes world-frame ``ArmState`` s of all arms (index 0 left, 1 right) and world-frame
 grasp targets, builds each arm's observation in its own base frame with one past frame, runs the actor
@@ -17,20 +17,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.features import (
-    OBS_SHAPE,
-    V1_FRAME_DIM,
-    V2_FRAME_DIM,
-    GoalScene,
-    GoalTracker,
-    ahead_in_both_frames,
-    arm_frames,
-    to_base,
-)
+from vlinbt.policy.collision_checks import shared_line_checker
+from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
+from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.model import Actor, goal_prior, load_actor
 from vlinbt.policy.threads import one_blas_thread
-from vlinbt.policy.world import shared_line_checker
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
@@ -40,7 +33,6 @@ __all__ = [
     "resolve_checkpoint",
     "arm_state_from_arrays",
     "base_link_origin",
-    "time_policy",
     "time_policy_steps",
     "NumpyActor",
 ]
@@ -59,7 +51,7 @@ def base_link_origin(arm: ArmState) -> np.ndarray:
     URDF base frame for panda.urdf; panda_link2's origin is always 0.333 m up the base z axis, so this
     is exact whichever convention ``ArmState.base_pos`` follows.
     """
-    r = kin.quat_to_matrix_batch(np.asarray(arm.base_quat, float))
+    r = quat_to_matrix(np.asarray(arm.base_quat, float))
     return np.asarray(arm.link_positions[0], float) - r[:, 2] * _SHOULDER_HEIGHT
 
 
@@ -143,7 +135,7 @@ class ReachPolicy:
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
-            if actor.cfg.frame_dim > V1_FRAME_DIM
+            if OBS.holds(OBS.goal_step, actor.cfg.frame_dim)
             else None
         )
 
@@ -185,7 +177,7 @@ class ReachPolicy:
 
         The cache is keyed on the base pose the driver reports, which is bit-stable while the base stays
         put; the first link point, from which the origin is recovered, is not (PyBullet's forward
-        kinematics moves it by ~1e-8 m as joint 1 turns), and keying on it missed the cache every tick
+        kinematics moves it by ~1e-8 m as joint 1 turns), so a key on it would miss the cache every tick
         (and, downstream, the IK goal's same-target shortcut).
         """
         keys = [(i, self._base_of(arms[i], i, key_only=True)) for i in live]
@@ -201,15 +193,13 @@ class ReachPolicy:
         ``key_only``: that pose's cache key)."""
         quat = np.asarray(arm.base_quat, float)
         key = quat.tobytes() + np.asarray(arm.base_pos, float).tobytes()
-        made = self._memo(
-            self._base, i, key, lambda: (kin.quat_to_matrix_batch(quat[None])[0], base_link_origin(arm))
-        )
+        made = self._memo(self._base, i, key, lambda: (quat_to_matrix(quat), base_link_origin(arm)))
         return key if key_only else made
 
     def _target_rot(self, i: int, quat) -> np.ndarray:
         """The rotation matrix of arm i's target quaternion, converted once per distinct quaternion."""
         q = np.asarray(quat, float)
-        return self._memo(self._trot, i, q.tobytes(), lambda: kin.quat_to_matrix_batch(q[None])[0])
+        return self._memo(self._trot, i, q.tobytes(), lambda: quat_to_matrix(q))
 
     def _retargeted(self, i: int, pos: np.ndarray, rot: np.ndarray) -> bool:
         last = self._last_target.get(i)
@@ -296,7 +286,7 @@ class ReachPolicy:
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
-            if other is not None and self.actor.cfg.frame_dim > V2_FRAME_DIM:
+            if other is not None and OBS.holds(OBS.both_ahead, self.actor.cfg.frame_dim):
                 own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
                 ahead = np.stack(
@@ -316,11 +306,6 @@ class ReachPolicy:
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
         return live, obs
-
-
-def time_policy(checkpoint: str | None, tasks, steps: int = 300) -> float:
-    """Milliseconds per arm-step of ``ReachPolicy.act`` on real PyBullet ArmStates (first task, kinematic)."""
-    return time_policy_steps(checkpoint, tasks, steps)["inference_ms_per_arm_step"]
 
 
 def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[str, float]:
