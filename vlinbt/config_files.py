@@ -36,6 +36,7 @@ __all__ = [
     "read_text_confined",
     "read_text_file",
     "parse_yaml",
+    "read_yaml_file",
     "check_yaml_size",
 ]
 
@@ -145,3 +146,12 @@ def parse_yaml(text: str, source: str) -> Any:
         ) from None
     check_yaml_size(value, source)
     return value
+
+
+def read_yaml_file(path: str | Path, source: str | None = None, key: str = "file") -> Any:
+    """The YAML document of a file the program ships or is pointed at (a catalogue, a lexicon), read by
+    ``read_text_file``'s rule and ``parse_yaml``'s bounds. ``source`` names it in errors (default: the
+    path), ``key`` says what it is."""
+    path = Path(path)
+    source = str(path) if source is None else source
+    return parse_yaml(read_text_file(path, source, key), source)

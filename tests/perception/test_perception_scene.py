@@ -1,5 +1,5 @@
 """Perception in a real PyBullet office: detection, localisation, drawers, hidden objects, change events,
-robustness to bad frames and occlusion, blackboard publishing. Ground truth is read here only to score."""
+robustness to bad frames and occlusion. Ground truth is read here only to score."""
 
 from __future__ import annotations
 
@@ -8,14 +8,12 @@ import dataclasses
 import numpy as np
 import pybullet as p
 import pytest
-from py_trees.blackboard import Blackboard
 
 from vlinbt.bench.perception import bench_world_config, open_drawer
 from vlinbt.geometry import quat_from_yaw, quat_rotate, top_down_quat, yaw_of_quat
 from vlinbt.perception import (
     ChangeEvent,
     DrawerEstimate,
-    ObjectEstimate,
     Perception,
     PerceptionConfig,
     SegmentationOracleDetector,
@@ -354,23 +352,12 @@ def test_handle_grasp_closes_along_world_y_on_the_stem(desk):
     assert abs(g.position[1] - handle[1]) < 0.003 and 0.075 < g.position[2] < 0.105
 
 
-def test_estimates_and_events_are_on_the_blackboard(desk):
-    _, per = desk
-    assert isinstance(Blackboard.get("/perception/objects/remote"), ObjectEstimate)
-    assert isinstance(Blackboard.get("/perception/drawers/drawer_left"), DrawerEstimate)
-    events = Blackboard.get("/perception/events")
-    assert events and all(isinstance(e, ChangeEvent) for e in events)
-    assert Blackboard.get("/perception/last_event_id") == events[-1].id
-    assert Blackboard.get("/perception/stamp") == pytest.approx(per.now)
-
-
-def test_revision_moves_only_with_news_and_the_blackboard_is_written_only_then(desk):
+def test_revision_moves_only_with_news(desk):
     world, per = desk
     world.step(8)
     frames = per.update(world.sim_time)  # 1/30 s after the first frames: no camera is due yet
     assert frames == []
-    rev, stamp = per.revision, Blackboard.get("/perception/stamp")
-    assert stamp < per.now  # nothing new: the blackboard keeps the time of the last news
+    rev = per.revision
     assert per.estimate("remote") is per.estimate("remote")  # one snapshot per update, shared
     for _ in range(3):
         world.step(8)
@@ -378,7 +365,6 @@ def test_revision_moves_only_with_news_and_the_blackboard_is_written_only_then(d
         if frames:
             break
     assert frames and per.revision == rev + len(frames)
-    assert Blackboard.get("/perception/stamp") == pytest.approx(per.now) and per.now > stamp
     assert per.pose("remote")[0] is per.tracks["remote"].position
 
 
@@ -401,13 +387,12 @@ def test_segmentation_oracle_ablation_finds_the_same_poses():
         oracle = SegmentationOracleDetector(
             cfg.catalogue, {o.name: world.bodies[o.name] for o in DESK}, cfg.objects
         )
-        per = Perception(world.cameras, cfg, blackboard_namespace="/oracle", detector=oracle)
+        per = Perception(world.cameras, cfg, detector=oracle)
         per.update(world.sim_time)
         for o in DESK:
             assert (
                 np.linalg.norm(per.estimate(o.name).position - world.ground_truth().pose(o.name)[0]) < 0.005
             )
-        assert isinstance(Blackboard.get("/oracle/objects/box"), ObjectEstimate)
     finally:
         world.close()
 

@@ -1,4 +1,4 @@
-"""Perception's pure parts: footprint fitting, grasp geometry, catalogue and detector registry."""
+"""Perception's pure parts: footprint fitting, grasp geometry, catalogue, detector registry and its port."""
 
 from __future__ import annotations
 
@@ -11,14 +11,18 @@ from vlinbt.errors import ConfigError
 from vlinbt.geometry import quat_rotate
 from vlinbt.perception import (
     DETECTORS,
+    Perception,
     PerceptionConfig,
     load_catalogue,
     make_detector,
     register_detector,
     top_down_grasp,
 )
+from vlinbt.perception.catalogue import DEFAULT_CATALOGUE_PATH
 from vlinbt.perception.localisation import fit_footprint, wrap_yaw
+from vlinbt.ports import PerceptionView
 from vlinbt.scenario import load_scenario
+from vlinbt.sim.objects import CATALOGUE, CATALOGUE_PATH
 
 CAT = load_catalogue()
 
@@ -91,6 +95,25 @@ def test_catalogue_file_errors_name_the_file_and_key(tmp_path):
         load_catalogue(tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match="unknown object class 'stapler'"):
         CAT["stapler"]
+
+
+def test_the_simulator_builds_objects_to_the_catalogue_sizes():
+    assert DEFAULT_CATALOGUE_PATH.resolve() == CATALOGUE_PATH
+    for cls, spec in CATALOGUE.items():
+        model = CAT[cls]
+        assert spec.size == model.size
+        assert (spec.open_box_wall > 0) == model.open_top
+
+
+class _NoCameras:
+    names: list[str] = []
+
+
+def test_perception_is_a_perception_view_naming_its_objects():
+    per = Perception(_NoCameras(), PerceptionConfig(objects={"mouse": "mouse", "box": "box"}))
+    assert isinstance(per, PerceptionView)
+    assert per.names == ["mouse", "box"]
+    assert per.estimate("mouse") is None and per.revision == 0
 
 
 def test_unknown_detector_is_a_config_error_listing_the_registered_ones():

@@ -237,9 +237,7 @@ def run(args: argparse.Namespace) -> dict:
                 detector = SegmentationOracleDetector(
                     config.catalogue, {n: world.bodies[n] for n in config.objects}, config.objects
                 )
-            per = Perception(
-                world.cameras, config, blackboard_namespace="/bench/perception", detector=detector
-            )
+            per = Perception(world.cameras, config, detector=detector)
             per.update(world.sim_time)
             for t in per.timings:
                 process_ms.append(t.process_ms)

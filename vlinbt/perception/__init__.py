@@ -1,8 +1,9 @@
 """Perception (paper IV-A): find the objects in RGB-D frames, locate them in 3D through the calibrated
-cameras, estimate grasp poses and report changes on the blackboard so the behaviour tree can react.
+cameras, estimate grasp poses and report changes as numbered events so the behaviour tree can react.
 
 Only camera frames (``World.cameras``) and static prior knowledge (``PerceptionConfig``: the catalogue and
-the furniture map) go in; simulator ground truth never does.
+the furniture map) go in; simulator ground truth never does. The behaviour tree reads ``Perception``
+through the ``vlinbt.ports.PerceptionView`` port.
 """
 
 from vlinbt.perception.catalogue import Catalogue, ClassModel, load_catalogue

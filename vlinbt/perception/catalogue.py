@@ -1,7 +1,8 @@
 """The object catalogue perception works from: class sizes and colour models (``catalogue.yaml``).
 
 This is static prior knowledge, like a product database: what a mouse looks like and how big it is. It is
-read from a file so a new object class is a YAML entry, not code.
+read from a file so a new object class is a YAML entry, not code. The simulator builds its objects from
+the same file (``vlinbt.sim.objects``).
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
+from vlinbt.config_files import read_yaml_file
 from vlinbt.errors import ConfigError
 from vlinbt.schema import Field, validate
 
@@ -106,10 +107,6 @@ class ClassModel:
     symmetry_deg: float = 180.0
     open_top: bool = False
 
-    @property
-    def footprint_diag(self) -> float:
-        return float(np.hypot(self.size[0], self.size[1]))
-
 
 @dataclass(frozen=True)
 class Catalogue:
@@ -136,13 +133,7 @@ def load_catalogue(path: str | Path | None = None) -> Catalogue:
     """Read and validate a catalogue file (default: the one shipped next to this module)."""
     path = Path(path) if path is not None else DEFAULT_CATALOGUE_PATH
     src = str(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{src}: catalogue file not found") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{src}: not valid YAML ({exc})") from None
-    cfg = validate(raw, _SCHEMA, src)
+    cfg = validate(read_yaml_file(path, src, "catalogue"), _SCHEMA, src)
     classes = {}
     for name, c in cfg["classes"].items():
         size = tuple(float(v) for v in c["size"])

@@ -1,9 +1,11 @@
-# Prior knowledge perception has of the office's object classes: nominal size and the colour/shape model
-# the classical detector matches. Sizes are the full outer size in m (x = long side, y = short side, z =
-# height); rgb is the albedo (0..1). A rendered face shows the albedo times a shading factor, so a pixel
-# matches a class when its hue and saturation are near the albedo's and its brightness is within
-# value_scale of the albedo's brightness. Near-neutral colours (the graphite mouse) have a wide hue_tol
-# because their hue is poorly defined; their brightness window is what keeps them apart from the desk.
+# The office's object classes: size, albedo and the colour/shape model the classical detector matches.
+# Perception reads it as prior knowledge; the simulator builds its objects to the same sizes, albedos
+# and open tops (adding mass and friction, vlinbt/sim/objects.py). Sizes are the full outer size in m
+# (x = long side, y = short side, z = height); rgb is the albedo (0..1). A rendered face shows the
+# albedo times a shading factor, so a pixel matches a class when its hue and saturation are near the
+# albedo's and its brightness is within value_scale of the albedo's brightness. Near-neutral colours
+# (the graphite mouse) have a wide hue_tol because their hue is poorly defined; their brightness window
+# is what keeps them apart from the desk.
 classes:
   mouse:
     kind: item

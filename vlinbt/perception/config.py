@@ -68,7 +68,7 @@ class PerceptionConfig:
     inspect_min_opening_m: an open drawer has to be out this far before "not seen in it" means empty.
     inspect_min_frames: frames of an open drawer needed before seen_in answers False.
     desk_z:             height of the desk top (the default support surface).
-    max_events:         how many recent events the blackboard keeps.
+    max_events:         how many recent change events the event log keeps (what ``events_since`` can return).
     """
 
     objects: dict[str, str]

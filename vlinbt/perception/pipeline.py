@@ -1,41 +1,36 @@
-"""The perception pipeline the executor runs: render due cameras -> detect -> localise -> track -> publish.
+"""The perception pipeline the executor runs: render the cameras that are due -> detect -> localise -> track.
 
 ``Perception`` sees the world only through the ``Cameras`` face (frames and calibration) and the static
-prior in ``PerceptionConfig``. Estimates and change events go to the py_trees blackboard:
+prior in ``PerceptionConfig``. Its readers (leaves, guards, the scene description the planner gets) use
+it through the ``vlinbt.ports.PerceptionView`` port: the current estimates (``estimate``, ``pose``,
+``drawer``), containment (``seen_in``), change events (``events_since``), the tracked names (``names``)
+and ``revision``.
 
-- ``<ns>/objects/<name>``  ObjectEstimate, or None until the object has been seen
-- ``<ns>/drawers/<name>``  DrawerEstimate, or None until its handle has been seen
-- ``<ns>/events``          the most recent ChangeEvents (ids increase monotonically)
-- ``<ns>/last_event_id``   id of the newest event (0: none yet)
-- ``<ns>/stamp``           sim time of the update that last changed anything
-
-``revision`` counts changes to what perception knows (a processed frame, a track going stale). ``update``
-writes the blackboard only when it changed something (``publish`` is public for frames fed by hand through
-``process``), and consumers that poll every control tick (the guards) compare
-it to skip re-reading estimates between camera frames.
+``revision`` counts changes to what perception knows (a processed frame, a track going stale); consumers
+that poll every control tick (the guards) compare it to skip re-reading estimates between camera frames.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import py_trees
 
+from vlinbt.perception.association import Cluster, Fragment, assign_clusters, cluster_fragments
 from vlinbt.perception.config import PerceptionConfig
-from vlinbt.perception.detection import HANDLE_LABEL, Detection, Detector, make_detector
+from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
 from vlinbt.perception.grasp import handle_grasp, top_down_grasp
 from vlinbt.perception.localisation import (
     ObjectMeasurement,
     backproject,
-    fit_footprint,
     measure_handle,
     measure_object,
     valid_depth,
     wrap_yaw,
 )
+from vlinbt.perception.relations import relations
 from vlinbt.perception.tracking import (
     ChangeEvent,
     DrawerEstimate,
@@ -48,8 +43,6 @@ from vlinbt.sim.camera import CameraFrame
 
 __all__ = ["Perception", "FrameTiming"]
 
-_SUPPORT_TOL = 0.012  # how far an object's bottom may sit from a surface it rests on
-
 
 @dataclass
 class FrameTiming:
@@ -61,33 +54,6 @@ class FrameTiming:
     process_ms: float
 
 
-@dataclass
-class _Fragment:
-    det: Detection
-    points: np.ndarray
-    complete: bool
-
-
-@dataclass
-class _Cluster:
-    fragments: list[_Fragment] = field(default_factory=list)
-
-    @property
-    def points(self) -> np.ndarray:
-        return np.concatenate([f.points for f in self.fragments])
-
-    @property
-    def mask(self) -> np.ndarray:
-        out = self.fragments[0].det.mask.copy()
-        for f in self.fragments[1:]:
-            out |= f.det.mask
-        return out
-
-    @property
-    def complete(self) -> bool:
-        return all(f.complete for f in self.fragments)
-
-
 class Perception:
     """Finds the configured objects and drawers in camera frames and keeps their estimates current."""
 
@@ -95,12 +61,10 @@ class Perception:
         self,
         cameras,
         config: PerceptionConfig,
-        blackboard_namespace: str = "/perception",
         detector: Detector | None = None,
     ):
         self.cameras = cameras
         self.config = config
-        self.ns = "/" + blackboard_namespace.strip("/")
         self.detector = detector or make_detector(config.detector, config.catalogue)
         self.camera_names = list(config.cameras if config.cameras is not None else cameras.names)
         self._period = {
@@ -116,18 +80,18 @@ class Perception:
         self.timings: deque[FrameTiming] = deque(maxlen=2000)
         self.now = 0.0
         self.revision = 0
-        self._published_revision = -1
         self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
         self._labels = sorted(set(config.objects.values())) + [HANDLE_LABEL]
-        self._bb = py_trees.blackboard.Client(name="perception")
-        for key in self._keys():
-            self._bb.register_key(key, access=py_trees.common.Access.WRITE)
 
     # ------------------------------------------------------------------ public API
+    @property
+    def names(self) -> list[str]:
+        """The objects perception tracks (the scenario's objects, in its order)."""
+        return list(self.tracks)
+
     def update(self, sim_time: float) -> list[CameraFrame]:
-        """Render the cameras that are due at ``sim_time``, process their frames and publish."""
+        """Render the cameras that are due at ``sim_time``, process their frames and age the tracks."""
         self.now = float(sim_time)
-        revision = self.revision
         frames = []
         for name in self.camera_names:
             # 1 us slack: sim time is a float sum of physics steps
@@ -148,8 +112,6 @@ class Perception:
             self.timings.append(FrameTiming(name, frame.time_s, 1e3 * (t1 - t0), 1e3 * (t2 - t1)))
             frames.append(frame)
         self._expire(self.now)
-        if self.revision != revision or self._published_revision < 0:  # only what changed is news
-            self.publish()
         return frames
 
     def estimate(self, name: str) -> ObjectEstimate | None:
@@ -225,19 +187,19 @@ class Perception:
         dets = self.detector.detect(frame, self._labels)
         valid = valid_depth(frame)
         h, w = frame.depth.shape
-        by_label: dict[str, list[_Fragment]] = {}
+        by_label: dict[str, list[Fragment]] = {}
         for det in dets:
             pts = backproject(frame, det.mask, valid, det.box)
             if len(pts) < 3:
                 continue
             u0, v0, u1, v1 = det.box
             complete = u0 > 0 and v0 > 0 and u1 < w and v1 < h
-            by_label.setdefault(det.label, []).append(_Fragment(det, pts, complete))
+            by_label.setdefault(det.label, []).append(Fragment(det, pts, complete))
         self._process_handles(by_label.pop(HANDLE_LABEL, []), frame)
         for cls, frags in by_label.items():
             self._process_class(cls, frags, frame, valid)
 
-    def _process_handles(self, frags: list[_Fragment], frame: CameraFrame) -> None:
+    def _process_handles(self, frags: list[Fragment], frame: CameraFrame) -> None:
         cab = self.config.cabinet
         per_bay: dict[str, list[np.ndarray]] = {}
         for f in frags:
@@ -255,7 +217,7 @@ class Perception:
             )
             self._drawer_events(track, frame.time_s)
 
-    def _process_class(self, cls: str, frags: list[_Fragment], frame: CameraFrame, valid: np.ndarray) -> None:
+    def _process_class(self, cls: str, frags: list[Fragment], frame: CameraFrame, valid: np.ndarray) -> None:
         cfg = self.config
         model = cfg.catalogue[cls]
         # points far below the desk or far above the workspace are not an object
@@ -266,10 +228,10 @@ class Perception:
         if all(f.det.instance is not None for f in frags):
             clusters = {}
             for f in frags:
-                clusters.setdefault(f.det.instance, _Cluster()).fragments.append(f)
+                clusters.setdefault(f.det.instance, Cluster()).fragments.append(f)
             assigned = {n: c for n, c in clusters.items() if n in names}
         else:
-            assigned = self._assign(names, self._cluster(frags, model), model)
+            assigned = assign_clusters(names, cluster_fragments(frags, model), self.tracks)
         for name, cluster in assigned.items():
             track = self.tracks[name]
             fresh = track.position is not None and frame.time_s - track.last_seen <= cfg.stale_after_s
@@ -298,45 +260,6 @@ class Perception:
         if has_prior:
             return m.quality >= 0.2
         return m.quality >= 0.4 and m.area_share >= 0.3
-
-    def _cluster(self, frags: list[_Fragment], model) -> list[_Cluster]:
-        """Group fragments of one class into objects: a fragment joins a group when the union still fits
-        the class's footprint (an occluder cut the object apart), else it starts its own."""
-        clusters: list[_Cluster] = []
-        limit_long, limit_short = model.size[0] * 1.15 + 0.01, model.size[1] * 1.3 + 0.01
-        for f in sorted(frags, key=lambda f: -len(f.points)):
-            for c in clusters:
-                union = np.concatenate([c.points[:, :2], f.points[:, :2]])
-                _, _, ext, _ = fit_footprint(union, model)
-                if ext[0] <= limit_long and ext[1] <= limit_short:
-                    c.fragments.append(f)
-                    break
-            else:
-                clusters.append(_Cluster([f]))
-        return clusters
-
-    def _assign(self, names: list[str], clusters: list[_Cluster], model) -> dict[str, _Cluster]:
-        """Match clusters to object names: tracked objects take the nearest cluster, the rest go to
-        untracked names by size."""
-        out: dict[str, _Cluster] = {}
-        free = list(clusters)
-        centres = [c.points[:, :2].mean(0) for c in free]
-        tracked = [n for n in names if self.tracks[n].position is not None]
-        pairs = sorted(
-            (float(np.linalg.norm(centres[i] - self.tracks[n].position[:2])), n, i)
-            for n in tracked
-            for i in range(len(free))
-        )
-        used: set[int] = set()
-        for _, n, i in pairs:
-            if n in out or i in used:
-                continue
-            out[n] = free[i]
-            used.add(i)
-        rest = sorted((i for i in range(len(free)) if i not in used), key=lambda i: -len(free[i].points))
-        for n, i in zip((n for n in names if n not in out), rest):
-            out[n] = free[i]
-        return out
 
     # ------------------------------------------------------------------ events and staleness
     def _object_events(self, track: ObjectTrack, stamp: float) -> None:
@@ -389,7 +312,7 @@ class Perception:
     def _snapshot(self, track: ObjectTrack) -> ObjectEstimate:
         model = self.config.catalogue[track.cls]
         size = np.array(model.size, float)
-        inside, on = self._relations(track)
+        inside, on = relations(track, self.config, self.drawer_tracks, self.tracks)
         return ObjectEstimate(
             name=track.name,
             cls=track.cls,
@@ -425,60 +348,3 @@ class Perception:
             visible=track.visible and self.now - track.last_seen <= self.config.stale_after_s,
             open_frames=track.open_frames,
         )
-
-    def _relations(self, track: ObjectTrack) -> tuple[str | None, str | None]:
-        """(inside, on) for an object: the open drawer or box its footprint centre lies in, and the
-        surface (desk, mouse pad) its bottom rests on."""
-        cfg, cab = self.config, self.config.cabinet
-        model = cfg.catalogue[track.cls]
-        x, y, z = track.position
-        bottom = z - model.size[2] / 2
-        for name, d in self.drawer_tracks.items():
-            if d.handle_position is None or d.opening < cfg.open_threshold_m:
-                continue
-            front = cab.front_x - d.opening
-            x0, x1, half = cab.interior
-            if (
-                front + x0 - 0.01 <= x <= front + x1 + 0.01
-                and abs(y - cab.bays[name]) <= half + 0.01
-                and cab.floor_z - 0.015 <= bottom <= cab.floor_z + 0.05
-            ):
-                return name, None
-        if model.kind != "item":
-            return None, ("desk" if abs(bottom - cfg.desk_z) <= _SUPPORT_TOL else None)
-        for other in self.tracks.values():
-            if other is track or other.position is None or not other.visible:
-                continue
-            om = cfg.catalogue[other.cls]
-            if om.kind not in ("box", "surface"):
-                continue
-            c, s = np.cos(other.yaw), np.sin(other.yaw)
-            dx, dy = x - other.position[0], y - other.position[1]
-            lx, ly = c * dx + s * dy, -s * dx + c * dy
-            if abs(lx) > om.size[0] / 2 or abs(ly) > om.size[1] / 2:
-                continue
-            o_bottom = other.position[2] - om.size[2] / 2
-            if om.kind == "box" and o_bottom - 0.01 <= bottom <= o_bottom + om.size[2]:
-                return other.name, None
-            if om.kind == "surface" and abs(bottom - (o_bottom + om.size[2])) <= _SUPPORT_TOL:
-                return None, other.name
-        return None, ("desk" if abs(bottom - cfg.desk_z) <= _SUPPORT_TOL else None)
-
-    # ------------------------------------------------------------------ blackboard
-    def _keys(self) -> list[str]:
-        keys = [f"{self.ns}/objects/{n}" for n in self.tracks] + [
-            f"{self.ns}/drawers/{n}" for n in self.drawer_tracks
-        ]
-        return keys + [f"{self.ns}/events", f"{self.ns}/last_event_id", f"{self.ns}/stamp"]
-
-    def publish(self) -> None:
-        """Write every estimate, the recent events and the time stamp to the blackboard."""
-        self._published_revision = self.revision
-        bb = self._bb
-        for n in self.tracks:
-            bb.set(f"{self.ns}/objects/{n}", self.estimate(n))
-        for n in self.drawer_tracks:
-            bb.set(f"{self.ns}/drawers/{n}", self.drawer(n))
-        bb.set(f"{self.ns}/events", list(self.events.events))
-        bb.set(f"{self.ns}/last_event_id", self.events.last_id)
-        bb.set(f"{self.ns}/stamp", self.now)

@@ -1,19 +1,31 @@
 """The office's objects: sizes, masses, friction and colours, and how to build them in PyBullet.
 
-Sizes follow real things: a computer mouse ~10x6x3.5 cm and 90 g, a TV remote ~18x5x2 cm and 120 g, a
-22x18 cm mouse pad, an open cardboard box. Colours are distinct so a camera can tell them apart.
+Sizes, colours and which class is an open box come from the object catalogue
+(``vlinbt/perception/catalogue.yaml``), the one list of the office's object classes; this module adds
+what only physics needs: mass, friction and the wall thickness of an open box. Sizes follow real things:
+a computer mouse ~10x6x3.5 cm and 90 g, a TV remote ~18x5x2 cm and 120 g, a 22x18 cm mouse pad, an open
+cardboard box.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
-__all__ = ["ObjectSpec", "CATALOGUE", "create_object", "create_desk", "DESK_TOP_Z"]
+from vlinbt.config_files import read_yaml_file
+from vlinbt.errors import ConfigError
+
+__all__ = ["ObjectSpec", "CATALOGUE", "CATALOGUE_PATH", "create_object", "create_desk", "DESK_TOP_Z"]
 
 DESK_TOP_Z = 0.0
+# the catalogue perception also reads (vlinbt.perception.catalogue.DEFAULT_CATALOGUE_PATH)
+CATALOGUE_PATH = Path(__file__).resolve().parent.parent / "perception" / "catalogue.yaml"
+_OPEN_BOX_WALL = 0.006  # wall thickness (m) of a class the catalogue marks open_top
+# class -> (mass kg, lateral friction): the classes the simulator can build, in this order
+_PHYSICS = {"mouse": (0.09, 1.2), "remote": (0.12, 1.2), "mouse_pad": (0.05, 1.3), "box": (0.25, 0.9)}
 
 
 @dataclass(frozen=True)
@@ -28,14 +40,27 @@ class ObjectSpec:
     open_box_wall: float = 0.0  # > 0: an open-topped box with walls this thick
 
 
-CATALOGUE: dict[str, ObjectSpec] = {
-    "mouse": ObjectSpec("mouse", (0.10, 0.058, 0.035), 0.09, (0.13, 0.13, 0.15, 1.0), friction=1.2),
-    "remote": ObjectSpec("remote", (0.18, 0.048, 0.022), 0.12, (0.62, 0.09, 0.09, 1.0), friction=1.2),
-    "mouse_pad": ObjectSpec("mouse_pad", (0.22, 0.18, 0.004), 0.05, (0.10, 0.26, 0.66, 1.0), friction=1.3),
-    "box": ObjectSpec(
-        "box", (0.22, 0.18, 0.07), 0.25, (0.70, 0.49, 0.25, 1.0), friction=0.9, open_box_wall=0.006
-    ),
-}
+def _load_specs(path: Path) -> dict[str, ObjectSpec]:
+    """An ObjectSpec per buildable class: size, albedo and open top from the catalogue file."""
+    classes = read_yaml_file(path, key="catalogue").get("classes") or {}
+    specs = {}
+    for cls, (mass, friction) in _PHYSICS.items():
+        entry = classes.get(cls)
+        if entry is None:
+            raise ConfigError(f"{path}: classes.{cls}: missing (the simulator builds this class)")
+        r, g, b = (float(v) for v in entry["rgb"])
+        specs[cls] = ObjectSpec(
+            cls,
+            tuple(float(v) for v in entry["size"]),
+            mass,
+            (r, g, b, 1.0),
+            friction=friction,
+            open_box_wall=_OPEN_BOX_WALL if entry.get("open_top") else 0.0,
+        )
+    return specs
+
+
+CATALOGUE: dict[str, ObjectSpec] = _load_specs(CATALOGUE_PATH)
 
 
 def _box_shapes(client: int, half, rgba, offset=(0.0, 0.0, 0.0)) -> tuple[int, int]:
