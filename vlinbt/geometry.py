@@ -87,7 +87,7 @@ def matrix_to_quat(m) -> np.ndarray:
     """The unit xyzw quaternion with w >= 0 of a rotation matrix: (3, 3) -> (4,), or (..., 3, 3) -> (..., 4).
 
     Shepperd's method: of |w|, |x|, |y|, |z| it takes the largest from the trace and the diagonal and
-    derives the other three by dividing by it. So a trace <= 0 (a rotation by 90 degrees or more, where w
+    derives the other three by dividing by it. So a trace <= 0 (a rotation by 120 degrees or more, where w
     is small and dividing by it would amplify rounding) is as exact as any other, including a half turn
     (w = 0). Of the two quaternions of a rotation it returns the one with w >= 0.
     """

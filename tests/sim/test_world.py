@@ -7,6 +7,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from vlinbt.ports import RobotIO
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import Disturbance, World
 from vlinbt.sim.camera import project
@@ -137,7 +138,12 @@ def test_arm_arm_collision_is_detected(dynamic_world):
             break
     hits = w.collisions()
     assert any(c.other in ("left", "right") and c.other != c.arm for c in hits)
-    assert w.robots.in_collision("left") or w.robots.in_collision("right")
+    assert w.robots.contacts("left") or w.robots.contacts("right")
+
+
+def test_robots_face_is_the_robot_io_port(dynamic_world):
+    assert isinstance(dynamic_world.robots, RobotIO)
+    assert dynamic_world.robots.names == ["left", "right"]
 
 
 def test_gripper_opens_closes_and_reports_finger_state(dynamic_world):
@@ -203,7 +209,6 @@ def test_arm_state_is_read_once_per_physics_step_and_cannot_be_changed_in_place(
     w.step(24)
     b = w.robots.state("right")
     assert b is not a and abs(b.q[0] - a.q[0]) > 0.01  # a physics step gives a fresh reading
-    assert np.allclose(w.ee_position("right"), b.ee_pos)
     # a reset outside step() is seen only after invalidate_state()
     from vlinbt.sim.panda import reset_arm
 

@@ -8,11 +8,15 @@ PyBullet's CPU TinyRenderer; depth is converted from the non-linear buffer to me
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
 
-__all__ = ["CameraSpec", "CameraFrame", "Camera", "intrinsics_matrix", "project"]
+if TYPE_CHECKING:
+    from vlinbt.sim.world import World
+
+__all__ = ["CameraSpec", "CameraFrame", "Camera", "Cameras", "intrinsics_matrix", "project"]
 
 
 @dataclass
@@ -119,3 +123,30 @@ class Camera:
         depth[d >= 1.0] = 0.0
         segm = np.asarray(seg, dtype=np.int32).reshape(s.height, s.width) if with_segmentation else None
         return CameraFrame(s.name, time_s, rgb, depth, self.K.copy(), eye, rot, segm)
+
+
+class Cameras:
+    """Camera frames and calibration: the only view of the world perception gets. Frames carry the
+    world's injected camera faults (dropouts, depth noise)."""
+
+    def __init__(self, world: World):
+        self._w = world
+        self.names = list(world._cameras)
+
+    def spec(self, name: str) -> CameraSpec:
+        return self._w._cameras[name].spec
+
+    def intrinsics(self, name: str) -> np.ndarray:
+        return self._w._cameras[name].K.copy()
+
+    def render(self, name: str, with_segmentation: bool = False) -> CameraFrame:
+        w = self._w
+        frame = w._cameras[name].render(w.sim_time, with_segmentation)
+        faults = w.config.camera_faults
+        if any(a <= w.sim_time < b for a, b in faults.dropouts):
+            frame.rgb[:] = 0
+            frame.depth[:] = 0.0
+        elif faults.depth_noise_m > 0:
+            valid = frame.depth > 0
+            frame.depth[valid] += w.rng.normal(0.0, faults.depth_noise_m, int(valid.sum())).astype(np.float32)
+        return frame
