@@ -24,7 +24,6 @@ from vlinbt.sim.world import DRAWER_NAMES, CameraFaults, Disturbance
 __all__ = [
     "FaultCase",
     "FAULTS",
-    "fault_names",
     "fault_seeds",
     "apply_fault",
     "load_faulted",
@@ -220,10 +219,6 @@ FAULTS: dict[str, FaultCase] = {
         ),
     )
 }
-
-
-def fault_names() -> list[str]:
-    return list(FAULTS)
 
 
 def _case(name: str) -> FaultCase:

@@ -63,10 +63,6 @@ class DrawerEstimate:
     visible: bool
     open_frames: int = 0
 
-    @property
-    def grasp(self) -> GraspPose:
-        return self.handle_grasp
-
 
 @dataclass(frozen=True)
 class ChangeEvent:

@@ -8,13 +8,9 @@ PyBullet's CPU TinyRenderer; depth is converted from the non-linear buffer to me
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
-
-if TYPE_CHECKING:
-    from vlinbt.sim.world import World
 
 __all__ = ["CameraSpec", "CameraFrame", "Camera", "Cameras", "intrinsics_matrix", "project"]
 
@@ -129,7 +125,7 @@ class Cameras:
     """Camera frames and calibration: the only view of the world perception gets. Frames carry the
     world's injected camera faults (dropouts, depth noise)."""
 
-    def __init__(self, world: World):
+    def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
         self.names = list(world._cameras)
 

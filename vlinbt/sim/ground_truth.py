@@ -3,8 +3,6 @@ only (no behaviour, perception or planner gets it)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 import pybullet as p
 
@@ -12,16 +10,13 @@ from vlinbt.sim import panda
 from vlinbt.sim.objects import CATALOGUE, DESK_TOP_Z
 from vlinbt.sim.office import DRAWER_FLOOR_Z, DRAWER_INNER, HANDLE_OFFSET
 
-if TYPE_CHECKING:
-    from vlinbt.sim.world import World
-
 __all__ = ["GroundTruth"]
 
 
 class GroundTruth:
     """True poses and scene predicates, for the evaluator and the report only."""
 
-    def __init__(self, world: World):
+    def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
 
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,6 @@ __all__ = [
     "LINK_POINTS",
     "JOINT_LOWER",
     "JOINT_UPPER",
-    "JOINT_VEL_MAX",
     "HOME_Q",
     "MAX_DELTA_Q",
     "FINGER_OPEN",
@@ -47,7 +46,6 @@ EE_LINK = 11  # panda_grasptarget: between the fingertips
 LINK_POINTS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 8, 11)
 JOINT_LOWER = np.array([-2.9671, -1.8326, -2.9671, -3.1416, -2.9671, -0.0873, -2.9671])
 JOINT_UPPER = np.array([2.9671, 1.8326, 2.9671, 0.0, 2.9671, 3.8223, 2.9671])
-JOINT_VEL_MAX = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
 # A comfortable ready pose, gripper pointing down in front of the base.
 HOME_Q = np.array([0.0, -0.5, 0.0, -2.3, 0.0, 1.8, 0.785])
 # Largest joint change per control step the planners may command (rad).

@@ -7,15 +7,11 @@ kinematics and contact sensing; nothing else of the world.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
 
 from vlinbt.sim import panda
-
-if TYPE_CHECKING:
-    from vlinbt.sim.world import World
 
 __all__ = ["Contact", "Robots"]
 
@@ -33,7 +29,7 @@ class Contact:
 class Robots:
     """What the behaviours may know and command of the arms: proprioception and joint/gripper targets."""
 
-    def __init__(self, world: World):
+    def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
         self.names = list(world.arm_names)
 

@@ -1,7 +1,7 @@
 """Layered checks of a PDDL problem against its domain, before and after Fast Downward.
 
 Fast Downward's translator plans with an argument of the wrong type, keeps ``(not ...)`` in ``:init``
-and crashes on an undefined type (FACTS.md), so those faults are caught here first, each under its own
+and crashes on an undefined type, so those faults are caught here first, each under its own
 category and with a message that names the offending symbol and its line. Given the scene's object
 names, a problem may declare only those (a language model's invented or copied object is
 ``not-in-scene``); a goal may use only relations some action changes (``goal-relation``: ``can-reach`` and

@@ -67,10 +67,6 @@ class DownwardResult:
     translate_ms: float = 0.0
     search_ms: float = 0.0
 
-    @property
-    def total_ms(self) -> float:
-        return self.translate_ms + self.search_ms
-
 
 def parse_plan_text(text: str) -> list[tuple[str, list[str]]]:
     """Parse a ``sas_plan`` file: one ``(action arg ...)`` a line, ``;`` comments."""

@@ -1,4 +1,9 @@
-"""The one interpreter interface, the record of a feedback round, and the interpreter registry."""
+"""The one interpreter interface, the record of a feedback round, and the interpreter registry.
+
+Each interpreter module registers its factory here when it is imported (``rule_based``: "rule",
+``llm``: "openai"); importing ``vlinbt.vlin`` imports both, so the registry is full whenever this module
+is in use.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,14 @@ from typing import Protocol, runtime_checkable
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.vlin.scene import SceneDescription
 
-__all__ = ["InstructionError", "Round", "Interpreter", "INTERPRETERS", "make_interpreter"]
+__all__ = [
+    "InstructionError",
+    "Round",
+    "Interpreter",
+    "INTERPRETERS",
+    "register_interpreter",
+    "make_interpreter",
+]
 
 
 class InstructionError(VlinbtError):
@@ -65,24 +77,17 @@ class Interpreter(Protocol):
     ) -> str: ...
 
 
-def _rule(**kwargs) -> Interpreter:
-    from vlinbt.vlin.rule_based import RuleInterpreter
-
-    return RuleInterpreter(**kwargs)
-
-
-def _openai(**kwargs) -> Interpreter:
-    from vlinbt.vlin.llm import OpenAIInterpreter
-
-    return OpenAIInterpreter.from_env(**kwargs)
-
-
 # name -> factory; keyword arguments go to the interpreter (e.g. base_url=, model= for "openai").
-INTERPRETERS: dict[str, Callable[..., Interpreter]] = {"rule": _rule, "openai": _openai}
+INTERPRETERS: dict[str, Callable[..., Interpreter]] = {}
+
+
+def register_interpreter(name: str, factory: Callable[..., Interpreter]) -> None:
+    """Make ``make_interpreter(name, **kwargs)`` call ``factory(**kwargs)``."""
+    INTERPRETERS[name] = factory
 
 
 def make_interpreter(name: str, **kwargs) -> Interpreter:
-    """Build an interpreter by registry name ("rule" or "openai")."""
+    """Build an interpreter by registry name ("rule", "openai" or one registered since)."""
     try:
         factory = INTERPRETERS[name]
     except KeyError:

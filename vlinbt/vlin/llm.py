@@ -17,7 +17,7 @@ import time
 from collections.abc import Sequence
 
 from vlinbt.errors import ConfigError, LLMError
-from vlinbt.vlin.interpreter import InstructionError, Round
+from vlinbt.vlin.interpreter import InstructionError, Round, register_interpreter
 from vlinbt.vlin.problem_writer import scene_init, scene_objects
 from vlinbt.vlin.scene import SceneDescription
 
@@ -358,3 +358,6 @@ class OpenAIInterpreter:
             raise InstructionError("empty instruction: say what the robot should do")
         answer = self.complete(build_messages(instruction, scene, domain_text, feedback))
         return extract_problem(answer)
+
+
+register_interpreter("openai", OpenAIInterpreter.from_env)

@@ -1,12 +1,10 @@
 """Read typed STRIPS PDDL into small models that keep line numbers, for checks with precise messages.
 
-Why not unified-planning, tarski or the ``pddl`` package (all installed, measured on the office problem):
-unified-planning's ``PDDLReader`` takes about 80 ms per problem and reports six different faults as one
-generic ``SyntaxError`` whose text must be pattern-matched; tarski (23 ms) refuses an object named like
-its type (the office's ``box - box``); the ``pddl`` package (120 ms) accepted an undefined predicate,
-object and type, a wrong arity and a wrong argument type. This reader is a tokenizer plus a
-recursive-descent reader of s-expressions (no regular expressions), and a typed-STRIPS model on top:
-it parses a problem in well under a millisecond and remembers where each symbol was written.
+The checks need a reader that keeps where each symbol was written and reports each fault as itself,
+tolerates an object named like its type (the office's ``box - box``) and leaves undefined symbols to the
+checks, and that parses a problem in well under a millisecond, since every interpreter round is read.
+This reader is a tokenizer plus a recursive-descent reader of s-expressions (no regular expressions),
+and a typed-STRIPS model on top.
 
 Supported: ``:strips``, ``:typing``, ``:negative-preconditions``; conditions are atoms, ``(not atom)``
 and ``(and ...)``. Anything else is reported as a syntax fault naming the construct.
@@ -238,7 +236,6 @@ class Problem:
     name: str
     domain_name: Word
     objects: dict[str, str]
-    object_lines: dict[str, int]
     init: list[Literal]
     goal: list[Literal]
     # Raw blocks kept for the checker, which reports faults in source order.
@@ -305,10 +302,8 @@ def read_problem(text: str) -> Problem:
         raise PddlSyntaxError(f"{_where(top)}: the problem needs a (:domain NAME) block")
     decls = _typed_list(list(blocks.get(":objects", [None])[1:]), ":objects")
     objects: dict[str, str] = {}
-    lines: dict[str, int] = {}
     for o, t in decls:
         objects.setdefault(str(o), str(t))
-        lines.setdefault(str(o), o.line)
     init: list[Literal] = []
     if ":init" not in blocks:
         raise PddlSyntaxError(f"{_where(top)}: the problem has no (:init ...) block")
@@ -317,4 +312,4 @@ def read_problem(text: str) -> Problem:
     if ":goal" not in blocks or len(blocks[":goal"]) != 2:
         raise PddlSyntaxError(f"{_where(top)}: the problem needs exactly one (:goal CONDITION) block")
     goal = _conjunction(blocks[":goal"][1], ":goal")
-    return Problem(str(name), dom[1], objects, lines, init, goal, decls)
+    return Problem(str(name), dom[1], objects, init, goal, decls)
