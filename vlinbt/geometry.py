@@ -1,4 +1,4 @@
-"""Small rigid-body helpers on numpy arrays (positions xyz, quaternions xyzw as PyBullet uses).
+"""Rigid-body maths on numpy arrays (positions xyz, quaternions xyzw as PyBullet uses).
 
 The quaternion <-> matrix conversions and the quaternion product take one value or a batch (leading
 axes), so the per-tick callers and the batched kinematics use the same arithmetic.

@@ -6,7 +6,7 @@ with ``holds`` and what was measured (a distance, a drawer's opening, a tilt, wh
 reader of the report sees why. A predicate the evaluator cannot measure is reported as not holding, with
 that reason: a run is never called a success on an atom nobody checked.
 
-Checks (ground truth from ``vlinbt.sim.world.GroundTruth``):
+Checks (ground truth from ``vlinbt.sim.ground_truth.GroundTruth``):
 
 | atom | holds when |
 |---|---|

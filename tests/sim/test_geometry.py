@@ -1,4 +1,4 @@
-"""Rigid-body helpers: quaternion <-> matrix both ways, the quaternion product, one value or a batch."""
+"""Rigid-body maths: quaternion <-> matrix both ways, the quaternion product, one value or a batch."""
 
 from __future__ import annotations
 

@@ -1,1 +1,3 @@
 """Generated simulation assets (cabinet, render Panda) and the scripts that generate them."""
+
+__all__: list[str] = []

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+__all__ = ["carcass", "drawer", "main"]
+
 DEPTH, WIDTH, HEIGHT, T = 0.25, 0.60, 0.15, 0.01  # carcass outer size and panel thickness (m)
 DRAWERS = {"drawer_left": 0.2, "drawer_middle": 0.0, "drawer_right": -0.2}  # bay centre y
 BAY = 0.2 - T  # inner bay width

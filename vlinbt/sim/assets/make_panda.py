@@ -1,9 +1,9 @@
 """Generate ``panda/panda.urdf``: pybullet_data's Franka Panda with its collision meshes as visuals too.
 
 Why: the simulated cameras render with PyBullet's TinyRenderer on the CPU, which transforms every triangle of
-every visual mesh for every frame, in view or not. The stock Panda visuals are ~100k triangles per arm; with
-two arms they made up about 36 ms of a 50 ms 320x240 frame on this machine, and the cameras (10 Hz overhead,
-two 5 Hz wrist cameras) most of a run's wall time. The collision meshes (~3.4k triangles per arm) bound the
+every visual mesh for every frame, in view or not. The stock Panda visuals are ~100k triangles per arm, most
+of what a frame costs with two arms, and the cameras (10 Hz overhead, two 5 Hz wrist cameras) take most of
+a run's wall time. The collision meshes (~3.4k triangles per arm) bound the
 same links a little more generously: the arm occludes the scene at the same places, a touch fatter.
 
 Physics is untouched: links, joints, inertials, limits and collision geometry are the stock file's. The
@@ -21,6 +21,8 @@ import shutil
 from pathlib import Path
 
 import pybullet_data
+
+__all__ = ["SOURCE", "OUT", "render_urdf", "main"]
 
 HERE = Path(__file__).parent
 OUT = HERE / "panda"
