@@ -132,9 +132,6 @@ class Cameras:
     def spec(self, name: str) -> CameraSpec:
         return self._w._cameras[name].spec
 
-    def intrinsics(self, name: str) -> np.ndarray:
-        return self._w._cameras[name].K.copy()
-
     def render(self, name: str, with_segmentation: bool = False) -> CameraFrame:
         w = self._w
         frame = w._cameras[name].render(w.sim_time, with_segmentation)

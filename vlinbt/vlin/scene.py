@@ -1,6 +1,6 @@
 """What the interpreter is told about the world: the scene description.
 
-Built by the executor from perception estimates (``/perception/...``) and the scenario file (arms and
+Built by the executor from perception estimates (``PerceptionView``) and the scenario file (arms and
 which places each can reach), or from a scenario's initial layout for ``python -m vlinbt.plan``. It holds
 symbols and coarse facts only; poses are kept for the language model's benefit, never for planning.
 """
