@@ -1,7 +1,8 @@
 """The embedded default interpreter: deterministic, rule-based, no network.
 
-It reads the instruction against the lexicon (``lexicon.yaml``) and the scene's object catalogue,
-writes :objects and :init from the scene (``problem_writer``) and :goal from the instruction.
+It reads the instruction against the lexicon (``lexicon.yaml``, ``vlinbt.vlin.lexicon``) and the scene's
+objects (``vlinbt.vlin.mentions``), writes :objects and :init from the scene (``problem_writer``) and
+:goal from the instruction (``ground_goal``, here).
 
 It never guesses. Every word is either a lexicon phrase or a scene object name, and every content word
 ends up in the goal or is refused; each refusal is an ``InstructionError`` that names what it could not use:
