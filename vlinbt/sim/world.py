@@ -20,6 +20,7 @@ from vlinbt.sim.camera import Camera, Cameras
 from vlinbt.sim.ground_truth import GroundTruth
 from vlinbt.sim.objects import create_desk
 from vlinbt.sim.office import (
+    DRAWER_FLOOR_Z,
     DRAWER_NAMES,
     HANDLE_OFFSET,
     ArmConfig,
@@ -45,6 +46,7 @@ __all__ = [
     "GroundTruth",
     "Contact",
     "DRAWER_NAMES",
+    "DRAWER_FLOOR_Z",
     "HANDLE_OFFSET",
 ]
 
