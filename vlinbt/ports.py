@@ -1,23 +1,19 @@
 """The seams between vlinbt's parts: typed protocols every part is written against.
 
-============== =================================== ================================ ==================================
-port           provided by                         used by                          carries
-============== =================================== ================================ ==================================
-RobotIO        ``vlinbt.sim.world.Robots``         leaves, motion planners          arm states, joint and gripper
-                                                                                    commands, contacts
-PerceptionView ``vlinbt.perception.Perception``    leaves, guards, the scene for    estimates, visibility, change
-                                                   VLIN                             events
-PerceptionPip… ``vlinbt.perception.Perception``    the executor                     the view + ``update(sim_time)``
-MotionPlanner  ``vlinbt.motion`` (registry)        Reach-like leaves                per-tick joint steps, declared
-                                                                                    capabilities
-TaskPlanner    ``vlinbt.vlin.VlinPlanner``;        the executor                     scene + instruction -> plan
-               baselines in ``vlinbt.bench``
-Escalation     ``vlinbt.executor`` (on failure);   the executor                     a reason to replan while no
-               ``vlinbt.bench`` (on every move)                                     subtask failed
-TickObserver   ``vlinbt.telemetry``, benchmarks    the executor                     after-step and after-tick hooks
-Failure        leaves and guards                   escalation, the report           a reason + the item, place and
-                                                                                    distance it concerns
-============== =================================== ================================ ==================================
+- ``RobotIO`` (provided by ``vlinbt.sim.robots.Robots``; used by leaves and motion planners): arm states,
+  joint and gripper commands, contacts.
+- ``PerceptionView`` (``vlinbt.perception.Perception``; leaves, guards, the scene VLIN plans from):
+  estimates, visibility, change events. ``PerceptionPipeline`` adds ``update``, for the executor only.
+- ``MotionPlanner`` (``vlinbt.motion`` and its registry; goal leaves): per-tick joint steps and the
+  capabilities a planner declares.
+- ``TaskPlanner`` (``vlinbt.vlin.VlinPlanner``; baselines in ``vlinbt.bench.baselines``; the executor):
+  scene + instruction -> plan.
+- ``Escalation`` (``vlinbt.executor.EscalateOnFailure``; ``vlinbt.bench.baselines.EscalateOnMove``; the
+  executor): a reason to replan while no subtask failed.
+- ``TickObserver`` (the recording in ``vlinbt.executor.recording``, benchmarks, yours; the executor):
+  after-step and after-tick hooks.
+- ``Failure`` (leaves and guards; escalation and the report): a reason plus the item, place and distance
+  it concerns.
 
 A port names only what its users may call. Behaviours and perception never see ground truth: no port
 carries it; the goal evaluator reads the simulator directly. See ``docs/architecture.md``.
@@ -37,7 +33,7 @@ if TYPE_CHECKING:
     from vlinbt.perception.tracking import ChangeEvent, DrawerEstimate, ObjectEstimate
     from vlinbt.sim.camera import CameraFrame
     from vlinbt.sim.panda import ArmState
-    from vlinbt.sim.world import Contact
+    from vlinbt.sim.robots import Contact
     from vlinbt.tree_builder import ControlTree
     from vlinbt.vlin.loop import PlanResult
     from vlinbt.vlin.scene import SceneDescription

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from vlinbt.ports import Escalation, PerceptionPipeline, TaskPlanner, TickObserver
 from vlinbt.scenario import Scenario
-from vlinbt.sim.world import Cameras
+from vlinbt.sim.camera import Cameras
 
 __all__ = ["RunOptions", "TaskPlannerFactory", "EscalationFactory", "PerceptionFactory"]
 

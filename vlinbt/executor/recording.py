@@ -15,7 +15,7 @@ from py_trees.common import Status
 
 from vlinbt.behaviours.base import GoalLeaf
 from vlinbt.behaviours.context import RunContext
-from vlinbt.policy.kinematics import matrix_to_quat
+from vlinbt.geometry import matrix_to_quat
 from vlinbt.ports import PerceptionView
 from vlinbt.sim.camera import CameraFrame
 from vlinbt.sim.world import World
