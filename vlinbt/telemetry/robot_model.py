@@ -242,7 +242,7 @@ class RobotModel:
         rev = ~self.prismatic[rows]
         half = 0.5 * vals[rev]
         motion = np.concatenate([self.axes[rows][rev] * np.sin(half)[:, None], np.cos(half)[:, None]], axis=1)
-        quat[rev] = quat_multiply(self.origin_q[rows][rev].T, motion.T).T  # row-wise, on (4, n) columns
+        quat[rev] = quat_multiply(self.origin_q[rows][rev], motion)  # row by row
         pri = self.prismatic[rows]
         trans[pri] += np.einsum(
             "nij,nj->ni", self.origin_r[rows][pri], self.axes[rows][pri] * vals[pri, None]
