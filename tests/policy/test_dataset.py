@@ -62,7 +62,7 @@ def test_office_biased_targets_point_down_over_the_working_region():
     tasks = generate(WsReachConfig(uniform_frac=0.0, topdown_frac=1.0), 6, seed=5, split="train", workers=1)
     for k in range(len(tasks)):
         for a in range(2):
-            rot = kin.quat_to_matrix_batch(tasks.target_quat[k, a])
+            rot = kin.quat_to_matrix(tasks.target_quat[k, a])
             assert rot[2, 2] < -np.cos(0.2)  # gripper z points down within the tilt bound
             assert 0.0 < tasks.target_pos[k, a, 2] < 0.35
 
@@ -123,7 +123,7 @@ def test_handle_targets_are_horizontal_at_handle_heights_and_kinds_are_recorded(
     cfg = WsReachConfig(uniform_frac=0.0, topdown_frac=0.0)
     tasks = generate(cfg, 6, seed=2, split="train", workers=1)
     assert np.all(tasks.kind == 2)
-    rot = kin.quat_to_matrix_batch(tasks.target_quat.reshape(-1, 4))
+    rot = kin.quat_to_matrix(tasks.target_quat.reshape(-1, 4))
     assert np.all(np.abs(rot[:, 2, 2]) < 0.02)  # gripper z (approach) horizontal, within the IK tolerance
     z = tasks.target_pos[..., 2]
     assert np.all(z > cfg.handle_z[0] - 2e-3) and np.all(z < cfg.handle_z[1] + 2e-3)

@@ -50,7 +50,7 @@ def test_observation_is_the_same_when_the_whole_scene_moves_rigidly():
     # Rotate and shift the world: bases and targets move together, so base-frame observations don't change.
     yaw, shift = 0.7, np.array([0.4, -1.2, 0.0])
     qz = quat_from_yaw(yaw)
-    rz = kin.quat_to_matrix_batch(qz)
+    rz = kin.quat_to_matrix(qz)
     moved = Tasks(
         (t.base_pos @ rz.T) + shift,
         np.array([[quat_multiply(qz, q) for q in t.base_quat[0]]]),

@@ -84,13 +84,13 @@ class VecReach:
     def set_task(self, i: int, tasks: Tasks, k: int) -> None:
         """Start episode ``i`` on task ``k`` of ``tasks`` (which must have ``n_arms`` arms)."""
         self.base_pos[i] = tasks.base_pos[k]
-        self.base_rot[i] = kin.quat_to_matrix_batch(tasks.base_quat[k])
+        self.base_rot[i] = kin.quat_to_matrix(tasks.base_quat[k])
         self.base_mat[i] = kin.base_matrix(tasks.base_pos[k], tasks.base_quat[k])
         self.world.set_bases(i, tasks.base_pos[k], tasks.base_quat[k])
         self.q[i] = tasks.q_start[k]
         self.q_target[i] = tasks.q_target[k]
         self.t_pos[i] = tasks.target_pos[k]
-        self.t_rot[i] = kin.quat_to_matrix_batch(tasks.target_quat[k])
+        self.t_rot[i] = kin.quat_to_matrix(tasks.target_quat[k])
         self.steps[i] = 0
         self.goals.reset(np.arange(i * self.n_arms, (i + 1) * self.n_arms))
         self._kinematics(np.array([i]))

@@ -254,7 +254,7 @@ class ReachPolicy:
         base_rot, base_pos = self._bases(arms, live)
         q = np.stack([arms[i].q for i in live])
         ee_pos = np.stack([arms[i].ee_pos for i in live])
-        ee_rot = kin.quat_to_matrix_batch(np.stack([arms[i].ee_quat for i in live]))
+        ee_rot = kin.quat_to_matrix(np.stack([arms[i].ee_quat for i in live]))
         links = np.stack([arms[i].link_positions for i in live])
         t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
         t_rot = np.stack([self._target_rot(i, targets[i][1]) for i in live])

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from vlinbt.geometry import matrix_to_quat, quat_to_matrix
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS
 
@@ -21,7 +22,7 @@ __all__ = [
     "solve_ik",
     "pose_error",
     "matrix_to_quat",
-    "quat_to_matrix_batch",
+    "quat_to_matrix",
     "base_matrix",
 ]
 
@@ -61,83 +62,11 @@ _T_HAND = _T_FLANGE @ _origin(*_HAND)
 _T_GRASP = _T_HAND @ _origin(*_GRASP)
 
 
-def quat_to_matrix_batch(q: np.ndarray) -> np.ndarray:
-    """(..., 4) xyzw quaternions to (..., 3, 3) rotation matrices: ``vlinbt.geometry.quat_to_matrix``'s
-    formula over a batch (one quaternion: use that)."""
-    q = np.asarray(q, dtype=float)
-    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    m = np.empty(q.shape[:-1] + (3, 3))
-    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    m[..., 0, 1] = 2 * (x * y - z * w)
-    m[..., 0, 2] = 2 * (x * z + y * w)
-    m[..., 1, 0] = 2 * (x * y + z * w)
-    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    m[..., 1, 2] = 2 * (y * z - x * w)
-    m[..., 2, 0] = 2 * (x * z - y * w)
-    m[..., 2, 1] = 2 * (y * z + x * w)
-    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return m
-
-
-def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrices to (..., 4) xyzw quaternions (w >= 0)."""
-    m = np.asarray(m, dtype=float)
-    tr = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    # Shepperd's method, choosing per element the largest of w, x, y, z for stability.
-    cands = np.stack(
-        [tr, m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2], m[..., 1, 1] - m[..., 0, 0] - m[..., 2, 2]]
-        + [m[..., 2, 2] - m[..., 0, 0] - m[..., 1, 1]],
-        axis=-1,
-    )
-    k = np.argmax(cands, axis=-1)
-    out = np.empty(m.shape[:-2] + (4,))
-    s = np.sqrt(np.maximum(1.0 + np.take_along_axis(cands, k[..., None], -1)[..., 0], 1e-12)) * 2
-    w_ = np.where(
-        k == 0,
-        0.25 * s,
-        np.where(
-            k == 1,
-            (m[..., 2, 1] - m[..., 1, 2]) / s,
-            np.where(k == 2, (m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 1, 0] - m[..., 0, 1]) / s),
-        ),
-    )
-    x_ = np.where(
-        k == 0,
-        (m[..., 2, 1] - m[..., 1, 2]) / s,
-        np.where(
-            k == 1,
-            0.25 * s,
-            np.where(k == 2, (m[..., 0, 1] + m[..., 1, 0]) / s, (m[..., 0, 2] + m[..., 2, 0]) / s),
-        ),
-    )
-    y_ = np.where(
-        k == 0,
-        (m[..., 0, 2] - m[..., 2, 0]) / s,
-        np.where(
-            k == 1,
-            (m[..., 0, 1] + m[..., 1, 0]) / s,
-            np.where(k == 2, 0.25 * s, (m[..., 1, 2] + m[..., 2, 1]) / s),
-        ),
-    )
-    z_ = np.where(
-        k == 0,
-        (m[..., 1, 0] - m[..., 0, 1]) / s,
-        np.where(
-            k == 1,
-            (m[..., 0, 2] + m[..., 2, 0]) / s,
-            np.where(k == 2, (m[..., 1, 2] + m[..., 2, 1]) / s, 0.25 * s),
-        ),
-    )
-    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = x_, y_, z_, w_
-    out *= np.where(out[..., 3:4] < 0, -1.0, 1.0)
-    return out
-
-
 def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
     """(..., 4, 4) homogeneous transforms from base positions (..., 3) and xyzw quaternions (..., 4)."""
     base_pos = np.asarray(base_pos, dtype=float)
     t = np.zeros(base_pos.shape[:-1] + (4, 4))
-    t[..., :3, :3] = quat_to_matrix_batch(base_quat)
+    t[..., :3, :3] = quat_to_matrix(base_quat)
     t[..., :3, 3] = base_pos
     t[..., 3, 3] = 1.0
     return t
