@@ -117,7 +117,7 @@ class TargetSpec:
         pose = start.ee_pos.copy(), start.ee_quat.copy()
         if grip is None or est is None:
             return pose
-        cab = ctx.perception.config.cabinet
+        cab = ctx.perception.cabinet
         hx, hy = quat_rotate(start.ee_quat, [1.0, 0.0, 0.0]), quat_rotate(start.ee_quat, [0.0, 1.0, 0.0])
         centre = start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy
         yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand

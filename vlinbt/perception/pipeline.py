@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlinbt.perception.association import Cluster, Fragment, assign_clusters, cluster_fragments
-from vlinbt.perception.config import PerceptionConfig
+from vlinbt.perception.config import CabinetMap, PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
 from vlinbt.perception.grasp import handle_grasp, top_down_grasp
 from vlinbt.perception.localisation import (
@@ -88,6 +88,11 @@ class Perception:
     def names(self) -> list[str]:
         """The objects perception tracks (the scenario's objects, in its order)."""
         return list(self.tracks)
+
+    @property
+    def cabinet(self) -> CabinetMap:
+        """The cabinet's known geometry (bays, drawer interiors), which perception measures drawers against."""
+        return self.config.cabinet
 
     def update(self, sim_time: float) -> list[CameraFrame]:
         """Render the cameras that are due at ``sim_time``, process their frames and age the tracks."""
