@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-from vlinbt.scenario import TREES_DIR
+from vlinbt.scenario import SCENARIOS_DIR
 
 __all__ = ["copy_scenario"]
 
@@ -19,10 +19,10 @@ def copy_scenario(
     name: str = "find_mouse",
     filename: str = "s.yaml",
 ) -> Path:
-    """``trees/NAME.yaml`` written to ``folder/filename`` after ``mutate(raw)`` changed it; returns the path."""
-    raw = yaml.safe_load((TREES_DIR / f"{name}.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
+    """``vlinbt/scenarios/NAME.yaml`` written to ``folder/filename`` after ``mutate(raw)`` changed it; returns the path."""
+    raw = yaml.safe_load((SCENARIOS_DIR / f"{name}.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
+    raw["bindings"] = str((SCENARIOS_DIR / raw["bindings"]).resolve())
     if mutate is not None:
         mutate(raw)
     path = Path(folder) / filename

@@ -3,8 +3,8 @@
 A scenario is trusted like a Makefile only for the code it names under ``plugins:``; the files it points
 at are read as data and confined:
 
-- a path must resolve (symlinks followed) inside one of the allowed roots: the project and the folder of
-  the scenario file;
+- a path must resolve (symlinks followed) inside one of the allowed roots: the installed ``vlinbt``
+  package (its shipped scenarios, bindings and domains) and the folder of the scenario file;
 - it must be a regular file (no folder, FIFO, device such as ``/dev/zero``) of at most ``max_bytes``;
 - its text must be UTF-8;
 - YAML is read with the safe loader, and the document's expanded size is bounded (``MAX_YAML_NODES``
@@ -28,7 +28,7 @@ import yaml
 from vlinbt.errors import ConfigError
 
 __all__ = [
-    "PROJECT_ROOT",
+    "PACKAGE_DIR",
     "MAX_TEXT_BYTES",
     "MAX_YAML_NODES",
     "MAX_YAML_DEPTH",
@@ -40,7 +40,7 @@ __all__ = [
     "check_yaml_size",
 ]
 
-PROJECT_ROOT = Path(__file__).resolve().parent.parent
+PACKAGE_DIR = Path(__file__).resolve().parent  # the vlinbt package, wherever it is installed
 MAX_TEXT_BYTES = 1 << 20  # 1 MiB: the office domain is 3 kB, its bindings 6 kB
 MAX_YAML_NODES = 100_000
 MAX_YAML_DEPTH = 64
@@ -56,7 +56,7 @@ def resolve_confined(raw: str, base_dir: Path, roots: Sequence[Path], source: st
     if not any(path.is_relative_to(Path(r).resolve()) for r in roots):
         allowed = ", ".join(str(Path(r).resolve()) for r in roots)
         raise ConfigError(
-            f"{source}: {key}: {raw!r} resolves outside the project and the scenario's folder "
+            f"{source}: {key}: {raw!r} resolves outside the package and the scenario's folder "
             f"(to {path}; allowed: {allowed})"
         )
     return path

@@ -1,6 +1,6 @@
 """Faults in the world, applied to a loaded Scenario before it runs.
 
-Each ``FaultCase`` names a base scenario (``trees/<name>.yaml``), which seeds it applies to, and a
+Each ``FaultCase`` names a base scenario (``vlinbt/scenarios/<name>.yaml``), which seeds it applies to, and a
 function that returns a changed copy of the scenario: scripted disturbances (``Disturbance``), camera
 faults (``CameraFaults``) or stuck drawers. The scenario file itself is never changed, so a fault is a
 pure function of (scenario, seed) and the benchmark ``python -m vlinbt.bench faults`` and the tests

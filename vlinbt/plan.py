@@ -12,62 +12,29 @@ redacted and has its control characters escaped (``vlinbt.outputs``).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import math
 import sys
 from pathlib import Path
 
+from vlinbt.cli import add_llm_arguments, bounded_int, emit_json, llm_options
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.vlin.interpreter import INTERPRETERS, Round, make_interpreter
+from vlinbt.vlin.interpreter import Round, make_interpreter
 from vlinbt.vlin.loop import PlanResult, check_and_plan, load_domain, plan_instruction
 
 __all__ = ["main", "build_parser"]
 
 
-def _seconds(text: str) -> float:
-    """argparse type: a finite number of seconds, > 0 and at most an hour."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not math.isfinite(v) or not 0 < v <= 3600:
-        raise argparse.ArgumentTypeError(f"expected seconds > 0 and <= 3600, got {text!r}")
-    return v
-
-
-def _count(lo: int, hi: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-        if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"expected {lo} to {hi}, got {v}")
-        return v
-
-    return parse
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m vlinbt.plan", description=__doc__.split("\n\n")[0])
     src = p.add_mutually_exclusive_group(required=True)
-    src.add_argument("--scenario", help="scenario name (trees/NAME.yaml) or path")
+    src.add_argument("--scenario", help="scenario name (vlinbt/scenarios/NAME.yaml) or path")
     src.add_argument("--problem", type=Path, help="check and plan this PDDL problem file (needs --domain)")
     p.add_argument("--domain", type=Path, help="PDDL domain (default with --scenario: the scenario's)")
     p.add_argument("--seed", type=int, default=0, help="scenario seed")
     p.add_argument("--instruction", help="override the scenario's instruction")
-    p.add_argument("--llm", choices=sorted(INTERPRETERS), default="rule", help="interpreter (default: rule)")
-    p.add_argument("--llm-base-url", help="OpenAI-compatible endpoint (else $VLINBT_LLM_BASE_URL)")
-    p.add_argument(
-        "--llm-model", help="model name (else $VLINBT_LLM_MODEL); the key is read from $VLINBT_LLM_API_KEY"
-    )
-    p.add_argument(
-        "--llm-timeout", type=_seconds, default=60.0, help="seconds per LLM request attempt, in all"
-    )
-    p.add_argument("--llm-retries", type=_count(0, 10), default=2, help="retries per LLM request (0-10)")
-    p.add_argument("--max-rounds", type=_count(1, 20), default=3, help="feedback rounds at most (1-20)")
+    add_llm_arguments(p)
+    p.add_argument("--max-rounds", type=bounded_int(1, 20), default=3, help="feedback rounds at most (1-20)")
     p.add_argument(
         "--checked-empty",
         action="append",
@@ -91,15 +58,7 @@ def _plan_scenario(args: argparse.Namespace) -> PlanResult:
             raise ConfigError(f"--checked-empty: '{d}' is not a drawer of this scene (drawers: {drawers})")
         scene.checked_empty.add(d)
         scene.notes.append(f"{d} checked, empty")
-    kwargs = {}
-    if args.llm == "openai":
-        kwargs = dict(
-            base_url=args.llm_base_url,
-            model=args.llm_model,
-            timeout_s=args.llm_timeout,
-            max_retries=args.llm_retries,
-        )
-    interp = make_interpreter(args.llm, **kwargs)
+    interp = make_interpreter(args.llm, **llm_options(args))
     instruction = args.instruction if args.instruction is not None else scen.instruction
     return plan_instruction(
         instruction, scene, args.domain or scen.domain_path, interp, max_rounds=args.max_rounds
@@ -154,7 +113,7 @@ def _main(argv: list[str] | None) -> int:
         print(f"vlinbt.plan: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(res.to_dict(), indent=2))
+        emit_json(res.to_dict(), None)
     else:
         _print_human(res)
     return 0 if res.ok else 1

@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from vlinbt.cli import add_llm_arguments, llm_options
 from vlinbt.errors import ResourceError, VlinbtError
 from vlinbt.outputs import printable, redact
 
@@ -20,12 +21,12 @@ __all__ = ["main", "build_parser"]
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m vlinbt.run", description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", required=True, help="scenario name (trees/NAME.yaml) or path to a .yaml")
+    ap.add_argument(
+        "--scenario", required=True, help="scenario name (vlinbt/scenarios/NAME.yaml) or path to a .yaml"
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--instruction", help="replace the scenario's instruction")
-    ap.add_argument("--llm", default="rule", help="interpreter: rule (default, offline) or openai")
-    ap.add_argument("--llm-base-url", help="OpenAI-compatible endpoint (else VLINBT_LLM_BASE_URL)")
-    ap.add_argument("--llm-model", help="model name (else VLINBT_LLM_MODEL)")
+    add_llm_arguments(ap)
     ap.add_argument("--motion", default="rl", help="motion planner: rl (default), ik, waypoints, rrt")
     ap.add_argument("--checkpoint", help="policy checkpoint (default: the shipped one)")
     ap.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
@@ -172,7 +173,6 @@ def _main(argv: list[str] | None, run: _Run) -> int:
     progress = _Progress(sys.stdout)
     try:
         sc = load_scenario(args.scenario, seed=args.seed)
-        llm_options = {k: v for k, v in (("base_url", args.llm_base_url), ("model", args.llm_model)) if v}
         rrd = args.rrd
         telemetry = not args.no_telemetry
         if telemetry and rrd is None and not args.spawn and not args.print_tree:
@@ -194,7 +194,7 @@ def _main(argv: list[str] | None, run: _Run) -> int:
             seed=args.seed,
             instruction=args.instruction,
             llm=args.llm,
-            llm_options=llm_options,
+            llm_options=llm_options(args),
             motion=args.motion,
             checkpoint=args.checkpoint,
             rrd=rrd,

@@ -1,6 +1,6 @@
 # The office bindings with one change: after releasing the item into the container, wait until it lies
 # still (the custom Settle leaf), then leave.
-extends: ../../trees/bindings/office.yaml
+extends: ../../vlinbt/scenarios/bindings/office.yaml
 bindings:
   put-in:
     params: [arm, item, container]

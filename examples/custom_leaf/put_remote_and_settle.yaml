@@ -4,7 +4,7 @@
 # (or `pip install -e examples/custom_leaf`, which registers the leaf through the entry point instead)
 name: put_remote_and_settle
 instruction: Put the remote in the box.
-domain: ../../domains/office.pddl
+domain: ../../vlinbt/domains/office.pddl
 plugins: [vlinbt_examples.leaves]
 success:
   inside: [remote, box]

@@ -10,11 +10,11 @@ import pytest
 from vlinbt.behaviours import VlinbtBehaviour, register
 from vlinbt.errors import ConfigError
 from vlinbt.executor import Executor, RunOptions
-from vlinbt.scenario import PROJECT_ROOT, load_scenario
+from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR, load_scenario
 from vlinbt.tree_builder import compile_plan, load_bindings
 from vlinbt.vlin.pddl_reader import read_domain
 
-DOMAIN = read_domain((PROJECT_ROOT / "domains" / "office.pddl").read_text())
+DOMAIN = read_domain((DOMAINS_DIR / "office.pddl").read_text())
 PICK = [("pick", ["left", "mouse", "desk"])]
 
 
@@ -78,9 +78,9 @@ class Explode(VlinbtBehaviour):
 def test_a_leaf_that_raises_is_the_failure_reason_not_a_traceback(tmp_path):
     import yaml
 
-    raw = yaml.safe_load((PROJECT_ROOT / "trees" / "find_mouse.yaml").read_text())
-    raw["domain"] = str((PROJECT_ROOT / "domains" / "office.pddl").resolve())
-    office = yaml.safe_load((PROJECT_ROOT / "trees" / "bindings" / "office.yaml").read_text())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((DOMAINS_DIR / "office.pddl").resolve())
+    office = yaml.safe_load((SCENARIOS_DIR / "bindings" / "office.yaml").read_text())
     bindings = office.get("bindings", office)
     bindings["open-drawer"] = {"params": ["arm", "drawer"], "steps": [{"Explode": {}}]}
     raw["bindings"] = bindings

@@ -4,6 +4,7 @@ it (extending the office bindings), and the tree compiles and runs it."""
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import py_trees
 import pytest
@@ -11,10 +12,10 @@ import pytest
 import vlinbt.behaviours.registry as registry
 from vlinbt.errors import ConfigError
 from vlinbt.executor import Executor, RunOptions
-from vlinbt.scenario import PROJECT_ROOT, load_scenario
+from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR, load_scenario
 from vlinbt.tree_builder import load_bindings
 
-EXAMPLE = PROJECT_ROOT / "examples" / "custom_leaf"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "custom_leaf"
 
 
 @pytest.fixture
@@ -59,10 +60,8 @@ def test_unknown_plugin_module_is_a_config_error(tmp_path):
     path = tmp_path / "s.yaml"
     text = (EXAMPLE / "put_remote_and_settle.yaml").read_text()
     text = text.replace("plugins: [vlinbt_examples.leaves]", "plugins: [no_such_leaves]")
-    text = text.replace(
-        "domain: ../../domains/office.pddl", f"domain: {PROJECT_ROOT / 'domains/office.pddl'}"
-    )
-    text = text.replace("bindings: bindings.yaml", f"bindings: {EXAMPLE / 'bindings.yaml'}")
+    text = text.replace("domain: ../../vlinbt/domains/office.pddl", f"domain: {DOMAINS_DIR / 'office.pddl'}")
+    text = text.replace("bindings: bindings.yaml", f"bindings: {SCENARIOS_DIR / 'bindings' / 'office.yaml'}")
     path.write_text(text)
     with pytest.raises(ConfigError, match="cannot import behaviour module 'no_such_leaves'"):
         Executor(load_scenario(path), RunOptions(telemetry=False))

@@ -14,7 +14,7 @@ from scenario_copies import copy_scenario
 
 from vlinbt.errors import ConfigError
 from vlinbt.executor import Executor, RunOptions
-from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, TREES_DIR, load_scenario, restrict_reach
+from vlinbt.scenario import MAX_TOP_DOWN_REACH_M, SCENARIOS_DIR, load_scenario, restrict_reach
 from vlinbt.telemetry import Telemetry
 
 
@@ -29,7 +29,7 @@ def _back(raw):  # both arms 15 cm further from the desk
 
 def test_arms_further_back_plan_and_the_plan_cli_writes_the_runs_problem(tmp_path):
     path = _find_mouse(tmp_path, _back)
-    env = {**os.environ, "PYTHONPATH": str(TREES_DIR.parent)}
+    env = {**os.environ, "PYTHONPATH": str(SCENARIOS_DIR.parents[1])}
     p = subprocess.run(
         [sys.executable, "-m", "vlinbt.plan", "--scenario", str(path), "--json"],
         capture_output=True,

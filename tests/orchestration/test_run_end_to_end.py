@@ -7,14 +7,16 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 from vlinbt.executor import Executor, RunOptions
-from vlinbt.scenario import PROJECT_ROOT, load_scenario
+from vlinbt.scenario import load_scenario
 from vlinbt.sim import Disturbance
 from vlinbt.telemetry import read_recording
 
 # The motion planner the runs use: the shipped RL checkpoint (what `python -m vlinbt.run` uses).
 MOTION = os.environ.get("VLINBT_TEST_MOTION", "rl")
+CHECKOUT = Path(__file__).resolve().parents[2]
 
 
 def _seed_with_mouse_in(drawer: str) -> int:
@@ -116,7 +118,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
         [sys.executable, "-m", "vlinbt.run", *args],
         capture_output=True,
         text=True,
-        cwd=PROJECT_ROOT,
+        cwd=CHECKOUT,
         timeout=120,
     )
 

@@ -8,12 +8,12 @@ import pytest
 
 from vlinbt.behaviours import GoalLeaf, PullDrawer, Reach, TargetGuard
 from vlinbt.errors import ConfigError
-from vlinbt.scenario import PROJECT_ROOT
+from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR
 from vlinbt.tree_builder import compile_plan, independent_groups, load_bindings
 from vlinbt.vlin.pddl_reader import read_domain
 
-DOMAIN = read_domain((PROJECT_ROOT / "domains" / "office.pddl").read_text())
-BINDINGS_FILE = PROJECT_ROOT / "trees" / "bindings" / "office.yaml"
+DOMAIN = read_domain((DOMAINS_DIR / "office.pddl").read_text())
+BINDINGS_FILE = SCENARIOS_DIR / "bindings" / "office.yaml"
 FIND_MOUSE_PLAN = [
     ("open-drawer", ["left", "drawer_left"]),
     ("inspect", ["drawer_left", "mouse"]),
@@ -24,7 +24,7 @@ FIND_MOUSE_PLAN = [
 
 @pytest.fixture(scope="module")
 def bindings():
-    return load_bindings(str(BINDINGS_FILE), "test", PROJECT_ROOT)
+    return load_bindings(str(BINDINGS_FILE), "test", SCENARIOS_DIR)
 
 
 def test_plan_compiles_to_memory_sequence_of_action_subtrees(bindings):

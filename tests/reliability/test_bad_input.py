@@ -14,18 +14,18 @@ import yaml
 from reliability_support import ChatServer, assert_clean_failure, closed_port_url, run_cli
 
 from vlinbt.errors import CheckpointError, LLMError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR, load_scenario
 from vlinbt.vlin.llm import MAX_REPLY_CHARS, OpenAIInterpreter
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = TREES_DIR.parent / "domains" / "office.pddl"
+DOMAIN = DOMAINS_DIR / "office.pddl"
 
 
 def _scenario_file(tmp_path: Path, mutate) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
+    raw["bindings"] = str((SCENARIOS_DIR / raw["bindings"]).resolve())
     mutate(raw)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(raw))

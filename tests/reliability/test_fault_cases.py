@@ -100,7 +100,7 @@ def test_bench_rejects_an_unknown_fault_case_with_exit_2():
 
 
 def test_item_knocked_from_gripper_is_replanned_and_the_run_succeeds_with_files_written(tmp_path):
-    from vlinbt.bench.faults import run_one
+    from vlinbt.bench.fault_runs import run_one
 
     row = run_one(("item_knocked_from_gripper", 0, "ik", None, str(tmp_path)))
     assert row["traceback"] is None, row["traceback"]

@@ -26,7 +26,7 @@ from vlinbt import interrupts
 from vlinbt.config_files import MAX_TEXT_BYTES, parse_yaml
 from vlinbt.errors import CheckpointError, ConfigError, LLMError
 from vlinbt.outputs import MASK, OutputLock, printable, redact, write_text_atomic
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario
 from vlinbt.tree_builder import load_bindings
 from vlinbt.vlin.checks import unreachable_goals
 from vlinbt.vlin.downward import FastDownward
@@ -35,8 +35,8 @@ from vlinbt.vlin.loop import _domain, check_and_plan
 from vlinbt.vlin.pddl_reader import read_problem
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = ROOT / "domains" / "office.pddl"
-BINDINGS = ROOT / "trees" / "bindings" / "office.yaml"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
+BINDINGS = ROOT / "vlinbt" / "scenarios" / "bindings" / "office.yaml"
 RERUN = Path(sys.executable).with_name("rerun")
 UNSHAPED_KEY = "Zq9unshapedKeyValue4471"  # no 'sk-' shape: only the environment value can find it
 
@@ -207,7 +207,7 @@ def test_numbers_out_of_range_are_refused_at_load_naming_the_key(tmp_path, case)
 
 @pytest.mark.parametrize("size", [-5, 0, 100_000])
 def test_a_camera_size_out_of_range_is_refused_naming_the_camera(tmp_path, size):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
     cam = next(iter(raw["scene"]["cameras"]))
     raw["scene"]["cameras"][cam]["width"] = size
     path = _scenario(tmp_path, scene=raw["scene"])
@@ -219,7 +219,7 @@ def test_a_camera_size_out_of_range_is_refused_naming_the_camera(tmp_path, size)
 
 @pytest.mark.parametrize("name", ["a/b", "two words", "x)(y", "mäuse", "1st"])
 def test_object_names_must_be_pddl_identifiers(tmp_path, name):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
     raw["scene"]["objects"][name] = raw["scene"]["objects"].pop("mouse")
     with pytest.raises(ConfigError, match=r"scene\.objects\..*not a valid name"):
         load_scenario(_scenario(tmp_path, scene=raw["scene"]))

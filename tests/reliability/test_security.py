@@ -16,14 +16,14 @@ import yaml
 from reliability_support import ROOT, SECRET, ChatServer, assert_clean_failure, run_cli
 
 from vlinbt.errors import ConfigError, LLMError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario
 from vlinbt.vlin import downward
 from vlinbt.vlin.downward import FastDownward
 from vlinbt.vlin.llm import OpenAIInterpreter
 from vlinbt.vlin.loop import check_and_plan, plan_instruction
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = ROOT / "domains" / "office.pddl"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
 
 
 def _payloads(canary: Path) -> list[str]:
@@ -229,9 +229,9 @@ def test_http_error_body_quoting_the_key_is_redacted(api_key):
 
 
 def _scenario(tmp_path: Path, **changes) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
+    raw["bindings"] = str((SCENARIOS_DIR / raw["bindings"]).resolve())
     raw.update(changes)
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(raw))
@@ -256,7 +256,7 @@ def test_scenario_paths_cannot_escape_the_project_or_the_scenario_folder(tmp_pat
 def test_run_cli_refuses_python_tags_in_a_scenario_file(tmp_path):
     canary = tmp_path / "CANARY"
     path = tmp_path / "evil.yaml"
-    text = (TREES_DIR / "find_mouse.yaml").read_text()
+    text = (SCENARIOS_DIR / "find_mouse.yaml").read_text()
     path.write_text(
         text.replace("name: find_mouse", f"name: !!python/object/apply:os.system ['touch {canary}']")
     )

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from vlinbt.errors import ConfigError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario
 
 
 def test_find_mouse_hides_the_mouse_in_a_drawer_chosen_by_the_seed():
@@ -32,8 +32,8 @@ def test_dynamic_scenario_has_jittered_disturbances():
 
 
 def _write(tmp_path: Path, mutate) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
     mutate(raw)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(raw))

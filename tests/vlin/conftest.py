@@ -9,7 +9,7 @@ import pytest
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 ROOT = Path(__file__).resolve().parents[2]
-DOMAIN = ROOT / "domains" / "office.pddl"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
 BAD_PROBLEMS = ROOT / "tests" / "data" / "bad_problems"
 
 DRAWERS = ("drawer_left", "drawer_middle", "drawer_right")

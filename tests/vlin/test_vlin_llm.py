@@ -16,7 +16,7 @@ from vlinbt.vlin.llm import ENV_API_KEY, OpenAIInterpreter, build_messages, extr
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = Path(__file__).resolve().parents[2] / "domains" / "office.pddl"
+DOMAIN = Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl"
 SECRET = "sk-test-5ecret-d0-not-leak-42"
 
 

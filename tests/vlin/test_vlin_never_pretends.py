@@ -11,7 +11,7 @@ from vlinbt.vlin.interpreter import InstructionError
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.rule_based import RuleInterpreter, ground_goal
 
-DOMAIN = Path(__file__).resolve().parents[2] / "domains" / "office.pddl"
+DOMAIN = Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl"
 RELATIONS = ("'on' (an item on a surface", "'in' (an item in a container", "'open' / 'closed' (a drawer")
 
 

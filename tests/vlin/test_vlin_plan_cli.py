@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-DOMAIN = ROOT / "domains" / "office.pddl"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
 BAD = ROOT / "tests" / "data" / "bad_problems"
 
 
@@ -87,7 +87,7 @@ def test_openai_without_endpoint_is_a_usage_error_and_hides_the_key():
 
 
 def test_bench_run_reports_medians_per_scenario():
-    from vlinbt.bench import plan as bench
+    from vlinbt.bench import planning_latency as bench
 
     parser = argparse.ArgumentParser()
     bench.add_arguments(parser)

@@ -14,7 +14,7 @@ from vlinbt.vlin.pddl_reader import PddlSyntaxError, read_domain, read_problem
 from vlinbt.vlin.problem_writer import write_problem
 from vlinbt.vlin.rule_based import Lexicon, ground_goal
 
-DOMAIN = read_domain((Path(__file__).resolve().parents[2] / "domains" / "office.pddl").read_text())
+DOMAIN = read_domain((Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl").read_text())
 PHRASES = sorted(" ".join(k) for k in Lexicon.load().phrases) + ["drawer_left", "mouse_pad", "box", "it", ","]
 WORDS = st.lists(
     st.one_of(st.sampled_from(PHRASES), st.from_regex(r"[a-z]{1,8}", fullmatch=True)), max_size=12

@@ -12,7 +12,7 @@ from vlinbt.vlin.pddl_reader import read_problem
 from vlinbt.vlin.rule_based import RuleInterpreter, ground_goal
 from vlinbt.vlin.scene import SceneObject
 
-DOMAIN = Path(__file__).resolve().parents[2] / "domains" / "office.pddl"
+DOMAIN = Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl"
 
 FIND_MOUSE = [
     "Find my mouse and put it on the mouse pad.",

@@ -1,7 +1,20 @@
 """Benchmarks: ``python -m vlinbt.bench SUBCOMMAND --json PATH``.
 
-Each subcommand is a module ``vlinbt.bench.<name>`` exposing ``add_arguments(parser)`` and
-``run(args) -> dict``; the dict is printed and written as JSON.
+Each subcommand is a module of this package exposing ``add_arguments(parser)`` and ``run(args) -> dict``;
+the dict is printed and written as JSON (``vlinbt.cli.emit_json``).
 """
 
-SUBCOMMANDS = ("plan", "perception", "policy", "ticks", "retarget", "tables", "faults", "telemetry", "all")
+__all__ = ["SUBCOMMANDS"]
+
+# subcommand -> the module that measures it (vlinbt.bench.<module>)
+SUBCOMMANDS = {
+    "plan": "planning_latency",
+    "perception": "perception",
+    "policy": "policy",
+    "ticks": "ticks",
+    "retarget": "retarget",
+    "tables": "tables",
+    "faults": "fault_runs",
+    "telemetry": "telemetry",
+    "all": "all",
+}

@@ -1,16 +1,17 @@
-"""Dispatch ``python -m vlinbt.bench SUBCOMMAND`` to ``vlinbt.bench.<SUBCOMMAND>``."""
+"""Dispatch ``python -m vlinbt.bench SUBCOMMAND`` to its module (``vlinbt.bench.SUBCOMMANDS``)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
 from pathlib import Path
 
 from vlinbt.bench import SUBCOMMANDS
+from vlinbt.cli import emit_json
 from vlinbt.errors import VlinbtError
-from vlinbt.outputs import redact, write_text_atomic
+
+__all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -20,11 +21,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m vlinbt.bench", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     modules = {}
-    for name in SUBCOMMANDS:
+    for name, module in SUBCOMMANDS.items():
         try:
-            mod = importlib.import_module(f"vlinbt.bench.{name}")
+            mod = importlib.import_module(f"vlinbt.bench.{module}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"vlinbt.bench.{name}":
+            if exc.name != f"vlinbt.bench.{module}":
                 raise
             continue
         modules[name] = mod
@@ -37,10 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     except VlinbtError as exc:
         print(f"vlinbt.bench {args.command}: {exc}", file=sys.stderr)
         return 2
-    text = json.dumps(result, indent=2, sort_keys=True)
-    print(text)
-    if args.json is not None:
-        write_text_atomic(args.json, redact(text) + "\n")
+    emit_json(result, args.json)
     return 0
 
 

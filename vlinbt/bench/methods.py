@@ -96,7 +96,7 @@ LLM_LATENCY_MODELS: dict[str, LlmLatencyModel] = {
 METHOD_MOTION: dict[str, str] = {"vlin_rrt": "rrt", "rl_only": "rl", "vla_only": "waypoints", "vlinbt": "rl"}
 VLIN_METHODS = frozenset({"vlin_rrt", "vla_only", "vlinbt"})
 
-# RL-only's hand-written action sequences: the action names and arguments of domains/office.pddl.
+# RL-only's hand-written action sequences: the action names and arguments of vlinbt/domains/office.pddl.
 FIXED_PLANS: dict[str, list[tuple[str, list[str]]]] = {
     "find_mouse": [
         ("open-drawer", ["left", "drawer_left"]),

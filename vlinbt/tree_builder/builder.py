@@ -36,7 +36,7 @@ from vlinbt.behaviours.reach import Reach
 from vlinbt.behaviours.registry import lookup
 from vlinbt.behaviours.targets import parse_target
 from vlinbt.behaviours.templates import Step
-from vlinbt.config_files import PROJECT_ROOT, parse_yaml, read_text_confined
+from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
 from vlinbt.vlin.pddl_reader import Domain
 
@@ -67,12 +67,12 @@ def load_bindings(
 
     A bindings file may start from another with ``extends: PATH`` (relative to itself) and replace the
     actions it names: a new scenario changes one action without copying the rest. Every file of the chain
-    is read by the rule of ``vlinbt.config_files``: inside ``roots`` (default: the project and
+    is read by the rule of ``vlinbt.config_files``: inside ``roots`` (default: the package and
     ``base_dir``), a regular UTF-8 file under the size cap, a bounded YAML document.
     """
     base_dir = base_dir or Path.cwd()
     if roots is None:
-        roots = [PROJECT_ROOT, base_dir]
+        roots = [PACKAGE_DIR, base_dir]
     inherited: dict[str, tuple[list[str], list[Any]]] = {}
     if isinstance(raw, str):
         key = "extends" if _chain else "bindings"

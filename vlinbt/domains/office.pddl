@@ -1,6 +1,6 @@
 ; The office: two arms, a desk with a mouse pad, a cabinet with three drawers, a box.
 ; Typed STRIPS. Action names and parameter orders are fixed: the behaviour-tree bindings
-; (trees/*.yaml) are written against them.
+; (vlinbt/scenarios/*.yaml) are written against them.
 ;
 ; Conventions a problem must follow:
 ;   - every drawer is either (open ?d) or (closed ?d) in :init; the box is always (open box);

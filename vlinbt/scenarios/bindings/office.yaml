@@ -1,4 +1,4 @@
-# How each action of domains/office.pddl is carried out. Each binding names the action's parameters and the
+# How each action of vlinbt/domains/office.pddl is carried out. Each binding names the action's parameters and the
 # steps of its subtree, with the parameters substituted for $name. Steps are registered leaves (Reach, Gripper,
 # CheckGrasp, PullDrawer, CheckDrawer, Inspect, Wait, ...) or templates that expand into leaves (Pick, Place,
 # PutIn, OpenDrawer, CloseDrawer: vlinbt/behaviours/templates.py). examples/custom_leaf/bindings.yaml shows a
