@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any
 
 from vlinbt.outputs import redact, write_text_atomic
-from vlinbt.vlin.interpreter import INTERPRETERS
 
 __all__ = ["seconds", "bounded_int", "add_llm_arguments", "llm_options", "emit_json"]
 
@@ -44,6 +43,10 @@ def bounded_int(lo: int, hi: int) -> Callable[[str], int]:
 
 def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
     """``--llm`` (which interpreter writes the PDDL problem) and the endpoint's flags."""
+    # Imported here, not at the top: vlinbt.run imports this module before it installs its signal handlers,
+    # so the top of this module stays as light as vlinbt.outputs.
+    from vlinbt.vlin.interpreter import INTERPRETERS
+
     parser.add_argument(
         "--llm",
         choices=sorted(INTERPRETERS),
