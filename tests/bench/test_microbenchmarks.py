@@ -11,6 +11,7 @@ from vlinbt.bench import all as bench_all
 from vlinbt.bench import ticks
 
 
+@pytest.mark.slow
 def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     out = ticks.run(argparse.Namespace(ticks=50, repeats=1, scenario="find_mouse"))
     for key in ("bare_py_trees_us", "vlinbt_us", "vlinbt_telemetry_us", "ratio", "ratio_telemetry"):

@@ -13,6 +13,8 @@ from vlinbt.bench.methods import METHODS, MethodSettings, make_options, method_l
 from vlinbt.bench.tables import aggregate, run_one
 from vlinbt.scenario import load_scenario
 
+pytestmark = pytest.mark.slow  # runs whole scenarios per method
+
 FIGURES = {
     "success_rate",
     "time_mean_s",

@@ -9,10 +9,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from vlinbt.executor import Executor, RunOptions
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import Disturbance
 from vlinbt.telemetry import read_recording
+
+pytestmark = pytest.mark.slow  # whole scenarios through the real stack
 
 # The motion planner the runs use: the shipped RL checkpoint (what `python -m vlinbt.run` uses).
 MOTION = os.environ.get("VLINBT_TEST_MOTION", "rl")

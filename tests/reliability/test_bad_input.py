@@ -67,6 +67,7 @@ def test_run_cli_rejects_a_bad_scenario_file_in_one_line_naming_file_and_key(tmp
     assert len(lines) == 1 and lines[0].startswith("vlinbt: "), p.stderr
 
 
+@pytest.mark.slow
 def test_run_cli_rejects_broken_yaml_and_a_missing_file_with_exit_2(tmp_path):
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: x\nscene: {arms: [1, 2\n")
@@ -86,6 +87,7 @@ def test_a_folder_given_as_the_scenario_is_a_usage_error(tmp_path):
     assert_clean_failure(p, (2,), str(tmp_path))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", ["--rrd", "--report"])
 def test_an_output_path_that_cannot_be_written_is_a_usage_error(flag):
     target = "/proc/no-such-folder/out" + (".rrd" if flag == "--rrd" else ".json")
@@ -104,6 +106,7 @@ def test_an_output_path_that_cannot_be_written_is_a_usage_error(flag):
     assert_clean_failure(p, (2,), flag, target)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("instruction", "needle"),
     [
@@ -123,6 +126,7 @@ def test_an_explicitly_empty_instruction_is_refused_not_replaced():
     assert_clean_failure(p, (1, 2), "empty")
 
 
+@pytest.mark.slow
 def test_running_with_an_object_not_in_the_scene_fails_before_moving_and_writes_the_report(tmp_path):
     report = tmp_path / "r.json"
     p = run_cli(
@@ -157,6 +161,7 @@ def _plan_with(script, scene=None, **kw):
         return plan_instruction("find my mouse", scene, DOMAIN, interp, max_rounds=kw.pop("rounds", 2)), srv
 
 
+@pytest.mark.slow
 def test_prose_and_markdown_without_pddl_are_syntax_faults_fed_back(api_key):
     res, srv = _plan_with(["Sure! First open the drawers.", "```python\nprint('hello')\n```"])
     assert not res.ok and [r.category for r in res.rounds] == ["syntax", "syntax"]
@@ -223,6 +228,7 @@ def test_slow_endpoint_fails_within_its_timeout_through_the_executor(api_key, tm
     assert "did not answer" in json.loads(report.read_text())["failure"]
 
 
+@pytest.mark.slow
 def test_run_cli_with_a_down_endpoint_exits_2_naming_it():
     url = closed_port_url()
     p = run_cli(
@@ -240,6 +246,7 @@ def test_run_cli_with_a_down_endpoint_exits_2_naming_it():
     assert_clean_failure(p, (2,), "cannot reach LLM endpoint", url)
 
 
+@pytest.mark.slow
 def test_run_cli_with_truncated_pddl_from_the_model_reports_the_syntax_fault(good_problem):
     with ChatServer(["Here:\n```pddl\n" + good_problem[:-40]]) as srv:
         p = run_cli(
@@ -261,6 +268,7 @@ def test_run_cli_with_truncated_pddl_from_the_model_reports_the_syntax_fault(goo
 # ---------------------------------------------------------------- policy checkpoints
 
 
+@pytest.mark.slow
 def test_run_cli_with_a_missing_checkpoint_names_the_path(tmp_path):
     missing = tmp_path / "no_such_actor.pt"
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--checkpoint", str(missing), "--no-telemetry")

@@ -93,12 +93,14 @@ def test_unknown_fault_or_wrong_scenario_is_a_config_error():
         apply_fault("camera_dropout", load_scenario("find_mouse"))
 
 
+@pytest.mark.slow
 def test_bench_rejects_an_unknown_fault_case_with_exit_2():
     p = run_cli("vlinbt.bench", "faults", "--faults", "meteor", "--motion", "ik")
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert "--faults: unknown case(s) meteor" in p.stderr
 
 
+@pytest.mark.slow
 def test_item_knocked_from_gripper_is_replanned_and_the_run_succeeds_with_files_written(tmp_path):
     from vlinbt.bench.fault_runs import run_one
 

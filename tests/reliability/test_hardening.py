@@ -67,6 +67,7 @@ def test_redact_masks_the_key_inside_longer_strings_and_in_nested_report_data(mo
     assert redact(f"token=sk-{'a' * 20}").count(MASK) == 1
 
 
+@pytest.mark.slow
 def test_a_reply_echoing_the_key_is_redacted_in_plan_json_human_output_and_the_run_report(
     tmp_path, good_problem
 ):
@@ -101,6 +102,7 @@ def test_a_reply_echoing_the_key_is_redacted_in_plan_json_human_output_and_the_r
 
 
 # ------------------------------------------------------------------------------------ 4. terminal injection
+@pytest.mark.slow
 def test_escape_sequences_from_the_model_never_reach_the_terminal(good_problem):
     title, clip = "\x1b]0;pwned\x07", "\x1b]52;c;ZWNobyBwd25lZA==\x07"
     problem = good_problem.replace("(:domain office)", f"(:domain office)\n  ; {title} {clip} \x9b31m", 1)
@@ -225,6 +227,7 @@ def test_object_names_must_be_pddl_identifiers(tmp_path, name):
         load_scenario(_scenario(tmp_path, scene=raw["scene"]))
 
 
+@pytest.mark.slow
 def test_bad_numbers_and_paths_on_the_command_line_exit_2_in_one_line(tmp_path):
     bad = _scenario(tmp_path, rates__camera_hz=0.0)
     assert_clean_failure(
@@ -283,6 +286,7 @@ def test_a_crafted_training_state_is_refused_and_runs_no_code(tmp_path):
     assert not canary.exists()
 
 
+@pytest.mark.slow
 def test_a_real_training_state_with_optimiser_moments_loads_weights_only(tmp_path):
     from vlinbt.policy.model import SAC, NetConfig, SACConfig
     from vlinbt.policy.train import load_training_state

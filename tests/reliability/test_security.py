@@ -167,6 +167,7 @@ def _grep_key(*paths: Path) -> None:
         assert SECRET.encode() not in p.read_bytes(), p
 
 
+@pytest.mark.slow
 def test_api_key_never_reaches_report_recording_or_output_of_a_run(tmp_path):
     report, rrd = tmp_path / "run.json", tmp_path / "run.rrd"
     p = run_cli(
@@ -189,6 +190,7 @@ def test_api_key_never_reaches_report_recording_or_output_of_a_run(tmp_path):
     assert json.loads(report.read_text())["ticks"] > 100
 
 
+@pytest.mark.slow
 def test_api_key_never_reaches_report_or_recording_when_the_endpoint_echoes_it(tmp_path):
     report, rrd = tmp_path / "llm.json", tmp_path / "llm.rrd"
     # A careless endpoint rejecting the key and quoting the Authorization header back.
