@@ -13,6 +13,8 @@ import time
 import traceback
 from pathlib import Path
 
+from vlinbt.bench import SUBCOMMANDS
+
 __all__ = ["add_arguments", "run", "render_markdown", "SMALL"]
 
 # (subcommand, argument overrides for the small run)
@@ -32,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _sub_args(name: str, overrides: list[str]) -> argparse.Namespace:
-    mod = importlib.import_module(f"vlinbt.bench.{name}")
+    mod = importlib.import_module(f"vlinbt.bench.{SUBCOMMANDS[name]}")
     p = argparse.ArgumentParser()
     p.add_argument("--json", type=Path, default=None)
     mod.add_arguments(p)
@@ -50,7 +52,7 @@ def run(args: argparse.Namespace) -> dict:
             continue
         t = time.perf_counter()
         try:
-            mod = importlib.import_module(f"vlinbt.bench.{name}")
+            mod = importlib.import_module(f"vlinbt.bench.{SUBCOMMANDS[name]}")
             out["results"][name] = mod.run(_sub_args(name, overrides))
         except Exception as exc:  # one failing benchmark must not hide the others' numbers
             out["errors"][name] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
