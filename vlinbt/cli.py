@@ -65,16 +65,18 @@ def add_llm_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def llm_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The keyword arguments for ``make_interpreter(args.llm, ...)`` from the flags above."""
+def llm_options(args: argparse.Namespace) -> dict[str, str | float]:
+    """The keyword arguments for ``make_interpreter(args.llm, ...)`` from the flags above: none for the
+    offline interpreter; for ``openai`` the limits, and the endpoint and model where given (else the
+    interpreter reads them from the environment)."""
     if args.llm != "openai":
         return {}
-    return dict(
-        base_url=args.llm_base_url,
-        model=args.llm_model,
-        timeout_s=args.llm_timeout,
-        max_retries=args.llm_retries,
-    )
+    given = {"base_url": args.llm_base_url, "model": args.llm_model}
+    return {
+        **{k: v for k, v in given.items() if v is not None},
+        "timeout_s": args.llm_timeout,
+        "max_retries": args.llm_retries,
+    }
 
 
 def emit_json(result: Any, path: Path | None) -> None:
