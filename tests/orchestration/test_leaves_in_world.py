@@ -14,6 +14,8 @@ from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import World
 
+pytestmark = pytest.mark.slow  # runs leaves in the simulated office
+
 Status = py_trees.common.Status
 
 

@@ -22,6 +22,8 @@ from vlinbt.scenario import load_scenario
 from vlinbt.sim import panda
 from vlinbt.sim.world import CameraFaults, Disturbance, ObjectPlacement, World
 
+pytestmark = pytest.mark.slow  # renders and steps the simulated office
+
 DESK = [
     ObjectPlacement("mouse", "mouse", (0.28, -0.12), 0.7),
     ObjectPlacement("remote", "remote", (0.42, -0.28), -1.1),

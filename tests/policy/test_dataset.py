@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pybullet as p
+import pytest
 
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, WsReachConfig, generate, load_tasks
 from vlinbt.policy.task_sampler import DESK_PROBE_LINKS, certainly_hits_desk
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, LINK_POINTS, read_arm_state
+
+pytestmark = pytest.mark.slow  # generates task sets
 
 
 def test_start_and_target_configurations_are_jointly_collision_free(small_tasks):

@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from vlinbt.policy.evaluate import main
+
+pytestmark = pytest.mark.slow  # evaluates controllers on test tasks
 
 KEYS = {
     "success_rate",

@@ -14,6 +14,8 @@ from vlinbt.policy.goal_tracker import BranchChoice, GoalTracker
 from vlinbt.policy.joint_paths import plan_joint_path, scale_step
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
+pytestmark = pytest.mark.slow  # drives the expert through many tasks
+
 # Shipped test-split tasks on which the expert of commit 57e4b26 (straight lines + retract/hold
 # lookahead only) timed out because the nearest IK branches of the two arms collide with each other at
 # the targets (the tracker's own branch choice avoids that, so these run with ``nearest=True``).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from vlinbt.policy import kinematics as kin
@@ -14,6 +15,8 @@ from vlinbt.policy.inference import ReachPolicy, arm_state_from_arrays
 from vlinbt.policy.joint_paths import scale_step
 from vlinbt.policy.model import Actor, NetConfig, load_actor
 from vlinbt.sim.panda import HOME_Q, JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
+
+pytestmark = pytest.mark.slow  # searches IK branches over many tasks
 
 
 def _targets(rng, n):

@@ -56,6 +56,7 @@ SCENARIO_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(SCENARIO_CASES))
 def test_run_cli_rejects_a_bad_scenario_file_in_one_line_naming_file_and_key(tmp_path, case):
     mutate, key = SCENARIO_CASES[case]
@@ -77,11 +78,13 @@ def test_run_cli_rejects_broken_yaml_and_a_missing_file_with_exit_2(tmp_path):
     assert_clean_failure(p, (2,), "nowhere.yaml: scenario file not found")
 
 
+@pytest.mark.slow
 def test_a_negative_seed_is_a_usage_error():
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--seed", "-1", "--print-tree")
     assert_clean_failure(p, (2,), "seed")
 
 
+@pytest.mark.slow
 def test_a_folder_given_as_the_scenario_is_a_usage_error(tmp_path):
     p = run_cli("vlinbt.run", "--scenario", str(tmp_path), "--print-tree")
     assert_clean_failure(p, (2,), str(tmp_path))
@@ -121,6 +124,7 @@ def test_instruction_that_cannot_be_grounded_is_a_clear_usage_error(instruction,
     assert_clean_failure(p, (1, 2), needle)
 
 
+@pytest.mark.slow
 def test_an_explicitly_empty_instruction_is_refused_not_replaced():
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--instruction", "", "--print-tree")
     assert_clean_failure(p, (1, 2), "empty")

@@ -250,6 +250,7 @@ PLUGINS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", PLUGINS)
 def test_a_plugin_that_fails_to_import_is_one_line_naming_the_scenario_key(tmp_path, case):
     source, needle = PLUGINS[case]
@@ -261,6 +262,7 @@ def test_a_plugin_that_fails_to_import_is_one_line_naming_the_scenario_key(tmp_p
     assert_clean_failure(p, (2,), "plugins[0]", f"plug_{case}", needle)
 
 
+@pytest.mark.slow
 def test_a_relative_plugin_name_is_refused_naming_the_key(tmp_path):
     p = run_cli("vlinbt.run", "--scenario", str(_scenario(tmp_path, plugins=[".leaves"])), "--print-tree")
     assert_clean_failure(p, (2,), "plugins[0]", "absolute dotted module name")

@@ -255,6 +255,7 @@ def test_scenario_paths_cannot_escape_the_project_or_the_scenario_folder(tmp_pat
     assert load_scenario(_scenario(tmp_path, domain="office.pddl")).domain_path == tmp_path / "office.pddl"
 
 
+@pytest.mark.slow
 def test_run_cli_refuses_python_tags_in_a_scenario_file(tmp_path):
     canary = tmp_path / "CANARY"
     path = tmp_path / "evil.yaml"

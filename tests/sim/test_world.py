@@ -13,6 +13,8 @@ from vlinbt.sim import Disturbance, World
 from vlinbt.sim.camera import project
 from vlinbt.sim.panda import HOME_Q
 
+pytestmark = pytest.mark.slow  # steps the simulated office
+
 
 @pytest.fixture
 def dynamic_world():

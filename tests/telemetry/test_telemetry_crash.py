@@ -10,8 +10,12 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
+
 import vlinbt
 from vlinbt.telemetry import read_recording, verify_recording
+
+pytestmark = pytest.mark.slow  # records in subprocesses that crash or are interrupted
 
 REPO = Path(vlinbt.__file__).resolve().parent.parent
 HERE = Path(__file__).resolve().parent

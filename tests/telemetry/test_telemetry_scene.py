@@ -13,6 +13,8 @@ from vlinbt.sim.camera import intrinsics_matrix
 from vlinbt.sim.panda import EE_LINK, HOME_Q, load_panda, reset_arm
 from vlinbt.telemetry import Telemetry, read_recording, verify_recording
 
+pytestmark = pytest.mark.slow  # renders and steps the simulated office
+
 BASES = {
     "left": ([0.0, 0.35, 0.0], [0.0, 0.0, 0.0, 1.0]),
     "right": ([0.0, -0.35, 0.0], [0.0, 0.0, 0.7071068, 0.7071068]),

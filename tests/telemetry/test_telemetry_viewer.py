@@ -16,6 +16,8 @@ from vlinbt.telemetry import read_recording
 from vlinbt.telemetry.blueprint import METRIC_UNITS
 from vlinbt.telemetry.tree_view import LABEL_MAX, ROW_H
 
+pytestmark = pytest.mark.slow  # records a whole run
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
