@@ -9,7 +9,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Callable
@@ -19,6 +18,7 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from vlinbt.cli import emit_json
 from vlinbt.errors import VlinbtError
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, WsReachConfig, generate, load_tasks
 from vlinbt.policy.env import ReachConfig, VecReach
@@ -236,11 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"vlinbt.policy.evaluate: {exc}", file=sys.stderr)
         return 2
     res["split"] = args.split
-    text = json.dumps(res, indent=2, sort_keys=True)
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
+    emit_json(res, args.out)
     return 0
 
 
