@@ -14,18 +14,18 @@ import yaml
 from reliability_support import ChatServer, assert_clean_failure, closed_port_url, run_cli
 
 from vlinbt.errors import CheckpointError, LLMError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR, load_scenario
 from vlinbt.vlin.llm import MAX_REPLY_CHARS, OpenAIInterpreter
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = TREES_DIR.parent / "domains" / "office.pddl"
+DOMAIN = DOMAINS_DIR / "office.pddl"
 
 
 def _scenario_file(tmp_path: Path, mutate) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
+    raw["bindings"] = str((SCENARIOS_DIR / raw["bindings"]).resolve())
     mutate(raw)
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(raw))
@@ -56,6 +56,7 @@ SCENARIO_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(SCENARIO_CASES))
 def test_run_cli_rejects_a_bad_scenario_file_in_one_line_naming_file_and_key(tmp_path, case):
     mutate, key = SCENARIO_CASES[case]
@@ -67,6 +68,7 @@ def test_run_cli_rejects_a_bad_scenario_file_in_one_line_naming_file_and_key(tmp
     assert len(lines) == 1 and lines[0].startswith("vlinbt: "), p.stderr
 
 
+@pytest.mark.slow
 def test_run_cli_rejects_broken_yaml_and_a_missing_file_with_exit_2(tmp_path):
     broken = tmp_path / "broken.yaml"
     broken.write_text("name: x\nscene: {arms: [1, 2\n")
@@ -76,16 +78,19 @@ def test_run_cli_rejects_broken_yaml_and_a_missing_file_with_exit_2(tmp_path):
     assert_clean_failure(p, (2,), "nowhere.yaml: scenario file not found")
 
 
+@pytest.mark.slow
 def test_a_negative_seed_is_a_usage_error():
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--seed", "-1", "--print-tree")
     assert_clean_failure(p, (2,), "seed")
 
 
+@pytest.mark.slow
 def test_a_folder_given_as_the_scenario_is_a_usage_error(tmp_path):
     p = run_cli("vlinbt.run", "--scenario", str(tmp_path), "--print-tree")
     assert_clean_failure(p, (2,), str(tmp_path))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("flag", ["--rrd", "--report"])
 def test_an_output_path_that_cannot_be_written_is_a_usage_error(flag):
     target = "/proc/no-such-folder/out" + (".rrd" if flag == "--rrd" else ".json")
@@ -104,6 +109,7 @@ def test_an_output_path_that_cannot_be_written_is_a_usage_error(flag):
     assert_clean_failure(p, (2,), flag, target)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("instruction", "needle"),
     [
@@ -118,11 +124,13 @@ def test_instruction_that_cannot_be_grounded_is_a_clear_usage_error(instruction,
     assert_clean_failure(p, (1, 2), needle)
 
 
+@pytest.mark.slow
 def test_an_explicitly_empty_instruction_is_refused_not_replaced():
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--instruction", "", "--print-tree")
     assert_clean_failure(p, (1, 2), "empty")
 
 
+@pytest.mark.slow
 def test_running_with_an_object_not_in_the_scene_fails_before_moving_and_writes_the_report(tmp_path):
     report = tmp_path / "r.json"
     p = run_cli(
@@ -157,6 +165,7 @@ def _plan_with(script, scene=None, **kw):
         return plan_instruction("find my mouse", scene, DOMAIN, interp, max_rounds=kw.pop("rounds", 2)), srv
 
 
+@pytest.mark.slow
 def test_prose_and_markdown_without_pddl_are_syntax_faults_fed_back(api_key):
     res, srv = _plan_with(["Sure! First open the drawers.", "```python\nprint('hello')\n```"])
     assert not res.ok and [r.category for r in res.rounds] == ["syntax", "syntax"]
@@ -223,6 +232,7 @@ def test_slow_endpoint_fails_within_its_timeout_through_the_executor(api_key, tm
     assert "did not answer" in json.loads(report.read_text())["failure"]
 
 
+@pytest.mark.slow
 def test_run_cli_with_a_down_endpoint_exits_2_naming_it():
     url = closed_port_url()
     p = run_cli(
@@ -240,6 +250,7 @@ def test_run_cli_with_a_down_endpoint_exits_2_naming_it():
     assert_clean_failure(p, (2,), "cannot reach LLM endpoint", url)
 
 
+@pytest.mark.slow
 def test_run_cli_with_truncated_pddl_from_the_model_reports_the_syntax_fault(good_problem):
     with ChatServer(["Here:\n```pddl\n" + good_problem[:-40]]) as srv:
         p = run_cli(
@@ -261,6 +272,7 @@ def test_run_cli_with_truncated_pddl_from_the_model_reports_the_syntax_fault(goo
 # ---------------------------------------------------------------- policy checkpoints
 
 
+@pytest.mark.slow
 def test_run_cli_with_a_missing_checkpoint_names_the_path(tmp_path):
     missing = tmp_path / "no_such_actor.pt"
     p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--checkpoint", str(missing), "--no-telemetry")

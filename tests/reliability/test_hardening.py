@@ -26,7 +26,7 @@ from vlinbt import interrupts
 from vlinbt.config_files import MAX_TEXT_BYTES, parse_yaml
 from vlinbt.errors import CheckpointError, ConfigError, LLMError
 from vlinbt.outputs import MASK, OutputLock, printable, redact, write_text_atomic
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario
 from vlinbt.tree_builder import load_bindings
 from vlinbt.vlin.checks import unreachable_goals
 from vlinbt.vlin.downward import FastDownward
@@ -35,8 +35,8 @@ from vlinbt.vlin.loop import _domain, check_and_plan
 from vlinbt.vlin.pddl_reader import read_problem
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = ROOT / "domains" / "office.pddl"
-BINDINGS = ROOT / "trees" / "bindings" / "office.yaml"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
+BINDINGS = ROOT / "vlinbt" / "scenarios" / "bindings" / "office.yaml"
 RERUN = Path(sys.executable).with_name("rerun")
 UNSHAPED_KEY = "Zq9unshapedKeyValue4471"  # no 'sk-' shape: only the environment value can find it
 
@@ -67,6 +67,7 @@ def test_redact_masks_the_key_inside_longer_strings_and_in_nested_report_data(mo
     assert redact(f"token=sk-{'a' * 20}").count(MASK) == 1
 
 
+@pytest.mark.slow
 def test_a_reply_echoing_the_key_is_redacted_in_plan_json_human_output_and_the_run_report(
     tmp_path, good_problem
 ):
@@ -101,6 +102,7 @@ def test_a_reply_echoing_the_key_is_redacted_in_plan_json_human_output_and_the_r
 
 
 # ------------------------------------------------------------------------------------ 4. terminal injection
+@pytest.mark.slow
 def test_escape_sequences_from_the_model_never_reach_the_terminal(good_problem):
     title, clip = "\x1b]0;pwned\x07", "\x1b]52;c;ZWNobyBwd25lZA==\x07"
     problem = good_problem.replace("(:domain office)", f"(:domain office)\n  ; {title} {clip} \x9b31m", 1)
@@ -207,7 +209,7 @@ def test_numbers_out_of_range_are_refused_at_load_naming_the_key(tmp_path, case)
 
 @pytest.mark.parametrize("size", [-5, 0, 100_000])
 def test_a_camera_size_out_of_range_is_refused_naming_the_camera(tmp_path, size):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
     cam = next(iter(raw["scene"]["cameras"]))
     raw["scene"]["cameras"][cam]["width"] = size
     path = _scenario(tmp_path, scene=raw["scene"])
@@ -219,12 +221,13 @@ def test_a_camera_size_out_of_range_is_refused_naming_the_camera(tmp_path, size)
 
 @pytest.mark.parametrize("name", ["a/b", "two words", "x)(y", "mäuse", "1st"])
 def test_object_names_must_be_pddl_identifiers(tmp_path, name):
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
     raw["scene"]["objects"][name] = raw["scene"]["objects"].pop("mouse")
     with pytest.raises(ConfigError, match=r"scene\.objects\..*not a valid name"):
         load_scenario(_scenario(tmp_path, scene=raw["scene"]))
 
 
+@pytest.mark.slow
 def test_bad_numbers_and_paths_on_the_command_line_exit_2_in_one_line(tmp_path):
     bad = _scenario(tmp_path, rates__camera_hz=0.0)
     assert_clean_failure(
@@ -247,6 +250,7 @@ PLUGINS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", PLUGINS)
 def test_a_plugin_that_fails_to_import_is_one_line_naming_the_scenario_key(tmp_path, case):
     source, needle = PLUGINS[case]
@@ -258,6 +262,7 @@ def test_a_plugin_that_fails_to_import_is_one_line_naming_the_scenario_key(tmp_p
     assert_clean_failure(p, (2,), "plugins[0]", f"plug_{case}", needle)
 
 
+@pytest.mark.slow
 def test_a_relative_plugin_name_is_refused_naming_the_key(tmp_path):
     p = run_cli("vlinbt.run", "--scenario", str(_scenario(tmp_path, plugins=[".leaves"])), "--print-tree")
     assert_clean_failure(p, (2,), "plugins[0]", "absolute dotted module name")
@@ -283,6 +288,7 @@ def test_a_crafted_training_state_is_refused_and_runs_no_code(tmp_path):
     assert not canary.exists()
 
 
+@pytest.mark.slow
 def test_a_real_training_state_with_optimiser_moments_loads_weights_only(tmp_path):
     from vlinbt.policy.model import SAC, NetConfig, SACConfig
     from vlinbt.policy.train import load_training_state

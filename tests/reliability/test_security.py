@@ -16,14 +16,14 @@ import yaml
 from reliability_support import ROOT, SECRET, ChatServer, assert_clean_failure, run_cli
 
 from vlinbt.errors import ConfigError, LLMError
-from vlinbt.scenario import TREES_DIR, load_scenario
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario
 from vlinbt.vlin import downward
 from vlinbt.vlin.downward import FastDownward
 from vlinbt.vlin.llm import OpenAIInterpreter
 from vlinbt.vlin.loop import check_and_plan, plan_instruction
 from vlinbt.vlin.problem_writer import write_problem
 
-DOMAIN = ROOT / "domains" / "office.pddl"
+DOMAIN = ROOT / "vlinbt" / "domains" / "office.pddl"
 
 
 def _payloads(canary: Path) -> list[str]:
@@ -167,6 +167,7 @@ def _grep_key(*paths: Path) -> None:
         assert SECRET.encode() not in p.read_bytes(), p
 
 
+@pytest.mark.slow
 def test_api_key_never_reaches_report_recording_or_output_of_a_run(tmp_path):
     report, rrd = tmp_path / "run.json", tmp_path / "run.rrd"
     p = run_cli(
@@ -189,6 +190,7 @@ def test_api_key_never_reaches_report_recording_or_output_of_a_run(tmp_path):
     assert json.loads(report.read_text())["ticks"] > 100
 
 
+@pytest.mark.slow
 def test_api_key_never_reaches_report_or_recording_when_the_endpoint_echoes_it(tmp_path):
     report, rrd = tmp_path / "llm.json", tmp_path / "llm.rrd"
     # A careless endpoint rejecting the key and quoting the Authorization header back.
@@ -229,9 +231,9 @@ def test_http_error_body_quoting_the_key_is_redacted(api_key):
 
 
 def _scenario(tmp_path: Path, **changes) -> Path:
-    raw = yaml.safe_load((TREES_DIR / "find_mouse.yaml").read_text())
-    raw["domain"] = str((TREES_DIR / raw["domain"]).resolve())
-    raw["bindings"] = str((TREES_DIR / raw["bindings"]).resolve())
+    raw = yaml.safe_load((SCENARIOS_DIR / "find_mouse.yaml").read_text())
+    raw["domain"] = str((SCENARIOS_DIR / raw["domain"]).resolve())
+    raw["bindings"] = str((SCENARIOS_DIR / raw["bindings"]).resolve())
     raw.update(changes)
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(raw))
@@ -253,10 +255,11 @@ def test_scenario_paths_cannot_escape_the_project_or_the_scenario_folder(tmp_pat
     assert load_scenario(_scenario(tmp_path, domain="office.pddl")).domain_path == tmp_path / "office.pddl"
 
 
+@pytest.mark.slow
 def test_run_cli_refuses_python_tags_in_a_scenario_file(tmp_path):
     canary = tmp_path / "CANARY"
     path = tmp_path / "evil.yaml"
-    text = (TREES_DIR / "find_mouse.yaml").read_text()
+    text = (SCENARIOS_DIR / "find_mouse.yaml").read_text()
     path.write_text(
         text.replace("name: find_mouse", f"name: !!python/object/apply:os.system ['touch {canary}']")
     )
