@@ -1,8 +1,10 @@
 """Every benchmark in one go, with small sizes, into one JSON (and the README's performance section).
 
-``python -m vlinbt.bench all --json bench.json [--readme README.md]`` runs plan, perception, policy, ticks,
-retarget and the tables (small N). With ``--readme`` the section between ``<!-- bench:start -->`` and
-``<!-- bench:end -->`` is regenerated from the results, so the README's numbers are always a bench's output.
+``python -m vlinbt.bench all --json bench.json [--readme README.md]`` runs plan, perception, policy, ticks and
+retarget (small N). With ``--readme`` the section between ``<!-- bench:start -->`` and ``<!-- bench:end -->``
+is regenerated from the results, so the README's numbers are always a bench's output. The paper's tables are
+not in it: a few runs per cell would only contradict the full-size table (``bench tables --runs 50``) the
+README shows above the block.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ SMALL: list[tuple[str, list[str]]] = [
     ("policy", ["--tasks", "100", "--busy-neighbour"]),
     ("ticks", ["--ticks", "600", "--repeats", "9"]),
     ("retarget", ["--seeds", "2"]),
-    ("tables", ["--runs", "3"]),
 ]
 
 
@@ -147,18 +148,6 @@ def render_markdown(out: dict) -> str:
             f"{_fmt(v.get('retarget_ms'), ' ms', 1, 2)} / {v.get('replan_ticks')} ticks, {_fmt(v.get('replan_ms'), ' ms')} "
             "| same tick | `python -m vlinbt.bench retarget` |"
         )
-    if "tables" in r:
-        for sc, methods in r["tables"].items():
-            if not isinstance(methods, dict):
-                continue
-            for m, v in methods.items():
-                if isinstance(v, dict) and "success_rate" in v:
-                    lines.append(
-                        f"| {sc} / {m} ({v.get('runs')} runs): success, time, collisions | "
-                        f"{_fmt(v.get('success_rate'), '%', 100, 0)}, {_fmt(v.get('time_mean_s'), ' s')}, "
-                        f"{_fmt(v.get('collision_rate'), '%', 100, 0)} | ≥ 95%, ≤ 1% (vlinbt) | "
-                        "`python -m vlinbt.bench tables --runs 50` |"
-                    )
     for name, err in out.get("errors", {}).items():
         lines.append(f"| {name} | failed: {err.splitlines()[0]} | | |")
     return "\n".join(lines)
