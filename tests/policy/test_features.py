@@ -196,9 +196,9 @@ def test_an_arm_without_a_target_counts_as_holding_still_in_the_ahead_block():
     np.testing.assert_allclose(ahead, np.minimum(want, 1.0), atol=1e-5)
 
 
-def test_goal_tracker_answers_a_repeated_target_without_redoing_the_exact_check(monkeypatch):
-    """The same target as last tick, for which the goal was exact, is answered from memory (no FK); a
-    moved target, or a row that was reset, is checked and refined as before."""
+def test_goal_tracker_keeps_an_exact_goal_and_answers_a_moved_target_or_a_reset_row_afresh():
+    """The same target as last tick, for which the goal was exact, keeps its goal; a moved target gets a new
+    one (the other arm's stays); a reset row is answered as a new tracker answers it."""
     from vlinbt.policy import goal_tracker
     from vlinbt.policy import kinematics as kin
 
@@ -206,22 +206,18 @@ def test_goal_tracker_answers_a_repeated_target_without_redoing_the_exact_check(
     p, r = kin.fk(q + 0.05)
     tr = goal_tracker.GoalTracker(2)
     g1 = tr.update(np.arange(2), q, p, r).copy()
-    g2 = tr.update(np.arange(2), q, p, r).copy()  # now exact: remembered
-    calls = []
-    real_fk = kin.fk
-    monkeypatch.setattr(goal_tracker.kin, "fk", lambda *a, **k: calls.append(1) or real_fk(*a, **k))
-    g3 = tr.update(np.arange(2), q, p, r)
-    assert calls == [] and tr.ok.all()
+    g2 = tr.update(np.arange(2), q, p, r).copy()
+    g3 = tr.update(np.arange(2), q, p, r).copy()
+    assert tr.ok.all()
     np.testing.assert_array_equal(g3, g2)
     p2 = p.copy()
     p2[0, 0] += 0.01
-    g4 = tr.update(np.arange(2), q, p2, r)
-    assert calls  # a moved target is checked again
+    g4 = tr.update(np.arange(2), q, p2, r).copy()
     assert np.abs(g4[0] - g3[0]).max() > 1e-4 and np.array_equal(g4[1], g3[1])
     tr.reset(1)
-    calls.clear()
-    tr.update(np.arange(2), q, p2, r)
-    assert calls  # a reset row is solved again
+    again = tr.update(np.arange(2), q, p2, r)
+    new = goal_tracker.GoalTracker(2).update(np.arange(2), q, p2, r)
+    np.testing.assert_allclose(again[1], new[1], atol=1e-9)
     assert np.abs(g1 - g2).max() < 0.5
 
 

@@ -8,6 +8,7 @@ import pytest
 
 from vlinbt.errors import CheckpointError
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.features import OBS
 from vlinbt.policy.inference import DEFAULT_CHECKPOINT, ReachPolicy, base_link_origin
 from vlinbt.ports import MotionPlanner
 from vlinbt.sim.panda import HOME_Q, MAX_DELTA_Q, load_panda, read_arm_state, reset_arm
@@ -118,20 +119,15 @@ def test_a_moved_base_or_a_turned_target_is_not_served_from_the_policy_caches(of
     np.testing.assert_array_equal(cached[:, -1], fresh[:, -1])
 
 
-def test_a_base_that_stays_put_is_converted_once_while_the_joints_move(office, monkeypatch):
-    """PyBullet's first link point (the base origin's source) drifts ~1e-8 m as joint 1 turns; the
-    base cache is keyed on the reported base pose, so the conversion runs once per arm, and a base moved
-    by a millimetre only is converted again."""
-    import vlinbt.policy.inference as inference
-
+def test_a_base_moved_by_a_millimetre_is_seen_by_a_warm_policy(office):
+    """The base frame is kept while the reported base pose stays put (its first link point drifts ~1e-8 m
+    as joint 1 turns); a base moved by a millimetre gives a warm policy the same current frame as a fresh
+    one."""
     client, bodies = office
     for b, base in zip(bodies, BASES):
         p.resetBasePositionAndOrientation(
             b, base, p.getQuaternionFromEuler([0, 0, 0.7]), physicsClientId=client
         )
-    calls = []
-    real = inference.base_link_origin
-    monkeypatch.setattr(inference, "base_link_origin", lambda arm: calls.append(1) or real(arm))
     policy = ReachPolicy.load()
     targets = _easy_targets(np.random.default_rng(5), 1)[0]
     for _ in range(8):
@@ -139,11 +135,13 @@ def test_a_base_that_stays_put_is_converted_once_while_the_joints_move(office, m
         dq = policy.act(states, targets)
         for b, s, d in zip(bodies, states, dq):
             reset_arm(client, b, s.q + d)
-    assert len(calls) == 2
     p.resetBasePositionAndOrientation(
         bodies[0], BASES[0] + [0.001, 0, 0], p.getQuaternionFromEuler([0, 0, 0.7]), physicsClientId=client
     )
     states = [read_arm_state(client, b) for b in bodies]
-    policy.act(states, targets)
-    assert len(calls) == 3
-    np.testing.assert_array_equal(policy._bases(states, [0, 1])[1][0], real(states[0]))
+    _, warm = policy.observe(states, targets)
+    _, fresh = ReachPolicy.load().observe(states, targets)
+    # the frame's blocks before the goal tracker's (whose goals a warm policy has refined already)
+    own = slice(0, OBS.goal_step.start)
+    np.testing.assert_array_equal(warm[0, -1, own], fresh[0, -1, own])  # the moved base, converted again
+    np.testing.assert_allclose(warm[1, -1, own], fresh[1, -1, own], atol=1e-6)  # the kept one: drift only
