@@ -1,7 +1,8 @@
 """vlinbt: behaviour trees joining VLIN task planning (PDDL + Fast Downward) with RL motion leaves.
 
-See DESIGN (shared/DESIGN.md) for the rooms: sim, perception, vlin, policy, behaviours, tree_builder,
-telemetry, bench, and the executor in ``vlinbt.run``.
+The parts meet at the typed ports of ``vlinbt.ports``; ``docs/architecture.md`` draws them: sim,
+perception, vlin, motion, policy, behaviours, tree_builder, executor, telemetry, bench. The command line is
+``python -m vlinbt.run``.
 """
 
 from vlinbt.errors import VlinbtError

@@ -27,7 +27,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--instruction", help="replace the scenario's instruction")
     add_llm_arguments(ap)
-    ap.add_argument("--motion", default="rl", help="motion planner: rl (default), ik, waypoints, rrt")
+    ap.add_argument(
+        "--motion",
+        default="rl",
+        help="motion planner (vlinbt.motion): rl (default), ik, waypoints, rrt, or one a scenario plugin registers",
+    )
     ap.add_argument("--checkpoint", help="policy checkpoint (default: the shipped one)")
     ap.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock and report overruns")

@@ -95,9 +95,6 @@ class _RobotIO:
     def contacts(self, arm: str) -> list[str]:
         return []
 
-    def in_collision(self, arm: str) -> bool:
-        return False
-
 
 def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
     """The same structure with trivial leaves: what py_trees itself costs to tick this tree."""

@@ -20,7 +20,6 @@ Also usable from ``vlinbt.bench`` (``add_arguments`` / ``run``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -259,11 +258,11 @@ def main(argv: list[str] | None = None) -> int:
     add_arguments(parser)
     parser.add_argument("--json", type=Path, default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
-    text = json.dumps(run(args), indent=2, sort_keys=True)
-    print(text)
+    from vlinbt.cli import emit_json
+
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(text + "\n")
+    emit_json(run(args), args.json)
     return 0
 
 
