@@ -17,6 +17,7 @@ from vlinbt.sim.panda import REACH_M, TOP_DOWN_REACH_M
 __all__ = [
     "MAX_REACH_M",
     "MAX_TOP_DOWN_REACH_M",
+    "DESK_CENTRE",
     "DESK_X",
     "DESK_Y",
     "ARM_BASE_CLEAR_M",
@@ -31,6 +32,7 @@ MAX_TOP_DOWN_REACH_M = TOP_DOWN_REACH_M
 
 # The desk slab (vlinbt.sim.objects.create_desk): x, y extents of its top face.
 DESK_X, DESK_Y = (-0.4, 1.2), (-0.9, 0.9)
+DESK_CENTRE = (0.4, 0.0, 0.0)  # the middle of its top face (x, y) on the floor plane: the scene's desk
 ARM_BASE_CLEAR_M = 0.12  # a Panda's base column: nothing may stand on it
 _CABINET_X, _CABINET_HALF_Y = (-0.06, 0.25), 0.30  # footprint around the cabinet's xy
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined, read_text_file, resolve_confined
 from vlinbt.desk_layout import (
+    DESK_CENTRE,
     MAX_TOP_DOWN_REACH_M,
     check_disturbances,
     check_layout,
@@ -82,7 +83,7 @@ class Scenario:
     def initial_scene(self) -> SceneDescription:
         """What the cameras would tell the interpreter at the start: items on the desk are seen, items in
         closed drawers are not; all drawers start closed."""
-        objects = [SceneObject("desk", "desk", "surface", position=(0.4, 0.0, 0.0))]
+        objects = [SceneObject("desk", "desk", "surface", position=DESK_CENTRE)]
         for d in DRAWER_NAMES:
             objects.append(SceneObject(d, "drawer", "drawer", is_open=False))
         for o in self.world.objects:

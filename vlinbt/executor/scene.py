@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from vlinbt.behaviours.context import RunContext
+from vlinbt.desk_layout import DESK_CENTRE
 from vlinbt.ports import PerceptionView
 from vlinbt.scenario import Scenario, object_kind, restrict_reach
 from vlinbt.sim.world import DRAWER_NAMES
@@ -25,7 +26,7 @@ def describe_scene(
     this run; no arm is told it can reach them, so no plan opens them again."""
     holding = ctx.holding if ctx else {a.name: None for a in scenario.world.arms}
     checked = set(ctx.checked_empty) if ctx else set()
-    objects = [SceneObject("desk", "desk", "surface", position=(0.4, 0.0, 0.0))]
+    objects = [SceneObject("desk", "desk", "surface", position=DESK_CENTRE)]
     for d in DRAWER_NAMES:
         est = perception.drawer(d)
         is_open = bool(est is not None and est.opening is not None and est.opening > OPEN_SEEN_M)
