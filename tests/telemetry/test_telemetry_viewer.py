@@ -165,3 +165,18 @@ def test_trajectories_grow_over_the_run_instead_of_appearing_at_its_end(run):
         assert lengths == sorted(lengths) and lengths[0] < lengths[-1]  # the path so far, each time
         rows_sim = [r.times.get("sim_time") for r in rows]
         assert all(t is not None for t in rows_sim)  # scrubbing on sim_time shows it too
+
+
+def test_the_desk_and_cabinet_stand_in_the_scene_and_the_opened_drawers_slide_out(run):
+    _, rec = run
+    desk = rec.rows("world/furniture/desk", "Boxes3D:half_sizes")
+    cabinet = rec.rows("world/furniture/cabinet", "Boxes3D:half_sizes")
+    assert len(desk) == len(cabinet) == 1 and desk[0].static and cabinet[0].static
+    (top,) = np.array(desk[0].data["Boxes3D:centers"]) + np.array(desk[0].data["Boxes3D:half_sizes"])
+    assert abs(top[2]) < 1e-6  # the desk's top face is the floor plane the objects stand on
+    drawers = rec.rows("world/furniture/drawers", "Boxes3D:centers")
+    fronts = [np.array(r.data["Boxes3D:centers"])[:, 0] for r in drawers]
+    assert len(fronts) > 2 and all(len(f) == 3 for f in fronts)
+    # the left and the middle drawer were pulled open (toward -x) at some point of the run, the right never
+    pulled = fronts[0] - np.min(fronts, axis=0)
+    assert pulled[0] > 0.1 and pulled[1] > 0.1 and pulled[2] < 0.005

@@ -2,8 +2,9 @@
 Rerun layer (``vlinbt.telemetry``) after each step and tick.
 
 After every control step: the sim clock and the camera frames perception processed. After every tick: the
-tick's wall time. Every ``TickTrace.sample_every`` ticks (5 Hz): arm states, each running goal leaf's goal,
-estimated object poses beside ground truth (the recording may show ground truth; the leaves never read it).
+tick's wall time. Once: the desk and the cabinet as boxes. Every ``TickTrace.sample_every`` ticks (5 Hz): arm
+states, each running goal leaf's goal, estimated object poses beside ground truth, the drawers where they
+are (the recording may show ground truth; the leaves never read it).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from vlinbt.tree_builder import ControlTree
 
 __all__ = ["RunRecording"]
 
+DESK_COLOR, CABINET_COLOR, DRAWER_COLOR = 0xD8D2C4FF, 0x8A8F98FF, 0xB9BEC7FF  # RGBA
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
 
 
@@ -52,6 +54,12 @@ class RunRecording:
         self._running_revision: int | None = None
         self._running: list[GoalLeaf] = []
         self._goals_logged: dict[str, object] = {}  # arm -> the goal tuple last logged
+        bounds = world.furniture_bounds()
+        telemetry.boxes("desk", [bounds.pop("desk")], DESK_COLOR, static=True)
+        telemetry.boxes("cabinet", [bounds.pop("cabinet")], CABINET_COLOR, wireframe=True, static=True)
+        self._drawer_names = sorted(bounds)
+        self._drawers_logged: tuple | None = None
+        self._log_drawers(bounds)
 
     def on_tree(self, tree: ControlTree) -> None:
         if self._tree is None:
@@ -85,6 +93,7 @@ class RunRecording:
                 robots=True,  # robots drawn at every sample (5 Hz)
             )
             self._log_objects(reaches)
+            self._log_drawers(self.world.furniture_bounds())
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
         trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
 
@@ -104,6 +113,14 @@ class RunRecording:
             if goal is not None and logged.get(node.arm) is not goal:
                 logged[node.arm] = goal
                 self.telemetry.target(node.arm, goal[0], goal[1])
+
+    def _log_drawers(self, bounds: dict[str, tuple]) -> None:
+        """The drawers as boxes, logged when one moved by a millimetre or more."""
+        boxes = [bounds[d] for d in self._drawer_names]
+        key = tuple(round(v, 3) for b in boxes for corner in b for v in corner)
+        if key != self._drawers_logged:
+            self._drawers_logged = key
+            self.telemetry.boxes("drawers", boxes, DRAWER_COLOR)
 
     def _running_reaches(self) -> list[GoalLeaf]:
         # which goal leaves run changes only when the telemetry sees the tree's statuses change

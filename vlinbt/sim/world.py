@@ -107,6 +107,17 @@ class World:
         self.bodies[name] = body
         self._names[body] = name
 
+    def furniture_bounds(self) -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
+        """Axis-aligned bounds (min, max) of the desk, the cabinet's carcass and each drawer as they are now,
+        for drawing them (the desk and cabinet stand axis-aligned)."""
+        c, cab = self.client, self.bodies["cabinet"]
+        out = {
+            "desk": p.getAABB(self.bodies["desk"], -1, physicsClientId=c),
+            "cabinet": p.getAABB(cab, -1, physicsClientId=c),
+        }
+        out.update({d: p.getAABB(cab, link, physicsClientId=c) for d, link in self.drawer_links.items()})
+        return out
+
     def drawer_frame(self, drawer: str) -> np.ndarray:
         """World position of a drawer's frame origin (front face centre at the desk)."""
         ls = p.getLinkState(self.bodies["cabinet"], self.drawer_links[drawer], physicsClientId=self.client)

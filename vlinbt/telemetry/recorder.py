@@ -1,10 +1,9 @@
 """``Telemetry``: what a run logs to Rerun, attached from outside the tree.
 
-The executor owns the clock: it calls ``set_time(tick, sim_time_s)`` first every tick, before
-``tree.tick()``; the post-tick handler added by ``attach`` logs what changed in the tree at that time.
-Everything else (events, documents, scalars, robots, objects, targets, cameras) is called by the
-executor when it has data. ``Telemetry`` is the facade over three parts that share the recording stream
-and that clock (``vlinbt.telemetry.stream_clock.StreamClock``):
+The executor owns the clock: ``set_time(tick, sim_time_s)`` comes before ``tree.tick()``; the handler added by
+``attach`` logs what changed in the tree then. Events, documents, scalars, robots, objects, targets, boxes
+and cameras come when the executor has them. ``Telemetry`` is the facade over three parts that share the
+recording stream and that clock (``vlinbt.telemetry.stream_clock.StreamClock``):
 
 - ``vlinbt.telemetry.tree_status.TreeStatus``: the tree's graph and per-node status lanes;
 - ``vlinbt.telemetry.batches.Batches`` (``Telemetry.batches``): scalars, robot poses, object poses and
@@ -18,9 +17,8 @@ sends the batches when a flush period has passed; events, documents, targets (on
 are logged as they come. A control loop hands its per-tick signals over through a ``TickTrace``
 (``tick_trace``), whose series are derived when the batches are sent.
 
-``Telemetry(enabled=False)`` creates no recording stream and every method returns at once.
-``close()`` flushes and finishes the file; it is idempotent and also runs at interpreter exit, so a run
-that raises or is interrupted still leaves a complete, readable ``.rrd``.
+``Telemetry(enabled=False)`` creates no stream; every method returns at once. ``close()`` flushes and finishes
+the file; idempotent, it also runs at interpreter exit, so a run that raises leaves a readable ``.rrd``.
 """
 
 from __future__ import annotations
@@ -346,6 +344,16 @@ class Telemetry:
             rr.TransformAxes3D(0.0 if quat is None else 0.08),
             rr.Points3D([[0.0, 0.0, 0.0]], radii=0.012, colors=[color], labels=[f"{arm} target"]),
         )
+
+    def boxes(
+        self, name: str, bounds: Sequence[tuple], color: int, wireframe: bool = False, static: bool = False
+    ) -> None:
+        """Axis-aligned boxes ``(min, max)`` at ``world/furniture/<name>`` (the desk, the cabinet, its drawers)."""
+        if not self._closed:
+            lo, hi = np.array([b[0] for b in bounds], float), np.array([b[1] for b in bounds], float)
+            fill = rr.components.FillMode.MajorWireframe if wireframe else rr.components.FillMode.Solid
+            arch = rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2, colors=[color], fill_mode=fill)
+            self._clock.stream().log(f"{WORLD}/furniture/{sanitise(name)}", arch, static=static)
 
     def camera(
         self,
