@@ -36,6 +36,10 @@ HANDOVER_X = 0.40  # the desk handover spot: this far in front of the arms' base
 HANDOVER_CLEAR_M = 0.14  # and at least this far from any perceived object's centre
 RELEASE_CLEARANCE_M = 0.002  # how far above its support a held item is let go (a drop shifts it)
 OUT_OF_CLEAR_M = 0.015  # an item drawn out of a drawer ends this far in front of the cabinet's front
+# into a drawer the item is let go low, its bottom this far above the drawer's floor (below the walls'
+# top, 4.4 cm up, so it cannot land on them), over the middle of the part of the drawer out of the
+# cabinet; the hand's body stays above the walls
+DRAWER_DROP_M = 0.015
 
 
 def _wrap(a: float) -> float:
@@ -137,7 +141,12 @@ class TargetSpec:
             d = p.drawer(self.subject)
             if d is None or d.interior_center is None:
                 return None
-            centre, top, yaw_t = np.asarray(d.interior_center, float), d.floor_z + 0.06, ref_yaw
+            centre, top = np.asarray(d.interior_center, float), d.floor_z + DRAWER_DROP_M
+            yaw_t = ref_yaw
+            if grip is not None:
+                # the held item's long side along the drawer (drawers slide along x): the part of a drawer
+                # out of the cabinet is longer (16-17 cm) than it is wide inside (17 cm minus the hand)
+                yaw_t = nearest_equivalent_yaw(-grip.yaw_in_hand, ref_yaw)
         elif self.kind == "place_on" and self.subject == DESK:
             # the desk is no perceived object: set the item down between the arms, where either can pick
             # it up (a handover), clear of what perception sees on the desk
@@ -157,8 +166,6 @@ class TargetSpec:
             # into the box, not onto its rim: the item's bottom BOX_DROP_M above the box's bottom (a drop
             # from rim height makes it bounce several cm); the hand's body stays above the rim
             z = centre[2] - est.size[2] / 2 + BOX_DROP_M + height_in_hand
-        elif self.kind == "put_in":
-            z += 0.02  # clear the drawer's walls
         quat = top_down_quat(yaw_t)
         xy = centre[:2].copy()
         if grip is not None:
