@@ -17,8 +17,8 @@ scene:
   objects:
     remote:
       class: remote
-      xy: [0.32, -0.10]
-      yaw: 0.2
+      xy: [0.30, 0.13]          # on the left arm's side: it picks while the right arm opens the drawer
+      yaw: 0.0
       jitter_xy: 0.03
       jitter_yaw: 0.3
   cameras:

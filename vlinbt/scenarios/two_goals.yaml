@@ -1,7 +1,7 @@
-# Two independent goals, one for each arm: the mouse and the pad lie on the left arm's side, the remote and
-# the box on the right arm's, so the plan can give each arm its own pick and place. Both items lie near
-# the middle of the desk, where both arms reach them (an arm reaches the desk when it reaches every item
-# on it, vlinbt.scenario.restrict_reach).
+# Two independent goals, one for each arm: the pad lies in the left arm's reach only, the box in the right
+# arm's only, so the plan gives each arm its own pick and place. Both items lie near the middle of the
+# desk, where both arms reach them (an arm reaches the desk when it reaches every item on it,
+# vlinbt.scenario.restrict_reach), 18 cm apart, so the two hands need not meet.
 name: two_goals
 description: Put the mouse on the pad and the remote in the box; each arm has one of them on its side.
 instruction: Put the mouse on the mouse pad and the remote in the box.
@@ -18,24 +18,24 @@ scene:
   objects:
     mouse:
       class: mouse
-      xy: [0.40, 0.07]
-      yaw: 0.3
+      xy: [0.25, 0.10]
+      yaw: 1.57                 # long side across the desk: the hands, fingers along x, stay narrow in y
       jitter_xy: 0.012
-      jitter_yaw: 0.3
+      jitter_yaw: 0.15
     mouse_pad:
       class: mouse_pad
-      xy: [0.22, 0.22]
-      jitter_xy: 0.02
+      xy: [0.42, 0.26]
+      jitter_xy: 0.01
     remote:
       class: remote
-      xy: [0.40, -0.07]
-      yaw: -0.3
+      xy: [0.24, -0.08]
+      yaw: 1.57
       jitter_xy: 0.012
-      jitter_yaw: 0.3
+      jitter_yaw: 0.15
     box:
       class: box
-      xy: [0.22, -0.22]
-      jitter_xy: 0.02
+      xy: [0.42, -0.26]
+      jitter_xy: 0.01
   cameras:
     overhead: {eye: [0.42, 0.0, 1.25], target: [0.42, 0.0, 0.0], width: 320, height: 240, fov_deg: 60.0}
     wrist_left: {mount: left, rate_hz: 5.0}
