@@ -7,7 +7,8 @@ watched object moved. Kinds (one key each):
     {handle: DRAWER, offset: [...]}         the drawer's pull tab
     {place_on: SURFACE, item: ITEM}         release pose for the held item above a surface's centre (the
                                             desk: a free spot between the arms, for a handover)
-    {put_in: CONTAINER, item: ITEM}         release pose above a box (aligned with it) or an open drawer
+    {put_in: CONTAINER, item: ITEM}         release pose above a box (aligned with it) or low in an open
+                                            drawer (the item's long side along it)
     {lift: DZ}                              straight up from where the leaf started
     {park: true}                            the arm's parking pose, out of the overhead camera's way
     {pose: [x, y, z, yaw]}                  a fixed top-down pose
