@@ -25,7 +25,7 @@ from vlinbt.tree_builder import ControlTree
 
 __all__ = ["RunRecording"]
 
-DESK_COLOR, CABINET_COLOR, DRAWER_COLOR = 0xD8D2C4FF, 0x8A8F98FF, 0xB9BEC7FF  # RGBA
+DESK_COLOR, CABINET_COLOR, DRAWER_COLOR = 0xD8D2C4FF, 0x8A8F98FF, 0x4F6D8FFF  # RGBA
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
 
 
@@ -120,7 +120,7 @@ class RunRecording:
         key = tuple(round(v, 3) for b in boxes for corner in b for v in corner)
         if key != self._drawers_logged:
             self._drawers_logged = key
-            self.telemetry.boxes("drawers", boxes, DRAWER_COLOR)
+            self.telemetry.boxes("drawers", boxes, DRAWER_COLOR, wireframe=True)  # what lies inside shows
 
     def _running_reaches(self) -> list[GoalLeaf]:
         # which goal leaves run changes only when the telemetry sees the tree's statuses change
