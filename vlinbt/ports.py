@@ -69,7 +69,8 @@ class FailureReason(StrEnum):
     OUT_OF_REACH = "out-of-reach"  # the watched target is beyond the arm's reach
     GRASP_FAILED = "grasp-failed"  # the fingers closed on nothing
     GRASP_SLIPPED = "grasp-slipped"  # a held item left the hand
-    DRAWER_STUCK = "drawer-stuck"  # a drawer did not open (its handle was lost or it would not move)
+    DRAWER_STUCK = "drawer-stuck"  # a drawer would not move
+    HANDLE_LOST = "handle-lost"  # the fingers slipped off a drawer's handle (the drawer may be fine)
     COLLISION = "collision"  # an arm touched something it must not
     MOTION_TIMEOUT = "motion-timeout"  # the motion did not arrive in its time limit
     UNKNOWN = "unknown"  # the tree failed and no leaf said why

@@ -65,7 +65,7 @@ class PullDrawer(GoalLeaf):
             return Status.SUCCESS
         if state.finger_width < EMPTY_GRIP_M:
             return self.failed(
-                FailureReason.DRAWER_STUCK, f"{arm}: lost the handle of {self.drawer}", place=self.drawer
+                FailureReason.HANDLE_LOST, f"{arm}: lost the handle of {self.drawer}", place=self.drawer
             )
         if progress > self.best + 0.003:
             self.best, self.best_t = progress, self.now()
