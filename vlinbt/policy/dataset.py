@@ -5,6 +5,10 @@ jointly collision-free (no arm-arm, arm-self or arm-desk contact; the desk is th
 target grasp-frame pose computed from the target joints by forward kinematics. Because the target joints
 are collision-free, every task has at least one feasible goal configuration.
 
+The ``dynamic`` split's tasks also carry a ``TargetSchedule`` (``vlinbt.policy.target_motion``): its
+targets move during the episode. ``generate_dynamic`` draws the static tasks of split ``dynamic`` as
+above, then their schedules in one process from (seed, split).
+
 CLI: ``python -m vlinbt.policy.dataset --split train --tasks 1000000 --seed 0 --out PATH``; tasks are made
 in fixed chunks seeded by (seed, split, chunk), so the result does not depend on the worker count and the
 first N tasks of a larger run equal a smaller run. Each worker process (default: one per CPU) keeps one
@@ -26,22 +30,26 @@ import numpy as np
 
 from vlinbt.errors import ConfigError
 from vlinbt.policy.collision_checks import CollisionWorld
+from vlinbt.policy.target_motion import SCHEDULE_FIELDS, TargetSchedule, draw_schedules
 from vlinbt.policy.task_sampler import TASK_FIELDS, TaskGenerator, WsReachConfig
 
 __all__ = [
     "WsReachConfig",
     "Tasks",
     "generate",
+    "generate_dynamic",
     "load_tasks",
     "save_tasks",
     "TEST_SPLIT_PATH",
+    "DYNAMIC_SPLIT_PATH",
     "default_workers",
     "SPLITS",
     "main",
 ]
 
-SPLITS = {"train": 0, "val": 1, "test": 2}
+SPLITS = {"train": 0, "val": 1, "test": 2, "dynamic": 3}
 TEST_SPLIT_PATH = Path(__file__).parent / "data" / "wsreach_test_2000.npz"
+DYNAMIC_SPLIT_PATH = Path(__file__).parent / "data" / "wsreach_dynamic_2000.npz"
 CHUNK = 2000  # tasks per seeded chunk
 
 
@@ -56,6 +64,8 @@ class Tasks:
     target_pos: np.ndarray  # (N, n, 3)
     target_quat: np.ndarray  # (N, n, 4)
     kind: np.ndarray  # (N, n) index into task_sampler.TARGET_KINDS
+    schedule: TargetSchedule | None = None
+    """How the targets move during the episode (None: they stay where ``target_pos``/``target_quat`` say)."""
 
     def __len__(self) -> int:
         return int(self.base_pos.shape[0])
@@ -66,11 +76,13 @@ class Tasks:
 
     def subset(self, idx) -> Tasks:
         """Tasks at the given indices (slice or index array)."""
-        return Tasks(**{k: v[idx] for k, v in asdict_arrays(self).items()})
+        sched = None if self.schedule is None else self.schedule.subset(idx)
+        return Tasks(**{k: v[idx] for k, v in asdict_arrays(self).items()}, schedule=sched)
 
     def arms(self, n: int) -> Tasks:
         """The same tasks restricted to their first ``n`` arms (single-arm evaluation uses arm 0)."""
-        return Tasks(**{k: v[:, :n] for k, v in asdict_arrays(self).items()})
+        sched = None if self.schedule is None else self.schedule.arms(n)
+        return Tasks(**{k: v[:, :n] for k, v in asdict_arrays(self).items()}, schedule=sched)
 
 
 def asdict_arrays(t: Tasks) -> dict[str, np.ndarray]:
@@ -167,12 +179,31 @@ def generate(
     return Tasks(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
 
 
+def generate_dynamic(tasks: int, seed: int = 0, workers: int | None = None, progress: bool = False) -> Tasks:
+    """``tasks`` dual-arm tasks of split ``dynamic`` with their target schedules, from ``seed``."""
+    static = generate(WsReachConfig(n_arms=2), tasks, seed, "dynamic", workers, progress)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, SPLITS["dynamic"], 1]))
+    sched = draw_schedules(
+        static.base_pos,
+        static.base_quat,
+        static.q_start,
+        static.q_target,
+        static.target_pos,
+        static.target_quat,
+        rng,
+    )
+    static.schedule = sched
+    return static
+
+
 def save_tasks(tasks: Tasks, path: Path, cfg: WsReachConfig | None = None) -> None:
     """Write tasks as one compressed .npz (with the config as JSON text when given)."""
     import json
 
     path.parent.mkdir(parents=True, exist_ok=True)
     extra = {"config": np.array(json.dumps(asdict(cfg)))} if cfg is not None else {}
+    if tasks.schedule is not None:
+        extra.update(tasks.schedule.arrays())
     np.savez_compressed(path, **asdict_arrays(tasks), **extra)
 
 
@@ -182,14 +213,23 @@ def load_tasks(path: str | Path) -> Tasks:
     files = sorted(path.glob("shard_*.npz")) if path.is_dir() else [path]
     if not files or not all(f.is_file() for f in files):
         raise ConfigError(f"{path}: expected a WsReach .npz file or a directory of shard_*.npz")
-    parts = []
+    parts, scheds = [], []
     for f in files:
         with np.load(f) as z:
             try:
                 parts.append({k: z[k] for k in TASK_FIELDS})
             except KeyError as exc:
                 raise ConfigError(f"{f}: missing array {exc} (expected a WsReach task file)") from None
-    return Tasks(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+            if all(k in z for k in SCHEDULE_FIELDS):
+                scheds.append({k: z[k] for k in SCHEDULE_FIELDS})
+    if scheds and len(scheds) != len(parts):
+        raise ConfigError(f"{path}: some shards have target schedules and some do not")
+    sched = (
+        TargetSchedule(**{k: np.concatenate([s[k] for s in scheds]) for k in SCHEDULE_FIELDS})
+        if scheds
+        else None
+    )
+    return Tasks(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, schedule=sched)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -206,7 +246,11 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     cfg = WsReachConfig(n_arms=args.arms)
     t0 = time.time()
-    if args.out.suffix == ".npz":
+    if args.split == "dynamic":
+        if args.out.suffix != ".npz" or args.arms != 2:
+            ap.error("--split dynamic writes one .npz file of dual-arm tasks")
+        save_tasks(generate_dynamic(args.tasks, args.seed, args.workers, progress=True), args.out, cfg)
+    elif args.out.suffix == ".npz":
         tasks = generate(cfg, args.tasks, args.seed, args.split, args.workers, progress=True)
         save_tasks(tasks, args.out, cfg)
     else:

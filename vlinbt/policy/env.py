@@ -3,6 +3,11 @@
 Stepping is kinematic (joints set, poses by numpy FK, collisions by PyBullet), which is what the paper's
 tasks need and ~100x cheaper than physics; the executor turns the same dq into PD position targets.
 
+Tasks with a ``TargetSchedule`` (the ``dynamic`` split) move their targets during the episode: at each
+step the env puts every target where its schedule says, so every controller sees the moving target in
+the observation and in ``t_pos``/``t_rot``; such an episode succeeds only once no target moves any more
+(all arms at their final targets).
+
 ``VecReach`` runs many environments in one PyBullet client (training, evaluation); ``WsReachEnv`` is
 the Gymnasium face (``gymnasium.make("vlinbt/WsReach-v0")``) over one of them.
 
@@ -25,6 +30,7 @@ from vlinbt.policy.collision_checks import CollisionWorld, shared_line_checker
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
 from vlinbt.policy.features import HISTORY, OBS_SHAPE, ahead_in_both_frames, arm_frames
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
+from vlinbt.policy.target_motion import MAX_MOVES, scheduled_poses
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 __all__ = ["ReachConfig", "VecReach", "WsReachEnv"]
@@ -70,6 +76,15 @@ class VecReach:
         self.t_rot = np.tile(np.eye(3), (e, n, 1, 1))
         self.q_target = np.zeros((e, n, 7))
         self.steps = np.zeros(e, dtype=int)
+        # Target schedules (move_start -1: no move) and the episode's first targets they start from.
+        self.move_start = np.full((e, n, MAX_MOVES), -1)
+        self.move_end = np.full((e, n, MAX_MOVES), -1)
+        self.move_pos = np.zeros((e, n, MAX_MOVES, 3))
+        self.move_rot = np.tile(np.eye(3), (e, n, MAX_MOVES, 1, 1))
+        self.move_q = np.zeros((e, n, MAX_MOVES, 7))
+        self.t0_pos = np.zeros((e, n, 3))
+        self.t0_rot = np.tile(np.eye(3), (e, n, 1, 1))
+        self.final_step = np.zeros(e, dtype=int)  # no target moves after this step
         self.frames = np.zeros((e, n) + OBS_SHAPE, dtype=np.float32)
         self.dist = np.zeros((e, n))
         self.ang = np.zeros((e, n))
@@ -91,11 +106,52 @@ class VecReach:
         self.q_target[i] = tasks.q_target[k]
         self.t_pos[i] = tasks.target_pos[k]
         self.t_rot[i] = kin.quat_to_matrix(tasks.target_quat[k])
+        self.t0_pos[i], self.t0_rot[i] = self.t_pos[i], self.t_rot[i]
+        s = tasks.schedule
+        if s is None:
+            self.move_start[i] = self.move_end[i] = -1
+            self.final_step[i] = 0
+        else:
+            self.move_start[i], self.move_end[i] = s.move_start[k], s.move_end[k]
+            self.move_pos[i], self.move_q[i] = s.move_pos[k], s.move_q[k]
+            self.move_rot[i] = kin.quat_to_matrix(s.move_quat[k].reshape(-1, 4)).reshape(-1, MAX_MOVES, 3, 3)
+            self.final_step[i] = max(int(s.move_end[k].max()), 0)
         self.steps[i] = 0
         self.goals.reset(np.arange(i * self.n_arms, (i + 1) * self.n_arms))
         self._kinematics(np.array([i]))
         f = self._frames(np.array([i]))
         self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
+
+    def _move_targets(self, t: np.ndarray) -> np.ndarray:
+        """Put the targets of scheduled episodes where they are at steps t (n_envs,); returns the
+        episodes whose target changed."""
+        live = np.flatnonzero((self.move_start >= 0).any(axis=(1, 2)) & (t <= self.final_step))
+        if live.size == 0:
+            return live
+        n = self.n_arms
+        p, r = scheduled_poses(
+            np.repeat(t[live], n),
+            self.t0_pos[live].reshape(-1, 3),
+            self.t0_rot[live].reshape(-1, 3, 3),
+            self.move_start[live].reshape(-1, MAX_MOVES),
+            self.move_end[live].reshape(-1, MAX_MOVES),
+            self.move_pos[live].reshape(-1, MAX_MOVES, 3),
+            self.move_rot[live].reshape(-1, MAX_MOVES, 3, 3),
+        )
+        p, r = p.reshape(-1, n, 3), r.reshape(-1, n, 3, 3)
+        changed = (np.abs(p - self.t_pos[live]).max(axis=(1, 2)) > 0) | (
+            np.abs(r - self.t_rot[live]).max(axis=(1, 2, 3)) > 0
+        )
+        live = live[changed]
+        self.t_pos[live], self.t_rot[live] = p[changed], r[changed]
+        # The joints of the latest move that has ended (the target's IK solution once it stops moving).
+        ended = (self.move_start[live] >= 0) & (self.move_end[live] <= t[live, None, None])
+        for i, e in enumerate(live):
+            for a in range(n):
+                js = np.flatnonzero(ended[i, a])
+                if js.size:
+                    self.q_target[e, a] = self.move_q[e, a, js[-1]]
+        return live
 
     def _kinematics(self, idx: np.ndarray) -> None:
         e, n = len(idx), self.n_arms
@@ -176,6 +232,16 @@ class VecReach:
         c = self.cfg
         dq = np.clip(np.asarray(dq, dtype=float), -MAX_DELTA_Q, MAX_DELTA_Q)
         self.q = np.clip(self.q + dq, JOINT_LOWER, JOINT_UPPER)
+        moved = self._move_targets(self.steps + 1)
+        if moved.size:  # progress is measured to the target as it is now
+            ep, er = kin.pose_error(
+                self.ee_pos[moved].reshape(-1, 3),
+                self.ee_rot[moved].reshape(-1, 3, 3),
+                self.t_pos[moved].reshape(-1, 3),
+                self.t_rot[moved].reshape(-1, 3, 3),
+            )
+            self.dist[moved] = np.linalg.norm(ep, axis=1).reshape(-1, self.n_arms)
+            self.ang[moved] = np.linalg.norm(er, axis=1).reshape(-1, self.n_arms)
         d0, a0 = self.dist.copy(), self.ang.copy()
         all_idx = np.arange(self.n_envs)
         self._kinematics(all_idx)
@@ -185,7 +251,7 @@ class VecReach:
         arm_hit = self.world.collisions()
         self.steps += 1
         at = self.at_target()
-        success = at.all(axis=1) & ~arm_hit.any(axis=1)
+        success = at.all(axis=1) & ~arm_hit.any(axis=1) & (self.steps >= self.final_step)
         collision = arm_hit.any(axis=1)
         overtime = (self.steps >= c.max_steps) & ~success & ~collision
         r = c.k_approach * (d0 - self.dist) + c.k_rotate * (a0 - self.ang) + c.r_at_target * at

@@ -24,13 +24,14 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from vlinbt.geometry import quat_to_matrix
+from vlinbt.geometry import matrix_to_quat, quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.inference import arm_state_from_arrays, base_link_origin
 from vlinbt.policy.joint_paths import cpu_time_limit, densify, joint_space_setup, scale_step
 from vlinbt.policy.metrics import outcome_metrics
+from vlinbt.policy.target_motion import DT
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q, ArmState
 
@@ -186,21 +187,72 @@ class RRTConnectPlanner:
         return out
 
 
-def evaluate_rrt(tasks, progress: bool = False, time_limit: float = 2.0) -> dict[str, float]:
-    """Run the RRT-Connect planner on each task in the kinematic env; success plus planning (CPU) time."""
+def _quat_of(r: np.ndarray) -> np.ndarray:
+    """The quaternion (xyzw) of one rotation matrix."""
+    return np.asarray(matrix_to_quat(np.asarray(r, float)[None]))[0]
+
+
+def _moved(a: tuple, b: tuple, pos_tol: float, rot_tol: float) -> bool:
+    """Whether target pose a (pos, quat xyzw) is more than pos_tol m or rot_tol rad from b."""
+    dp = float(np.linalg.norm(np.asarray(a[0]) - np.asarray(b[0])))
+    dot = abs(float(np.dot(np.asarray(a[1], float), np.asarray(b[1], float))))
+    return dp > pos_tol or 2 * np.arccos(min(1.0, dot)) > rot_tol
+
+
+def evaluate_rrt(
+    tasks,
+    progress: bool = False,
+    time_limit: float = 2.0,
+    charge_planning: bool = False,
+    replan_pos: float = 0.01,
+    replan_rot: float = 0.05,
+) -> dict[str, float]:
+    """Run the RRT-Connect planner on each task in the kinematic env; success plus planning (CPU) time.
+
+    The planner plans for the target each arm has when the episode starts. When an arm's target then
+    moves (tasks with a ``TargetSchedule``) by more than ``replan_pos`` m or ``replan_rot`` rad from the
+    one its path was planned for, or comes to rest anywhere else than that one, the arm is planned again
+    for the target where it is now. With ``charge_planning`` a plan's CPU time is charged to the episode:
+    the arms it planned for stand still for ``ceil(plan_s / DT)`` steps (``target_motion.DT``) before
+    they follow the new path, while the targets keep moving and the other arms keep following their
+    paths; an arm's target that moves during that time is planned for when the arm may move again.
+    """
     from tqdm import tqdm
 
     env = VecReach(1, tasks.n_arms)
     planner = RRTConnectPlanner(tasks.n_arms, time_limit)
-    n = len(tasks)
-    succ, coll, steps, plan_s, plan_ok = (np.zeros(n) for _ in range(5))
-    pos_err = np.zeros((n, tasks.n_arms))
-    ang_err = np.zeros((n, tasks.n_arms))
+    n, na = len(tasks), tasks.n_arms
+    succ, coll, steps, plan_s, plan_ok, plans, charged = (np.zeros(n) for _ in range(7))
+    pos_err = np.zeros((n, na))
+    ang_err = np.zeros((n, na))
     for k in tqdm(range(n), disable=not progress, file=sys.stderr, unit="task"):
         env.set_task(0, tasks, k)
         planner.reset()
-        targets = [(tasks.target_pos[k, a], tasks.target_quat[k, a]) for a in range(tasks.n_arms)]
+        planned_for: list = [None] * na  # the target each arm's path was planned for
+        last_seen: list = [None] * na
+        hold = np.zeros(na, dtype=int)  # steps each arm still stands still while its plan is charged
         while True:
+            now = [
+                (tasks.target_pos[k, a], tasks.target_quat[k, a])
+                if np.array_equal(env.t_pos[0, a], env.t0_pos[0, a])
+                and np.array_equal(env.t_rot[0, a], env.t0_rot[0, a])
+                else (env.t_pos[0, a].copy(), _quat_of(env.t_rot[0, a]))
+                for a in range(na)
+            ]
+            replan = []
+            for a in range(na):
+                if hold[a] > 0:
+                    continue
+                p = planned_for[a]
+                resting = last_seen[a] is not None and not _moved(now[a], last_seen[a], 1e-9, 1e-9)
+                if (
+                    p is None
+                    or _moved(now[a], p, replan_pos, replan_rot)
+                    or (resting and _moved(now[a], p, 1e-4, 1e-3))
+                ):
+                    planned_for[a] = now[a]
+                    replan.append(a)
+            last_seen = now
             states = [
                 arm_state_from_arrays(
                     env.base_pos[0, a],
@@ -210,11 +262,21 @@ def evaluate_rrt(tasks, progress: bool = False, time_limit: float = 2.0) -> dict
                     env.ee_rot[0, a],
                     env.links[0, a],
                 )
-                for a in range(tasks.n_arms)
+                for a in range(na)
             ]
-            dq = np.stack(planner.act(states, targets))
-            if env.steps[0] == 0:
-                plan_s[k], plan_ok[k] = planner.last_plan_s, planner.last_plan_ok
+            count = planner.plan_count
+            dq = np.stack(planner.act(states, planned_for))
+            if planner.plan_count > count:
+                plans[k] += 1
+                plan_s[k] += planner.last_plan_s
+                if env.steps[0] == 0:
+                    plan_ok[k] = planner.last_plan_ok
+                if charge_planning:
+                    cost = int(np.ceil(planner.last_plan_s / DT))
+                    hold[replan] = cost
+                    charged[k] += cost
+            dq[hold > 0] = 0.0
+            hold = np.maximum(hold - 1, 0)
             _, _, done, info = env.step(dq[None])
             if done[0]:
                 break
@@ -223,10 +285,13 @@ def evaluate_rrt(tasks, progress: bool = False, time_limit: float = 2.0) -> dict
     env.close()
     planner.close()
     return {
-        "controller": "rrt_connect",
-        **outcome_metrics(n, tasks.n_arms, succ, coll, pos_err, ang_err, steps),
+        "controller": "rrt_connect" + ("_replanning" if charge_planning else ""),
+        **outcome_metrics(n, na, succ, coll, pos_err, ang_err, steps),
         "plan_success_rate": float(plan_ok.mean()),
+        "mean_plans_per_episode": float(plans.mean()),
         "mean_planning_time_s": float(plan_s.mean()),
         "median_planning_time_s": float(np.median(plan_s)),
-        "inference_ms_per_arm_step": float(1000 * plan_s.sum() / max(steps.sum() * tasks.n_arms, 1)),
+        "planning_charged_to_episode": bool(charge_planning),
+        "mean_charged_steps": float(charged.mean()),
+        "inference_ms_per_arm_step": float(1000 * plan_s.sum() / max(steps.sum() * na, 1)),
     }

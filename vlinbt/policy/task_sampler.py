@@ -31,6 +31,7 @@ __all__ = [
     "TASK_FIELDS",
     "certainly_hits_desk",
     "DESK_PROBE_LINKS",
+    "solve_ik_until_converged",
 ]
 
 TARGET_KINDS = ("uniform", "topdown", "handle")
@@ -99,7 +100,7 @@ def certainly_hits_desk(q: np.ndarray) -> np.ndarray:
     return (links[:, _DESK_PROBE_IDX, 2] < -_DESK_MARGIN).any(axis=1)
 
 
-def _solve_ik(
+def solve_ik_until_converged(
     p_t: np.ndarray,
     r_t: np.ndarray,
     q0: np.ndarray,
@@ -195,7 +196,7 @@ class TaskGenerator:
         else:
             pos, rots, seeds = self._office_poses(kind, n)
             seeds = seeds + self.rng.normal(0, 0.2, seeds.shape)
-            q, ep, er = _solve_ik(pos, rots, np.clip(seeds, JOINT_LOWER, JOINT_UPPER))
+            q, ep, er = solve_ik_until_converged(pos, rots, np.clip(seeds, JOINT_LOWER, JOINT_UPPER))
             q = q[(ep < 1e-3) & (er < 1e-2)]
         self._pool[kind].extend(zip(q[::-1], certainly_hits_desk(q)[::-1]))  # pop() takes draw order
 
