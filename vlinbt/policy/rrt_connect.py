@@ -11,6 +11,9 @@ Plans are kept per arm: a behaviour tree's Reach leaves call ``act`` with only t
 counts as passed within ``track_tol`` rad, because a simulated arm tracks its joint commands only
 approximately.
 
+``evaluate_rrt`` runs it on WsReach tasks; on tasks whose targets move it replans an arm whose target
+moved, and can charge each plan's CPU time to the episode as steps the planned arms stand still.
+
 Planning time is the planning thread's CPU time (``time.thread_time``), not the wall clock: a plan's
 ``last_plan_s``, the search's ``time_limit`` and the path simplification's budget all count it, so
 what a plan costs and how far it gets do not depend on what else the machine runs.
