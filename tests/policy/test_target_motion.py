@@ -154,3 +154,20 @@ def test_evaluate_runs_the_dynamic_split(tmp_path):
     res = json.loads(out.read_text())
     assert res["split"] == "dynamic" and res["tasks"] == 4
     assert {"success_rate", "collision_rate", "median_pos_error_m", "mean_steps_to_success"} <= set(res)
+
+
+def test_rrt_replans_when_a_target_moves_and_is_charged_its_planning(dynamic_tasks):
+    """A task where one arm's target jumps: the RRT baseline plans at the start and again after the
+    jump, and with charging its planned arms stand still for the plans' CPU time."""
+    from vlinbt.policy.rrt_connect import evaluate_rrt
+
+    s = dynamic_tasks.schedule
+    jumps = (s.move_start >= 0) & (s.move_end == s.move_start)
+    k = int(np.flatnonzero(jumps.any(axis=(1, 2)) & ~s.crossing)[0])
+    res = evaluate_rrt(dynamic_tasks.subset(slice(k, k + 1)), charge_planning=True)
+    assert res["mean_plans_per_episode"] >= 2
+    assert res["planning_charged_to_episode"] and res["mean_charged_steps"] >= 1
+    assert (
+        res["mean_charged_steps"]
+        >= int(np.ceil(res["mean_planning_time_s"] / DT)) - res["mean_plans_per_episode"]
+    )
