@@ -167,7 +167,4 @@ def test_rrt_replans_when_a_target_moves_and_is_charged_its_planning(dynamic_tas
     res = evaluate_rrt(dynamic_tasks.subset(slice(k, k + 1)), charge_planning=True)
     assert res["mean_plans_per_episode"] >= 2
     assert res["planning_charged_to_episode"] and res["mean_charged_steps"] >= 1
-    assert (
-        res["mean_charged_steps"]
-        >= int(np.ceil(res["mean_planning_time_s"] / DT)) - res["mean_plans_per_episode"]
-    )
+    assert res["mean_charged_steps"] >= np.ceil(res["mean_planning_time_s"] / DT)  # each plan rounded up
