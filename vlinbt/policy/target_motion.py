@@ -302,9 +302,9 @@ def draw_schedules(
 ) -> TargetSchedule:
     """Schedules for N static tasks (their arrays (N, n, ...)); deterministic given ``rng``'s state.
 
-    A task whose draw gives no move at all is drawn again; the crossing arm of a crossing task has that
-    one move only (its other moves are dropped), and a task whose crossing cannot be placed in
-    ``cfg.attempts`` tries keeps its other moves and is not marked ``crossing``."""
+    A task whose draw gives no move at all is drawn again. The arm chosen to cross moves once, the
+    crossing move; when no crossing pose is found in ``cfg.attempts`` tries, the other arm tries instead
+    if it has no move of its own, and otherwise the task keeps its other moves and is not ``crossing``."""
     cfg = cfg or TargetMotionConfig()
     n_tasks, n = base_pos.shape[:2]
     own = world is None
