@@ -12,8 +12,17 @@ from vlinbt.policy.collision_checks import CollisionWorld
 from vlinbt.policy.dataset import DYNAMIC_SPLIT_PATH, generate_dynamic, load_tasks
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.evaluate import main
-from vlinbt.policy.target_motion import DT, TargetMotionConfig, segment_distance
+from vlinbt.policy.target_motion import DT, TargetMotionConfig
 from vlinbt.policy.task_sampler import certainly_hits_desk
+
+
+def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> float:
+    """Shortest distance between the segments a0-a1 and b0-b1 (3-vectors), by dense sampling of one."""
+    u = np.linspace(0.0, 1.0, 201)[:, None]
+    pts = a0 + u * (a1 - a0)
+    d = b1 - b0
+    w = np.clip(((pts - b0) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(pts - (b0 + w[:, None] * d), axis=1).min())
 
 
 @pytest.fixture(scope="module")

@@ -35,7 +35,6 @@ __all__ = [
     "TargetSchedule",
     "scheduled_poses",
     "draw_schedules",
-    "segment_distance",
 ]
 
 DT = 1.0 / 30.0
@@ -104,10 +103,6 @@ class TargetSchedule:
             out["crossing"] = np.zeros_like(self.crossing)
         return TargetSchedule(**out)
 
-    def final_step(self) -> np.ndarray:
-        """(N,) the step after which no target of the task moves any more (0 for a task without moves)."""
-        return np.maximum(self.move_end.max(axis=(1, 2)), 0)
-
 
 def _axis_angle(v: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of rotation vectors (..., 3) (Rodrigues)."""
@@ -144,15 +139,6 @@ def scheduled_poses(
             r[g] = _axis_angle(f * turn) @ r[g]
         p[done], r[done] = pos[done, j], rot[done, j]
     return p, r
-
-
-def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> float:
-    """Shortest distance between the segments a0-a1 and b0-b1 (3-vectors), by dense sampling of one."""
-    u = np.linspace(0.0, 1.0, 201)[:, None]
-    pts = a0 + u * (a1 - a0)
-    d = b1 - b0
-    w = np.clip(((pts - b0) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
-    return float(np.linalg.norm(pts - (b0 + w[:, None] * d), axis=1).min())
 
 
 class _Drawer:
