@@ -142,9 +142,9 @@ def _swap_arms(tasks):
     """The same tasks with the two arms listed in the other order."""
     import dataclasses
 
-    return dataclasses.replace(
-        tasks, **{f.name: getattr(tasks, f.name)[:, ::-1].copy() for f in dataclasses.fields(tasks)}
-    )
+    arrays = {f.name: getattr(tasks, f.name) for f in dataclasses.fields(tasks)}
+    # a static task has no target schedule (None): nothing to swap there
+    return dataclasses.replace(tasks, **{k: v[:, ::-1].copy() for k, v in arrays.items() if v is not None})
 
 
 def _labels(tasks, steps: int, **kw) -> np.ndarray:
