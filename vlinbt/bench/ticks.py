@@ -184,7 +184,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         ex.telemetry = telemetry_on
         # first contact loads the robot meshes: not a per-tick cost
         recording = RunRecording(
-            telemetry_on, world, perception, ctx, list(perception.tracks), lambda: (ctx.stats.retargets, 0)
+            telemetry_on, world, perception, ctx, perception.names, lambda: (ctx.stats.retargets, 0)
         )
         recording.on_tree(real)
         observers[:] = [recording]
