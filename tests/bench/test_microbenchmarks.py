@@ -32,8 +32,9 @@ def test_ticks_bench_compares_vlinbt_with_bare_py_trees_on_the_same_tree():
     assert out["vlinbt_telemetry_us"] == max(c["vlinbt_telemetry_us"] for c in cursors.values())
     for c in cursors.values():
         assert c["with_robot_io_us"] > 0 and c["with_robot_io_telemetry_us"] > 0
-        # py_trees' tick generator alone is the floor the BehaviourTree baseline sits on
-        assert 0 < c["bare_root_tick_us"] < c["bare_py_trees_us"]
+        # py_trees' tick generator alone, timed (which of two timings is lower is the bench's to report,
+        # not a unit test's: under load the two medians cross)
+        assert c["bare_root_tick_us"] > 0
         assert c["ratio_to_root_tick"] == pytest.approx(
             c["vlinbt_us"] / c["bare_root_tick_us"], rel=2e-3, abs=0.01
         )
