@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from vlinbt.catalogue import Catalogue, builtin_catalogue
 from vlinbt.errors import ConfigError
-from vlinbt.sim.objects import CATALOGUE
 from vlinbt.sim.panda import REACH_M, TOP_DOWN_REACH_M
 
 __all__ = [
@@ -57,9 +57,10 @@ def _overlap(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-def object_kind(cls: str) -> str:
-    """The scene kind of a catalogue class: "surface" (the pad), "box", or "item" (what a hand carries)."""
-    return {"mouse_pad": "surface", "box": "box"}.get(cls, "item")
+def object_kind(cls: str, catalogue: Catalogue | None = None) -> str:
+    """The scene kind (PDDL type) of a catalogue class: "item" (what a hand carries), "surface" or "box"
+    (a container); ``catalogue``: the scenario's (default: the built-in classes)."""
+    return (catalogue or builtin_catalogue()).kind(cls)
 
 
 def _plain(xy) -> list[float]:
@@ -79,7 +80,7 @@ def check_layout(src: str, objects: list, arms: list, cabinet_xy: tuple, seed: i
         ]
     )
     seeded = f" (seed {seed}, with jitter)" if seed else ""
-    feet = {o.name: _footprint(o.xy, o.yaw, CATALOGUE[o.cls].size) for o in on_desk}
+    feet = {o.name: _footprint(o.xy, o.yaw, o.model.size) for o in on_desk}
     for o in on_desk:
         where = f"{src}: scene.objects.{o.name}.xy"
         f = feet[o.name]
@@ -96,13 +97,13 @@ def check_layout(src: str, objects: list, arms: list, cabinet_xy: tuple, seed: i
             raise ConfigError(f"{where}: {_plain(o.xy)} is inside the cabinet{seeded}")
         for a in arms:
             gap = float(np.hypot(o.xy[0] - a.base[0], o.xy[1] - a.base[1]))
-            if gap < ARM_BASE_CLEAR_M + min(CATALOGUE[o.cls].size[:2]) / 2:
+            if gap < ARM_BASE_CLEAR_M + min(o.model.size[:2]) / 2:
                 raise ConfigError(
                     f"{where}: {_plain(o.xy)} stands on arm {a.name}'s base{seeded} ({gap:.3f} m away)"
                 )
     for i, a in enumerate(on_desk):
         for b in on_desk[i + 1 :]:
-            kinds = {object_kind(a.cls), object_kind(b.cls)}
+            kinds = {a.model.pddl_type, b.model.pddl_type}
             if kinds == {"item", "surface"}:  # an item may start on the pad
                 continue
             if _overlap(feet[a.name], feet[b.name]):

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from vlinbt.catalogue import Catalogue, builtin_catalogue, object_looks, scenario_catalogue
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined, read_text_file, resolve_confined
 from vlinbt.desk_layout import (
     DESK_CENTRE,
@@ -29,7 +30,6 @@ from vlinbt.errors import ConfigError
 from vlinbt.scenario_schema import PDDL_NAME, SCENARIO_SCHEMA
 from vlinbt.schema import validate
 from vlinbt.sim.camera import CameraSpec
-from vlinbt.sim.objects import CATALOGUE
 from vlinbt.sim.world import (
     DRAWER_NAMES,
     ArmConfig,
@@ -38,6 +38,7 @@ from vlinbt.sim.world import (
     ObjectPlacement,
     WorldConfig,
 )
+from vlinbt.vlin.lexicon import Lexicon
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 __all__ = [
@@ -78,6 +79,7 @@ class Scenario:
     limits: dict[str, Any]
     bindings: dict[str, Any] | str  # a mapping, or the resolved path of a bindings file
     plugins: list[str] = field(default_factory=list)  # modules of custom leaves (imported before compiling)
+    catalogue: Catalogue = field(default_factory=builtin_catalogue)  # built-in classes + the file's own
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     def initial_scene(self) -> SceneDescription:
@@ -87,7 +89,7 @@ class Scenario:
         for d in DRAWER_NAMES:
             objects.append(SceneObject(d, "drawer", "drawer", is_open=False))
         for o in self.world.objects:
-            kind = object_kind(o.cls)
+            kind = object_kind(o.cls, self.catalogue)
             hidden = o.drawer is not None
             objects.append(
                 SceneObject(
@@ -95,7 +97,7 @@ class Scenario:
                     o.cls,
                     kind,
                     visible=not hidden,
-                    position=None if hidden else (o.xy[0], o.xy[1], CATALOGUE[o.cls].size[2] / 2),
+                    position=None if hidden else (o.xy[0], o.xy[1], o.model.size[2] / 2),
                     on="desk" if kind == "item" and not hidden else None,
                 )
             )
@@ -104,6 +106,7 @@ class Scenario:
             objects=objects,
             reach={k: [n for n in v if any(o.name == n for o in objects)] for k, v in self.reach.items()},
             holding={a.name: None for a in self.world.arms},
+            catalogue=self.catalogue,
         )
 
     @property
@@ -197,13 +200,18 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
     domain, _ = read_text_confined(cfg["domain"], path.parent, roots, src, "domain")
 
     arms = [ArmConfig(n, tuple(a["base"]), a["yaw"]) for n, a in scene["arms"].items()]
+    catalogue = scenario_catalogue(cfg["catalogue"], path, roots, src)
+    Lexicon.load().with_catalogue(catalogue)  # a class word that is another word of the lexicon fails here
+    for name, o in scene["objects"].items():
+        if o["class"] not in catalogue:
+            raise ConfigError(
+                f"{src}: scene.objects.{name}.class: unknown object class {o['class']!r} "
+                f"(known: {', '.join(catalogue)})"
+            )
+    looks = object_looks(catalogue, {n: (o["class"], o["rgb"]) for n, o in scene["objects"].items()}, src)
     objects: list[ObjectPlacement] = []
     for name, o in scene["objects"].items():
         where = f"scene.objects.{name}"
-        if o["class"] not in CATALOGUE:
-            raise ConfigError(
-                f"{src}: {where}.class: unknown object class {o['class']!r} (known: {', '.join(CATALOGUE)})"
-            )
         if o["xy"] is None:
             raise ConfigError(f"{src}: {where}.xy: missing required key (desk or drawer-frame position)")
         xy = np.array(o["xy"]) + rng.uniform(-1, 1, 2) * o["jitter_xy"]
@@ -223,7 +231,9 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
                 raise ConfigError(
                     f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is inside the cabinet"
                 )
-        objects.append(ObjectPlacement(name, o["class"], (float(xy[0]), float(xy[1])), float(yaw), drawer))
+        objects.append(
+            ObjectPlacement(name, o["class"], (float(xy[0]), float(xy[1])), float(yaw), drawer, looks[name])
+        )
 
     known = set(scene["objects"]) | set(DRAWER_NAMES) | set(_SURFACES) | set(scene["arms"])
     for arm, a in scene["arms"].items():
@@ -341,4 +351,5 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         bindings=bindings,
         plugins=list(cfg["plugins"]),
         raw=cfg,
+        catalogue=catalogue,
     )

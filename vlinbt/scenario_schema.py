@@ -9,7 +9,6 @@ from __future__ import annotations
 import re
 
 from vlinbt.schema import Field
-from vlinbt.sim.objects import CATALOGUE
 from vlinbt.sim.world import DRAWER_NAMES
 
 __all__ = ["SCENARIO_SCHEMA", "PDDL_NAME"]
@@ -39,7 +38,7 @@ _CAMERA = Field(
 _OBJECT = Field(
     "dict",
     schema={
-        "class": Field("str", required=True, help="a catalogue class: " + ", ".join(CATALOGUE)),
+        "class": Field("str", required=True, help="a catalogue class (built-in or the scenario's catalogue:)"),
         "xy": Field(
             "vec", n=2, **_POS, help="desk position, or position in the drawer frame when in_drawer is set"
         ),
@@ -49,6 +48,7 @@ _OBJECT = Field(
         "yaw": _ANGLE,
         "jitter_xy": _JITTER,
         "jitter_yaw": Field("float", default=0.0, lo=0.0, hi=3.2),
+        "rgb": Field("vec", n=3, lo=0.0, hi=1.0, help="this object's own albedo (overrides its class's)"),
     },
 )
 _DISTURBANCE = Field(
@@ -73,6 +73,9 @@ SCENARIO_SCHEMA = Field(
         "description": Field("str"),
         "instruction": Field("str", required=True),
         "domain": Field("str", required=True, help="path of the PDDL domain, relative to this file"),
+        "catalogue": Field(
+            "any", help="object classes merged over the built-in ones: a file (relative to this one) or a mapping"
+        ),
         "success": Field(
             "dict",
             required=False,

@@ -20,12 +20,12 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from vlinbt.catalogue import builtin_catalogue
 from vlinbt.geometry import top_down_quat, yaw_of_quat
 from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.perception.detection import SegmentationOracleDetector
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import panda
-from vlinbt.sim.objects import CATALOGUE
 from vlinbt.sim.world import DRAWER_NAMES, HANDLE_OFFSET, CameraFaults, ObjectPlacement, World
 
 __all__ = ["add_arguments", "run", "random_desk_objects", "open_drawer", "hover_arm", "bench_world_config"]
@@ -74,7 +74,7 @@ def random_desk_objects(
         out: list[ObjectPlacement] = []
         discs: list[tuple[float, float, float]] = []
         for name, cls in classes.items():
-            size = CATALOGUE[cls].size
+            size = builtin_catalogue()[cls].size
             r = 0.5 * float(np.hypot(size[0], size[1])) + 0.005
             for _ in range(100):
                 x, y = rng.uniform(0.12, 0.56), rng.uniform(-0.42, 0.42)
@@ -123,7 +123,7 @@ def _visible_share(world: World, name: str, seg: np.ndarray, K: np.ndarray, cam_
     bid = world.bodies[name]
     pixels = int(((seg & ((1 << 24) - 1)) == bid).sum() if seg is not None else 0)
     pos, _ = world.ground_truth().pose(name)
-    size = CATALOGUE[next(o.cls for o in world.config.objects if o.name == name)].size
+    size = next(o.model.size for o in world.config.objects if o.name == name)
     top = pos[2] + size[2] / 2
     px_area = ((cam_z - top) / K[0, 0]) ** 2
     return min(1.0, pixels * px_area / (size[0] * size[1]))

@@ -31,7 +31,7 @@ def evaluate_run(
     gt = world.ground_truth()
     rep = report
     rep.sim_time_s = world.sim_time
-    boxes = {o.name for o in scenario.world.objects if object_kind(o.cls) == "box"}
+    boxes = {o.name for o in scenario.world.objects if object_kind(o.cls, scenario.catalogue) == "box"}
     try:
         checks = evaluate_goal(gt, goal, set(DRAWER_NAMES), boxes)
     except Exception as exc:  # the world may be gone after a crash; the report still gets written

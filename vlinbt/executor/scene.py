@@ -32,7 +32,7 @@ def describe_scene(
         is_open = bool(est is not None and est.opening is not None and est.opening > OPEN_SEEN_M)
         objects.append(SceneObject(d, "drawer", "drawer", is_open=is_open))
     for o in scenario.world.objects:
-        kind = object_kind(o.cls)
+        kind = object_kind(o.cls, scenario.catalogue)
         est = perception.estimate(o.name)
         held = o.name in holding.values()
         known = est is not None and (est.visible or sim_time - est.stamp < REMEMBER_S)
@@ -62,5 +62,6 @@ def describe_scene(
         holding=holding,
         checked_empty=checked,
         notes=notes,
+        catalogue=scenario.catalogue,
     )
     return restrict_reach(scene, scenario)

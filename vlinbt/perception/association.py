@@ -3,7 +3,9 @@
 A detection's points are a ``Fragment``; an occluder (an arm, another object) can cut one object into
 several, so fragments that together still fit the class's footprint form one ``Cluster``. Clusters are
 then matched to the object names of that class: a tracked object takes the nearest cluster, the rest go
-to the untracked names by size.
+to the untracked names by size. A fragment the detector tied to one object (``Detection.instance``: the
+object's own colour, or the oracle's segmentation) only ever goes to that object, so objects of one class
+that look different keep their names however they move.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from vlinbt.perception.detection import Detection
 from vlinbt.perception.localisation import fit_footprint
 from vlinbt.perception.tracking import ObjectTrack
 
-__all__ = ["Fragment", "Cluster", "cluster_fragments", "assign_clusters"]
+__all__ = ["Fragment", "Cluster", "cluster_fragments", "assign_clusters", "assign_fragments"]
 
 
 @dataclass
@@ -92,4 +94,30 @@ def assign_clusters(
     rest = sorted((i for i in range(len(free)) if i not in used), key=lambda i: -len(free[i].points))
     for n, i in zip((n for n in names if n not in out), rest):
         out[n] = free[i]
+    return out
+
+
+def assign_fragments(
+    names: list[str],
+    frags: list[Fragment],
+    model: ClassModel,
+    tracks: dict[str, ObjectTrack],
+    own_look: frozenset[str] | set[str] = frozenset(),
+) -> dict[str, Cluster]:
+    """One class's fragments matched to its object names: those tied to an object (``det.instance``) are
+    that object's alone; the rest are clustered and shared out among the names no detection is tied to
+    and that have no look of their own (``own_look``: never the class's colour)."""
+    tied: dict[str, list[Fragment]] = {}
+    loose: list[Fragment] = []
+    for f in frags:
+        if f.det.instance is None:
+            loose.append(f)
+        elif f.det.instance in names:
+            tied.setdefault(f.det.instance, []).append(f)
+    out: dict[str, Cluster] = {}
+    for name, own in tied.items():
+        out.update(assign_clusters([name], cluster_fragments(own, model), tracks))
+    if loose:
+        rest = [n for n in names if n not in tied and n not in own_look]
+        out.update(assign_clusters(rest, cluster_fragments(loose, model), tracks))
     return out

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from vlinbt.perception.catalogue import Catalogue, load_catalogue
+from vlinbt.perception.catalogue import Catalogue, builtin_catalogue, load_catalogue
 
 __all__ = ["CabinetMap", "PerceptionConfig"]
 
@@ -54,7 +54,9 @@ class PerceptionConfig:
 
     objects:            object name -> catalogue class, the things to look for.
     cabinet:            the furniture map.
-    catalogue:          class sizes and colour models.
+    catalogue:          class sizes and colour models (the scenario's), and the objects that look unlike
+                        their class (``Catalogue.instances``: detected by their own colour, so they keep
+                        their names however they move).
     detector:           name in the detector registry (``vlinbt.perception.detection.DETECTORS``).
     camera_rates_hz:    per-camera rate overrides; a camera not named here runs at its spec's rate_hz.
     cameras:            which cameras to use (None: all the world has).
@@ -73,7 +75,7 @@ class PerceptionConfig:
 
     objects: dict[str, str]
     cabinet: CabinetMap = field(default_factory=CabinetMap)
-    catalogue: Catalogue = field(default_factory=load_catalogue)
+    catalogue: Catalogue = field(default_factory=builtin_catalogue)
     detector: str = "colour"
     camera_rates_hz: dict[str, float] = field(default_factory=dict)
     cameras: list[str] | None = None
@@ -93,10 +95,13 @@ class PerceptionConfig:
     def from_scenario(
         cls, scenario, catalogue_path: str | Path | None = None, **overrides
     ) -> PerceptionConfig:
-        """The prior a scenario gives: object names and classes and the cabinet's pose (camera rates come
-        from each camera's spec unless ``camera_rates_hz`` overrides them)."""
-        catalogue = load_catalogue(catalogue_path)
+        """The prior a scenario gives: object names, classes and own colours, its catalogue (or the one in
+        ``catalogue_path``) and the cabinet's pose (camera rates come from each camera's spec unless
+        ``camera_rates_hz`` overrides them)."""
+        catalogue = scenario.catalogue if catalogue_path is None else load_catalogue(catalogue_path)
         objects = {o.name: o.cls for o in scenario.world.objects}
+        own = {o.name: o.model for o in scenario.world.objects if o.model.colour != catalogue[o.cls].colour}
+        catalogue = catalogue.for_objects(own)
         for cls_name in objects.values():
             catalogue[cls_name]  # unknown classes fail here, naming the catalogue file
         return cls(

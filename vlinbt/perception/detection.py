@@ -5,6 +5,8 @@ GroundingDINO that a user installs — plugs in with ``register_detector("ground
 ``(catalogue, **kwargs) -> Detector`` and ``PerceptionConfig(detector="grounding_dino")``.
 
 - ``colour`` (default): classical OpenCV colour/shape models from the catalogue. Uses RGB and depth only.
+  A label is a class, or the name of an object that looks unlike its class (``Catalogue.instances``):
+  its detections carry that name as ``instance``, so it keeps its identity.
 - ``segmentation_oracle``: reads the simulator's segmentation buffer; it needs body ids, which only the
   bench hands it. For ablations (what would a perfect detector give?), never the default.
 """
@@ -96,7 +98,8 @@ def _valid_frame(frame: CameraFrame) -> bool:
 
 @register_detector("colour")
 class ColourDetector:
-    """Classical detector: per class an HSV window from the catalogue, then connected components.
+    """Classical detector: per label (a class, or an object with a look of its own) an HSV window from the
+    catalogue, then connected components.
 
     Each connected blob of a class's colour is one detection; fragments of one object cut apart by an
     occluder come out as several, which the pipeline groups in 3D. Blobs smaller than ``min_area`` pixels
@@ -115,7 +118,9 @@ class ColourDetector:
         hsv = cv2.cvtColor(np.ascontiguousarray(frame.rgb), cv2.COLOR_RGB2HSV)
         out: list[Detection] = []
         for label in labels:
-            model = self.catalogue.handle if label == HANDLE_LABEL else self.catalogue[label].colour
+            model = self.catalogue.handle if label == HANDLE_LABEL else self.catalogue.colour(label)
+            own = self.catalogue.instances.get(label)
+            cls, instance = (own.name, label) if own is not None else (label, None)
             mask = model.mask(hsv)
             # label blobs only inside the bounding rectangle of the matches: masks are sparse
             x0, y0, rw, rh = cv2.boundingRect(mask)
@@ -132,7 +137,9 @@ class ColourDetector:
                 score = float(min(1.0, 0.5 + area / max(1, w * h) / 2))
                 full = np.zeros(mask.shape, dtype=bool)
                 full[y0 + y : y0 + y + h, x0 + x : x0 + x + w] = lab[y : y + h, x : x + w] == i
-                out.append(Detection(label, score, (x0 + x, y0 + y, x0 + x + w, y0 + y + h), full))
+                out.append(
+                    Detection(cls, score, (x0 + x, y0 + y, x0 + x + w, y0 + y + h), full, instance)
+                )
         return out
 
 
@@ -166,7 +173,7 @@ class SegmentationOracleDetector:
         out = []
         for name, bid in self.body_ids.items():
             cls = self.classes.get(name)
-            if cls not in labels:
+            if cls not in labels and name not in labels:
                 continue
             mask = body == bid
             if mask.sum() < self.min_area:

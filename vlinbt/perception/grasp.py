@@ -11,13 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vlinbt.catalogue import GRASP_CLEARANCE_M, GRIPPER_OPENING_M, fits_gripper
 from vlinbt.geometry import top_down_quat
 from vlinbt.perception.config import CabinetMap
 
 __all__ = ["GraspPose", "GRIPPER_MAX_OPENING", "top_down_grasp", "handle_grasp"]
 
-GRIPPER_MAX_OPENING = 0.08  # Panda fingers fully open (m)
-_CLEARANCE = 0.01  # open this much wider than the object before closing
+GRIPPER_MAX_OPENING = GRIPPER_OPENING_M  # Panda fingers fully open (m)
+_CLEARANCE = GRASP_CLEARANCE_M  # open this much wider than the object before closing
 _TIP_BELOW_TOP = 0.0125  # fingertips this far below the top face
 _TIP_ABOVE_SUPPORT = 0.013  # and never closer than this to what the object stands on (the finger pads
 # reach ~1.1 cm below the Panda's grasp frame)
@@ -44,7 +45,7 @@ def top_down_grasp(position: np.ndarray, yaw: float, size, top_z: float | None =
     top = float(position[2] + height / 2) if top_z is None else float(top_z)
     support = top - height
     tip_z = max(top - _TIP_BELOW_TOP, support + _TIP_ABOVE_SUPPORT)
-    feasible = width + _CLEARANCE / 2 <= GRIPPER_MAX_OPENING and tip_z < top
+    feasible = fits_gripper(width) and tip_z < top
     opening = min(GRIPPER_MAX_OPENING, width + _CLEARANCE)
     pos = np.array([position[0], position[1], tip_z])
     return GraspPose(pos, top_down_quat(yaw), width, opening, bool(feasible))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlinbt.perception.association import Cluster, Fragment, assign_clusters, cluster_fragments
+from vlinbt.perception.association import Fragment, assign_fragments
 from vlinbt.perception.config import CabinetMap, PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
 from vlinbt.perception.grasp import handle_grasp, top_down_grasp
@@ -81,7 +81,10 @@ class Perception:
         self.now = 0.0
         self.revision = 0
         self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
-        self._labels = sorted(set(config.objects.values())) + [HANDLE_LABEL]
+        # what the detector looks for: the classes, and the objects with a look of their own by name
+        own = cat.instances
+        shared = {c for n, c in config.objects.items() if n not in own}
+        self._labels = sorted(shared) + sorted(n for n in config.objects if n in own) + [HANDLE_LABEL]
 
     # ------------------------------------------------------------------ public API
     @property
@@ -230,13 +233,7 @@ class Perception:
         names = [n for n, c in cfg.objects.items() if c == cls]
         if not frags or not names:
             return
-        if all(f.det.instance is not None for f in frags):
-            clusters = {}
-            for f in frags:
-                clusters.setdefault(f.det.instance, Cluster()).fragments.append(f)
-            assigned = {n: c for n, c in clusters.items() if n in names}
-        else:
-            assigned = assign_clusters(names, cluster_fragments(frags, model), self.tracks)
+        assigned = assign_fragments(names, frags, model, self.tracks, set(cfg.catalogue.instances))
         for name, cluster in assigned.items():
             track = self.tracks[name]
             fresh = track.position is not None and frame.time_s - track.last_seen <= cfg.stale_after_s

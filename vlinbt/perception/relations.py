@@ -45,7 +45,7 @@ def relations(
         if other is track or other.position is None or not other.visible:
             continue
         om = cfg.catalogue[other.cls]
-        if om.kind not in ("box", "surface"):
+        if om.kind not in ("container", "surface"):
             continue
         c, s = np.cos(other.yaw), np.sin(other.yaw)
         dx, dy = x - other.position[0], y - other.position[1]
@@ -53,7 +53,7 @@ def relations(
         if abs(lx) > om.size[0] / 2 or abs(ly) > om.size[1] / 2:
             continue
         o_bottom = other.position[2] - om.size[2] / 2
-        if om.kind == "box" and o_bottom - 0.01 <= bottom <= o_bottom + om.size[2]:
+        if om.kind == "container" and o_bottom - 0.01 <= bottom <= o_bottom + om.size[2]:
             return other.name, None
         if om.kind == "surface" and abs(bottom - (o_bottom + om.size[2])) <= _SUPPORT_TOL:
             return None, other.name

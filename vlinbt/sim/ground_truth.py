@@ -7,7 +7,7 @@ import numpy as np
 import pybullet as p
 
 from vlinbt.sim import panda
-from vlinbt.sim.objects import CATALOGUE, DESK_TOP_Z
+from vlinbt.sim.objects import DESK_TOP_Z
 from vlinbt.sim.office import DRAWER_FLOOR_Z, DRAWER_INNER, HANDLE_OFFSET
 
 __all__ = ["GroundTruth"]
@@ -51,7 +51,7 @@ class GroundTruth:
         """Item rests on top of a surface object (inside its footprint, just above its top face)."""
         ip, _ = self.pose(item)
         sp, sq = self.pose(surface)
-        size = CATALOGUE[self._w_cls(surface)].size
+        size = self._size(surface)
         local = _to_local(sp, sq, ip)
         top = sp[2] + size[2] / 2
         inside = abs(local[0]) <= size[0] / 2 and abs(local[1]) <= size[1] / 2
@@ -64,7 +64,7 @@ class GroundTruth:
             x0, x1, hw = DRAWER_INNER
             return bool(x0 <= local[0] <= x1 and abs(local[1]) <= hw and ip[2] < DRAWER_FLOOR_Z + 0.05)
         cp, cq = self.pose(container)
-        size = CATALOGUE[self._w_cls(container)].size
+        size = self._size(container)
         local = _to_local(cp, cq, ip)
         return bool(
             abs(local[0]) <= size[0] / 2
@@ -76,7 +76,7 @@ class GroundTruth:
     def on_desk(self, item: str) -> bool:
         """Item rests on the desk's top face itself (not on another object, in a drawer or a box)."""
         ip, _ = self.pose(item)
-        half_h = CATALOGUE[self._w_cls(item)].size[2] / 2
+        half_h = self._size(item)[2] / 2
         return bool(
             abs(ip[2] - half_h - DESK_TOP_Z) < 0.02
             and not any(self.inside(item, d) for d in self._w.drawer_links)
@@ -103,8 +103,9 @@ class GroundTruth:
         rot = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
         return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
 
-    def _w_cls(self, name: str) -> str:
-        return next(o.cls for o in self._w.config.objects if o.name == name)
+    def _size(self, name: str) -> tuple[float, float, float]:
+        """An object's outer size, as its catalogue class built it."""
+        return next(o.model.size for o in self._w.config.objects if o.name == name)
 
     def distance_xy(self, a: str, b: str) -> float:
         return float(np.linalg.norm(self.pose(a)[0][:2] - self.pose(b)[0][:2]))

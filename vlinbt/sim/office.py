@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from vlinbt.catalogue import ObjectClass, builtin_catalogue
 from vlinbt.geometry import quat_from_yaw
 from vlinbt.sim import panda
 from vlinbt.sim.camera import CameraSpec
-from vlinbt.sim.objects import CATALOGUE, create_object
+from vlinbt.sim.objects import create_object
 
 __all__ = [
     "ArmConfig",
@@ -50,13 +51,19 @@ class ArmConfig:
 @dataclass
 class ObjectPlacement:
     """Where an object starts. On the desk: ``xy``; in a drawer: ``drawer`` and ``xy`` in the drawer frame
-    (x from the drawer front inward, y across). ``yaw`` about z in the world."""
+    (x from the drawer front inward, y across). ``yaw`` about z in the world. ``model``: its class from the
+    scenario's catalogue, with the object's own albedo when it has one (default: the built-in class)."""
 
     name: str
     cls: str
     xy: tuple[float, float]
     yaw: float = 0.0
     drawer: str | None = None
+    model: ObjectClass | None = None
+
+    def __post_init__(self) -> None:
+        if self.model is None:
+            self.model = builtin_catalogue()[self.cls]
 
 
 @dataclass
@@ -142,7 +149,7 @@ def load_arm(client: int, arm: ArmConfig, full_visuals: bool = False) -> int:
 def spawn_object(client: int, o: ObjectPlacement, drawer_origin: np.ndarray | None = None) -> int:
     """An object just above the desk at ``o.xy`` or, with ``drawer_origin`` (the drawer frame's world
     position), just above that drawer's floor at ``o.xy`` in the drawer frame."""
-    spec = CATALOGUE[o.cls]
+    spec = o.model
     if drawer_origin is None:
         pos = (o.xy[0], o.xy[1], spec.size[2] / 2 + 0.001)
     else:

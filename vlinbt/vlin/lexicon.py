@@ -1,5 +1,6 @@
-"""The rule-based interpreter's vocabulary: the lexicon's phrase tables (``lexicon.yaml``) and reading an
-instruction into lexicon phrases and scene object names (``read_units``).
+"""The rule-based interpreter's vocabulary: the lexicon's phrase tables (``lexicon.yaml``) with the object
+classes' words from the catalogue (``Lexicon.with_catalogue``), and reading an instruction into lexicon
+phrases and scene object names (``read_units``).
 """
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
+from vlinbt.catalogue import Catalogue
 from vlinbt.config_files import read_yaml_file
 from vlinbt.errors import ConfigError
 from vlinbt.vlin.interpreter import InstructionError
@@ -20,6 +22,7 @@ DEFAULT_LEXICON = Path(__file__).with_name("lexicon.yaml")
 # Category priority when one phrase is listed under several (first wins).
 _PRIORITY = (
     "objects",
+    "absent",
     "plurals",
     "qualifiers",
     "robot",
@@ -31,10 +34,11 @@ _PRIORITY = (
     "separators",
     "fillers",
 )
-_OPTIONAL = ("plurals", "relations", "instruments")
+_OPTIONAL = ("plurals", "absent", "relations", "instruments")
 _MAX_PHRASE = 5
 _KIND = {
     "objects": "object",
+    "absent": "object",
     "plurals": "all",
     "relations": "relation",
     "instruments": "with",
@@ -59,12 +63,29 @@ class Unit:
 
 
 class Lexicon:
-    """Phrase tables loaded from YAML: phrase (tuple of words) -> (category, value)."""
+    """Phrase tables loaded from YAML: phrase (tuple of words) -> (category, value); ``home``: class -> the
+    place "find my X" puts it. Built with a catalogue, its classes' words come first (category
+    "objects", value the class) and its homes are the ones used."""
 
-    def __init__(self, data: dict, source: str = "<lexicon>") -> None:
+    def __init__(self, data: dict, source: str = "<lexicon>", catalogue: Catalogue | None = None) -> None:
         self.source = source
+        self.data = data
+        self.catalogue = catalogue
         self.phrases: dict[tuple[str, ...], tuple[str, str]] = {}
         self.home: dict[str, str] = dict(data.get("home") or {})
+        self._extended: dict[int, Lexicon] = {}
+        class_words: set[tuple[str, ...]] = set()
+        if catalogue is not None:
+            self.home.update(catalogue.homes())
+            for cls, phrases in catalogue.words().items():
+                for ph in phrases:
+                    key = tuple(words(ph))
+                    if len(key) > _MAX_PHRASE:
+                        raise ConfigError(
+                            f"{catalogue[cls].source}: {catalogue[cls].key}.words: {ph!r} is longer than {_MAX_PHRASE} words"
+                        )
+                    self.phrases.setdefault(key, ("objects", cls))
+                    class_words.add(key)
         for cat in _PRIORITY:
             block = data.get(cat)
             if block is None and cat in _OPTIONAL:
@@ -81,8 +102,24 @@ class Lexicon:
                             f"{source}: {cat}.{value}: phrase {ph!r} is not a string (quote it)"
                         )
                     key = tuple(words(str(ph)))
-                    self.phrases.setdefault(key, (cat, str(value)))
-        self.classes = set((data.get("objects") or {}).keys())
+                    taken = self.phrases.setdefault(key, (cat, str(value)))
+                    if key in class_words and cat != "absent" and catalogue is not None:
+                        c = catalogue[taken[1]]
+                        what = f"names the {value}" if cat == "objects" else f"is a word of the lexicon's {cat}"
+                        raise ConfigError(
+                            f"{c.source}: {c.key}.words: {' '.join(key)!r} {what} ({source}); a class may "
+                            "not be called by it"
+                        )
+        self.classes = set((data.get("objects") or {}).keys()) | set(catalogue or ())
+
+    def with_catalogue(self, catalogue: Catalogue) -> Lexicon:
+        """This lexicon with ``catalogue``'s class words and homes (ConfigError naming the catalogue when a
+        class word is one of the lexicon's other words). Kept per catalogue: a run plans many times."""
+        hit = self._extended.get(id(catalogue))
+        if hit is None or hit.catalogue is not catalogue:
+            hit = Lexicon(self.data, self.source, catalogue)
+            self._extended[id(catalogue)] = hit
+        return hit
 
     @classmethod
     @functools.lru_cache(maxsize=4)

@@ -1,18 +1,17 @@
 # Lexicon of the rule-based interpreter (vlinbt/vlin/rule_based.py).
 # Quote YAML 1.1 booleans ("on", "off", "yes", "no"): unquoted they load as true/false.
 # Phrases are matched longest first, on lower-cased words; a word that matches nothing here and is not
-# an object name in the scene is an error. Object phrases map to catalogue classes (SceneObject.cls);
-# the scene says which objects of that class exist. Every section but `plurals`, `relations` and
-# `instruments` is required.
+# an object name in the scene is an error. The words of the object classes (and where "find my X" puts
+# one) are the catalogue's (vlinbt/perception/catalogue.yaml and a scenario's catalogue:), merged in by
+# Lexicon.with_catalogue; `objects` here names the furniture, which is no catalogue class. Every section
+# but `plurals`, `absent`, `relations` and `instruments` is required.
 
 objects:
-  mouse: [mouse, computer mouse, pc mouse, wireless mouse, optical mouse]
-  remote: [remote, remote control, remote controller, tv remote, tv remote control, tv controller, clicker, zapper]
-  mouse_pad: [mouse pad, mousepad, mouse mat, mousemat, mouse pad mat, pad, mat]
   desk: [desk, table, desktop, work desk, tabletop, table top, desk surface]
-  box: [box, bin, crate, basket, storage box, tray, cardboard box]
   drawer: [drawer, cabinet drawer]
-  # Known to the catalogue but not in the office scenes: naming one gives "not in this scene".
+
+# Things no catalogue class is: naming one gives "not in this scene" (a catalogue's words take precedence).
+absent:
   keyboard: [keyboard]
   cup: [cup, mug, coffee cup]
   phone: [phone, mobile, smartphone, cell phone]
@@ -64,10 +63,6 @@ relations: [next to, beside, besides, near, nearby, near to, close to, by, along
 # "with the left arm", "using the right hand": allowed before the robot's own parts only; "with the mouse"
 # is a relation the domain cannot express.
 instruments: [with, using, use, by means of]
-
-# Where an item goes when the instruction names no destination ("find my mouse").
-home:
-  mouse: mouse_pad
 
 # Clause separators.
 separators: [and, then, and then, after that, afterwards, next, also]

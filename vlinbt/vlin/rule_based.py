@@ -50,7 +50,7 @@ def _class_words(item: SceneObject | None) -> str:
 
 def ground_goal(instruction: str, scene: SceneDescription, lexicon: Lexicon | None = None) -> list[str]:
     """The goal atoms an instruction asks for, e.g. ["(on mouse mouse_pad)"]; InstructionError if not."""
-    lex = lexicon or Lexicon.load()
+    lex = (lexicon or Lexicon.load()).with_catalogue(scene.catalogue)
     known = ", ".join(o.name for o in scene.objects)
     if not instruction or not instruction.strip():
         raise InstructionError(f"empty instruction; say what to do with one of: {known}")

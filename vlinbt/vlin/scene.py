@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from vlinbt.catalogue import Catalogue, builtin_catalogue
+
 __all__ = ["SceneObject", "SceneDescription", "OBJECT_KINDS"]
 
 # PDDL type of each kind of object the office knows.
@@ -50,6 +52,7 @@ class SceneDescription:
     holding:        arm -> item it holds, or None.
     checked_empty:  drawers already opened and seen not to contain the sought item(s) (learned facts).
     notes:          learned facts in words, for the language model ("drawer_left checked, empty").
+    catalogue:      the object classes of the scenario (their words name them in an instruction).
     """
 
     arms: list[str]
@@ -58,6 +61,7 @@ class SceneDescription:
     holding: dict[str, str | None] = field(default_factory=dict)
     checked_empty: set[str] = field(default_factory=set)
     notes: list[str] = field(default_factory=list)
+    catalogue: Catalogue = field(default_factory=builtin_catalogue, repr=False)
 
     def get(self, name: str) -> SceneObject | None:
         return next((o for o in self.objects if o.name == name), None)
