@@ -193,7 +193,9 @@ _ENTRY = Field(
     schema={
         "kind": Field("str", required=True, choices=KINDS),
         "shape": Field("str", default="box", choices=SHAPES),
-        "size": Field("vec", n=3, required=True, lo=0.0, lo_open=True, hi=2.0, help="[long, short, height] m"),
+        "size": Field(
+            "vec", n=3, required=True, lo=0.0, lo_open=True, hi=2.0, help="[long, short, height] m"
+        ),
         "mass": Field("float", required=True, lo=0.0, lo_open=True, hi=100.0, help="kg"),
         "rgb": Field("vec", n=3, required=True, lo=0.0, hi=1.0, help="albedo, 0..1"),
         "colour": Field("any", help="the detector's window: hue_tol, sat_tol, value_scale"),
@@ -207,7 +209,9 @@ _FILE = Field(
     "dict",
     schema={
         "classes": Field("map", required=True, item=Field("any")),
-        "handle": Field("dict", required=True, schema={"rgb": Field("vec", n=3, required=True), "colour": _COLOUR}),
+        "handle": Field(
+            "dict", required=True, schema={"rgb": Field("vec", n=3, required=True), "colour": _COLOUR}
+        ),
         "background": Field("map", item=Field("vec", n=3, lo=0.0, hi=1.0), help="furniture albedos"),
     },
 )
@@ -222,7 +226,9 @@ def _entry(name: str, raw, src: str, where: str) -> ObjectClass:
     c = validate(raw, _ENTRY, src, where)
     size = tuple(float(v) for v in c["size"])
     if c["shape"] == "cylinder" and abs(size[0] - size[1]) > 1e-9:
-        raise ConfigError(f"{src}: {where}.size: a cylinder's x and y are both its diameter, got {list(size)}")
+        raise ConfigError(
+            f"{src}: {where}.size: a cylinder's x and y are both its diameter, got {list(size)}"
+        )
     if size[0] < size[1]:
         raise ConfigError(f"{src}: {where}.size: expected [long, short, height], got {list(size)}")
     if (c["kind"] == "container") != (c["shape"] == "open_box"):
@@ -243,7 +249,9 @@ def _entry(name: str, raw, src: str, where: str) -> ObjectClass:
                 f"{MIN_GRASP_HEIGHT_M:g} m above what it stands on"
             )
         if c["mass"] > MAX_PAYLOAD_KG:
-            raise ConfigError(f"{src}: {where}.mass: {c['mass']:g} kg is over the Panda's {MAX_PAYLOAD_KG:g} kg payload")
+            raise ConfigError(
+                f"{src}: {where}.mass: {c['mass']:g} kg is over the Panda's {MAX_PAYLOAD_KG:g} kg payload"
+            )
     if c["colour"] is None:
         colour = ColourModel.derived(c["rgb"])
     else:
@@ -320,9 +328,7 @@ class Catalogue:
         """Class -> the place "find my X" puts an object of it, for the classes that have one."""
         return {name: c.home for name, c in self.classes.items() if c.home is not None}
 
-    def confusable(
-        self, colour: ColourModel, skip: tuple[str, ...] = (), classes: bool = True
-    ) -> str | None:
+    def confusable(self, colour: ColourModel, skip: tuple[str, ...] = (), classes: bool = True) -> str | None:
         """What the detector would mistake ``colour`` for: "class X" (unless ``classes`` is False), "the
         drawer handles", "the desk"; None when nothing."""
         for name, c in self.classes.items() if classes else ():
@@ -340,6 +346,7 @@ class Catalogue:
         replaces that class; a phrase an entry lists stops naming any class it named before."""
         if not isinstance(entries, Mapping) or not entries:
             raise ConfigError(f"{source}: {key or '<top>'}: expected a mapping of class names to entries")
+
         def where(name: str) -> str:
             return f"{key}.{name}" if key else str(name)
 
@@ -374,13 +381,18 @@ class Catalogue:
 
 
 def object_looks(
-    catalogue: Catalogue, objects: Mapping[str, tuple[str, tuple | None]], source: str, key: str = "scene.objects"
+    catalogue: Catalogue,
+    objects: Mapping[str, tuple[str, tuple | None]],
+    source: str,
+    key: str = "scene.objects",
 ) -> dict[str, ObjectClass]:
     """Each object's class as it looks (name -> (class, own rgb or None)): an object with its own ``rgb``
     gets a colour window derived from it. ConfigError when perception could not keep the objects apart
     by colour: an own colour the detector would take for another object's, the handles' or the furniture's,
     or two objects of one class that both look like their class."""
-    looks = {n: catalogue[cls] if rgb is None else catalogue[cls].looking(rgb) for n, (cls, rgb) in objects.items()}
+    looks = {
+        n: catalogue[cls] if rgb is None else catalogue[cls].looking(rgb) for n, (cls, rgb) in objects.items()
+    }
     plain: dict[str, str] = {}
     for name, (cls, rgb) in objects.items():
         if rgb is None:

@@ -38,7 +38,9 @@ _CAMERA = Field(
 _OBJECT = Field(
     "dict",
     schema={
-        "class": Field("str", required=True, help="a catalogue class (built-in or the scenario's catalogue:)"),
+        "class": Field(
+            "str", required=True, help="a catalogue class (built-in or the scenario's catalogue:)"
+        ),
         "xy": Field(
             "vec", n=2, **_POS, help="desk position, or position in the drawer frame when in_drawer is set"
         ),
@@ -74,7 +76,8 @@ SCENARIO_SCHEMA = Field(
         "instruction": Field("str", required=True),
         "domain": Field("str", required=True, help="path of the PDDL domain, relative to this file"),
         "catalogue": Field(
-            "any", help="object classes merged over the built-in ones: a file (relative to this one) or a mapping"
+            "any",
+            help="object classes merged over the built-in ones: a file (relative to this one) or a mapping",
         ),
         "success": Field(
             "dict",

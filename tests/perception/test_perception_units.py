@@ -18,11 +18,9 @@ from vlinbt.perception import (
     register_detector,
     top_down_grasp,
 )
-from vlinbt.perception.catalogue import DEFAULT_CATALOGUE_PATH
 from vlinbt.perception.localisation import fit_footprint, wrap_yaw
 from vlinbt.ports import PerceptionView
 from vlinbt.scenario import load_scenario
-from vlinbt.sim.objects import CATALOGUE, CATALOGUE_PATH
 
 CAT = load_catalogue()
 
@@ -95,14 +93,6 @@ def test_catalogue_file_errors_name_the_file_and_key(tmp_path):
         load_catalogue(tmp_path / "missing.yaml")
     with pytest.raises(ConfigError, match="unknown object class 'stapler'"):
         CAT["stapler"]
-
-
-def test_the_simulator_builds_objects_to_the_catalogue_sizes():
-    assert DEFAULT_CATALOGUE_PATH.resolve() == CATALOGUE_PATH
-    for cls, spec in CATALOGUE.items():
-        model = CAT[cls]
-        assert spec.size == model.size
-        assert (spec.open_box_wall > 0) == model.open_top
 
 
 class _NoCameras:

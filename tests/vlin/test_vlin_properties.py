@@ -7,6 +7,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from vlinbt.catalogue import builtin_catalogue
 from vlinbt.errors import VlinbtError
 from vlinbt.vlin.checks import check_problem
 from vlinbt.vlin.interpreter import InstructionError
@@ -15,7 +16,13 @@ from vlinbt.vlin.problem_writer import write_problem
 from vlinbt.vlin.rule_based import Lexicon, ground_goal
 
 DOMAIN = read_domain((Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl").read_text())
-PHRASES = sorted(" ".join(k) for k in Lexicon.load().phrases) + ["drawer_left", "mouse_pad", "box", "it", ","]
+PHRASES = sorted(" ".join(k) for k in Lexicon.load().with_catalogue(builtin_catalogue()).phrases) + [
+    "drawer_left",
+    "mouse_pad",
+    "box",
+    "it",
+    ",",
+]
 WORDS = st.lists(
     st.one_of(st.sampled_from(PHRASES), st.from_regex(r"[a-z]{1,8}", fullmatch=True)), max_size=12
 )

@@ -17,7 +17,14 @@ from vlinbt.catalogue import (
     load_catalogue,
 )
 
-__all__ = ["ColourModel", "ClassModel", "Catalogue", "load_catalogue", "builtin_catalogue", "DEFAULT_CATALOGUE_PATH"]
+__all__ = [
+    "ColourModel",
+    "ClassModel",
+    "Catalogue",
+    "load_catalogue",
+    "builtin_catalogue",
+    "DEFAULT_CATALOGUE_PATH",
+]
 
 DEFAULT_CATALOGUE_PATH = BUILTIN_CATALOGUE_PATH
 ClassModel = ObjectClass

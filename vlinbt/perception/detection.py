@@ -137,9 +137,7 @@ class ColourDetector:
                 score = float(min(1.0, 0.5 + area / max(1, w * h) / 2))
                 full = np.zeros(mask.shape, dtype=bool)
                 full[y0 + y : y0 + y + h, x0 + x : x0 + x + w] = lab[y : y + h, x : x + w] == i
-                out.append(
-                    Detection(cls, score, (x0 + x, y0 + y, x0 + x + w, y0 + y + h), full, instance)
-                )
+                out.append(Detection(cls, score, (x0 + x, y0 + y, x0 + x + w, y0 + y + h), full, instance))
         return out
 
 

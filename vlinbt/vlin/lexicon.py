@@ -105,7 +105,9 @@ class Lexicon:
                     taken = self.phrases.setdefault(key, (cat, str(value)))
                     if key in class_words and cat != "absent" and catalogue is not None:
                         c = catalogue[taken[1]]
-                        what = f"names the {value}" if cat == "objects" else f"is a word of the lexicon's {cat}"
+                        what = (
+                            f"names the {value}" if cat == "objects" else f"is a word of the lexicon's {cat}"
+                        )
                         raise ConfigError(
                             f"{c.source}: {c.key}.words: {' '.join(key)!r} {what} ({source}); a class may "
                             "not be called by it"
