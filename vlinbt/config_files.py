@@ -4,7 +4,9 @@ A scenario is trusted like a Makefile only for the code it names under ``plugins
 at are read as data and confined:
 
 - a path must resolve (symlinks followed) inside one of the allowed roots: the installed ``vlinbt``
-  package (its shipped scenarios, bindings and domains) and the folder of the scenario file;
+  package (its shipped scenarios, bindings and domains) and the folder of the scenario file; a path
+  written ``vlinbt:REST`` names ``REST`` inside the installed package (``vlinbt:domains/office.pddl``),
+  so a scenario folder anywhere can use the shipped domain and bindings;
 - it must be a regular file (no folder, FIFO, device such as ``/dev/zero``) of at most ``max_bytes``;
 - its text must be UTF-8;
 - YAML is read with the safe loader, and the document's expanded size is bounded (``MAX_YAML_NODES``
@@ -29,6 +31,7 @@ from vlinbt.errors import ConfigError
 
 __all__ = [
     "PACKAGE_DIR",
+    "PACKAGE_PREFIX",
     "MAX_TEXT_BYTES",
     "MAX_YAML_NODES",
     "MAX_YAML_DEPTH",
@@ -41,6 +44,7 @@ __all__ = [
 ]
 
 PACKAGE_DIR = Path(__file__).resolve().parent  # the vlinbt package, wherever it is installed
+PACKAGE_PREFIX = "vlinbt:"  # a path inside the package: "vlinbt:domains/office.pddl"
 MAX_TEXT_BYTES = 1 << 20  # 1 MiB: the office domain is 3 kB, its bindings 6 kB
 MAX_YAML_NODES = 100_000
 MAX_YAML_DEPTH = 64
@@ -52,6 +56,8 @@ def resolve_confined(raw: str, base_dir: Path, roots: Sequence[Path], source: st
         raise ConfigError(f"{source}: {key}: expected a file path, got {type(raw).__name__}")
     if "\x00" in raw:
         raise ConfigError(f"{source}: {key}: a path may not contain a NUL character")
+    if raw.startswith(PACKAGE_PREFIX):
+        base_dir, raw = PACKAGE_DIR, raw[len(PACKAGE_PREFIX) :]
     path = (base_dir / raw).resolve()
     if not any(path.is_relative_to(Path(r).resolve()) for r in roots):
         allowed = ", ".join(str(Path(r).resolve()) for r in roots)
