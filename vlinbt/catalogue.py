@@ -63,6 +63,7 @@ MAX_PAYLOAD_KG = 3.0  # the Panda's rated payload
 ROUND_SYMMETRY_DEG = 1.0  # a cylinder's yaw cannot be seen: every estimate folds to within 0.5 degrees
 OPEN_BOX_WALL_M = 0.006
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,63}")
+_FURNITURE = ("desk", "drawer", "cabinet", "arm")  # scene classes that are no catalogue class
 _NEUTRAL_SAT = 64  # below this saturation (0..255) a colour's hue is poorly defined
 
 
@@ -223,6 +224,8 @@ def _entry(name: str, raw, src: str, where: str) -> ObjectClass:
         raise ConfigError(
             f"{src}: {where}: {name!r} is not a class name (a lower-case letter, then letters, digits or '_')"
         )
+    if name in _FURNITURE:
+        raise ConfigError(f"{src}: {where}: {name!r} is the furniture's, not a class name to take")
     c = validate(raw, _ENTRY, src, where)
     size = tuple(float(v) for v in c["size"])
     if c["shape"] == "cylinder" and abs(size[0] - size[1]) > 1e-9:

@@ -269,3 +269,37 @@ def test_a_package_path_stays_inside_the_package(tmp_path):
 
     with pytest.raises(ConfigError, match=r"domain: .* resolves outside"):
         load_scenario(copy_scenario(tmp_path, mutate))
+
+
+def test_a_class_may_not_take_the_furnitures_name(tmp_path):
+    with pytest.raises(ConfigError, match=r"catalogue\.drawer: 'drawer' is the furniture's"):
+        load_scenario(with_catalogue(tmp_path, {"drawer": MUG}))
+
+
+def test_a_container_class_of_the_scenario_is_an_always_open_box_in_the_problem(tmp_path):
+    from vlinbt.vlin.problem_writer import write_problem
+
+    crate = {
+        "kind": "container",
+        "shape": "open_box",
+        "size": [0.2, 0.16, 0.06],
+        "mass": 0.3,
+        "rgb": [0.55, 0.2, 0.6],
+    }
+    objects = {"crate": {"class": "crate", "xy": [0.36, 0.07]}}
+
+    def mutate(raw):
+        raw["catalogue"] = {"crate": crate}
+        raw["disturbances"] = []
+        raw["success"] = {"inside": ["remote", "crate"]}
+        raw["instruction"] = "Put the remote in the crate."
+        del raw["scene"]["objects"]["box"]
+        raw["scene"]["objects"].update(objects)
+        for arm in raw["scene"]["arms"].values():
+            arm["reach"] = [p if p != "box" else "crate" for p in arm["reach"]]
+
+    sc = load_scenario(copy_scenario(tmp_path, mutate, name="dynamic_pick_place"))
+    scene = sc.initial_scene()
+    assert scene.get("crate").kind == "box"
+    problem = write_problem(scene, ["(in remote crate)"])
+    assert "crate - box" in problem and "(open crate)" in problem
