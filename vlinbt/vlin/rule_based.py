@@ -1,7 +1,7 @@
 """The embedded default interpreter: deterministic, rule-based, no network.
 
-It reads the instruction against the lexicon (``lexicon.yaml``, ``vlinbt.vlin.lexicon``) and the scene's
-objects (``vlinbt.vlin.mentions``), writes :objects and :init from the scene (``problem_writer``) and
+It reads the instruction against the lexicon (``lexicon.yaml`` with the catalogue's class words,
+``vlinbt.vlin.lexicon``) and the scene's objects (``vlinbt.vlin.mentions``), writes :objects and :init from the scene (``problem_writer``) and
 :goal from the instruction (``ground_goal``, here).
 
 It never guesses. Every word is either a lexicon phrase or a scene object name, and every content word
@@ -22,9 +22,9 @@ Function words (articles, "please", "you", "when", "once", "somewhere") are lexi
 Grammar, loosely: clauses of [verb] items [preposition destination], joined by "and"/"then"/commas.
 A destination applies to the items mentioned since the last destination; "it" is the last item (or,
 after a preposition, the last place; after open/close, the last drawer mentioned or the drawer the last
-item is seen in). An item with no destination goes to its home from the lexicon ("find my mouse" -> on
-the mouse pad); open/close name drawers, "the drawers" every drawer. An object is named by its scene name
-("mouse_a") or a qualifier ("the left mouse"): a qualifier matches a part of the name (drawer_left) or,
+item is seen in). An item with no destination goes to its class's home in the catalogue ("find my
+mouse" -> on the mouse pad); open/close name drawers, "the drawers" every drawer. An object is named by its
+scene name ("mouse_a") or a qualifier ("the left mouse"): a qualifier matches a part of the name (drawer_left) or,
 for objects whose names carry none, where they are seen (left is towards +y).
 """
 
