@@ -51,14 +51,15 @@ class ArmConfig:
 @dataclass
 class ObjectPlacement:
     """Where an object starts. On the desk: ``xy``; in a drawer: ``drawer`` and ``xy`` in the drawer frame
-    (x from the drawer front inward, y across). ``yaw`` about z in the world. ``model``: its class from the
-    scenario's catalogue, with the object's own albedo when it has one (default: the built-in class)."""
+    (x from the drawer front inward, y across). ``yaw`` about z in the world."""
 
     name: str
     cls: str
     xy: tuple[float, float]
     yaw: float = 0.0
     drawer: str | None = None
+    # its class from the scenario's catalogue, with the object's own albedo when it has one (None: the built-in
+    # class of that name)
     model: ObjectClass | None = None
 
     def __post_init__(self) -> None:
