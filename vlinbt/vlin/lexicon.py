@@ -120,6 +120,8 @@ class Lexicon:
         hit = self._extended.get(id(catalogue))
         if hit is None or hit.catalogue is not catalogue:
             hit = Lexicon(self.data, self.source, catalogue)
+            if len(self._extended) >= 16:  # a catalogue per loaded scenario: keep the recent ones
+                del self._extended[next(iter(self._extended))]
             self._extended[id(catalogue)] = hit
         return hit
 
