@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from vlinbt.catalogue import ObjectClass, builtin_catalogue
 from vlinbt.geometry import quat_from_yaw
 from vlinbt.sim import panda
 from vlinbt.sim.camera import CameraSpec
-from vlinbt.sim.objects import CATALOGUE, create_object
+from vlinbt.sim.objects import create_object
 
 __all__ = [
     "ArmConfig",
@@ -57,6 +58,13 @@ class ObjectPlacement:
     xy: tuple[float, float]
     yaw: float = 0.0
     drawer: str | None = None
+    # its class from the scenario's catalogue, with the object's own albedo when it has one (None: the built-in
+    # class of that name)
+    model: ObjectClass | None = None
+
+    def __post_init__(self) -> None:
+        if self.model is None:
+            self.model = builtin_catalogue()[self.cls]
 
 
 @dataclass
@@ -142,7 +150,7 @@ def load_arm(client: int, arm: ArmConfig, full_visuals: bool = False) -> int:
 def spawn_object(client: int, o: ObjectPlacement, drawer_origin: np.ndarray | None = None) -> int:
     """An object just above the desk at ``o.xy`` or, with ``drawer_origin`` (the drawer frame's world
     position), just above that drawer's floor at ``o.xy`` in the drawer frame."""
-    spec = CATALOGUE[o.cls]
+    spec = o.model
     if drawer_origin is None:
         pos = (o.xy[0], o.xy[1], spec.size[2] / 2 + 0.001)
     else:
