@@ -16,5 +16,6 @@ SUBCOMMANDS = {
     "tables": "tables",
     "faults": "fault_runs",
     "telemetry": "telemetry",
+    "run-speed": "run_speed",
     "all": "all",
 }

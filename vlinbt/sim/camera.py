@@ -4,11 +4,15 @@ Camera frame (OpenCV): x right, y down, z forward. ``pose`` is the camera's pose
 (position, rotation matrix whose columns are the camera axes in world coordinates). Frames come from
 PyBullet's CPU TinyRenderer; depth is converted from the non-linear buffer to metres along the optical axis.
 
-A camera re-renders only when its picture can have changed: when its own pose changed or a body link in its
-view moved (by more than ``STILL_TOL``; "in view" is the link's bounding box, widened by ``VIEW_MARGIN_M``,
-against the camera's frustum, before and after the move). Otherwise it hands out a copy of its last frame,
-which is what the renderer would draw again (the TinyRenderer casts no shadows here, so a link outside the
-frustum cannot change a pixel). ``Camera.renders`` and ``Camera.reuses`` count both.
+A camera draws again only what can have changed since its last frame. When its own pose changed (a wrist
+camera on a moving arm), or after ``Camera.forget``, it draws the whole frame. Otherwise it compares every
+body link's pose with the one it was drawn at (a change above ``STILL_TOL`` is a move): with no moved link
+in view it hands out a copy of its last frame; else it draws again only the pixel rectangle around the moved
+links' boxes (PyBullet's, widened by ``VIEW_MARGIN_M``) where they were and where they are, through an
+off-centre frustum that covers the same pixels, and pastes it in (a rectangle above ``PATCH_MAX_SHARE`` of
+the frame: the whole frame). This is what drawing the whole frame would give, pixels at triangle edges
+aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
+here: a link cannot change a pixel outside its own outline.
 """
 
 from __future__ import annotations
@@ -26,12 +30,16 @@ __all__ = [
     "intrinsics_matrix",
     "project",
     "VIEW_MARGIN_M",
+    "STILL_TOL",
+    "PATCH_MAX_SHARE",
 ]
 
 VIEW_MARGIN_M = 0.03  # widens a link's (collision) bounding box to cover its visual shape
 # a pose closer than this (metres, quaternion components) to the last rendered one counts as unmoved: bodies
 # at rest creep by ~1e-8 m and arms holding still by ~1e-12 per physics step
 STILL_TOL = 1e-6
+# a frame is drawn whole when the rectangle around what moved would cover more than this share of it
+PATCH_MAX_SHARE = 0.6
 
 
 @dataclass
@@ -107,14 +115,17 @@ def _same_pose(a, b) -> bool:
     )
 
 
-def _in_frustum(lo, hi, eye: np.ndarray, rot: np.ndarray, half_w: float, half_h: float, far: float) -> bool:
-    """Whether a world box [lo, hi] (widened by VIEW_MARGIN_M) may reach into the view frustum of a camera
-    at ``eye`` with axes ``rot`` (OpenCV: z forward); ``half_w``/``half_h`` are tan of the half angles.
-    Conservative: False only when every corner is outside one frustum plane."""
+def _corners(lo, hi) -> np.ndarray:
+    """The 8 corners of a world box [lo, hi] widened by VIEW_MARGIN_M."""
     lo = np.asarray(lo, float) - VIEW_MARGIN_M
     hi = np.asarray(hi, float) + VIEW_MARGIN_M
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    pc = (corners - eye) @ rot  # camera-frame coordinates, one row per corner
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+
+
+def _in_frustum(pc: np.ndarray, half_w: float, half_h: float, far: float) -> bool:
+    """Whether a box whose corners are ``pc`` (camera frame, OpenCV: z forward) may reach into the view
+    frustum; ``half_w``/``half_h`` are tan of the half angles. Conservative: False only when every corner is
+    outside one frustum plane."""
     x, y, z = pc[:, 0], pc[:, 1], pc[:, 2]
     outside = (
         (z <= 0.0).all()
@@ -127,8 +138,24 @@ def _in_frustum(lo, hi, eye: np.ndarray, rot: np.ndarray, half_w: float, half_h:
     return not outside
 
 
+@dataclass
+class _Picture:
+    """A camera's last picture and what it shows: each link at the pose (and box) it was drawn with."""
+
+    eye: np.ndarray
+    rot: np.ndarray
+    poses: dict[tuple[int, int], tuple]
+    boxes: dict[tuple[int, int], tuple]
+    with_segmentation: bool
+    images: tuple  # (rgb, depth metres, segmentation or None)
+
+
 class Camera:
-    """Renders frames for one CameraSpec in a PyBullet client."""
+    """Renders frames for one CameraSpec in a PyBullet client.
+
+    ``renders`` counts whole frames drawn, ``patches`` frames of which only the rectangle around the links
+    that moved was drawn again (``patched_share``: their summed share of a frame's pixels), ``reuses``
+    frames handed out again unchanged."""
 
     def __init__(self, client: int, spec: CameraSpec, mount_body: int | None = None, mount_link: int = 8):
         self.client = client
@@ -141,10 +168,16 @@ class Camera:
         )
         self._half_h = float(np.tan(np.deg2rad(spec.fov_deg) / 2.0))
         self._half_w = self._half_h * spec.width / spec.height
-        # the last rendered picture and what it showed: (camera pose, link poses, links in view, images)
-        self._last: tuple | None = None
+        self._last: _Picture | None = None
         self.renders = 0
+        self.patches = 0
+        self.patched_share = 0.0
         self.reuses = 0
+
+    def forget(self) -> None:
+        """Draw the next frame whole: call after moving bodies outside a physics step (a reset), since the
+        link boxes this camera compares are PyBullet's, which a physics step brings up to date."""
+        self._last = None
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Current camera position and rotation (columns = camera axes) in the world."""
@@ -163,79 +196,106 @@ class Camera:
         return eye, _look_at_rot(eye, target, up)
 
     def render(self, time_s: float, with_segmentation: bool = False) -> CameraFrame:
-        """The camera's frame now: rendered, or the last one copied when nothing it shows has moved."""
+        """The camera's frame now: drawn whole, drawn again only around what moved, or the last one copied
+        when nothing in view moved."""
         s = self.spec
         eye, rot = self.pose()
         poses = _link_poses(self.client)
-        images = self._reusable(eye, rot, poses, with_segmentation)
-        if images is None:
+        boxes = {k: p.getAABB(k[0], k[1], physicsClientId=self.client) for k in poses}
+        last = self._last
+        plan = self._dirty(eye, rot, poses, boxes, with_segmentation)
+        if plan is None:
             images = self._draw(eye, rot, with_segmentation)
             self.renders += 1
-            self._last = (eye, rot, poses, self._visible_links(eye, rot, poses), with_segmentation, images)
+            self._last = _Picture(eye, rot, poses, boxes, with_segmentation, images)
         else:
-            self.reuses += 1
+            rect, moved = plan
+            images = last.images
+            if rect is None:
+                self.reuses += 1
+            else:
+                u0, v0, u1, v1 = rect
+                patch = self._draw(eye, rot, with_segmentation, rect)
+                images = tuple(None if a is None else a.copy() for a in images)
+                for whole, part in zip(images, patch):
+                    if whole is not None:
+                        whole[v0:v1, u0:u1] = part
+                self.patches += 1
+                self.patched_share += (u1 - u0) * (v1 - v0) / (s.width * s.height)
+            # links that moved too little to count keep the pose they were drawn with (no creeping drift)
+            for k in moved:
+                last.poses[k], last.boxes[k] = poses[k], boxes[k]
+            last.images = images
         rgb, depth, segm = (None if a is None else a.copy() for a in images)
         return CameraFrame(s.name, time_s, rgb, depth, self.K.copy(), eye, rot, segm)
 
-    def _visible_links(self, eye, rot, poses) -> set[tuple[int, int]]:
-        seen = set()
-        for b, j in poses:
-            lo, hi = p.getAABB(b, j, physicsClientId=self.client)
-            if self._box_in_view(lo, hi, eye, rot):
-                seen.add((b, j))
-        return seen
-
-    def _reusable(self, eye, rot, poses, with_segmentation: bool):
-        """The last frame's images if this camera would draw the same picture now, else None."""
-        if self._last is None:
-            return None
-        eye0, rot0, poses0, seen0, seg0, images = self._last
-        if seg0 != with_segmentation or poses.keys() != poses0.keys():
+    def _dirty(self, eye, rot, poses, boxes, with_segmentation: bool):
+        """None when the frame must be drawn whole; else (the pixel rectangle (u0, v0, u1, v1) to draw
+        again, or None when nothing in view moved; the links that moved)."""
+        last, s = self._last, self.spec
+        if last is None or last.with_segmentation != with_segmentation or poses.keys() != last.poses.keys():
             return None
         if not (
-            np.allclose(eye, eye0, rtol=0.0, atol=STILL_TOL)
-            and np.allclose(rot, rot0, rtol=0.0, atol=STILL_TOL)
+            np.allclose(eye, last.eye, rtol=0.0, atol=STILL_TOL)
+            and np.allclose(rot, last.rot, rtol=0.0, atol=STILL_TOL)
         ):
             return None
-        for key, pose in poses.items():
-            if _same_pose(pose, poses0[key]):
-                continue
-            if key in seen0:
-                return None  # a link that was in view moved
-            lo, hi = (np.asarray(a, float) for a in p.getAABB(key[0], key[1], physicsClientId=self.client))
-            if self._box_in_view(lo, hi, eye, rot):
-                return None  # a link moved into view
-            # a box PyBullet has not updated since a reset (it does so in a physics step) may lag its link:
-            # also test a box around the link's origin, before and after, as wide as the whole box's diagonal
-            r = float(np.linalg.norm(hi - lo))
-            for origin in (np.asarray(pose[0]), np.asarray(poses0[key][0])):
-                if self._box_in_view(origin - r, origin + r, eye, rot):
-                    return None
-        return images
+        moved = [k for k, pose in poses.items() if not _same_pose(pose, last.poses[k])]
+        lo = np.array([np.inf, np.inf])
+        hi = -lo
+        for k in moved:
+            for box in (last.boxes[k], boxes[k]):  # where it was drawn and where it is
+                pc = (_corners(*box) - eye) @ rot
+                if not _in_frustum(pc, self._half_w, self._half_h, s.far):
+                    continue
+                if (pc[:, 2] <= s.near).any():
+                    return None  # reaches in front of the image plane: no rectangle bounds it
+                uv = (pc @ self.K.T)[:, :2] / pc[:, 2:3]
+                lo, hi = np.minimum(lo, uv.min(axis=0)), np.maximum(hi, uv.max(axis=0))
+        if not np.isfinite(lo).all():
+            return None, moved
+        # two pixels of slack for the rasteriser's rounding, clipped to the image
+        u0, v0 = (max(0, int(np.floor(x)) - 2) for x in lo)
+        u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
+        if u1 <= u0 or v1 <= v0:
+            return None, moved
+        if (u1 - u0) * (v1 - v0) > PATCH_MAX_SHARE * s.width * s.height:
+            return None
+        return (u0, v0, u1, v1), moved
 
-    def _box_in_view(self, lo, hi, eye, rot) -> bool:
-        return _in_frustum(lo, hi, eye, rot, self._half_w, self._half_h, self.spec.far)
-
-    def _draw(self, eye, rot, with_segmentation: bool):
+    def _draw(self, eye, rot, with_segmentation: bool, rect: tuple[int, int, int, int] | None = None):
+        """(rgb, depth, segmentation or None) of the whole frame, or of the pixel rectangle ``rect`` only
+        (an off-centre frustum through the same pixels)."""
         s = self.spec
         target = eye + rot[:, 2]
         up = -rot[:, 1]
         view = p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=self.client)
+        if rect is None:
+            u0, v0, u1, v1 = 0, 0, s.width, s.height
+            proj = self._proj
+        else:
+            u0, v0, u1, v1 = rect
+            top = s.near * self._half_h
+            right = s.near * self._half_w
+            proj = p.computeProjectionMatrix(
+                -right + 2 * right * u0 / s.width,
+                -right + 2 * right * u1 / s.width,
+                top - 2 * top * v1 / s.height,
+                top - 2 * top * v0 / s.height,
+                s.near,
+                s.far,
+                physicsClientId=self.client,
+            )
+        w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth_buf, seg = p.getCameraImage(
-            s.width,
-            s.height,
-            view,
-            self._proj,
-            renderer=p.ER_TINY_RENDERER,
-            flags=flags,
-            physicsClientId=self.client,
+            w, h, view, proj, renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=self.client
         )
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(s.height, s.width, 4)[:, :, :3].copy()
-        d = np.asarray(depth_buf, dtype=np.float32).reshape(s.height, s.width)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+        d = np.asarray(depth_buf, dtype=np.float32).reshape(h, w)
         depth = (s.far * s.near / (s.far - (s.far - s.near) * d)).astype(np.float32)
         depth[d >= 1.0] = 0.0
-        segm = np.asarray(seg, dtype=np.int32).reshape(s.height, s.width) if with_segmentation else None
+        segm = np.asarray(seg, dtype=np.int32).reshape(h, w) if with_segmentation else None
         return rgb, depth, segm
 
 
@@ -249,6 +309,19 @@ class Cameras:
 
     def spec(self, name: str) -> CameraSpec:
         return self._w._cameras[name].spec
+
+    def render_counts(self) -> dict[str, dict[str, int]]:
+        """Per camera: frames drawn whole, frames drawn again only around what moved (and their summed share
+        of a frame's pixels), and frames handed out again because nothing in view moved."""
+        return {
+            n: {
+                "rendered": c.renders,
+                "patched": c.patches,
+                "patched_share": round(c.patched_share, 2),
+                "reused": c.reuses,
+            }
+            for n, c in self._w._cameras.items()
+        }
 
     def render(self, name: str, with_segmentation: bool = False) -> CameraFrame:
         w = self._w

@@ -1,0 +1,101 @@
+"""Wall time of whole scenario runs: sim time, wall time, real-time factor and camera renders.
+
+Each ``SCENARIO:SEED`` is run end to end by the executor as ``python -m vlinbt.run`` runs it (rule
+interpreter, the RL policy), with telemetry on by default (a Rerun recording into a temporary folder, deleted
+afterwards). The policy's modules (torch) are imported before the first run, so no run pays that one-off
+start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
+the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
+JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
+moved (``vlinbt.sim.camera``), and the wall milliseconds perception spent rendering and processing frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from vlinbt.errors import ConfigError
+
+__all__ = ["add_arguments", "run", "parse_runs"]
+
+DEFAULT_RUNS = "find_mouse:1,dynamic_pick_place:0"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--runs", default=DEFAULT_RUNS, help=f"comma-separated SCENARIO:SEED (default {DEFAULT_RUNS})"
+    )
+    parser.add_argument("--no-telemetry", action="store_true", help="record nothing")
+
+
+def parse_runs(text: str) -> list[tuple[str, int]]:
+    """``"find_mouse:1,dynamic_pick_place:0"`` -> [("find_mouse", 1), ("dynamic_pick_place", 0)]."""
+    out = []
+    for item in (t.strip() for t in text.split(",")):
+        name, sep, seed = item.partition(":")
+        if not name or not sep or not seed.lstrip("-").isdigit():
+            raise ConfigError(f"--runs: {item!r} is not SCENARIO:SEED (for example find_mouse:1)")
+        out.append((name, int(seed)))
+    return out
+
+
+def _one(name: str, seed: int, rrd: Path | None) -> dict[str, Any]:
+    from vlinbt.executor import Executor, RunOptions
+    from vlinbt.perception import Perception, PerceptionConfig
+    from vlinbt.scenario import load_scenario
+
+    seen: dict[str, Any] = {}
+
+    def perception(cameras, sc):
+        seen["cameras"] = cameras
+        seen["perception"] = Perception(cameras, PerceptionConfig.from_scenario(sc))
+        return seen["perception"]
+
+    sc = load_scenario(name, seed=seed)
+    opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception)
+    t0, c0 = time.perf_counter(), time.process_time()
+    rep = Executor(sc, opt).run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    cameras: dict[str, dict[str, float]] = {}
+    for n, counts in seen["cameras"].render_counts().items():
+        timings = [t for t in seen["perception"].timings if t.camera == n]
+        cameras[n] = {
+            **counts,
+            "render_ms_total": round(sum(t.render_ms for t in timings), 1),
+            "process_ms_total": round(sum(t.process_ms for t in timings), 1),
+        }
+    return {
+        "scenario": name,
+        "seed": seed,
+        "success": bool(rep.success),
+        "final_pos_error_mm": None
+        if rep.final_pos_error_m is None
+        else round(1e3 * rep.final_pos_error_m, 2),
+        "sim_s": round(float(rep.sim_time_s), 2),
+        "wall_s": round(wall, 2),
+        "real_time_factor": round(float(rep.sim_time_s) / wall, 3) if wall > 0 else None,
+        "cpu_s": round(cpu, 2),
+        "recording_mb": round(rrd.stat().st_size / 2**20, 2) if rrd is not None and rrd.exists() else None,
+        "cameras": cameras,
+    }
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    runs = parse_runs(args.runs)
+    import vlinbt.policy.inference  # noqa: F401  (torch: a one-off start-up no run is charged for)
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="vlinbt_run_speed_") as tmp:
+        for name, seed in runs:
+            rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}.rrd"
+            rows.append(_one(name, seed, rrd))
+    return {
+        "telemetry": not args.no_telemetry,
+        "runs": rows,
+        "wall_s_total": round(sum(r["wall_s"] for r in rows), 2),
+        "sim_s_total": round(sum(r["sim_s"] for r in rows), 2),
+        "cpu_s_total": round(sum(r["cpu_s"] for r in rows), 2),
+    }
