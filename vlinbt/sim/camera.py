@@ -35,9 +35,10 @@ __all__ = [
 ]
 
 VIEW_MARGIN_M = 0.03  # widens a link's (collision) bounding box to cover its visual shape
-# a pose closer than this (metres, quaternion components) to the last rendered one counts as unmoved: bodies
+# a pose closer than this (metres, quaternion components) to the one drawn counts as unmoved (10 um: a
+# hundredth of a wrist camera pixel at 10 cm, far less for the overhead camera); bodies
 # at rest creep by ~1e-8 m and arms holding still by ~1e-12 per physics step
-STILL_TOL = 1e-6
+STILL_TOL = 1e-5
 # a frame is drawn whole when the rectangle around what moved would cover more than this share of it
 PATCH_MAX_SHARE = 0.6
 
