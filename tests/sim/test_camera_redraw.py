@@ -110,3 +110,12 @@ def test_render_counts_name_every_camera(world):
     counts = world.cameras.render_counts()
     assert set(counts) == {"overhead", "wrist_left", "wrist_right"}
     assert counts["overhead"] == {"rendered": 1, "patched": 0, "patched_share": 0.0, "reused": 1}
+
+
+def test_invalidating_the_world_state_makes_every_camera_draw_whole(world):
+    for name in world.cameras.names:
+        world.cameras.render(name)
+    world.invalidate_state()
+    for name in world.cameras.names:
+        world.cameras.render(name)
+    assert all(c["rendered"] == 2 for c in world.cameras.render_counts().values())

@@ -140,9 +140,12 @@ class World:
             self.step_count += 1
 
     def invalidate_state(self) -> None:
-        """Forget the cached arm states and contacts: call after moving bodies outside ``step`` (a reset)."""
+        """Forget the cached arm states, contacts and camera frames: call after moving bodies outside ``step``
+        (a reset)."""
         self._states.clear()
         self._collisions_at = -1
+        for cam in self._cameras.values():
+            cam.forget()
 
     def _command(self, arm: str, q: np.ndarray) -> None:
         """A new joint target for ``arm``, reached over one control period from the servo's setpoint now."""
