@@ -96,47 +96,51 @@ def _look_at_rot(eye, target, up) -> np.ndarray:
     return np.column_stack([r, -u, f])
 
 
-def _link_poses(client: int) -> dict[tuple[int, int], tuple]:
-    """Every body link's world pose (base as link -1), exactly as PyBullet reports it."""
-    out: dict[tuple[int, int], tuple] = {}
+def _links(client: int) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray]:
+    """Every body link (base as link -1): the (body, link) keys, world poses (N, 7: position, quaternion)
+    exactly as PyBullet reports them, and PyBullet's bounding boxes (N, 2, 3: low, high corner)."""
+    keys: list[tuple[int, int]] = []
+    poses = []
     for i in range(p.getNumBodies(physicsClientId=client)):
         b = p.getBodyUniqueId(i, physicsClientId=client)
-        out[(b, -1)] = p.getBasePositionAndOrientation(b, physicsClientId=client)
+        pos, quat = p.getBasePositionAndOrientation(b, physicsClientId=client)
+        keys.append((b, -1))
+        poses.append(pos + quat)
         n = p.getNumJoints(b, physicsClientId=client)
         if n:
             states = p.getLinkStates(b, list(range(n)), computeForwardKinematics=True, physicsClientId=client)
             for j, ls in enumerate(states):
-                out[(b, j)] = (ls[4], ls[5])
-    return out
+                keys.append((b, j))
+                poses.append(ls[4] + ls[5])
+    boxes = np.array([p.getAABB(b, j, physicsClientId=client) for b, j in keys], dtype=float)
+    return keys, np.array(poses, dtype=float), boxes
 
 
-def _same_pose(a, b) -> bool:
-    return all(abs(x - y) <= STILL_TOL for x, y in zip(a[0], b[0])) and all(
-        abs(x - y) <= STILL_TOL for x, y in zip(a[1], b[1])
-    )
+# the 8 corners of a box as (low, high) picks per axis
+_CORNER_PICK = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
 
 
-def _corners(lo, hi) -> np.ndarray:
-    """The 8 corners of a world box [lo, hi] widened by VIEW_MARGIN_M."""
-    lo = np.asarray(lo, float) - VIEW_MARGIN_M
-    hi = np.asarray(hi, float) + VIEW_MARGIN_M
-    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+def _box_corners(boxes: np.ndarray) -> np.ndarray:
+    """(M, 8, 3) corners of (M, 2, 3) world boxes widened by VIEW_MARGIN_M."""
+    lo = boxes[:, 0] - VIEW_MARGIN_M
+    hi = boxes[:, 1] + VIEW_MARGIN_M
+    return np.where(_CORNER_PICK[None, :, :] == 1, hi[:, None, :], lo[:, None, :])
 
 
-def _in_frustum(pc: np.ndarray, half_w: float, half_h: float, far: float) -> bool:
-    """Whether a box whose corners are ``pc`` (camera frame, OpenCV: z forward) may reach into the view
-    frustum; ``half_w``/``half_h`` are tan of the half angles. Conservative: False only when every corner is
-    outside one frustum plane."""
-    x, y, z = pc[:, 0], pc[:, 1], pc[:, 2]
+def _in_frustum(pc: np.ndarray, half_w: float, half_h: float, far: float) -> np.ndarray:
+    """Per box, whether its corners ``pc`` (M, 8, 3; camera frame, OpenCV: z forward) may reach into the
+    view frustum; ``half_w``/``half_h`` are tan of the half angles. Conservative: False only when every
+    corner is outside one frustum plane."""
+    x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
     outside = (
-        (z <= 0.0).all()
-        or (z >= far).all()
-        or (x > half_w * z).all()
-        or (-x > half_w * z).all()
-        or (y > half_h * z).all()
-        or (-y > half_h * z).all()
+        (z <= 0.0).all(axis=1)
+        | (z >= far).all(axis=1)
+        | (x > half_w * z).all(axis=1)
+        | (-x > half_w * z).all(axis=1)
+        | (y > half_h * z).all(axis=1)
+        | (-y > half_h * z).all(axis=1)
     )
-    return not outside
+    return ~outside
 
 
 @dataclass
@@ -145,8 +149,9 @@ class _Picture:
 
     eye: np.ndarray
     rot: np.ndarray
-    poses: dict[tuple[int, int], tuple]
-    boxes: dict[tuple[int, int], tuple]
+    keys: list[tuple[int, int]]
+    poses: np.ndarray  # (N, 7)
+    boxes: np.ndarray  # (N, 2, 3)
     with_segmentation: bool
     images: tuple  # (rgb, depth metres, segmentation or None)
 
@@ -201,14 +206,13 @@ class Camera:
         when nothing in view moved."""
         s = self.spec
         eye, rot = self.pose()
-        poses = _link_poses(self.client)
-        boxes = {k: p.getAABB(k[0], k[1], physicsClientId=self.client) for k in poses}
+        keys, poses, boxes = _links(self.client)
         last = self._last
-        plan = self._dirty(eye, rot, poses, boxes, with_segmentation)
+        plan = self._dirty(eye, rot, keys, poses, boxes, with_segmentation)
         if plan is None:
             images = self._draw(eye, rot, with_segmentation)
             self.renders += 1
-            self._last = _Picture(eye, rot, poses, boxes, with_segmentation, images)
+            self._last = _Picture(eye, rot, keys, poses, boxes, with_segmentation, images)
         else:
             rect, moved = plan
             images = last.images
@@ -224,37 +228,32 @@ class Camera:
                 self.patches += 1
                 self.patched_share += (u1 - u0) * (v1 - v0) / (s.width * s.height)
             # links that moved too little to count keep the pose they were drawn with (no creeping drift)
-            for k in moved:
-                last.poses[k], last.boxes[k] = poses[k], boxes[k]
+            last.poses[moved], last.boxes[moved] = poses[moved], boxes[moved]
             last.images = images
         rgb, depth, segm = (None if a is None else a.copy() for a in images)
         return CameraFrame(s.name, time_s, rgb, depth, self.K.copy(), eye, rot, segm)
 
-    def _dirty(self, eye, rot, poses, boxes, with_segmentation: bool):
+    def _dirty(self, eye, rot, keys, poses, boxes, with_segmentation: bool):
         """None when the frame must be drawn whole; else (the pixel rectangle (u0, v0, u1, v1) to draw
-        again, or None when nothing in view moved; the links that moved)."""
+        again, or None when nothing in view moved; the mask of links that moved)."""
         last, s = self._last, self.spec
-        if last is None or last.with_segmentation != with_segmentation or poses.keys() != last.poses.keys():
+        if last is None or last.with_segmentation != with_segmentation or keys != last.keys:
             return None
         if not (
             np.allclose(eye, last.eye, rtol=0.0, atol=STILL_TOL)
             and np.allclose(rot, last.rot, rtol=0.0, atol=STILL_TOL)
         ):
             return None
-        moved = [k for k, pose in poses.items() if not _same_pose(pose, last.poses[k])]
-        lo = np.array([np.inf, np.inf])
-        hi = -lo
-        for k in moved:
-            for box in (last.boxes[k], boxes[k]):  # where it was drawn and where it is
-                pc = (_corners(*box) - eye) @ rot
-                if not _in_frustum(pc, self._half_w, self._half_h, s.far):
-                    continue
-                if (pc[:, 2] <= s.near).any():
-                    return None  # reaches in front of the image plane: no rectangle bounds it
-                uv = (pc @ self.K.T)[:, :2] / pc[:, 2:3]
-                lo, hi = np.minimum(lo, uv.min(axis=0)), np.maximum(hi, uv.max(axis=0))
-        if not np.isfinite(lo).all():
+        moved = np.abs(poses - last.poses).max(axis=1) > STILL_TOL
+        # each moved link's box where it was drawn and where it is now
+        pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
+        pc = pc[_in_frustum(pc, self._half_w, self._half_h, s.far)]
+        if len(pc) == 0:
             return None, moved
+        if (pc[..., 2] <= s.near).any():
+            return None  # reaches in front of the image plane: no rectangle bounds it
+        uv = (pc @ self.K.T)[..., :2] / pc[..., 2:3]
+        lo, hi = uv.reshape(-1, 2).min(axis=0), uv.reshape(-1, 2).max(axis=0)
         # two pixels of slack for the rasteriser's rounding, clipped to the image
         u0, v0 = (max(0, int(np.floor(x)) - 2) for x in lo)
         u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
