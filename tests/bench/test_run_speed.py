@@ -1,0 +1,42 @@
+"""``bench run-speed`` runs whole scenarios and reports their wall time, CPU time, real-time factor and
+what each camera drew (the figures themselves are not judged here)."""
+
+from __future__ import annotations
+
+import argparse
+
+import pytest
+
+from vlinbt.bench import SUBCOMMANDS, run_speed
+from vlinbt.errors import ConfigError
+
+
+def test_runs_are_parsed_as_scenario_and_seed():
+    assert run_speed.parse_runs("find_mouse:1, dynamic_pick_place:0") == [
+        ("find_mouse", 1),
+        ("dynamic_pick_place", 0),
+    ]
+    assert SUBCOMMANDS["run-speed"] == "run_speed"
+
+
+@pytest.mark.parametrize("bad", ["find_mouse", "find_mouse:", ":1", "find_mouse:one"])
+def test_a_run_without_a_seed_is_refused_by_name(bad):
+    with pytest.raises(ConfigError, match="--runs"):
+        run_speed.parse_runs(bad)
+
+
+@pytest.mark.slow
+def test_a_recorded_run_reports_times_and_camera_counts():
+    out = run_speed.run(argparse.Namespace(runs="dynamic_pick_place:0", no_telemetry=False))
+    (row,) = out["runs"]
+    assert out["telemetry"] is True
+    assert row["success"] is True
+    assert row["sim_s"] > 1.0 and row["wall_s"] > 0 and row["cpu_s"] > 0
+    assert row["real_time_factor"] == pytest.approx(row["sim_s"] / row["wall_s"], rel=0.02)
+    assert row["recording_mb"] > 0
+    assert set(row["cameras"]) == {"overhead", "wrist_left", "wrist_right"}
+    over = row["cameras"]["overhead"]
+    frames = over["rendered"] + over["patched"] + over["reused"]
+    # the overhead camera runs at 10 Hz for the whole run
+    assert frames == pytest.approx(10 * row["sim_s"], abs=3)
+    assert over["rendered"] >= 1 and over["render_ms_total"] > 0
