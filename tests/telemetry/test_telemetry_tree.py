@@ -18,6 +18,7 @@ from vlinbt.telemetry import (
     read_recording,
     verify_recording,
 )
+from vlinbt.telemetry.tree_status import FAILED_AGAIN
 from vlinbt.telemetry.tree_view import LABEL_MAX, short_label
 
 Status = py_trees.common.Status
@@ -73,7 +74,7 @@ def test_node_statuses_read_back_per_tick(tmp_path, tree):
     ]
     assert rec.status_at("mission/fetch/look_in_drawer", 4) == "FAILURE"
     # Ticks and sim time are both timelines of the lane rows.
-    row = rec.rows("tree/status/mission/grasp", "StateChange:state")[-1]
+    row = rec.rows(rec.lane("mission/grasp"), "StateChange:state")[-1]
     assert row.times["tick"] == 4 and row.times["sim_time"] == pytest.approx(4 / 30.0)
 
 
@@ -115,14 +116,53 @@ def test_status_lanes_are_configured_with_status_colours_and_the_node_name(tmp_p
         tele.attach(tree)
         _run(tree, tele, 1)
     rec = read_recording(rrd)
-    config = rec.rows("tree/status/mission/grasp", "StateConfiguration:values")
+    config = rec.rows(rec.lane("mission/grasp"), "StateConfiguration:values")
     assert config and config[0].static
     values = config[0].data["StateConfiguration:values"]
     colors = dict(zip(values, config[0].data["StateConfiguration:colors"]))
+    assert colors.pop(FAILED_AGAIN) == 0xB71C1CFF  # dark red: failed earlier, running again
     assert colors == STATUS_COLORS
-    # the bar of a state says whose lane it is (the lane's title, its entity path, is cut off)
+    # the bar of a state says whose lane it is
     labels = dict(zip(values, config[0].data["StateConfiguration:labels"]))
     assert labels["RUNNING"] == "grasp \u00b7 RUNNING" and labels["FAILURE"] == "grasp \u00b7 FAILURE"
+
+
+def test_lanes_are_titled_with_node_names_numbered_in_tree_order(tmp_path, tree):
+    rec = _recorded(tmp_path, tree, 2)
+    lanes = [e for e in rec.entities() if e.startswith("/tree/status/")]
+
+    # the viewer titles a lane with its entity path: the node's short name, numbered in pre-order
+    def pre_order(node):
+        return [node.name] + [n for c in node.children for n in pre_order(c)]
+
+    order = pre_order(tree.root)
+    titles = sorted(lanes, key=lambda e: int(e.rsplit("/", 1)[1].split("_", 1)[0]))
+    assert [t.rsplit("/", 1)[1].split("_", 1)[1] for t in titles] == [n.replace(" ", "_") for n in order]
+    assert all(len(t) <= len("/tree/status/") + 3 + LABEL_MAX for t in lanes)
+    assert (
+        rec.lane("mission/fetch/reach_cup") == "/tree/status/4_reach_cup"
+    )  # mission, fetch, look_in_drawer, reach_cup
+
+
+def test_a_node_that_fails_and_runs_again_keeps_a_failed_lane_until_it_succeeds(tmp_path):
+    class Script(py_trees.behaviour.Behaviour):
+        def __init__(self, name, statuses):
+            super().__init__(name)
+            self.statuses = list(statuses)
+
+        def update(self):
+            return self.statuses.pop(0) if self.statuses else Status.SUCCESS
+
+    S, F, R = Status.SUCCESS, Status.FAILURE, Status.RUNNING
+    root = Script("task", [R, F, R, R, R, S])  # fails at tick 1, ticked again at tick 2
+    rec = _recorded(tmp_path, py_trees.trees.BehaviourTree(root), 7)
+    rows = rec.lane_states("task")
+    assert rows[:3] == [(0, ["INVALID"]), (0, ["RUNNING"]), (1, ["FAILURE"])]
+    assert rows[3:] == [(2, ["RUNNING", FAILED_AGAIN]), (5, ["SUCCESS"])]
+    failed_ticks = [
+        t for t in range(7) if FAILED_AGAIN in (rec.latest(rec.lane("task"), "StateChange:state", t))
+    ]
+    assert failed_ticks == [2, 3, 4]  # visible over the ticks of the retry, not one tick wide
 
 
 def test_graph_has_directed_edges_layout_and_status_colours(tmp_path, tree):

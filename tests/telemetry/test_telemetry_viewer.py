@@ -14,7 +14,7 @@ from vlinbt.executor import Executor, RunOptions
 from vlinbt.scenario import load_scenario
 from vlinbt.telemetry import read_recording
 from vlinbt.telemetry.blueprint import METRIC_UNITS
-from vlinbt.telemetry.tree_view import LABEL_MAX, ROW_H
+from vlinbt.telemetry.tree_view import COLUMN_W, INDENT, LABEL_MAX, ROW_H, sanitise
 
 pytestmark = pytest.mark.slow  # records a whole run
 
@@ -128,30 +128,76 @@ def test_tree_graph_is_laid_out_compactly_with_short_labels_and_no_forces(run):
                 assert dy >= ROW_H - 1e-3 or dx >= room, (names[i], names[j])
 
 
+def _node_paths(rec, tick: int) -> list[str]:
+    return rec.latest("tree/graph", "GraphNodes:node_ids", tick)
+
+
 def test_a_failed_leaf_stays_red_in_its_lane_after_the_replan_removes_it(run):
     report, rec = run
     replan_tick = report.replans[0]["tick"]
-    (lane,) = [
-        e.removeprefix("/tree/status/")
-        for e in rec.entities()
-        if e.startswith("/tree/status/vlinbt/plan_1/") and e.rsplit("/", 1)[1].startswith("1._Inspect")
-    ]
-    changes = rec.status_changes(lane)
+    first_tree = _node_paths(rec, replan_tick - 1)
+    (inspect,) = [p for p in first_tree if p.rsplit("/", 1)[-1].startswith("1._Inspect")]
+    changes = rec.status_changes(inspect)
     assert changes[-1] == (replan_tick, "FAILURE")
-    # the bar names its node (the lane's title, this entity path, is cut off at the pane's edge)
-    config = rec.rows(f"tree/status/{lane}", "StateConfiguration:labels")[0].data
+    # the bar names its node too
+    config = rec.rows(rec.lane(inspect), "StateConfiguration:labels")[0].data
     labels = dict(zip(config["StateConfiguration:values"], config["StateConfiguration:labels"]))
     assert labels["FAILURE"].startswith("Inspect mouse drawer") and labels["FAILURE"].endswith("FAILURE")
     for tick in (replan_tick, replan_tick + 30, report.ticks - 1):
-        assert rec.status_at(lane, tick) == "FAILURE"
+        assert rec.status_at(inspect, tick) == "FAILURE"
     # a lane of the same plan that succeeded ends when the replan removes its node
-    opened = [
-        e.removeprefix("/tree/status/")
-        for e in rec.entities()
-        if e.startswith("/tree/status/vlinbt/plan_1/") and e.rsplit("/", 1)[1].endswith("._grip_handle")
-    ]
+    opened = [p for p in first_tree if p.startswith("vlinbt/plan_1/") and p.endswith("._grip_handle")]
     assert opened and rec.status_at(opened[0], replan_tick - 1) == "SUCCESS"
     assert rec.status_at(opened[0], replan_tick + 1) is None
+
+
+def test_status_lanes_are_titled_with_their_node_names_in_tree_order(run):
+    _, rec = run
+    lanes = [e for e in rec.entities() if e.startswith("/tree/status/")]
+    # the viewer titles a lane with its entity path: /tree/status/<n>_<the node's short label>
+    first_tree = rec.rows("tree/graph", "GraphNodes:node_ids")[0].data
+    paths, labels = first_tree["GraphNodes:node_ids"], first_tree["GraphNodes:labels"]
+    titles = [rec.lane(p).removeprefix("/tree/status/") for p in paths]
+    assert titles == [f"{i}_{sanitise(label.split(chr(10))[0])}" for i, label in enumerate(labels, 1)]
+    assert "1_vlinbt" in titles[0] and any(t.endswith("_Inspect_mouse_drawer_le") for t in titles)
+    # short enough for the pane: about 6 px a character of its 11 px font, the pane 500 px or more
+    assert max(len(e) for e in lanes) <= len("/tree/status/") + 3 + LABEL_MAX
+    (view,) = rec.blueprint_views("StateTimeline")
+    assert all(view.shows(e) for e in lanes)
+
+
+def test_the_roots_failure_stays_visible_while_it_runs_again_after_the_replan(run):
+    report, rec = run
+    replan_tick = report.replans[0]["tick"]
+    rows = rec.lane_states("vlinbt")
+    assert (replan_tick, ["FAILURE"]) in rows
+    # the root is ticked again at once: its FAILURE is one tick wide, so the lane's second instance
+    # says FAILED from the next tick until the root succeeds
+    failed = [
+        t
+        for t in range(report.ticks)
+        if "FAILED" in (rec.latest(rec.lane("vlinbt"), "StateChange:state", t) or [])
+    ]
+    assert failed[0] == replan_tick + 1 and len(failed) > 30
+    assert failed == list(range(failed[0], failed[-1] + 1))
+    assert rec.status_at("vlinbt", report.ticks - 1) == "SUCCESS"
+    assert "FAILED" not in rec.latest(rec.lane("vlinbt"), "StateChange:state", report.ticks - 1)
+
+
+def test_the_tree_graph_opens_on_the_branch_that_runs_first(run):
+    _, rec = run
+    (graph,) = rec.blueprint_views("Graph")
+    (bounds,) = graph.properties["VisualBounds2D"]["VisualBounds2D:range"]
+    (x0, x1), (y0, y1) = bounds["x_range"], bounds["y_range"]
+    first = rec.rows("tree/graph", "GraphNodes:positions")[0].data
+    pos = dict(zip(first["GraphNodes:node_ids"], map(np.array, first["GraphNodes:positions"])))
+    inside = {p for p, (x, y) in pos.items() if x0 <= x <= x1 and y0 <= y <= y1}
+    # the root, the leaves that run first (parking the arms) and the first action with all its leaves
+    first_action = next(p for p in pos if p.startswith("vlinbt/plan_1/") and p.count("/") == 2)
+    assert {"vlinbt", "vlinbt/park_arms/park_left", first_action} <= inside
+    assert all(p in inside for p in pos if p.startswith(first_action + "/"))
+    # readable: at most three columns wide, so a label keeps most of its size in a 700 px pane
+    assert x1 - x0 <= 3 * COLUMN_W + 2 * INDENT + 1e-3 and len(inside) < len(pos)
 
 
 def test_trajectories_grow_over_the_run_instead_of_appearing_at_its_end(run):

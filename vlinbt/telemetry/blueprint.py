@@ -74,7 +74,10 @@ def _camera(name: str) -> rrb.Tabs:
     )
 
 
-def default_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
+def default_blueprint(
+    cameras: Sequence[str] = (),
+    graph_bounds: tuple[tuple[float, float], tuple[float, float]] | None = None,
+) -> rrb.Blueprint:
     """The default viewer layout, Rerun's side panels collapsed.
 
     Top row: the tree graph (its own top-down layout, no force simulation), the 3D scene (opening on
@@ -82,6 +85,8 @@ def default_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
     row: the per-node status lanes, one plot per unit (``METRIC_UNITS``), the current plan and the
     PDDL problem in tabs of their own (a text view shows one document), the event and feedback logs.
     ``cameras`` names the cameras; without names one view shows what is under ``world/cameras``.
+    ``graph_bounds`` (``(x_range, y_range)`` in the graph's units, ``TreeView.opening_bounds``) is where
+    the tree graph opens; without it the viewer fits the graph's first data.
     """
     if cameras:
         cam_views: list[rrb.Container | rrb.View] = [_camera(c) for c in cameras]
@@ -97,6 +102,9 @@ def default_blueprint(cameras: Sequence[str] = ()) -> rrb.Blueprint:
         force_position=rrb.archetypes.ForcePosition(**off),
         force_collision_radius=rrb.archetypes.ForceCollisionRadius(**off),
         force_center=rrb.archetypes.ForceCenter(**off),
+        visual_bounds=None
+        if graph_bounds is None
+        else rrb.VisualBounds2D(x_range=graph_bounds[0], y_range=graph_bounds[1]),
     )
     scene = rrb.Spatial3DView(
         origin=WORLD,

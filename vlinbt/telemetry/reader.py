@@ -130,6 +130,7 @@ class Recording:
     rows_by_entity: dict[str, list[Row]] = field(default_factory=dict)
     views: list[tuple[str, str, str]] = field(default_factory=list)  # default blueprint: (kind, origin, name)
     blueprint: dict[str, dict[str, Any]] = field(default_factory=dict)  # blueprint entity -> components
+    _lanes: dict[str, str] | None = field(default=None, repr=False)  # node path -> lane (``lane``)
 
     def blueprint_views(self, kind: str | None = None) -> list[BlueprintView]:
         """The default blueprint's views (of one kind), in the order of their blueprint entities."""
@@ -173,17 +174,34 @@ class Recording:
         i = bisect.bisect_right(ticks, tick)
         return temporal[i - 1].data[component] if i else None
 
+    def lane(self, node_path: str) -> str:
+        """The status lane entity of the node at ``node_path`` (``vlinbt/plan_1/...``): the lane whose
+        ``node_path`` says so (``/tree/status/7_Reach_above_handle``), else ``/tree/status/<node_path>``
+        (recordings made before lanes were named after their nodes)."""
+        if self._lanes is None:
+            prefix = f"/{TREE_STATUS}/"
+            self._lanes = {
+                r.data["node_path"][0]: e
+                for e, rows in self.rows_by_entity.items()
+                if e.startswith(prefix)
+                for r in rows
+                if r.static and r.data.get("node_path")
+            }
+        return self._lanes.get(node_path, _abs(f"{TREE_STATUS}/{node_path}"))
+
+    def lane_states(self, node_path: str) -> list[tuple[int | None, list[str]]]:
+        """Every row of a node's lane as ``(tick, states)``: its status first, then ``FAILED`` while a
+        node that failed is ticked again (``[]`` where the lane was cleared)."""
+        return [(t, list(v)) for t, v in self.values(self.lane(node_path), "StateChange:state")]
+
     def status_at(self, node_path: str, tick: int) -> str | None:
         """A node's status lane at ``tick`` (``"RUNNING"``...), None before its first state."""
-        v = self.latest(f"{TREE_STATUS}/{node_path}", "StateChange:state", tick)
+        v = self.latest(self.lane(node_path), "StateChange:state", tick)
         return v[0] if v else None
 
     def status_changes(self, node_path: str) -> list[tuple[int | None, str | None]]:
         """Every status change logged for a node, as ``(tick, state)``."""
-        return [
-            (t, v[0] if v else None)
-            for t, v in self.values(f"{TREE_STATUS}/{node_path}", "StateChange:state")
-        ]
+        return [(t, v[0] if v else None) for t, v in self.values(self.lane(node_path), "StateChange:state")]
 
     def events(self, kind: str | None = None) -> list[Event]:
         """Event lines, in tick order, of one kind or of all kinds."""
@@ -258,18 +276,28 @@ def read_recording(path: Path | str) -> Recording:
 
 
 def _blueprint(reader: RrdReader) -> dict[str, dict[str, Any]]:
-    """The file's blueprint store (the default blueprint given to ``save``): each entity's components,
+    """The file's last blueprint store (the default blueprint the viewer opens): each entity's components,
     the last value logged of each (static rows win)."""
     out: dict[str, dict[str, Any]] = defaultdict(dict)
-    for store in reader.blueprints():
-        for chunk in reader.stream(store=store).to_chunks():
-            batch = chunk.to_record_batch()
-            names = [
-                f.name for f in batch.schema if (f.metadata or {}).get(b"rerun:kind", b"").decode() == "data"
-            ]
-            for row in batch.select(names).to_pylist():
-                out[chunk.entity_path].update({k: v for k, v in row.items() if v is not None})
+    stores = [reader.stream(store=store).to_chunks() for store in reader.blueprints()]
+    if not stores:
+        return {}
+    # the last one sent is the default the viewer opens: the store with the newest row (row ids are
+    # time-ordered TUIDs; the reader lists stores in no particular order)
+    chunks = max(stores, key=lambda cs: max((_last_row_id(c) for c in cs), default=b""))
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        names = [
+            f.name for f in batch.schema if (f.metadata or {}).get(b"rerun:kind", b"").decode() == "data"
+        ]
+        for row in batch.select(names).to_pylist():
+            out[chunk.entity_path].update({k: v for k, v in row.items() if v is not None})
     return dict(out)
+
+
+def _last_row_id(chunk: Any) -> bytes:
+    ids = chunk.to_record_batch().column("rerun.controls.RowId").to_pylist()
+    return max(ids, default=b"")
 
 
 def verify_recording(path: Path | str, timeout_s: float = 60.0) -> tuple[bool, str]:

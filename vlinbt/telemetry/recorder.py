@@ -17,8 +17,8 @@ sends the batches when a flush period has passed; events, documents, targets (on
 are logged as they come. A control loop hands its per-tick signals over through a ``TickTrace``
 (``tick_trace``), whose series are derived when the batches are sent.
 
-``Telemetry(enabled=False)`` creates no stream; every method returns at once. ``close()`` flushes and finishes
-the file; idempotent, it also runs at interpreter exit, so a run that raises leaves a readable ``.rrd``.
+``Telemetry(enabled=False)`` creates no stream; every method returns at once. ``close()`` flushes and finishes the
+file; idempotent, it also runs at interpreter exit, so a run that raises leaves a readable ``.rrd``.
 """
 
 from __future__ import annotations
@@ -162,9 +162,9 @@ class Telemetry:
         rec = rr.RecordingStream(app_id)
         # what set_time reads and writes every tick, first: neighbours in the instance's values
         self._clock = StreamClock(rec)
-        self._last_flush_tick = 0
-        self._flush_every = flush_every
-        self._tree_status = TreeStatus(self._clock, feedback_every, graph_every, min(flush_every, 600))
+        self._last_flush_tick, self._flush_every = 0, flush_every
+        structure_every = min(flush_every, 600)
+        self._tree_status = TreeStatus(self._clock, feedback_every, graph_every, structure_every, cameras)
         self.batches = Batches(self._clock)
         self._cameras = CameraFrames(self._clock, camera_frames)
         self._targets: dict[str, tuple] = {}  # each target entity's last logged (rounded) pose

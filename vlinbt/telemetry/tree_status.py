@@ -13,11 +13,21 @@ graph (nodes, edges, layout) at the tick its structure appears. Cost is kept to 
   on the ticked nodes only between changes (a node's message changes when it ticks);
 - a node's feedback at a status change is queued as a line ``<path> [STATUS]: <feedback>`` for
   ``tree/feedback`` and sent with the recorder's batches (``take_feedback_chunks``).
+
+A node's lane is ``tree/status/<n>_<short label>``: the viewer titles a lane with its entity path, so the
+path is the node's name, ``n`` numbering the nodes in the order they first appeared (the lanes stand in
+the tree's pre-order, the nodes of a replanned subtree after them). Each lane carries its node's full
+path (``node_path``, static), which ``Recording.status_at`` looks lanes up by. A failure stays visible:
+a FAILURE is held when its node is then reset without running (``_lane_holds``), and a node that fails
+and is ticked again (the root, when a replan follows a failure) gets a second lane instance,
+``FAILED``, from then until it succeeds. At the first tree the default blueprint is sent again, its
+graph view opening on the branch that runs first (``TreeView.opening_bounds``).
 """
 
 from __future__ import annotations
 
 import operator
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -27,9 +37,9 @@ import rerun as rr
 
 from vlinbt.outputs import redact
 from vlinbt.telemetry.arrow_rows import component_field, row_chunks
-from vlinbt.telemetry.blueprint import TREE_FEEDBACK, TREE_GRAPH, TREE_STATUS
+from vlinbt.telemetry.blueprint import TREE_FEEDBACK, TREE_GRAPH, TREE_STATUS, default_blueprint
 from vlinbt.telemetry.stream_clock import StreamClock
-from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView
+from vlinbt.telemetry.tree_view import STATUS_NAMES, TreeView, sanitise
 
 __all__ = ["TreeStatus", "STATUS_COLORS"]
 
@@ -42,6 +52,8 @@ STATUS_COLORS: dict[str, int] = {
     "RUNNING": 0x1E88E5FF,
     "INVALID": 0x9E9E9EFF,
 }
+FAILED_AGAIN = "FAILED"  # a lane's second instance: the node failed and was ticked again since
+_FAILED_AGAIN_COLOR = 0xB71C1CFF
 _FEEDBACK_MAX = 32  # characters of a running node's feedback shown under its label
 _STATUS_OF = operator.attrgetter("status")
 _GRAPH_COLORS = rr.GraphNodes.descriptor_colors()
@@ -106,9 +118,17 @@ class TreeStatus:
     """
 
     def __init__(
-        self, clock: StreamClock, feedback_every: int, graph_every: int, structure_every: int
+        self,
+        clock: StreamClock,
+        feedback_every: int,
+        graph_every: int,
+        structure_every: int,
+        cameras: Sequence[str] | None = None,
     ) -> None:
         self.revision = 0
+        self._cameras = (
+            None if cameras is None else tuple(cameras)
+        )  # for the default blueprint sent at the first tree (None: none sent)
         self.status_changes = 0
         self._clock = clock
         self._watch = _TickWatch(self.look_at_tree)
@@ -133,8 +153,13 @@ class TreeStatus:
         self._lanes: list[str] = []
         self._lane_state: dict[str, Status] = {}  # the status last logged to each lane
         self._configured_lanes: set[str] = set()
+        self._lane_of: dict[str, str] = {}  # node path -> its lane entity, for the whole recording
+        self._failed_again: set[str] = set()  # lanes whose node failed and was ticked again since
         self._state_changes = {s: rr.StateChange(state=name) for s, name in STATUS_NAMES.items()}
-        self._state_colors = np.array(list(STATUS_COLORS.values()), dtype=np.uint32)
+        self._state_changes_failed = {
+            s: rr.StateChange(state=[name, FAILED_AGAIN]) for s, name in STATUS_NAMES.items()
+        }
+        self._state_colors = np.array([*STATUS_COLORS.values(), _FAILED_AGAIN_COLOR], dtype=np.uint32)
         self._color_of = {s: STATUS_COLORS[name] for s, name in STATUS_NAMES.items()}
 
     # ------------------------------------------------------------------------------- which tree
@@ -143,11 +168,17 @@ class TreeStatus:
         """Follow ``tree``: log its graph now and, after every tick, what changed in it."""
         if self._tree is not None and self._tree is not tree:
             self.detach()
+        first = self._view is None
         self._tree = tree
         handler = self._watch.handler(tree)
         if handler not in tree.post_tick_handlers:
             tree.add_post_tick_handler(handler)
         self._log_structure(tree)
+        if first and self._cameras is not None:
+            # The default blueprint again, now that the layout is known: the graph opens on the branch
+            # that runs first. (The viewer takes the last default blueprint of the file.)
+            bounds = self._view.opening_bounds()
+            self._clock.stream().send_blueprint(default_blueprint(self._cameras, bounds))
 
     def tree_changed(self, tree: py_trees.trees.BehaviourTree) -> None:
         """Re-log the graph's nodes, edges and layout after ``replace_subtree`` or a new tree."""
@@ -200,7 +231,7 @@ class TreeStatus:
         self._view_ids = set(view.ids)
         self._view_index = {id(node): i for i, node in enumerate(view.nodes)}
         self._feedback_all = True
-        self._lanes = [f"{TREE_STATUS}/{p}" for p in view.paths]
+        self._lanes = [self._lane_for(p, label) for p, label in zip(view.paths, view.labels)]
         self._statuses = [n.status for n in view.nodes]
         self._feedback = [n.feedback_message for n in view.nodes]
         self._color_arr = self._colors()
@@ -221,25 +252,47 @@ class TreeStatus:
             ),
             rr.GraphEdges(view.edges, graph_type="directed"),
         )
-        for lane, node, label in zip(self._lanes, view.nodes, view.labels):
+        for lane, node, label, path in zip(self._lanes, view.nodes, view.labels, view.paths):
             if lane not in self._configured_lanes:
-                # The viewer writes a state's label in its bar: the node's name with the status, since
-                # the lane's own title (its entity path) is cut off at the pane's edge.
+                # The viewer writes a state's label in its bar: the node's name with the status.
                 config = rr.StateConfiguration(
-                    values=list(STATUS_COLORS),
-                    labels=[f"{label} \u00b7 {status}" for status in STATUS_COLORS],
+                    values=[*STATUS_COLORS, FAILED_AGAIN],
+                    labels=[f"{label} \u00b7 {status}" for status in STATUS_COLORS]
+                    + [f"{label} \u00b7 failed, ticked again"],
                     colors=self._state_colors,
                 )
-                rec.log(lane, config, static=True)
+                rec.log(lane, config, rr.AnyValues(node_path=path), static=True)
                 self._configured_lanes.add(lane)
             # New lanes, and kept lanes whose node (possibly a new one at the same path) changed state.
-            if self._lane_state.get(lane) is not node.status and not self._lane_holds(lane, node.status):
-                rec.log(lane, self._state_changes[node.status])
-                self._lane_state[lane] = node.status
+            if self._lane_state.get(lane) is not node.status:
+                self._log_lane(lane, node.status)
         for lane in old_lanes - set(self._lanes):
             # The node is gone: a gap, except after a failure, which stays shown (see _lane_holds).
+            self._failed_again.discard(lane)
             if self._lane_state.pop(lane, None) is not Status.FAILURE:
                 rec.log(lane, rr.StateChange.from_fields(clear_unset=True))
+
+    def _lane_for(self, path: str, label: str) -> str:
+        """The lane entity of the node at ``path``: numbered at its first sight, the same for the run."""
+        lane = self._lane_of.get(path)
+        if lane is None:
+            lane = f"{TREE_STATUS}/{len(self._lane_of) + 1}_{sanitise(label)}"
+            self._lane_of[path] = lane
+        return lane
+
+    def _log_lane(self, lane: str, status: Status) -> None:
+        """Log ``status`` to ``lane`` unless the lane holds a FAILURE (``_lane_holds``); a node that
+        failed and runs again gets the ``FAILED`` instance beside its status until it succeeds."""
+        if self._lane_holds(lane, status):
+            return
+        failed = self._failed_again
+        if status is Status.SUCCESS:
+            failed.discard(lane)
+        elif status is Status.RUNNING and self._lane_state.get(lane) is Status.FAILURE:
+            failed.add(lane)
+        changes = self._state_changes_failed if lane in failed else self._state_changes
+        self._clock.stream().log(lane, changes[status])
+        self._lane_state[lane] = status
 
     def _labels(self) -> list[str]:
         """Each node's short label, and under it the feedback of a node that is running."""
@@ -313,10 +366,7 @@ class TreeStatus:
             statuses[i] = status
             self._color_arr[i] = self._color_of[status]
             self.status_changes += 1
-            lane = self._lanes[i]
-            if not self._lane_holds(lane, status):
-                clock.stream().log(lane, self._state_changes[status])
-                self._lane_state[lane] = status
+            self._log_lane(self._lanes[i], status)
             fb = view.nodes[i].feedback_message
             if fb or self._feedback[i]:  # a running node's label shows its feedback, others not
                 self._feedback[i] = fb

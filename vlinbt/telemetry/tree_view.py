@@ -102,6 +102,22 @@ class TreeView:
             ids=tuple(map(id, root.iterate())),
         )
 
+    def opening_bounds(self, columns: int = 3) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where the graph view opens, ``(x_range, y_range)``: the column of the leaf that runs first (the
+        first leaf in pre-order) and the ``columns - 1`` columns right of it, top to bottom, with a margin;
+        the whole tree when it is narrower. Labels are drawn centred on their node, so half a column is
+        added on the left."""
+        pos = self.positions
+        if not len(pos):
+            return (0.0, COLUMN_W), (0.0, DEPTH_H)
+        has_child = set(self.parents)
+        first_leaf = next(i for i in range(len(pos)) if i not in has_child)
+        left = float(pos[first_leaf, 0] // COLUMN_W * COLUMN_W) - 0.5 * COLUMN_W
+        right = min(left + columns * COLUMN_W, float(pos[:, 0].max()) + 0.5 * COLUMN_W) + 2 * INDENT
+        inside = (pos[:, 0] >= left) & (pos[:, 0] <= right)
+        top, bottom = float(pos[inside, 1].min()), float(pos[inside, 1].max())
+        return (left, right), (top - ROW_H, bottom + ROW_H)
+
     @property
     def edges(self) -> list[tuple[str, str]]:
         """Directed parent -> child edges as pairs of node paths."""
