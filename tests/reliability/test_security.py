@@ -62,7 +62,8 @@ def test_payload_in_a_valid_problem_reaches_fast_downward_only_as_file_text(tmp_
 
     monkeypatch.setattr(downward.subprocess, "run", spy)
     monkeypatch.setenv("VLINBT_LLM_API_KEY", SECRET)
-    res = check_and_plan(DOMAIN.read_text(), text, FastDownward())
+    # a translator process per call (the warm server's requests are a folder path: tests/vlin/test_vlin_downward.py)
+    res = check_and_plan(DOMAIN.read_text(), text, FastDownward(translator="process"))
     assert res.ok and res.plan  # the comments changed nothing
     assert len(calls) == 2  # translator, then search
     for c in calls:

@@ -1,7 +1,12 @@
 """Planning latency: rule-based interpret + checks + Fast Downward + plan replay, per scenario.
 
-``python -m vlinbt.bench plan --json PATH [--repeats N] [--compare-tools]``. Targets: median end to end
-<= 300 ms, Fast Downward (translator + search processes) <= 150 ms. ``--compare-tools`` also times the
+``python -m vlinbt.bench plan --json PATH [--repeats N] [--busy-neighbour] [--translators warm process]
+[--compare-tools]``. Targets: median end to end (interpret + check + plan) <= 150 ms on a quiet machine and
+<= 250 ms with a busy neighbour (``--busy-neighbour``: another process spinning on the other core,
+``vlinbt.bench.neighbour``). ``--translators`` times Fast Downward's translator ways side by side, their
+calls interleaved so that both see the same machine: ``warm`` (the warm server, the default) and
+``process`` (a Python process per call, as before); the first is the scenario's entry, the others under
+``by_translator``, each with the plans compared to the first's. ``--compare-tools`` also times the
 alternatives weighed for each stage (unified-planning / tarski / pddl parsers, unified-planning's plan
 validator, the Fast Downward driver script) on the same problem.
 """
@@ -13,15 +18,17 @@ import statistics
 import time
 import warnings
 
+from vlinbt.bench.neighbour import busy_neighbour
 from vlinbt.vlin.checks import check_problem, simulate_plan
-from vlinbt.vlin.downward import FastDownward
+from vlinbt.vlin.downward import TRANSLATORS, FastDownward
 from vlinbt.vlin.loop import load_domain, plan_instruction
 from vlinbt.vlin.pddl_reader import read_domain, read_problem
 from vlinbt.vlin.rule_based import RuleInterpreter
 
 __all__ = ["add_arguments", "run"]
 
-TARGET_TOTAL_MS = 300.0
+TARGET_TOTAL_MS = 150.0  # quiet machine
+TARGET_TOTAL_BUSY_MS = 250.0  # with a busy neighbour
 TARGET_PLANNER_MS = 150.0
 
 
@@ -30,6 +37,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=15, help="timed runs per scenario (after one warm-up)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--compare-tools", action="store_true", help="also time the alternative tools")
+    parser.add_argument(
+        "--busy-neighbour", action="store_true", help="also time with a process spinning on the other core"
+    )
+    parser.add_argument(
+        "--translators", nargs="+", choices=TRANSLATORS, default=["warm"], help="translator ways, interleaved"
+    )
 
 
 def _median(xs: list[float]) -> float:
@@ -108,43 +121,76 @@ def _load(name: str, seed: int):
     return s.instruction, s.initial_scene(), s.domain_path
 
 
+def _timed_rounds(instruction, scene, domain_path, interp, planners: dict, repeats: int) -> dict:
+    """``repeats`` plans with each planner, interleaved: per planner its times (ms) and last result."""
+    out = {name: {"t": [], "res": None} for name in planners}
+    for _ in range(repeats):
+        for name, planner in planners.items():
+            t0 = time.perf_counter()
+            res = plan_instruction(instruction, scene, domain_path, interp, planner=planner)
+            total = (time.perf_counter() - t0) * 1000
+            out[name]["t"].append((total, res.rounds[-1].timings_ms))
+            out[name]["res"] = res
+    return out
+
+
+def _entry(times: list, res, target_ms: float) -> dict:
+    totals = [t for t, _ in times]
+
+    def med(key: str) -> float:
+        return _median([timings.get(key, 0.0) for _, timings in times])
+
+    return {
+        "ok": bool(res and res.ok),
+        "rounds": len(res.rounds) if res else 0,
+        "plan_length": len(res.plan) if res else 0,
+        "median_total_ms": _median(totals),
+        "max_total_ms": round(max(totals), 2),
+        "median_planner_ms": med("planner"),
+        "median_translate_ms": med("translate"),
+        "median_search_ms": med("search"),
+        "median_interpret_ms": med("interpret"),
+        "median_check_ms": med("check"),
+        "median_validate_ms": med("validate"),
+        "target_total_ms": target_ms,
+        "meets_targets": _median(totals) <= target_ms,
+    }
+
+
 def run(args: argparse.Namespace) -> dict:
     interp = RuleInterpreter()
-    planner = FastDownward()
+    planners = {name: FastDownward(translator=name) for name in dict.fromkeys(args.translators)}
+    first = next(iter(planners))
     result: dict = {
         "scenarios": {},
-        "targets": {"total_ms": TARGET_TOTAL_MS, "planner_ms": TARGET_PLANNER_MS},
+        "translator": first,
+        "targets": {"total_ms": TARGET_TOTAL_MS, "total_busy_ms": TARGET_TOTAL_BUSY_MS},
     }
     for name in args.scenarios:
         instruction, scene, domain_path = _load(name, args.seed)
-        plan_instruction(instruction, scene, domain_path, interp, planner=planner)  # warm-up (page cache)
-        totals, planner_ms, translate, search, interpret, checks, validate = [], [], [], [], [], [], []
-        res = None
-        for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            res = plan_instruction(instruction, scene, domain_path, interp, planner=planner)
-            totals.append((time.perf_counter() - t0) * 1000)
-            t = res.rounds[-1].timings_ms
-            planner_ms.append(t.get("planner", 0.0))
-            translate.append(t.get("translate", 0.0))
-            search.append(t.get("search", 0.0))
-            interpret.append(t.get("interpret", 0.0))
-            checks.append(t.get("check", 0.0))
-            validate.append(t.get("validate", 0.0))
-        entry = {
-            "ok": bool(res and res.ok),
-            "rounds": len(res.rounds) if res else 0,
-            "plan_length": len(res.plan) if res else 0,
-            "median_total_ms": _median(totals),
-            "max_total_ms": round(max(totals), 2),
-            "median_planner_ms": _median(planner_ms),
-            "median_translate_ms": _median(translate),
-            "median_search_ms": _median(search),
-            "median_interpret_ms": _median(interpret),
-            "median_check_ms": _median(checks),
-            "median_validate_ms": _median(validate),
-            "meets_targets": _median(totals) <= TARGET_TOTAL_MS and _median(planner_ms) <= TARGET_PLANNER_MS,
-        }
+        for planner in planners.values():  # warm-up (page cache, the warm translator's start)
+            plan_instruction(instruction, scene, domain_path, interp, planner=planner)
+        runs = {"quiet": _timed_rounds(instruction, scene, domain_path, interp, planners, args.repeats)}
+        if args.busy_neighbour:
+            with busy_neighbour() as core:
+                runs["busy"] = _timed_rounds(instruction, scene, domain_path, interp, planners, args.repeats)
+            result["neighbour_core"] = core
+        entries = {}
+        for tr in planners:
+            entry = _entry(runs["quiet"][tr]["t"], runs["quiet"][tr]["res"], TARGET_TOTAL_MS)
+            if "busy" in runs:
+                busy = _entry(runs["busy"][tr]["t"], runs["busy"][tr]["res"], TARGET_TOTAL_BUSY_MS)
+                entry["busy_neighbour"] = busy
+                entry["meets_targets"] = entry["meets_targets"] and busy["meets_targets"]
+            entry["same_plan_as_" + first] = all(
+                r[tr]["res"].plan == r[first]["res"].plan for r in runs.values()
+            )
+            entries[tr] = entry
+        entry = entries.pop(first)
+        entry.pop("same_plan_as_" + first)
+        if entries:
+            entry["by_translator"] = entries
+        res = runs["quiet"][first]["res"]
         if args.compare_tools and res is not None and res.ok:
             entry["compare"] = _compare(load_domain(domain_path), res.problem, res.plan, args.repeats)
         result["scenarios"][name] = entry

@@ -1,21 +1,28 @@
-"""Fast Downward (from ``up-fast-downward``) as a subprocess with time, memory and output limits.
+"""Fast Downward (from ``up-fast-downward``) in processes of its own, with time, memory and output limits.
 
 The driver script ``fast-downward.py`` costs about 50 ms of extra Python start-up per call, so by
 default the two components are run directly, the way the driver runs them: the bundled translator
-(``python -m fast_downward.translate`` with ``builds/release/bin`` on PYTHONPATH) and then the search binary reading ``output.sas`` on stdin.
-Both are separate processes with an argument list (no shell), in a fresh temporary directory.
-``use_driver=True`` runs the driver instead (any alias, portfolios included).
+(``fast_downward.translate`` with ``builds/release/bin`` on PYTHONPATH) and then the search binary
+reading ``output.sas`` on stdin, in a fresh temporary directory, with an argument list (no shell).
+The translator runs in a warm server (``translator="warm"``, the default: ``translate_server.py``,
+started once per vlinbt process, forks a fresh copy of itself per call) instead of a new Python
+process per call (``translator="process"``), which paid the interpreter's start and the translator's
+imports each time. ``use_driver=True`` runs the driver instead (any alias, portfolios included).
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import importlib.util
 import os
 import resource
+import select
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +48,8 @@ _PLAN_FOUND = {0, 1, 2, 3}  # 1-3: a plan was written, then a limit hit
 _UNSOLVABLE = {10, 11, 12, 13}
 _TIMEOUT = {21, 23, 24, -signal.SIGXCPU, -signal.SIGKILL}
 _OUT_OF_MEMORY = {20, 22}
+TRANSLATORS = ("warm", "process")
+_SERVER = Path(__file__).with_name("translate_server.py")
 
 
 def downward_dir() -> Path:
@@ -93,6 +102,91 @@ def _tail(path: Path, limit: int = 4000) -> str:
         return ""
 
 
+def _planner_env(python_path: Path | None = None) -> dict[str, str]:
+    """The planner's environment: nothing of ours, least of all an API key; the translator's folder."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VLINBT_LLM")}
+    if python_path is not None:
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (str(python_path), env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+class _WarmTranslator:
+    """The client of one ``translate_server.py`` process (see the module docstring), one per vlinbt
+    process and translator folder (``of``); a call at a time (a lock)."""
+
+    _servers: dict[tuple[int, Path], _WarmTranslator] = {}
+    _servers_lock = threading.Lock()
+
+    @classmethod
+    def of(cls, translate_dir: Path) -> _WarmTranslator:
+        key = (os.getpid(), translate_dir)  # a forked vlinbt process starts a server of its own
+        with cls._servers_lock:
+            server = cls._servers.get(key)
+            if server is None or server.proc.poll() is not None:
+                server = cls._servers[key] = cls(translate_dir)
+            return server
+
+    def __init__(self, translate_dir: Path) -> None:
+        self.lock = threading.Lock()
+        self.buffer = b""
+        self.ready = False
+        self.proc = subprocess.Popen(
+            [sys.executable, str(_SERVER)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,  # a terminal's Ctrl-C goes to vlinbt alone
+            env=_planner_env(translate_dir),
+        )
+        atexit.register(self.close)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+    def _line(self, deadline: float) -> str | None:
+        """The server's next line, None past ``deadline``; EOFError if the server is gone."""
+        fd = self.proc.stdout.fileno()
+        while b"\n" not in self.buffer:
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0 or not select.select([fd], [], [], remaining)[0]:
+                return None
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                raise EOFError("the translator server ended")
+            self.buffer += chunk
+        line, self.buffer = self.buffer.split(b"\n", 1)
+        return line.decode()
+
+    def translate(self, folder: Path, deadline: float, limits: tuple[int, int, int]) -> int | None:
+        """Translate ``folder``'s PDDL files: the translator's exit code, None past ``deadline``.
+        EOFError/OSError if the server is gone (the caller falls back to a process of its own)."""
+        with self.lock:
+            if not self.ready:
+                if self._line(deadline) != "ready":
+                    raise EOFError("the translator server did not start")
+                self.ready = True
+            self.proc.stdin.write(f"{folder} {limits[0]} {limits[1]} {limits[2]}\n".encode())
+            self.proc.stdin.flush()
+            pid = None
+            try:
+                pid = int(self._line(time.perf_counter() + 5.0).split()[1])
+                answer = self._line(deadline)
+                if answer is None:  # past the deadline: stop that translation, keep the server
+                    os.kill(pid, signal.SIGKILL)
+                    if self._line(time.perf_counter() + 5.0) is None:  # no answer: start afresh next time
+                        self.close()
+                    return None
+                return int(answer.split()[1])
+            except BaseException:  # an interrupt or a broken server: no translation left running
+                if pid is not None:
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGKILL)
+                self.close()
+                raise
+
+
 class FastDownward:
     """A configured planner: ``solve(domain_text, problem_text) -> DownwardResult``.
 
@@ -101,6 +195,7 @@ class FastDownward:
     time_limit_s:   wall-clock limit for the whole call; CPU limit per component as a backstop.
     memory_limit_mb: address-space limit per component.
     output_limit_mb: largest file a component may write (SAS file, logs, plan).
+    translator:     "warm" (a warm server forks each translation) or "process" (a Python process each).
     """
 
     def __init__(
@@ -111,7 +206,11 @@ class FastDownward:
         memory_limit_mb: int = 2048,
         output_limit_mb: int = 64,
         use_driver: bool = False,
+        translator: str = "warm",
     ) -> None:
+        if translator not in TRANSLATORS:
+            raise PlanningError(f"FastDownward: translator must be one of {TRANSLATORS}, not {translator!r}")
+        self.translator = translator
         self.alias = alias
         self.search = search
         self.time_limit_s = time_limit_s
@@ -124,6 +223,8 @@ class FastDownward:
         self.translate_dir = root / "builds" / "release" / "bin"
         if not self.search_bin.exists():
             raise PlanningError(f"Fast Downward search binary missing: {self.search_bin}")
+        if translator == "warm" and not self.use_driver:
+            _WarmTranslator.of(self.translate_dir)  # starts now: its imports overlap what comes first
 
     def _limits(self, seconds: float):
         mem = self.memory_limit_mb * 1024 * 1024
@@ -149,10 +250,7 @@ class FastDownward:
         remaining = deadline - time.perf_counter()
         if remaining <= 0:
             return None
-        # The planner needs nothing of ours, least of all an API key.
-        env = {k: v for k, v in os.environ.items() if not k.startswith("VLINBT_LLM")}
-        if python_path is not None:
-            env["PYTHONPATH"] = os.pathsep.join(p for p in (str(python_path), env.get("PYTHONPATH", "")) if p)
+        env = _planner_env(python_path)
         with open(log, "wb") as out, open(stdin_path or os.devnull, "rb") as inp:
             try:
                 rc = subprocess.run(
@@ -201,13 +299,7 @@ class FastDownward:
                 res = self._finish(rc, d, d / "driver.log")
                 res.search_ms = (time.perf_counter() - t0) * 1000
                 return res
-            rc = self._run(
-                [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
-                d,
-                d / "translate.log",
-                deadline,
-                python_path=self.translate_dir,  # the translator bundled with this search binary, as the driver does
-            )
+            rc = self._translate(d, deadline)
             t1 = time.perf_counter()
             if rc != 0 or not (d / "output.sas").exists():
                 res = self._finish(rc, d, d / "translate.log", translator=True)
@@ -225,6 +317,29 @@ class FastDownward:
             res.translate_ms = (t1 - t0) * 1000
             res.search_ms = (time.perf_counter() - t1) * 1000
             return res
+
+    def _translate(self, d: Path, deadline: float) -> int | None:
+        """The translator's exit code on ``d``'s PDDL files (None past ``deadline``): in the warm server,
+        or in a process of its own (``translator="process"``, or when the server is gone)."""
+        if self.translator == "warm":
+            remaining = deadline - time.perf_counter()
+            if remaining <= 0:
+                return None
+            limits = (max(1, int(remaining) + 1), self.memory_limit_mb << 20, self.output_limit_mb << 20)
+            try:
+                rc = _WarmTranslator.of(self.translate_dir).translate(d, deadline, limits)
+            except (EOFError, OSError, ValueError, IndexError, AttributeError):
+                pass  # the server is gone or garbled its answer: a process of its own, as below
+            else:
+                interrupts.check()
+                return rc
+        return self._run(
+            [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
+            d,
+            d / "translate.log",
+            deadline,
+            python_path=self.translate_dir,  # the translator bundled with this search binary, as the driver does
+        )
 
     def _finish(self, rc: int | None, d: Path, log: Path, translator: bool = False) -> DownwardResult:
         if rc is None:

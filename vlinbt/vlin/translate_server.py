@@ -1,0 +1,90 @@
+"""A warm Fast Downward translator: run by path as a process of its own, it forks a translation per request.
+
+``FastDownward`` starts it once (``python translate_server.py`` with the bundled translator's folder on
+PYTHONPATH) so a call pays neither the interpreter's start nor the translator's imports (together about
+two thirds of the translator's time on the office problems). It reads one request a line on stdin,
+``<folder> <cpu s> <address space bytes> <file size bytes>``, forks, and the child runs the translator's
+``main()`` on ``domain.pddl`` and ``problem.pddl`` in that folder with those limits, its output in
+``translate.log``, exiting with the translator's own exit codes (``__main__`` of the translate package);
+the server answers ``pid <pid>`` at once (the caller kills that pid past its deadline) and then
+``rc <exit code>`` (minus the signal number if a signal ended it). Each translation runs in a fresh copy
+of the warm process, so no state of one is seen by the next. Stdin's end (its parent gone) ends it.
+
+No vlinbt imports: it must start fast and needs only the translator.
+"""
+
+import os
+import resource
+import signal
+import sys
+import traceback
+
+from fast_downward.translate import pddl_parser
+from fast_downward.translate.main import main as translate_main
+from fast_downward.translate.options import set_options
+
+TRANSLATE_OUT_OF_MEMORY = 20
+TRANSLATE_OUT_OF_TIME = 21
+TRANSLATE_INPUT_ERROR = 31
+
+
+def _translate(folder: str, cpu: int, mem: int, fsize: int) -> int:
+    """In the forked child: the translator's ``__main__``, with limits and output redirected."""
+    log = os.open(os.path.join(folder, "translate.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(log, 1)
+    os.dup2(log, 2)
+    os.chdir(folder)
+    resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
+    signal.signal(signal.SIGXCPU, lambda *_: os._exit(TRANSLATE_OUT_OF_TIME))
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        set_options(["domain.pddl", "problem.pddl"])
+        emergency_memory = b"x" * 10**7  # as the translator's __main__: room to report running out
+        translate_main()
+        return 0
+    except MemoryError:
+        del emergency_memory
+        print("\nTranslator ran out of memory, traceback:")
+        traceback.print_exc(file=sys.stdout)
+        return TRANSLATE_OUT_OF_MEMORY
+    except pddl_parser.ParseError as exc:
+        print(exc)
+        return TRANSLATE_INPUT_ERROR
+    except SystemExit as exc:  # the translator's sys.exit(...) on a bad input
+        if isinstance(exc.code, int):
+            return exc.code
+        print(exc.code)
+        return 1
+    except BaseException:
+        traceback.print_exc(file=sys.stdout)
+        return 1
+
+
+def serve() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller stops the children it wants stopped
+    out = sys.stdout
+    out.write("ready\n")
+    out.flush()
+    for line in sys.stdin:
+        folder, cpu, mem, fsize = line.split()
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                code = _translate(folder, int(cpu), int(mem), int(fsize))
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        out.write(f"pid {pid}\n")
+        out.flush()
+        _, status = os.waitpid(pid, 0)
+        code = os.waitstatus_to_exitcode(status)
+        out.write(f"rc {code}\n")
+        out.flush()
+
+
+if __name__ == "__main__":
+    serve()
