@@ -39,15 +39,19 @@ def _translate(folder: str, cpu: int, mem: int, fsize: int) -> int:
     resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
     signal.signal(signal.SIGXCPU, lambda *_: os._exit(TRANSLATE_OUT_OF_TIME))
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+    emergency_memory = None
     try:
-        set_options(["domain.pddl", "problem.pddl"])
         emergency_memory = b"x" * 10**7  # as the translator's __main__: room to report running out
+        set_options(["domain.pddl", "problem.pddl"])
         translate_main()
         return 0
     except MemoryError:
-        del emergency_memory
-        print("\nTranslator ran out of memory, traceback:")
-        traceback.print_exc(file=sys.stdout)
+        del emergency_memory  # frees the reserve (bound to None before the try)
+        try:
+            print("\nTranslator ran out of memory, traceback:")
+            traceback.print_exc(file=sys.stdout)
+        except MemoryError:
+            pass
         return TRANSLATE_OUT_OF_MEMORY
     except pddl_parser.ParseError as exc:
         print(exc)
