@@ -4,10 +4,12 @@ The driver script ``fast-downward.py`` costs about 50 ms of extra Python start-u
 default the two components are run directly, the way the driver runs them: the bundled translator
 (``fast_downward.translate`` with ``builds/release/bin`` on PYTHONPATH) and then the search binary
 reading ``output.sas`` on stdin, in a fresh temporary directory, with an argument list (no shell).
-The translator runs in a warm server (``translator="warm"``, the default: ``translate_server.py``,
-started once per vlinbt process, forks a fresh copy of itself per call) instead of a new Python
-process per call (``translator="process"``), which paid the interpreter's start and the translator's
-imports each time. ``use_driver=True`` runs the driver instead (any alias, portfolios included).
+The translator and the search run from a warm server (``translator="warm"``, the default:
+``downward_server.py``, started once per vlinbt process, forks a fresh copy of itself per translation and
+per search) instead of a new Python process per translation and a fork of the vlinbt process per
+search (``translator="process"``), which paid the interpreter's start and the translator's imports
+each time, and a fork of a process with torch and PyBullet loaded. ``use_driver=True`` runs the
+driver instead (any alias, portfolios included).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import importlib.util
+import json
 import os
 import resource
 import select
@@ -49,7 +52,7 @@ _UNSOLVABLE = {10, 11, 12, 13}
 _TIMEOUT = {21, 23, 24, -signal.SIGXCPU, -signal.SIGKILL}
 _OUT_OF_MEMORY = {20, 22}
 TRANSLATORS = ("warm", "process")
-_SERVER = Path(__file__).with_name("translate_server.py")
+_SERVER = Path(__file__).with_name("downward_server.py")
 
 
 def downward_dir() -> Path:
@@ -110,15 +113,15 @@ def _planner_env(python_path: Path | None = None) -> dict[str, str]:
     return env
 
 
-class _WarmTranslator:
-    """The client of one ``translate_server.py`` process (see the module docstring), one per vlinbt
+class _WarmServer:
+    """The client of one ``downward_server.py`` process (see the module docstring), one per vlinbt
     process and translator folder (``of``); a call at a time (a lock)."""
 
-    _servers: dict[tuple[int, Path], _WarmTranslator] = {}
+    _servers: dict[tuple[int, Path], _WarmServer] = {}
     _servers_lock = threading.Lock()
 
     @classmethod
-    def of(cls, translate_dir: Path) -> _WarmTranslator:
+    def of(cls, translate_dir: Path) -> _WarmServer:
         key = (os.getpid(), translate_dir)  # a forked vlinbt process starts a server of its own
         with cls._servers_lock:
             server = cls._servers.get(key)
@@ -159,15 +162,19 @@ class _WarmTranslator:
         line, self.buffer = self.buffer.split(b"\n", 1)
         return line.decode()
 
-    def translate(self, folder: Path, deadline: float, limits: tuple[int, int, int]) -> int | None:
-        """Translate ``folder``'s PDDL files: the translator's exit code, None past ``deadline``.
-        EOFError/OSError if the server is gone (the caller falls back to a process of its own)."""
+    def translate(
+        self, folder: Path, deadline: float, limits: tuple[int, int, int], argv: list[str] | None = None
+    ) -> int | None:
+        """Translate ``folder``'s PDDL files, or run ``argv`` (the search) on its ``output.sas``: the exit
+        code, None past ``deadline``. EOFError/OSError if the server is gone (the caller falls back to
+        a process of its own)."""
         with self.lock:
             if not self.ready:
                 if self._line(deadline) != "ready":
                     raise EOFError("the translator server did not start")
                 self.ready = True
-            self.proc.stdin.write(f"{folder} {limits[0]} {limits[1]} {limits[2]}\n".encode())
+            request = {"folder": str(folder), "limits": list(limits), "exec": argv}
+            self.proc.stdin.write(json.dumps(request).encode() + b"\n")
             self.proc.stdin.flush()
             pid = None
             try:
@@ -195,7 +202,7 @@ class FastDownward:
     time_limit_s:   wall-clock limit for the whole call; CPU limit per component as a backstop.
     memory_limit_mb: address-space limit per component.
     output_limit_mb: largest file a component may write (SAS file, logs, plan).
-    translator:     "warm" (a warm server forks each translation) or "process" (a Python process each).
+    translator:     "warm" (a warm server forks each translation and search) or "process" (a process each).
     """
 
     def __init__(
@@ -224,7 +231,7 @@ class FastDownward:
         if not self.search_bin.exists():
             raise PlanningError(f"Fast Downward search binary missing: {self.search_bin}")
         if translator == "warm" and not self.use_driver:
-            _WarmTranslator.of(self.translate_dir)  # starts now: its imports overlap what comes first
+            _WarmServer.of(self.translate_dir)  # starts now: its imports overlap what comes first
 
     def _limits(self, seconds: float):
         mem = self.memory_limit_mb * 1024 * 1024
@@ -306,12 +313,8 @@ class FastDownward:
                 res.translate_ms = (t1 - t0) * 1000
                 return res
             search = ["--search", self.search] if self.search else _ALIASES[self.alias]
-            rc = self._run(
-                [str(self.search_bin), *search, "--internal-plan-file", "sas_plan"],
-                d,
-                d / "search.log",
-                deadline,
-                stdin_path=d / "output.sas",
+            rc = self._in_server_or_process(
+                [str(self.search_bin), *search, "--internal-plan-file", "sas_plan"], d, deadline
             )
             res = self._finish(rc, d, d / "search.log")
             res.translate_ms = (t1 - t0) * 1000
@@ -319,20 +322,27 @@ class FastDownward:
             return res
 
     def _translate(self, d: Path, deadline: float) -> int | None:
-        """The translator's exit code on ``d``'s PDDL files (None past ``deadline``): in the warm server,
-        or in a process of its own (``translator="process"``, or when the server is gone)."""
+        """The translator's exit code on ``d``'s PDDL files (None past ``deadline``)."""
+        return self._in_server_or_process(None, d, deadline)
+
+    def _in_server_or_process(self, search: list[str] | None, d: Path, deadline: float) -> int | None:
+        """Run the search command ``search`` on ``d/output.sas`` (``None``: the translator on ``d``'s PDDL
+        files): its exit code, None past ``deadline``. In the warm server, or in a process of its own
+        (``translator="process"``, or when the server is gone)."""
         if self.translator == "warm":
             remaining = deadline - time.perf_counter()
             if remaining <= 0:
                 return None
             limits = (max(1, int(remaining) + 1), self.memory_limit_mb << 20, self.output_limit_mb << 20)
             try:
-                rc = _WarmTranslator.of(self.translate_dir).translate(d, deadline, limits)
+                rc = _WarmServer.of(self.translate_dir).translate(d, deadline, limits, search)
             except (EOFError, OSError, ValueError, IndexError, AttributeError):
                 pass  # the server is gone or garbled its answer: a process of its own, as below
             else:
                 interrupts.check()
                 return rc
+        if search is not None:
+            return self._run(search, d, d / "search.log", deadline, stdin_path=d / "output.sas")
         return self._run(
             [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
             d,

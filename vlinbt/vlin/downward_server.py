@@ -1,18 +1,22 @@
-"""A warm Fast Downward translator: run by path as a process of its own, it forks a translation per request.
+"""A warm Fast Downward: run by path as a process of its own, it forks each translation and each search.
 
-``FastDownward`` starts it once (``python translate_server.py`` with the bundled translator's folder on
+``FastDownward`` starts it once (``python downward_server.py`` with the bundled translator's folder on
 PYTHONPATH) so a call pays neither the interpreter's start nor the translator's imports (together about
-two thirds of the translator's time on the office problems). It reads one request a line on stdin,
-``<folder> <cpu s> <address space bytes> <file size bytes>``, forks, and the child runs the translator's
-``main()`` on ``domain.pddl`` and ``problem.pddl`` in that folder with those limits, its output in
-``translate.log``, exiting with the translator's own exit codes (``__main__`` of the translate package);
-the server answers ``pid <pid>`` at once (the caller kills that pid past its deadline) and then
-``rc <exit code>`` (minus the signal number if a signal ended it). Each translation runs in a fresh copy
-of the warm process, so no state of one is seen by the next. Stdin's end (its parent gone) ends it.
+two thirds of the translator's time on the office problems), nor a fork of the vlinbt process (with
+torch and PyBullet loaded, a fork that sets limits costs tens of milliseconds). It reads one JSON request
+a line on stdin, ``{"folder": F, "limits": [cpu s, address space bytes, file size bytes], "exec": ARGV}``,
+and forks a child that applies the limits in ``F``: without ``exec`` the child runs the translator's
+``main()`` on ``domain.pddl`` and ``problem.pddl``, its output in ``translate.log``, exiting with the
+translator's own exit codes (``__main__`` of the translate package); with ``exec`` (the search binary and
+its options) it executes it on ``output.sas`` as stdin, its output in ``search.log``. The server answers
+``pid <pid>`` at once (the caller kills that pid past its deadline) and then ``rc <exit code>`` (minus
+the signal number if a signal ended it). Each translation runs in a fresh copy of the warm process, so
+no state of one is seen by the next. Stdin's end (its parent gone) ends it.
 
 No vlinbt imports: it must start fast and needs only the translator.
 """
 
+import json
 import os
 import resource
 import signal
@@ -28,17 +32,24 @@ TRANSLATE_OUT_OF_TIME = 21
 TRANSLATE_INPUT_ERROR = 31
 
 
-def _translate(folder: str, cpu: int, mem: int, fsize: int) -> int:
-    """In the forked child: the translator's ``__main__``, with limits and output redirected."""
-    log = os.open(os.path.join(folder, "translate.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+def _child(folder: str, limits: list[int], log_name: str, stdin_name: str | None = None) -> None:
+    """In the forked child: output to ``log_name``, stdin from ``stdin_name``, in ``folder``, limited."""
+    log = os.open(os.path.join(folder, log_name), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     os.dup2(log, 1)
     os.dup2(log, 2)
+    os.dup2(os.open(os.path.join(folder, stdin_name) if stdin_name else os.devnull, os.O_RDONLY), 0)
     os.chdir(folder)
+    cpu, mem, fsize = limits
     resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
     resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
     resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu + 1))
-    signal.signal(signal.SIGXCPU, lambda *_: os._exit(TRANSLATE_OUT_OF_TIME))
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _translate(folder: str, limits: list[int]) -> int:
+    """In the forked child: the translator's ``__main__``, with limits and output redirected."""
+    _child(folder, limits, "translate.log")
+    signal.signal(signal.SIGXCPU, lambda *_: os._exit(TRANSLATE_OUT_OF_TIME))
     emergency_memory = None
     try:
         emergency_memory = b"x" * 10**7  # as the translator's __main__: room to report running out
@@ -72,12 +83,16 @@ def serve() -> None:
     out.write("ready\n")
     out.flush()
     for line in sys.stdin:
-        folder, cpu, mem, fsize = line.split()
+        request = json.loads(line)
+        folder, limits, argv = request["folder"], request["limits"], request.get("exec")
         pid = os.fork()
         if pid == 0:
             code = 1
             try:
-                code = _translate(folder, int(cpu), int(mem), int(fsize))
+                if argv:
+                    _child(folder, limits, "search.log", "output.sas")
+                    os.execv(argv[0], argv)
+                code = _translate(folder, limits)
             finally:
                 sys.stdout.flush()
                 sys.stderr.flush()
