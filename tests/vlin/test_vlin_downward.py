@@ -56,7 +56,7 @@ def _translate_in_a_process(fd: FastDownward, d: Path) -> int:
 
 def test_the_warm_server_writes_the_sas_task_a_translator_process_writes(tmp_path, problems):
     fd = FastDownward()
-    server = _WarmServer.of(fd.translate_dir)
+    server = _WarmServer.of(fd.translate_dir, fd.search_bin)
     limits = (10, 2048 << 20, 64 << 20)
     # every problem twice, each after another one: a translation sees nothing of the one before
     order = [*SCENARIOS, *reversed(SCENARIOS)]
@@ -90,12 +90,12 @@ def test_a_problem_the_translator_refuses_fails_alike_in_both(problems):
 def test_a_translation_past_the_deadline_is_killed_and_the_server_goes_on(tmp_path, problems):
     domain, problem = problems["find_mouse"]
     fd = FastDownward()
-    server = _WarmServer.of(fd.translate_dir)
+    server = _WarmServer.of(fd.translate_dir, fd.search_bin)
     d = _folder(tmp_path, "slow", domain, problem)
     t = time.perf_counter()
     assert server.translate(d, time.perf_counter() + 0.001, (10, 2048 << 20, 64 << 20)) is None
     assert time.perf_counter() - t < 5.0
-    assert _WarmServer.of(fd.translate_dir) is server and server.proc.poll() is None
+    assert _WarmServer.of(fd.translate_dir, fd.search_bin) is server and server.proc.poll() is None
     res = fd.solve(domain, problem)
     assert res.status == "plan" and res.translate_ms > 0
     assert FastDownward(time_limit_s=0.02).solve(domain, problem).status == "timeout"
@@ -107,7 +107,7 @@ def test_the_translation_runs_under_the_limits_and_without_the_api_key(tmp_path,
     for server in list(_WarmServer._servers.values()):
         server.close()  # a server started now sees the key in this process's environment
     fd = FastDownward()
-    server = _WarmServer.of(fd.translate_dir)
+    server = _WarmServer.of(fd.translate_dir, fd.search_bin)
     with open(f"/proc/{server.proc.pid}/environ", "rb") as fh:
         env = fh.read().split(b"\0")
     assert not any(e.startswith(b"VLINBT_LLM") for e in env)
@@ -121,13 +121,13 @@ def test_the_translation_runs_under_the_limits_and_without_the_api_key(tmp_path,
 def test_a_dead_server_is_replaced_by_a_fresh_one_at_the_next_call(problems):
     domain, problem = problems["find_mouse"]
     fd = FastDownward()
-    server = _WarmServer.of(fd.translate_dir)
+    server = _WarmServer.of(fd.translate_dir, fd.search_bin)
     assert fd.solve(domain, problem).status == "plan"
     os.kill(server.proc.pid, signal.SIGKILL)
     server.proc.wait()
     res = fd.solve(domain, problem)
     assert res.status == "plan"
-    fresh = _WarmServer.of(fd.translate_dir)
+    fresh = _WarmServer.of(fd.translate_dir, fd.search_bin)
     assert fresh is not server and fresh.proc.poll() is None
     assert fd.solve(domain, problem).status == "plan"
 

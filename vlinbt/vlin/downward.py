@@ -121,20 +121,20 @@ class _WarmServer:
     _servers_lock = threading.Lock()
 
     @classmethod
-    def of(cls, translate_dir: Path) -> _WarmServer:
+    def of(cls, translate_dir: Path, search_bin: Path) -> _WarmServer:
         key = (os.getpid(), translate_dir)  # a forked vlinbt process starts a server of its own
         with cls._servers_lock:
             server = cls._servers.get(key)
             if server is None or server.proc.poll() is not None:
-                server = cls._servers[key] = cls(translate_dir)
+                server = cls._servers[key] = cls(translate_dir, search_bin)
             return server
 
-    def __init__(self, translate_dir: Path) -> None:
+    def __init__(self, translate_dir: Path, search_bin: Path) -> None:
         self.lock = threading.Lock()
         self.buffer = b""
         self.ready = False
         self.proc = subprocess.Popen(
-            [sys.executable, str(_SERVER)],
+            [sys.executable, str(_SERVER), str(search_bin)],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -163,17 +163,17 @@ class _WarmServer:
         return line.decode()
 
     def translate(
-        self, folder: Path, deadline: float, limits: tuple[int, int, int], argv: list[str] | None = None
+        self, folder: Path, deadline: float, limits: tuple[int, int, int], search: list[str] | None = None
     ) -> int | None:
-        """Translate ``folder``'s PDDL files, or run ``argv`` (the search) on its ``output.sas``: the exit
-        code, None past ``deadline``. EOFError/OSError if the server is gone (the caller falls back to
+        """Translate ``folder``'s PDDL files, or run the search binary with the options ``search`` on its
+        ``output.sas``: the exit code, None past ``deadline``. EOFError/OSError if the server is gone (the caller falls back to
         a process of its own)."""
         with self.lock:
             if not self.ready:
                 if self._line(deadline) != "ready":
                     raise EOFError("the translator server did not start")
                 self.ready = True
-            request = {"folder": str(folder), "limits": list(limits), "exec": argv}
+            request = {"folder": str(folder), "limits": list(limits), "search": search}
             self.proc.stdin.write(json.dumps(request).encode() + b"\n")
             self.proc.stdin.flush()
             pid = None
@@ -231,7 +231,9 @@ class FastDownward:
         if not self.search_bin.exists():
             raise PlanningError(f"Fast Downward search binary missing: {self.search_bin}")
         if translator == "warm" and not self.use_driver:
-            _WarmServer.of(self.translate_dir)  # starts now: its imports overlap what comes first
+            _WarmServer.of(
+                self.translate_dir, self.search_bin
+            )  # starts now: its imports overlap what comes first
 
     def _limits(self, seconds: float):
         mem = self.memory_limit_mb * 1024 * 1024
@@ -313,9 +315,7 @@ class FastDownward:
                 res.translate_ms = (t1 - t0) * 1000
                 return res
             search = ["--search", self.search] if self.search else _ALIASES[self.alias]
-            rc = self._in_server_or_process(
-                [str(self.search_bin), *search, "--internal-plan-file", "sas_plan"], d, deadline
-            )
+            rc = self._in_server_or_process([*search, "--internal-plan-file", "sas_plan"], d, deadline)
             res = self._finish(rc, d, d / "search.log")
             res.translate_ms = (t1 - t0) * 1000
             res.search_ms = (time.perf_counter() - t1) * 1000
@@ -326,7 +326,7 @@ class FastDownward:
         return self._in_server_or_process(None, d, deadline)
 
     def _in_server_or_process(self, search: list[str] | None, d: Path, deadline: float) -> int | None:
-        """Run the search command ``search`` on ``d/output.sas`` (``None``: the translator on ``d``'s PDDL
+        """Run the search binary with the options ``search`` on ``d/output.sas`` (``None``: the translator on ``d``'s PDDL
         files): its exit code, None past ``deadline``. In the warm server, or in a process of its own
         (``translator="process"``, or when the server is gone)."""
         if self.translator == "warm":
@@ -335,14 +335,17 @@ class FastDownward:
                 return None
             limits = (max(1, int(remaining) + 1), self.memory_limit_mb << 20, self.output_limit_mb << 20)
             try:
-                rc = _WarmServer.of(self.translate_dir).translate(d, deadline, limits, search)
+                rc = _WarmServer.of(self.translate_dir, self.search_bin).translate(
+                    d, deadline, limits, search
+                )
             except (EOFError, OSError, ValueError, IndexError, AttributeError):
                 pass  # the server is gone or garbled its answer: a process of its own, as below
             else:
                 interrupts.check()
                 return rc
         if search is not None:
-            return self._run(search, d, d / "search.log", deadline, stdin_path=d / "output.sas")
+            cmd = [str(self.search_bin), *search]
+            return self._run(cmd, d, d / "search.log", deadline, stdin_path=d / "output.sas")
         return self._run(
             [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
             d,

@@ -1,14 +1,14 @@
 """A warm Fast Downward: run by path as a process of its own, it forks each translation and each search.
 
-``FastDownward`` starts it once (``python downward_server.py`` with the bundled translator's folder on
-PYTHONPATH) so a call pays neither the interpreter's start nor the translator's imports (together about
+``FastDownward`` starts it once (``python downward_server.py SEARCH_BINARY`` with the bundled translator's
+folder on PYTHONPATH) so a call pays neither the interpreter's start nor the translator's imports (together about
 two thirds of the translator's time on the office problems), nor a fork of the vlinbt process (with
 torch and PyBullet loaded, a fork that sets limits costs tens of milliseconds). It reads one JSON request
-a line on stdin, ``{"folder": F, "limits": [cpu s, address space bytes, file size bytes], "exec": ARGV}``,
-and forks a child that applies the limits in ``F``: without ``exec`` the child runs the translator's
+a line on stdin, ``{"folder": F, "limits": [cpu s, address space bytes, file size bytes], "search": OPTIONS}``,
+and starts a child with the limits in ``F``: without ``search`` a fork of itself that runs the translator's
 ``main()`` on ``domain.pddl`` and ``problem.pddl``, its output in ``translate.log``, exiting with the
-translator's own exit codes (``__main__`` of the translate package); with ``exec`` (the search binary and
-its options) it executes it on ``output.sas`` as stdin, its output in ``search.log``. The server answers
+translator's own exit codes (``__main__`` of the translate package); with ``search`` (a list of options,
+no shell) the search binary given at its start, on ``output.sas`` as stdin, its output in ``search.log``. The server answers
 ``pid <pid>`` at once (the caller kills that pid past its deadline) and then ``rc <exit code>`` (minus
 the signal number if a signal ended it). Each translation runs in a fresh copy of the warm process, so
 no state of one is seen by the next. Stdin's end (its parent gone) ends it.
@@ -20,6 +20,7 @@ import json
 import os
 import resource
 import signal
+import subprocess
 import sys
 import traceback
 
@@ -32,13 +33,7 @@ TRANSLATE_OUT_OF_TIME = 21
 TRANSLATE_INPUT_ERROR = 31
 
 
-def _child(folder: str, limits: list[int], log_name: str, stdin_name: str | None = None) -> None:
-    """In the forked child: output to ``log_name``, stdin from ``stdin_name``, in ``folder``, limited."""
-    log = os.open(os.path.join(folder, log_name), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    os.dup2(log, 1)
-    os.dup2(log, 2)
-    os.dup2(os.open(os.path.join(folder, stdin_name) if stdin_name else os.devnull, os.O_RDONLY), 0)
-    os.chdir(folder)
+def _limit(limits: list[int]) -> None:
     cpu, mem, fsize = limits
     resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
     resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
@@ -46,9 +41,29 @@ def _child(folder: str, limits: list[int], log_name: str, stdin_name: str | None
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def _search(search_bin: str, folder: str, limits: list[int], options: list[str]) -> subprocess.Popen:
+    """The search binary on ``folder/output.sas``, started with the limits (a child of this small process)."""
+    with (
+        open(os.path.join(folder, "search.log"), "wb") as log,
+        open(os.path.join(folder, "output.sas"), "rb") as sas,
+    ):
+        return subprocess.Popen(
+            [search_bin, *map(str, options)],
+            cwd=folder,
+            stdin=sas,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            preexec_fn=lambda: _limit(limits),
+        )
+
+
 def _translate(folder: str, limits: list[int]) -> int:
     """In the forked child: the translator's ``__main__``, with limits and output redirected."""
-    _child(folder, limits, "translate.log")
+    log = os.open(os.path.join(folder, "translate.log"), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(log, 1)
+    os.dup2(log, 2)
+    os.chdir(folder)
+    _limit(limits)
     signal.signal(signal.SIGXCPU, lambda *_: os._exit(TRANSLATE_OUT_OF_TIME))
     emergency_memory = None
     try:
@@ -82,25 +97,26 @@ def serve() -> None:
     out = sys.stdout
     out.write("ready\n")
     out.flush()
+    search_bin = sys.argv[1]
     for line in sys.stdin:
         request = json.loads(line)
-        folder, limits, argv = request["folder"], request["limits"], request.get("exec")
-        pid = os.fork()
-        if pid == 0:
-            code = 1
-            try:
-                if argv:
-                    _child(folder, limits, "search.log", "output.sas")
-                    os.execv(argv[0], argv)
-                code = _translate(folder, limits)
-            finally:
-                sys.stdout.flush()
-                sys.stderr.flush()
-                os._exit(code)
+        folder, limits, options = request["folder"], request["limits"], request.get("search")
+        if options is not None:
+            proc = _search(search_bin, folder, limits, options)
+            pid = proc.pid
+        else:
+            pid = os.fork()
+            if pid == 0:
+                code = 1
+                try:
+                    code = _translate(folder, limits)
+                finally:
+                    sys.stdout.flush()
+                    sys.stderr.flush()
+                    os._exit(code)
         out.write(f"pid {pid}\n")
         out.flush()
-        _, status = os.waitpid(pid, 0)
-        code = os.waitstatus_to_exitcode(status)
+        code = proc.wait() if options is not None else os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
         out.write(f"rc {code}\n")
         out.flush()
 
