@@ -6,7 +6,8 @@
 ``vlinbt.bench.neighbour``). ``--translators`` times Fast Downward's translator ways side by side, their
 calls interleaved so that both see the same machine: ``warm`` (the warm server, the default) and
 ``process`` (a Python process per call, as before); the first is the scenario's entry, the others under
-``by_translator``, each with the plans compared to the first's. ``--compare-tools`` also times the
+``by_translator``, each with the plans compared to the first's. ``median_total_cpu_ms`` is the CPU time
+the call took in this process and in Fast Downward's (the wall time less the waits for a core). ``--compare-tools`` also times the
 alternatives weighed for each stage (unified-planning / tarski / pddl parsers, unified-planning's plan
 validator, the Fast Downward driver script) on the same problem.
 """
@@ -126,10 +127,11 @@ def _timed_rounds(instruction, scene, domain_path, interp, planners: dict, repea
     out = {name: {"t": [], "res": None} for name in planners}
     for _ in range(repeats):
         for name, planner in planners.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = plan_instruction(instruction, scene, domain_path, interp, planner=planner)
             total = (time.perf_counter() - t0) * 1000
-            out[name]["t"].append((total, res.rounds[-1].timings_ms))
+            cpu = (time.process_time() - c0) * 1000 + planner.last_cpu_ms  # this process and FD's children
+            out[name]["t"].append((total, dict(res.rounds[-1].timings_ms, total_cpu=cpu)))
             out[name]["res"] = res
     return out
 
@@ -152,6 +154,9 @@ def _entry(times: list, res, target_ms: float) -> dict:
         "median_interpret_ms": med("interpret"),
         "median_check_ms": med("check"),
         "median_validate_ms": med("validate"),
+        # CPU time of the call (this process and Fast Downward's processes): what it costs without waits
+        # for a core, about its wall time on a quiet machine
+        "median_total_cpu_ms": med("total_cpu"),
         "target_total_ms": target_ms,
         "meets_targets": _median(totals) <= target_ms,
     }

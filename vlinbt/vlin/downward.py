@@ -78,6 +78,7 @@ class DownwardResult:
     message: str = ""
     translate_ms: float = 0.0
     search_ms: float = 0.0
+    cpu_ms: float = 0.0  # CPU time of the translator and search children: about the wall time when quiet
 
 
 def parse_plan_text(text: str) -> list[tuple[str, list[str]]]:
@@ -133,6 +134,7 @@ class _WarmServer:
         self.lock = threading.Lock()
         self.buffer = b""
         self.ready = False
+        self.last_cpu_s = 0.0  # the last child's CPU time
         self.proc = subprocess.Popen(
             [sys.executable, str(_SERVER), str(search_bin)],
             stdin=subprocess.PIPE,
@@ -185,7 +187,9 @@ class _WarmServer:
                     if self._line(time.perf_counter() + 5.0) is None:  # no answer: start afresh next time
                         self.close()
                     return None
-                return int(answer.split()[1])
+                _, code, *cpu = answer.split()
+                self.last_cpu_s = float(cpu[0]) if cpu else 0.0
+                return int(code)
             except BaseException:  # an interrupt or a broken server: no translation left running
                 if pid is not None:
                     with contextlib.suppress(OSError):
@@ -218,6 +222,8 @@ class FastDownward:
         if translator not in TRANSLATORS:
             raise PlanningError(f"FastDownward: translator must be one of {TRANSLATORS}, not {translator!r}")
         self.translator = translator
+        self._cpu_s = 0.0  # the children's CPU time in the current solve
+        self.last_cpu_ms = 0.0  # the last solve's (DownwardResult.cpu_ms)
         self.alias = alias
         self.search = search
         self.time_limit_s = time_limit_s
@@ -285,6 +291,12 @@ class FastDownward:
 
     def solve(self, domain_text: str, problem_text: str) -> DownwardResult:
         """Plan; never raises for a bad problem (the status says what happened)."""
+        self._cpu_s = 0.0
+        res = self._solve(domain_text, problem_text)
+        res.cpu_ms = self.last_cpu_ms = self._cpu_s * 1000
+        return res
+
+    def _solve(self, domain_text: str, problem_text: str) -> DownwardResult:
         t0 = time.perf_counter()
         deadline = t0 + self.time_limit_s
         try:
@@ -334,25 +346,30 @@ class FastDownward:
             if remaining <= 0:
                 return None
             limits = (max(1, int(remaining) + 1), self.memory_limit_mb << 20, self.output_limit_mb << 20)
+            server = _WarmServer.of(self.translate_dir, self.search_bin)
             try:
-                rc = _WarmServer.of(self.translate_dir, self.search_bin).translate(
-                    d, deadline, limits, search
-                )
+                rc = server.translate(d, deadline, limits, search)
             except (EOFError, OSError, ValueError, IndexError, AttributeError):
                 pass  # the server is gone or garbled its answer: a process of its own, as below
             else:
+                self._cpu_s += server.last_cpu_s
                 interrupts.check()
                 return rc
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         if search is not None:
             cmd = [str(self.search_bin), *search]
-            return self._run(cmd, d, d / "search.log", deadline, stdin_path=d / "output.sas")
-        return self._run(
-            [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
-            d,
-            d / "translate.log",
-            deadline,
-            python_path=self.translate_dir,  # the translator bundled with this search binary, as the driver does
-        )
+            rc = self._run(cmd, d, d / "search.log", deadline, stdin_path=d / "output.sas")
+        else:
+            rc = self._run(
+                [sys.executable, "-m", "fast_downward.translate", "domain.pddl", "problem.pddl"],
+                d,
+                d / "translate.log",
+                deadline,
+                python_path=self.translate_dir,  # the translator bundled with this search binary, as the driver does
+            )
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)  # this process's other children too, if any
+        self._cpu_s += after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+        return rc
 
     def _finish(self, rc: int | None, d: Path, log: Path, translator: bool = False) -> DownwardResult:
         if rc is None:

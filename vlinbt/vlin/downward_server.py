@@ -9,8 +9,8 @@ and starts a child with the limits in ``F``: without ``search`` a fork of itself
 ``main()`` on ``domain.pddl`` and ``problem.pddl``, its output in ``translate.log``, exiting with the
 translator's own exit codes (``__main__`` of the translate package); with ``search`` (a list of options,
 no shell) the search binary given at its start, on ``output.sas`` as stdin, its output in ``search.log``. The server answers
-``pid <pid>`` at once (the caller kills that pid past its deadline) and then ``rc <exit code>`` (minus
-the signal number if a signal ended it). Each translation runs in a fresh copy of the warm process, so
+``pid <pid>`` at once (the caller kills that pid past its deadline) and then ``rc <exit code> <cpu s>``
+(the exit code minus the signal number if a signal ended it; the child's user + system CPU time). Each translation runs in a fresh copy of the warm process, so
 no state of one is seen by the next. Stdin's end (its parent gone) ends it.
 
 No vlinbt imports: it must start fast and needs only the translator.
@@ -116,8 +116,10 @@ def serve() -> None:
                     os._exit(code)
         out.write(f"pid {pid}\n")
         out.flush()
-        code = proc.wait() if options is not None else os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
-        out.write(f"rc {code}\n")
+        _, status, usage = os.wait4(pid, 0)
+        if options is not None:
+            proc.returncode = os.waitstatus_to_exitcode(status)  # reaped here, with its CPU time
+        out.write(f"rc {os.waitstatus_to_exitcode(status)} {usage.ru_utime + usage.ru_stime:.6f}\n")
         out.flush()
 
 
