@@ -172,8 +172,11 @@ class _WarmServer:
         a process of its own)."""
         with self.lock:
             if not self.ready:
-                if self._line(deadline) != "ready":
-                    raise EOFError("the translator server did not start")
+                first = self._line(deadline)
+                if first is None:
+                    return None  # still starting at the deadline: a timeout, the server goes on
+                if first != "ready":
+                    raise EOFError("the Fast Downward server did not start")
                 self.ready = True
             request = {"folder": str(folder), "limits": list(limits), "search": search}
             self.proc.stdin.write(json.dumps(request).encode() + b"\n")
