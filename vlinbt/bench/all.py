@@ -21,7 +21,7 @@ __all__ = ["add_arguments", "run", "render_markdown", "SMALL"]
 
 # (subcommand, argument overrides for the small run)
 SMALL: list[tuple[str, list[str]]] = [
-    ("plan", ["--repeats", "10"]),
+    ("plan", ["--repeats", "10", "--busy-neighbour"]),
     ("perception", ["--placements", "30"]),
     ("policy", ["--tasks", "100", "--busy-neighbour"]),
     ("ticks", ["--ticks", "600", "--repeats", "9"]),
@@ -79,9 +79,12 @@ def render_markdown(out: dict) -> str:
     lines += ["| what | figure | target | full command |", "|---|---|---|---|"]
     if "plan" in r:
         for sc, v in r["plan"].get("scenarios", {}).items():
+            busy = v.get("busy_neighbour") or {}
             lines.append(
-                f"| plan {sc}: interpret+check+plan / Fast Downward | {_fmt(v.get('median_total_ms'), ' ms')} / "
-                f"{_fmt(v.get('median_planner_ms'), ' ms')} | ≤ 300 / ≤ 150 ms | `python -m vlinbt.bench plan` |"
+                f"| plan {sc}: interpret+check+plan, quiet / busy neighbour (CPU time) | "
+                f"{_fmt(v.get('median_total_ms'), ' ms')} / {_fmt(busy.get('median_total_ms'), ' ms')} "
+                f"({_fmt(v.get('median_total_cpu_ms'), ' ms')}) | ≤ 150 / ≤ 250 ms | "
+                "`python -m vlinbt.bench plan --busy-neighbour` |"
             )
     if "perception" in r:
         v = r["perception"]
