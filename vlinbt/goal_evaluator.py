@@ -10,7 +10,7 @@ Checks (ground truth from ``vlinbt.sim.ground_truth.GroundTruth``):
 
 | atom | holds when |
 |---|---|
-| ``(on ITEM SURFACE)`` | resting on the surface object's top inside its footprint; for ``desk``, on the desk top itself |
+| ``(on ITEM SURFACE)`` | resting on the surface object's top inside its footprint; for ``desk``, on the desk top itself; for a desk region, on the desk top inside the region's rectangle |
 | ``(in ITEM CONTAINER)`` | inside the box's walls, or inside the drawer's volume lying flat (tilt under 10 degrees) |
 | ``(open DRAWER)`` / ``(closed DRAWER)`` | opening at least 10 cm / under 2 cm; ``(open box)`` always |
 | ``(holding ARM ITEM)`` / ``(hand-empty ARM)`` | both fingers of the arm touch the item / touch nothing |
@@ -21,9 +21,11 @@ Checks (ground truth from ``vlinbt.sim.ground_truth.GroundTruth``):
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from vlinbt.furniture import DeskRegion
 from vlinbt.vlin.pddl_reader import Literal, PddlSyntaxError, read_problem
 
 __all__ = [
@@ -72,7 +74,7 @@ def _round(v: float) -> float:
     return round(float(v), 4)
 
 
-def _check(gt, drawers: set[str], boxes: set[str], lit: Literal) -> AtomCheck:
+def _check(gt, drawers: set[str], boxes: set[str], lit: Literal, regions: dict) -> AtomCheck:
     pred, args = lit.predicate, lit.args
     atom = "(" + " ".join((pred, *args)) + ")"
     try:
@@ -81,6 +83,17 @@ def _check(gt, drawers: set[str], boxes: set[str], lit: Literal) -> AtomCheck:
             if surface == "desk":
                 pos, _ = gt.pose(item)
                 return AtomCheck(atom, gt.on_desk(item), {"height_m": _round(pos[2])})
+            if surface in regions:
+                pos, _ = gt.pose(item)
+                r = regions[surface]
+                off = (_round(pos[0] - r.xy[0]), _round(pos[1] - r.xy[1]))
+                ok = gt.on_region(item, surface)
+                why = (
+                    ""
+                    if ok
+                    else ("outside the region" if not r.contains(pos[:2]) else "not resting on the desk")
+                )
+                return AtomCheck(atom, ok, {"offset_from_centre_m": off, "height_m": _round(pos[2])}, why)
             return AtomCheck(
                 atom, gt.on(item, surface), {"distance_xy_m": _round(gt.distance_xy(item, surface))}
             )
@@ -116,11 +129,16 @@ def _check(gt, drawers: set[str], boxes: set[str], lit: Literal) -> AtomCheck:
     return AtomCheck(atom, False, {}, f"the evaluator cannot measure '{pred}' on ground truth", checked=False)
 
 
-def evaluate_goal(gt, literals: list[Literal], drawers: set[str], boxes: set[str]) -> list[AtomCheck]:
-    """Check each goal literal on ground truth ``gt``; a negative literal holds when its atom does not."""
+def evaluate_goal(
+    gt, literals: list[Literal], drawers: set[str], boxes: set[str], regions: Iterable[DeskRegion] = ()
+) -> list[AtomCheck]:
+    """Check each goal literal on ground truth ``gt``; a negative literal holds when its atom does not.
+    ``drawers``, ``boxes`` and ``regions`` (desk regions, ``vlinbt.furniture.DeskRegion``) say what a
+    place name is."""
+    by_name = {r.name: r for r in regions}
     out = []
     for lit in literals:
-        res = _check(gt, drawers, boxes, lit)
+        res = _check(gt, drawers, boxes, lit, by_name)
         if not lit.positive:
             res = AtomCheck(
                 f"(not {res.atom})", res.checked and not res.holds, res.measured, res.why, res.checked

@@ -20,7 +20,8 @@ PULL_ACCEL_M_S2 = 1.5
 
 @register("PullDrawer")
 class PullDrawer(GoalLeaf):
-    """Pull a grasped drawer handle straight out along the cabinet's -x axis by ``distance`` m.
+    """Pull a grasped drawer handle straight out along its cabinet's axis (the furniture map's
+    ``pull_axis``) by ``distance`` m.
 
     The motion planner is sent to a carrot ``lead`` m ahead of the hand on the pull line, so it tracks a
     straight line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full
@@ -52,13 +53,14 @@ class PullDrawer(GoalLeaf):
         self.goal = self.start.ee_pos.copy(), self.start.ee_quat.copy()
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self.origin = self.start.ee_pos.copy()
+        self.axis = self.ctx.perception.furniture.cabinet_of(self.drawer).pull_axis
         self.best, self.best_t = 0.0, self.now()
         self.feedback_message = f"{self.arm}: pulling {self.drawer}"
 
     def update(self) -> Status:
         ctx, arm = self.ctx, self.arm
         state = ctx.robots.state(arm)
-        progress = self.sign * float(self.origin[0] - state.ee_pos[0])
+        progress = self.sign * float(np.dot(state.ee_pos - self.origin, self.axis))
         if progress >= self.distance - 0.01:
             ctx.robots.hold(arm)
             self.feedback_message = f"{arm}: pulled {self.drawer} {progress * 100:.0f} cm"
@@ -79,7 +81,7 @@ class PullDrawer(GoalLeaf):
             return self.failed(
                 FailureReason.MOTION_TIMEOUT, f"{arm}: pulling {self.drawer} timed out", place=self.drawer
             )
-        carrot = self.origin - self.sign * np.array([min(progress + self.lead, self.distance), 0.0, 0.0])
+        carrot = self.origin + self.sign * min(progress + self.lead, self.distance) * self.axis
         step_toward(
             ctx, arm, (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
         )

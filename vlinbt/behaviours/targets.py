@@ -6,7 +6,8 @@ watched object moved. Kinds (one key each):
     {grasp: ITEM, offset: [dx, dy, dz]}     top-down antipodal grasp of a perceived item
     {handle: DRAWER, offset: [...]}         the drawer's pull tab
     {place_on: SURFACE, item: ITEM}         release pose for the held item above a surface's centre (the
-                                            desk: a free spot between the arms, for a handover)
+                                            desk: a free spot between the arms, for a handover; a desk
+                                            region: a free spot in its rectangle)
     {put_in: CONTAINER, item: ITEM}         release pose above a box (aligned with it) or low in an open
                                             drawer (the item's long side along it)
     {lift: DZ}                              straight up from where the leaf started
@@ -24,6 +25,7 @@ import numpy as np
 
 from vlinbt.behaviours.context import RunContext
 from vlinbt.errors import ConfigError
+from vlinbt.furniture import DeskRegion
 from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
 from vlinbt.sim.panda import ArmState
 
@@ -41,6 +43,7 @@ OUT_OF_CLEAR_M = 0.015  # an item drawn out of a drawer ends this far in front o
 # top, 4.4 cm up, so it cannot land on them), over the middle of the part of the drawer out of the
 # cabinet; the hand's body stays above the walls
 DRAWER_DROP_M = 0.015
+DRAWER_APPROACH_M = 0.05  # over an open drawer the hand comes down from at most this far above the release
 
 
 def _wrap(a: float) -> float:
@@ -109,8 +112,8 @@ class TargetSpec:
         raise AssertionError(self.kind)
 
     def _out_of_drawer(self, ctx: RunContext, arm: str, start: ArmState) -> Pose | None:
-        """The hand's start pose drawn out of the cabinet (along -x, drawers open that way) until the held
-        item's footprint ends OUT_OF_CLEAR_M in front of the cabinet's front (from the furniture map),
+        """The hand's start pose drawn out of the cabinet (along its pull axis, drawers open that way) until
+        the held item's footprint ends OUT_OF_CLEAR_M in front of the cabinet's front (from the furniture map),
         without pushing it into the drawer's own front; the start pose when it is clear already. An item
         picked from an open drawer can lie partly under the cabinet's top: lifting it straight up hits
         the top and tilts it in the hand."""
@@ -122,36 +125,43 @@ class TargetSpec:
         pose = start.ee_pos.copy(), start.ee_quat.copy()
         if grip is None or est is None:
             return pose
-        cab = ctx.perception.cabinet
+        cab = ctx.perception.furniture.cabinet_of(self.subject)
         hx, hy = quat_rotate(start.ee_quat, [1.0, 0.0, 0.0]), quat_rotate(start.ee_quat, [0.0, 1.0, 0.0])
-        centre = start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy
-        yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand
+        centre = cab.to_local(start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy)
+        yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand - cab.yaw  # in the cabinet's frame
         reach_x = abs(est.size[0] / 2 * math.cos(yaw)) + abs(est.size[1] / 2 * math.sin(yaw))
-        drawer_front = cab.front_x - d.opening + cab.interior[0]  # the inside of the drawer's front
-        need = centre[0] + reach_x - (cab.front_x - OUT_OF_CLEAR_M)
+        drawer_front = -d.opening + cab.interior[0]  # the inside of the drawer's front (cabinet frame)
+        need = centre[0] + reach_x + OUT_OF_CLEAR_M
         room = centre[0] - reach_x - (drawer_front + 0.005)
         shift = max(0.0, min(need, room))
-        pose[0][0] -= shift
-        return pose
+        return pose[0] + shift * cab.pull_axis, pose[1]
 
     def _release_pose(self, ctx: RunContext, arm: str, start: ArmState, ref_yaw: float) -> Pose | None:
         p = ctx.perception
         grip = ctx.grips.get(arm)
         height_in_hand = grip.height_in_hand if grip else 0.02
-        if self.kind == "put_in" and self.subject.startswith("drawer"):
+        furniture = p.furniture
+        into_drawer = self.kind == "put_in" and furniture.is_drawer(self.subject)
+        offset = self.offset
+        region = furniture.region(self.subject) if self.kind == "place_on" else None
+        if into_drawer:
             d = p.drawer(self.subject)
             if d is None or d.interior_center is None:
                 return None
             centre, top = np.asarray(d.interior_center, float), d.floor_z + DRAWER_DROP_M
             yaw_t = ref_yaw
             if grip is not None:
-                # the held item's long side along the drawer (drawers slide along x): the part of a drawer
-                # out of the cabinet is longer (16-17 cm) than it is wide inside (17 cm minus the hand)
-                yaw_t = nearest_equivalent_yaw(-grip.yaw_in_hand, ref_yaw)
-        elif self.kind == "place_on" and self.subject == DESK:
+                # the held item's long side along the drawer (along its cabinet's axis): the part of a
+                # drawer out of the cabinet is longer (16-17 cm) than it is wide inside (17 cm minus the hand)
+                yaw_t = nearest_equivalent_yaw(
+                    furniture.cabinet_of(self.subject).yaw - grip.yaw_in_hand, ref_yaw
+                )
+            if offset[2] > DRAWER_APPROACH_M:
+                offset = np.array([offset[0], offset[1], DRAWER_APPROACH_M])
+        elif self.kind == "place_on" and (self.subject == DESK or region is not None):
             # the desk is no perceived object: set the item down between the arms, where either can pick
-            # it up (a handover), clear of what perception sees on the desk
-            centre, top, yaw_t = _free_desk_spot(ctx), 0.0, ref_yaw
+            # it up (a handover), clear of what perception sees on the desk; in a region, in its rectangle
+            centre, top, yaw_t = _free_desk_spot(ctx, region), 0.0, ref_yaw
         else:
             est = p.estimate(self.subject)
             if est is None:
@@ -163,7 +173,7 @@ class TargetSpec:
                 # align the held item's long side with the box's long side
                 yaw_t = nearest_equivalent_yaw(est.yaw + grip.yaw_in_hand, ref_yaw)
         z = top + RELEASE_CLEARANCE_M + height_in_hand
-        if self.kind == "put_in" and not self.subject.startswith("drawer"):
+        if self.kind == "put_in" and not into_drawer:
             # into the box, not onto its rim: the item's bottom BOX_DROP_M above the box's bottom (a drop
             # from rim height makes it bounce several cm); the hand's body stays above the rim
             z = centre[2] - est.size[2] / 2 + BOX_DROP_M + height_in_hand
@@ -177,15 +187,19 @@ class TargetSpec:
             dx = grip.offset_in_hand[0]
             dy = ctx.robots.state(arm).grip_centre_y
             xy -= dx * quat_rotate(quat, [1.0, 0.0, 0.0])[:2] + dy * quat_rotate(quat, [0.0, 1.0, 0.0])[:2]
-        return np.array([xy[0], xy[1], z]) + self.offset, quat
+        return np.array([xy[0], xy[1], z]) + offset, quat
 
 
-def _free_desk_spot(ctx: RunContext) -> np.ndarray:
-    """A point on the desk midway between the arms' bases, HANDOVER_X in front of them, moved along the
-    desk's x (then y) until no perceived object is within HANDOVER_CLEAR_M of it."""
-    bases = [ctx.robots.state(a).base_pos for a in ctx.arm_names]
-    mid_y = float(np.mean([b[1] for b in bases]))
-    x0 = float(np.mean([b[0] for b in bases])) + HANDOVER_X
+def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None) -> np.ndarray:
+    """A point on the desk midway between the arms' bases, HANDOVER_X in front of them (in a ``region``:
+    its centre), moved along the desk's x (then y) until no perceived object is within HANDOVER_CLEAR_M of
+    it (in a region, only to spots inside it)."""
+    if region is not None:
+        x0, mid_y = region.xy
+    else:
+        bases = [ctx.robots.state(a).base_pos for a in ctx.arm_names]
+        mid_y = float(np.mean([b[1] for b in bases]))
+        x0 = float(np.mean([b[0] for b in bases])) + HANDOVER_X
     held = {g.item for g in ctx.grips.values()}
     seen = []
     perception = ctx.perception
@@ -206,6 +220,8 @@ def _free_desk_spot(ctx: RunContext) -> np.ndarray:
         (-0.08, 0.12),
     ):
         spot = np.array([x0 + dx, mid_y + dy])
+        if region is not None and not region.contains(spot):
+            continue
         if all(np.hypot(*(spot - q)) >= HANDOVER_CLEAR_M for q in seen):
             return np.array([spot[0], spot[1], 0.0])
     return np.array([x0, mid_y, 0.0])  # crowded: the first choice, as the planner asked for the desk

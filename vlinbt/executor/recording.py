@@ -2,7 +2,7 @@
 Rerun layer (``vlinbt.telemetry``) after each step and tick.
 
 After every control step: the sim clock and the camera frames perception processed. After every tick: the
-tick's wall time. Once: the desk and the cabinet as boxes. Every ``TickTrace.sample_every`` ticks (5 Hz): arm
+tick's wall time. Once: the desk and the cabinets (one box each, ``world/furniture/cabinet``) as boxes. Every ``TickTrace.sample_every`` ticks (5 Hz): arm
 states, each running goal leaf's goal, estimated object poses beside ground truth, the drawers where they
 are (the recording may show ground truth; the leaves never read it).
 """
@@ -56,8 +56,10 @@ class RunRecording:
         self._goals_logged: dict[str, object] = {}  # arm -> the goal tuple last logged
         bounds = world.furniture_bounds()
         telemetry.boxes("desk", [bounds.pop("desk")], DESK_COLOR, static=True)
-        telemetry.boxes("cabinet", [bounds.pop("cabinet")], CABINET_COLOR, wireframe=True, static=True)
-        self._drawer_names = sorted(bounds)
+        carcasses = [bounds.pop(c.name) for c in world.furniture.cabinets]
+        if carcasses:
+            telemetry.boxes("cabinet", carcasses, CABINET_COLOR, wireframe=True, static=True)
+        self._drawer_names = world.furniture.drawers
         self._drawers_logged: tuple | None = None
         self._log_drawers(bounds)
 
@@ -117,6 +119,8 @@ class RunRecording:
     def _log_drawers(self, bounds: dict[str, tuple]) -> None:
         """The drawers as boxes, logged when one moved by a millimetre or more."""
         boxes = [bounds[d] for d in self._drawer_names]
+        if not boxes:
+            return
         key = tuple(round(v, 3) for b in boxes for corner in b for v in corner)
         if key != self._drawers_logged:
             self._drawers_logged = key

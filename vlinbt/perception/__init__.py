@@ -7,7 +7,7 @@ through the ``vlinbt.ports.PerceptionView`` port.
 """
 
 from vlinbt.perception.catalogue import Catalogue, ClassModel, load_catalogue
-from vlinbt.perception.config import CabinetMap, PerceptionConfig
+from vlinbt.perception.config import PerceptionConfig
 from vlinbt.perception.detection import (
     DETECTORS,
     ColourDetector,
@@ -24,7 +24,6 @@ from vlinbt.perception.tracking import ChangeEvent, DrawerEstimate, ObjectEstima
 __all__ = [
     "Perception",
     "PerceptionConfig",
-    "CabinetMap",
     "Catalogue",
     "ClassModel",
     "load_catalogue",

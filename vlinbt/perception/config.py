@@ -1,7 +1,7 @@
 """What perception is told before it looks: the objects wanted, the furniture map and its tuning.
 
 ``PerceptionConfig.from_scenario`` builds it from a scenario file's static facts only (object names and
-classes, the cabinet's pose, camera rates), never from where the seed placed things.
+classes, the furniture map: cabinets and desk regions, camera rates), never from where the seed placed things.
 """
 
 from __future__ import annotations
@@ -9,43 +9,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vlinbt.furniture import Furniture, office_cabinet
 from vlinbt.perception.catalogue import Catalogue, load_catalogue
 
-__all__ = ["CabinetMap", "PerceptionConfig"]
-
-
-@dataclass(frozen=True)
-class CabinetMap:
-    """The cabinet's known geometry (a furniture map). +x points into the cabinet; drawers open along -x.
-
-    front_x:        world x of the closed drawer fronts.
-    bays:           drawer name -> world y of its bay centre.
-    handle_offset:  handle bar centre relative to the drawer front (x, z): 8.7 cm in front, 9 cm up.
-    handle_top_z:   top face of the pull tab.
-    stem:           the tab's stem runs from the front to 8 cm in front of it, 1.8 cm wide.
-    interior:       interior x range behind the front (from, to) and half width in y.
-    floor_z:        top of a drawer's floor.
-    travel:         how far a drawer can open.
-    """
-
-    front_x: float = 0.62
-    bays: dict[str, float] = field(
-        default_factory=lambda: {"drawer_left": 0.2, "drawer_middle": 0.0, "drawer_right": -0.2}
-    )
-    handle_offset: tuple[float, float] = (-0.087, 0.09)
-    handle_top_z: float = 0.105
-    stem_length: float = 0.08
-    stem_width: float = 0.018
-    interior: tuple[float, float, float] = (0.01, 0.23, 0.085)
-    floor_z: float = 0.02
-    travel: float = 0.18
-
-    @classmethod
-    def at(cls, cabinet_xy: tuple[float, float]) -> CabinetMap:
-        x, y = cabinet_xy
-        return cls(
-            front_x=float(x), bays={"drawer_left": y + 0.2, "drawer_middle": y + 0.0, "drawer_right": y - 0.2}
-        )
+__all__ = ["PerceptionConfig"]
 
 
 @dataclass
@@ -53,7 +20,8 @@ class PerceptionConfig:
     """Prior knowledge and tuning of the perception pipeline.
 
     objects:            object name -> catalogue class, the things to look for.
-    cabinet:            the furniture map.
+    furniture:          the furniture map: the cabinets' geometry (``vlinbt.furniture.Cabinet``, the
+                        model the simulator builds them from) and the desk's named regions.
     catalogue:          class sizes and colour models.
     detector:           name in the detector registry (``vlinbt.perception.detection.DETECTORS``).
     camera_rates_hz:    per-camera rate overrides; a camera not named here runs at its spec's rate_hz.
@@ -72,7 +40,7 @@ class PerceptionConfig:
     """
 
     objects: dict[str, str]
-    cabinet: CabinetMap = field(default_factory=CabinetMap)
+    furniture: Furniture = field(default_factory=lambda: Furniture((office_cabinet(),)))
     catalogue: Catalogue = field(default_factory=load_catalogue)
     detector: str = "colour"
     camera_rates_hz: dict[str, float] = field(default_factory=dict)
@@ -93,15 +61,15 @@ class PerceptionConfig:
     def from_scenario(
         cls, scenario, catalogue_path: str | Path | None = None, **overrides
     ) -> PerceptionConfig:
-        """The prior a scenario gives: object names and classes and the cabinet's pose (camera rates come
-        from each camera's spec unless ``camera_rates_hz`` overrides them)."""
+        """The prior a scenario gives: object names and classes and the furniture (camera rates come from
+        each camera's spec unless ``camera_rates_hz`` overrides them)."""
         catalogue = load_catalogue(catalogue_path)
         objects = {o.name: o.cls for o in scenario.world.objects}
         for cls_name in objects.values():
             catalogue[cls_name]  # unknown classes fail here, naming the catalogue file
         return cls(
             objects=objects,
-            cabinet=CabinetMap.at(tuple(scenario.world.cabinet_xy)),
+            furniture=scenario.world.furniture,
             catalogue=catalogue,
             **overrides,
         )

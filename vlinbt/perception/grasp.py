@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vlinbt.furniture import Cabinet
 from vlinbt.geometry import top_down_quat
-from vlinbt.perception.config import CabinetMap
 
 __all__ = ["GraspPose", "GRIPPER_MAX_OPENING", "top_down_grasp", "handle_grasp"]
 
@@ -50,15 +50,17 @@ def top_down_grasp(position: np.ndarray, yaw: float, size, top_z: float | None =
     return GraspPose(pos, top_down_quat(yaw), width, opening, bool(feasible))
 
 
-def handle_grasp(handle_position: np.ndarray, cabinet: CabinetMap) -> GraspPose:
-    """Top-down grasp on a pull tab's stem, fingers closing along world y across it.
+def handle_grasp(handle_position: np.ndarray, cabinet: Cabinet) -> GraspPose:
+    """Top-down grasp on a pull tab's stem, fingers closing across it (along the cabinet frame's y).
 
     ``handle_position`` is the cross bar's centre; the stem runs from the bar back to the drawer front,
     and the fingers close on its middle so they hook behind the bar when pulled.
     """
-    off_x, _ = cabinet.handle_offset
-    stem_mid_x = handle_position[0] - off_x - cabinet.stem_length / 2
+    off_x, half_stem = cabinet.handle_offset[0], cabinet.stem_length / 2
+    ax, ay = -cabinet.pull_axis[:2]  # the cabinet frame's +x in the world
     tip_z = cabinet.handle_top_z - _TIP_BELOW_TOP
-    pos = np.array([stem_mid_x, handle_position[1], tip_z])
+    x = handle_position[0] - off_x * ax - half_stem * ax
+    y = handle_position[1] - off_x * ay - half_stem * ay
+    pos = np.array([x, y, tip_z])
     width = cabinet.stem_width
-    return GraspPose(pos, top_down_quat(0.0), width, min(GRIPPER_MAX_OPENING, width + 0.03), True)
+    return GraspPose(pos, top_down_quat(cabinet.yaw), width, min(GRIPPER_MAX_OPENING, width + 0.03), True)

@@ -18,13 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vlinbt.furniture import Furniture
 from vlinbt.perception.association import Cluster, Fragment, assign_clusters, cluster_fragments
-from vlinbt.perception.config import CabinetMap, PerceptionConfig
+from vlinbt.perception.config import PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
 from vlinbt.perception.grasp import handle_grasp, top_down_grasp
 from vlinbt.perception.localisation import (
     ObjectMeasurement,
     backproject,
+    handle_bay,
     measure_handle,
     measure_object,
     valid_depth,
@@ -75,7 +77,7 @@ class Perception:
         self.tracks = {
             name: ObjectTrack(name, cls, cat[cls].symmetry_deg) for name, cls in config.objects.items()
         }
-        self.drawer_tracks = {name: DrawerTrack(name) for name in config.cabinet.bays}
+        self.drawer_tracks = {name: DrawerTrack(name) for name in config.furniture.drawers}
         self.events = EventLog(keep=config.max_events)
         self.timings: deque[FrameTiming] = deque(maxlen=2000)
         self.now = 0.0
@@ -90,9 +92,10 @@ class Perception:
         return list(self.tracks)
 
     @property
-    def cabinet(self) -> CabinetMap:
-        """The cabinet's known geometry (bays, drawer interiors), which perception measures drawers against."""
-        return self.config.cabinet
+    def furniture(self) -> Furniture:
+        """The furniture map (each cabinet's geometry, the desk's regions) perception measures drawers
+        against."""
+        return self.config.furniture
 
     def update(self, sim_time: float) -> list[CameraFrame]:
         """Render the cameras that are due at ``sim_time``, process their frames and age the tracks."""
@@ -205,15 +208,17 @@ class Perception:
             self._process_class(cls, frags, frame, valid)
 
     def _process_handles(self, frags: list[Fragment], frame: CameraFrame) -> None:
-        cab = self.config.cabinet
+        """Green fragments grouped by the drawer bay they lie in front of (of whichever cabinet), each
+        group measured as that drawer's handle."""
+        furniture = self.config.furniture
         per_bay: dict[str, list[np.ndarray]] = {}
         for f in frags:
-            y = float(np.median(f.points[:, 1]))
-            name, bay_y = min(cab.bays.items(), key=lambda kv: abs(kv[1] - y))
-            if abs(bay_y - y) <= 0.06:
-                per_bay.setdefault(name, []).append(f.points)
+            centre = np.median(f.points, axis=0)
+            bays = [b for b in (handle_bay(c, centre) for c in furniture.cabinets) if b is not None]
+            if bays:
+                per_bay.setdefault(min(bays, key=lambda b: b[1])[0], []).append(f.points)
         for name, pts in per_bay.items():
-            m = measure_handle(np.concatenate(pts), cab, frame.camera)
+            m = measure_handle(np.concatenate(pts), furniture.cabinet_of(name), frame.camera)
             if m is None or m.name != name:
                 continue
             track = self.drawer_tracks[name]
@@ -334,12 +339,14 @@ class Perception:
         )
 
     def _drawer_snapshot(self, track: DrawerTrack) -> DrawerEstimate:
-        cab = self.config.cabinet
+        cab = self.config.furniture.cabinet_of(track.name)
         interior = None
         if track.opening >= self.config.open_threshold_m:
-            front = cab.front_x - track.opening
-            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_x - 0.02)
-            interior = np.array([(x0 + x1) / 2, track.handle_position[1], cab.floor_z])
+            # the middle of the floor that is out of the cabinet, across at the measured handle
+            front = -track.opening
+            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], -0.02)
+            across = cab.to_local(track.handle_position[:2])[1]
+            interior = np.concatenate([cab.to_world([(x0 + x1) / 2, across]), [cab.floor_z]])
         return DrawerEstimate(
             name=track.name,
             opening=float(track.opening),

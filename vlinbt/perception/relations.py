@@ -23,24 +23,22 @@ def relations(
     objects: dict[str, ObjectTrack],
 ) -> tuple[str | None, str | None]:
     """(inside, on) for an object: the open drawer or box its footprint centre lies in, and the
-    surface (desk, mouse pad) its bottom rests on."""
-    cfg, cab = config, config.cabinet
+    surface (desk or a region of it, mouse pad) its bottom rests on."""
+    cfg, furniture = config, config.furniture
     model = cfg.catalogue[track.cls]
     x, y, z = track.position
     bottom = z - model.size[2] / 2
     for name, d in drawers.items():
         if d.handle_position is None or d.opening < cfg.open_threshold_m:
             continue
-        front = cab.front_x - d.opening
-        x0, x1, half = cab.interior
-        if (
-            front + x0 - 0.01 <= x <= front + x1 + 0.01
-            and abs(y - cab.bays[name]) <= half + 0.01
-            and cab.floor_z - 0.015 <= bottom <= cab.floor_z + 0.05
+        cab = furniture.cabinet_of(name)
+        if cab.holds_point((x, y), name, d.opening, margin=0.01) and (
+            cab.floor_z - 0.015 <= bottom <= cab.floor_z + 0.05
         ):
             return name, None
+    on_desk = furniture.support_on_desk((x, y)) if abs(bottom - cfg.desk_z) <= _SUPPORT_TOL else None
     if model.kind != "item":
-        return None, ("desk" if abs(bottom - cfg.desk_z) <= _SUPPORT_TOL else None)
+        return None, on_desk
     for other in objects.values():
         if other is track or other.position is None or not other.visible:
             continue
@@ -57,4 +55,4 @@ def relations(
             return other.name, None
         if om.kind == "surface" and abs(bottom - (o_bottom + om.size[2])) <= _SUPPORT_TOL:
             return None, other.name
-    return None, ("desk" if abs(bottom - cfg.desk_z) <= _SUPPORT_TOL else None)
+    return None, on_desk

@@ -8,7 +8,6 @@ import pybullet as p
 
 from vlinbt.sim import panda
 from vlinbt.sim.objects import CATALOGUE, DESK_TOP_Z
-from vlinbt.sim.office import DRAWER_FLOOR_Z, DRAWER_INNER, HANDLE_OFFSET
 
 __all__ = ["GroundTruth"]
 
@@ -30,11 +29,12 @@ class GroundTruth:
     def drawer_opening(self, drawer: str) -> float:
         w = self._w
         return float(
-            p.getJointState(w.bodies["cabinet"], w.drawer_links[drawer], physicsClientId=w.client)[0]
+            p.getJointState(w.drawer_body(drawer), w.drawer_links[drawer], physicsClientId=w.client)[0]
         )
 
     def handle_position(self, drawer: str) -> np.ndarray:
-        return self._w.drawer_frame(drawer) + HANDLE_OFFSET
+        """The pull tab's cross bar where the drawer is now (from its cabinet's model)."""
+        return self._w.drawer_cabinet[drawer].handle_position(drawer, self.drawer_opening(drawer))
 
     def _resting(self, item: str) -> bool:
         w = self._w
@@ -57,12 +57,20 @@ class GroundTruth:
         inside = abs(local[0]) <= size[0] / 2 and abs(local[1]) <= size[1] / 2
         return bool(inside and 0.0 < ip[2] - top < 0.05 and self._resting(item))
 
+    def on_region(self, item: str, region: str) -> bool:
+        """Item rests on the desk top itself inside a named desk region's rectangle."""
+        ip, _ = self.pose(item)
+        r = self._w.furniture.region(region)
+        if r is None:
+            raise KeyError(region)
+        return bool(r.contains(ip[:2]) and self.on_desk(item))
+
     def inside(self, item: str, container: str) -> bool:
         ip, _ = self.pose(item)
         if container in self._w.drawer_links:
-            local = ip - self._w.drawer_frame(container)
-            x0, x1, hw = DRAWER_INNER
-            return bool(x0 <= local[0] <= x1 and abs(local[1]) <= hw and ip[2] < DRAWER_FLOOR_Z + 0.05)
+            cab = self._w.drawer_cabinet[container]
+            opening = self.drawer_opening(container)
+            return bool(cab.holds_point(ip[:2], container, opening) and ip[2] < cab.floor_z + 0.05)
         cp, cq = self.pose(container)
         size = CATALOGUE[self._w_cls(container)].size
         local = _to_local(cp, cq, ip)

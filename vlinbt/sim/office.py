@@ -1,18 +1,22 @@
 """What a simulated office is made of and how it is put into PyBullet: its configuration (arms, objects,
-cameras, disturbances, faults), the cabinet's drawer geometry, and the builders for cabinet, arms and
-objects. ``World`` builds one from a ``WorldConfig``.
+cameras, furniture, disturbances, faults) and the builders for cabinets, arms and objects. ``World`` builds
+one from a ``WorldConfig``. The cabinets' geometry is ``vlinbt.furniture.Cabinet``; their bodies are built
+from a URDF generated from it into a temporary file (nothing is written into the package).
 """
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
+from vlinbt.furniture import DEFAULT_DRAWERS, Cabinet, DeskRegion, Furniture, office_cabinet
 from vlinbt.geometry import quat_from_yaw
 from vlinbt.sim import panda
+from vlinbt.sim.assets.make_cabinet import cabinet_urdf
 from vlinbt.sim.camera import CameraSpec
 from vlinbt.sim.objects import CATALOGUE, create_object
 
@@ -23,19 +27,12 @@ __all__ = [
     "CameraFaults",
     "WorldConfig",
     "DRAWER_NAMES",
-    "DRAWER_FLOOR_Z",
-    "DRAWER_INNER",
-    "HANDLE_OFFSET",
     "load_cabinet",
     "load_arm",
     "spawn_object",
 ]
 
-ASSETS = Path(__file__).parent / "assets"
-DRAWER_NAMES = ("drawer_left", "drawer_middle", "drawer_right")
-DRAWER_FLOOR_Z = 0.020  # top of a drawer's floor above the desk
-DRAWER_INNER = (0.01, 0.23, 0.085)  # drawer frame: interior x from, x to, half width in y
-HANDLE_OFFSET = np.array([-0.087, 0.0, 0.09])  # handle bar centre in the drawer frame
+DRAWER_NAMES = DEFAULT_DRAWERS  # the drawers of the office's one cabinet (a scenario's ``cabinet:`` key)
 
 
 @dataclass
@@ -50,7 +47,7 @@ class ArmConfig:
 @dataclass
 class ObjectPlacement:
     """Where an object starts. On the desk: ``xy``; in a drawer: ``drawer`` and ``xy`` in the drawer frame
-    (x from the drawer front inward, y across). ``yaw`` about z in the world."""
+    (x from the drawer front inward, y across, turned with the cabinet). ``yaw`` about z in the world."""
 
     name: str
     cls: str
@@ -92,13 +89,14 @@ class CameraFaults:
 
 @dataclass
 class WorldConfig:
-    """Everything a World is built from: arms, objects, cameras, the cabinet's place and behaviour
-    (stuck drawers, slide friction), the physics and control rates, scripted disturbances and faults."""
+    """Everything a World is built from: arms, objects, cameras, the cabinets (geometry; stuck drawers and
+    slide friction) and desk regions, the physics and control rates, scripted disturbances and faults."""
 
     arms: list[ArmConfig]
     objects: list[ObjectPlacement]
     cameras: list[CameraSpec]
-    cabinet_xy: tuple[float, float] = (0.62, 0.0)
+    cabinets: list[Cabinet] = field(default_factory=lambda: [office_cabinet()])
+    regions: list[DeskRegion] = field(default_factory=list)
     physics_hz: int = 240
     disturbances: list[Disturbance] = field(default_factory=list)
     camera_faults: CameraFaults = field(default_factory=CameraFaults)
@@ -108,16 +106,27 @@ class WorldConfig:
     # World._apply_commands); 0 leaves each command as a step.
     control_hz: int = 30
 
+    @property
+    def furniture(self) -> Furniture:
+        return Furniture(tuple(self.cabinets), tuple(self.regions))
 
-def load_cabinet(client: int, config: WorldConfig) -> tuple[int, dict[str, int]]:
-    """The cabinet at ``config.cabinet_xy``: its body and drawer name -> slide joint. Each slide has a
-    velocity motor with target 0, which acts as Coulomb friction (a stuck drawer's is too strong to pull)."""
-    cab = p.loadURDF(
-        str(ASSETS / "cabinet.urdf"),
-        basePosition=[config.cabinet_xy[0], config.cabinet_xy[1], 0.0],
-        useFixedBase=True,
-        physicsClientId=client,
-    )
+
+def load_cabinet(client: int, model: Cabinet, config: WorldConfig) -> tuple[int, dict[str, int]]:
+    """A cabinet built from its model: its body and drawer name -> slide joint. Each slide has a velocity
+    motor with target 0, which acts as Coulomb friction (a stuck drawer's is too strong to pull)."""
+    fd, path = tempfile.mkstemp(prefix=f"vlinbt-{model.name}-", suffix=".urdf")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(cabinet_urdf(model))
+        cab = p.loadURDF(
+            path,
+            basePosition=[model.xy[0], model.xy[1], 0.0],
+            baseOrientation=quat_from_yaw(model.yaw).tolist(),
+            useFixedBase=True,
+            physicsClientId=client,
+        )
+    finally:
+        os.unlink(path)
     drawer_links = {
         p.getJointInfo(cab, j, physicsClientId=client)[1].decode().removesuffix("_slide"): j
         for j in range(p.getNumJoints(cab, physicsClientId=client))
@@ -139,13 +148,17 @@ def load_arm(client: int, arm: ArmConfig, full_visuals: bool = False) -> int:
     return body
 
 
-def spawn_object(client: int, o: ObjectPlacement, drawer_origin: np.ndarray | None = None) -> int:
+def spawn_object(
+    client: int, o: ObjectPlacement, drawer_origin: np.ndarray | None = None, cabinet: Cabinet | None = None
+) -> int:
     """An object just above the desk at ``o.xy`` or, with ``drawer_origin`` (the drawer frame's world
-    position), just above that drawer's floor at ``o.xy`` in the drawer frame."""
+    position) and its ``cabinet``, just above that drawer's floor at ``o.xy`` in the drawer frame."""
     spec = CATALOGUE[o.cls]
-    if drawer_origin is None:
+    if drawer_origin is None or cabinet is None:
         pos = (o.xy[0], o.xy[1], spec.size[2] / 2 + 0.001)
     else:
-        x, y = drawer_origin[0] + o.xy[0], drawer_origin[1] + o.xy[1]
-        pos = (x, y, DRAWER_FLOOR_Z + spec.size[2] / 2 + 0.001)
+        c, s_ = np.cos(cabinet.yaw), np.sin(cabinet.yaw)
+        x = drawer_origin[0] + (c * o.xy[0] - s_ * o.xy[1])
+        y = drawer_origin[1] + (s_ * o.xy[0] + c * o.xy[1])
+        pos = (x, y, cabinet.floor_z + spec.size[2] / 2 + 0.001)
     return create_object(client, spec, pos, quat_from_yaw(o.yaw))

@@ -1,4 +1,4 @@
-"""The simulated office: two Pandas at a desk, a cabinet with three sliding drawers, objects, cameras.
+"""The simulated office: two Pandas at a desk, cabinets of sliding drawers, objects, cameras.
 
 ``World`` is held by the executor only. Behaviours and perception receive the two restricted faces it
 hands out: ``world.robots`` (proprioception and commands, ``vlinbt.sim.robots``) and ``world.cameras``
@@ -14,15 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from vlinbt.furniture import Cabinet
 from vlinbt.geometry import quat_from_yaw, yaw_of_quat
 from vlinbt.sim import panda
 from vlinbt.sim.camera import Camera, Cameras
 from vlinbt.sim.ground_truth import GroundTruth
 from vlinbt.sim.objects import create_desk
 from vlinbt.sim.office import (
-    DRAWER_FLOOR_Z,
     DRAWER_NAMES,
-    HANDLE_OFFSET,
     ArmConfig,
     CameraFaults,
     Disturbance,
@@ -46,8 +45,6 @@ __all__ = [
     "GroundTruth",
     "Contact",
     "DRAWER_NAMES",
-    "DRAWER_FLOOR_Z",
-    "HANDLE_OFFSET",
 ]
 
 
@@ -75,8 +72,14 @@ class World:
         self._names: dict[int, str] = {}
 
         self._add("desk", create_desk(c))
-        cab, self.drawer_links = load_cabinet(c, config)
-        self._add("cabinet", cab)
+        self.furniture = config.furniture
+        self.drawer_links: dict[str, int] = {}  # drawer -> its slide joint in its cabinet's body
+        self.drawer_cabinet: dict[str, Cabinet] = {}  # drawer -> the cabinet (model) it is in
+        for model in config.cabinets:
+            cab, links = load_cabinet(c, model, config)
+            self._add(model.name, cab)
+            self.drawer_links.update(links)
+            self.drawer_cabinet.update(dict.fromkeys(links, model))
 
         self.arm_names = [a.name for a in config.arms]
         for a in config.arms:
@@ -90,7 +93,8 @@ class World:
 
         for o in config.objects:
             origin = None if o.drawer is None else self.drawer_frame(o.drawer)
-            self._add(o.name, spawn_object(c, o, origin))
+            cabinet = None if o.drawer is None else self.drawer_cabinet[o.drawer]
+            self._add(o.name, spawn_object(c, o, origin, cabinet))
         self._rest_z = {o.name: self.pose(o.name)[0][2] for o in config.objects}
 
         self._cameras: dict[str, Camera] = {}
@@ -108,19 +112,24 @@ class World:
         self._names[body] = name
 
     def furniture_bounds(self) -> dict[str, tuple[tuple[float, ...], tuple[float, ...]]]:
-        """Axis-aligned bounds (min, max) of the desk, the cabinet's carcass and each drawer as they are now,
-        for drawing them (the desk and cabinet stand axis-aligned)."""
-        c, cab = self.client, self.bodies["cabinet"]
-        out = {
-            "desk": p.getAABB(self.bodies["desk"], -1, physicsClientId=c),
-            "cabinet": p.getAABB(cab, -1, physicsClientId=c),
-        }
-        out.update({d: p.getAABB(cab, link, physicsClientId=c) for d, link in self.drawer_links.items()})
+        """Axis-aligned bounds (min, max) of the desk, each cabinet's carcass (by cabinet name) and each
+        drawer (by drawer name) as they are now, for drawing them (a turned cabinet's are its hull's)."""
+        c = self.client
+        out = {"desk": p.getAABB(self.bodies["desk"], -1, physicsClientId=c)}
+        for model in self.config.cabinets:
+            out[model.name] = p.getAABB(self.bodies[model.name], -1, physicsClientId=c)
+        out.update(
+            {d: p.getAABB(self.drawer_body(d), j, physicsClientId=c) for d, j in self.drawer_links.items()}
+        )
         return out
+
+    def drawer_body(self, drawer: str) -> int:
+        """The body of the cabinet a drawer is in."""
+        return self.bodies[self.drawer_cabinet[drawer].name]
 
     def drawer_frame(self, drawer: str) -> np.ndarray:
         """World position of a drawer's frame origin (front face centre at the desk)."""
-        ls = p.getLinkState(self.bodies["cabinet"], self.drawer_links[drawer], physicsClientId=self.client)
+        ls = p.getLinkState(self.drawer_body(drawer), self.drawer_links[drawer], physicsClientId=self.client)
         return np.array(ls[4])
 
     # ----------------------------------------------------------------- time

@@ -1,27 +1,25 @@
-"""Writes ``cabinet.urdf``: a low desk cabinet with three side-by-side sliding drawers.
+"""The URDF of a cabinet (``vlinbt.furniture.Cabinet``): a low desk cabinet with side-by-side sliding drawers.
 
-Run ``python vlinbt/sim/assets/make_cabinet.py`` after changing a dimension; the URDF it writes is committed.
-The cabinet frame sits on the desk at its front-bottom-centre; +x points into the cabinet (away from the
-robots), so a drawer opens along -x. Each drawer is a prismatic joint with limits and damping; its handle is a
-T-shaped pull tab sticking out toward the robots, grasped top-down with the fingers closing across its stem.
+Generated from the model each time a world is built (``cabinet_urdf``), never stored in the package. The
+cabinet frame sits on the desk at the drawer fronts' bottom centre; +x points into the cabinet (away from
+the robots), so a drawer opens along -x. Each drawer is a prismatic joint ``<drawer>_slide`` with limits and
+damping; its handle is a T-shaped pull tab sticking out toward the robots, grasped top-down with the fingers
+closing across its stem.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from vlinbt.furniture import Cabinet
 
-__all__ = ["carcass", "drawer", "main"]
+__all__ = ["cabinet_urdf", "CARCASS_RGBA", "DRAWER_RGBA", "HANDLE_RGBA"]
 
-DEPTH, WIDTH, HEIGHT, T = 0.25, 0.60, 0.15, 0.01  # carcass outer size and panel thickness (m)
-DRAWERS = {"drawer_left": 0.2, "drawer_middle": 0.0, "drawer_right": -0.2}  # bay centre y
-BAY = 0.2 - T  # inner bay width
-TRAVEL = 0.18  # how far a drawer slides out
 CARCASS_RGBA = "0.86 0.86 0.84 1"
 DRAWER_RGBA = "0.93 0.93 0.91 1"
-HANDLE_RGBA = "0.12 0.55 0.36 1"  # a green pull tab, unlike any object
+HANDLE_RGBA = "0.12 0.55 0.36 1"  # a green pull tab, unlike any object (perception finds handles by it)
+_WALL_H = 0.05  # drawer walls: low enough that the palm clears them when the fingers reach a mouse
 
 
-def _box(name: str, size, xyz, rgba: str, mass: float | None = None) -> str:
+def _box(name: str, size, xyz, rgba: str) -> str:
     s = " ".join(f"{v:.4f}" for v in size)
     o = " ".join(f"{v:.4f}" for v in xyz)
     mat = rgba.replace(" ", "_")
@@ -32,20 +30,21 @@ def _box(name: str, size, xyz, rgba: str, mass: float | None = None) -> str:
     )
 
 
-def carcass() -> str:
+def _carcass(cab: Cabinet) -> str:
+    depth, width, height, t = cab.depth, cab.width, cab.height, cab.panel
     parts = [
-        _box("bottom", (DEPTH, WIDTH, T), (DEPTH / 2, 0, T / 2), CARCASS_RGBA),
-        _box("top", (DEPTH, WIDTH, T), (DEPTH / 2, 0, HEIGHT - T / 2), CARCASS_RGBA),
-        _box("back", (T, WIDTH, HEIGHT), (DEPTH - T / 2, 0, HEIGHT / 2), CARCASS_RGBA),
-        _box("side_l", (DEPTH, T, HEIGHT), (DEPTH / 2, WIDTH / 2 - T / 2, HEIGHT / 2), CARCASS_RGBA),
-        _box("side_r", (DEPTH, T, HEIGHT), (DEPTH / 2, -WIDTH / 2 + T / 2, HEIGHT / 2), CARCASS_RGBA),
+        _box("bottom", (depth, width, t), (depth / 2, 0, t / 2), CARCASS_RGBA),
+        _box("top", (depth, width, t), (depth / 2, 0, height - t / 2), CARCASS_RGBA),
+        _box("back", (t, width, height), (depth - t / 2, 0, height / 2), CARCASS_RGBA),
+        _box("side_l", (depth, t, height), (depth / 2, width / 2 - t / 2, height / 2), CARCASS_RGBA),
+        _box("side_r", (depth, t, height), (depth / 2, -width / 2 + t / 2, height / 2), CARCASS_RGBA),
     ]
-    for y in (0.1, -0.1):
+    for k, y in enumerate(cab.divider_ys()):
         parts.append(
             _box(
-                f"divider_{y:+.1f}",
-                (DEPTH - T, T, HEIGHT - 2 * T),
-                (DEPTH / 2 - T / 2, y, HEIGHT / 2),
+                f"divider_{k}",
+                (depth - t, t, height - 2 * t),
+                (depth / 2 - t / 2, y, height / 2),
                 CARCASS_RGBA,
             )
         )
@@ -55,26 +54,36 @@ def carcass() -> str:
     return f'  <link name="carcass">\n    {inertial}\n{"".join(parts)}  </link>\n'
 
 
-def drawer(name: str, y: float) -> str:
-    inner_w = BAY - 0.012  # running clearance to the carcass
-    d = DEPTH - 2 * T - 0.01
-    wall_h = 0.05  # low enough that the palm clears it when the fingers reach a mouse
-    floor_z = T + 0.004
+def _drawer(cab: Cabinet, name: str) -> str:
+    t = cab.panel
+    bay = cab.bay_width - t  # inside the dividers
+    inner_w = bay - 0.012  # running clearance to the carcass
+    d = cab.drawer_depth
+    floor_z = t + 0.004
+    hx, _, hz = cab.handle_offset
     parts = [
         # front panel (its outer face is at x=0 in the drawer frame, flush with the carcass)
-        _box("front", (T, BAY - 0.004, HEIGHT - 2 * T - 0.006), (T / 2, 0, HEIGHT / 2), DRAWER_RGBA),
-        _box("floor", (d, inner_w, 0.006), (T + d / 2, 0, floor_z + 0.003), DRAWER_RGBA),
+        _box("front", (t, bay - 0.004, cab.height - 2 * t - 0.006), (t / 2, 0, cab.height / 2), DRAWER_RGBA),
+        _box("floor", (d, inner_w, 0.006), (t + d / 2, 0, floor_z + 0.003), DRAWER_RGBA),
         _box(
-            "wall_l", (d, 0.006, wall_h), (T + d / 2, inner_w / 2 - 0.003, floor_z + wall_h / 2), DRAWER_RGBA
+            "wall_l",
+            (d, 0.006, _WALL_H),
+            (t + d / 2, inner_w / 2 - 0.003, floor_z + _WALL_H / 2),
+            DRAWER_RGBA,
         ),
         _box(
-            "wall_r", (d, 0.006, wall_h), (T + d / 2, -inner_w / 2 + 0.003, floor_z + wall_h / 2), DRAWER_RGBA
+            "wall_r",
+            (d, 0.006, _WALL_H),
+            (t + d / 2, -inner_w / 2 + 0.003, floor_z + _WALL_H / 2),
+            DRAWER_RGBA,
         ),
-        _box("wall_b", (0.006, inner_w, wall_h), (T + d - 0.003, 0, floor_z + wall_h / 2), DRAWER_RGBA),
+        _box("wall_b", (0.006, inner_w, _WALL_H), (t + d - 0.003, 0, floor_z + _WALL_H / 2), DRAWER_RGBA),
         # T-shaped pull tab: a stem sticking out toward the robots and a cross bar at its end
         # (a long stem keeps the palm clear of the cabinet when the fingers close on its middle)
-        _box("handle_stem", (0.08, 0.018, 0.03), (-0.04, 0, 0.09), HANDLE_RGBA),
-        _box("handle_bar", (0.014, 0.06, 0.03), (-0.087, 0, 0.09), HANDLE_RGBA),
+        _box(
+            "handle_stem", (cab.stem_length, cab.stem_width, 0.03), (-cab.stem_length / 2, 0, hz), HANDLE_RGBA
+        ),
+        _box("handle_bar", (0.014, 0.06, 0.03), (hx, 0, hz), HANDLE_RGBA),
     ]
     inertial = (
         '<inertial><origin xyz="0.1 0 0.05"/><mass value="0.8"/>'
@@ -83,19 +92,15 @@ def drawer(name: str, y: float) -> str:
     joint = (
         f'  <joint name="{name}_slide" type="prismatic">\n'
         f'    <parent link="carcass"/><child link="{name}"/>\n'
-        f'    <origin xyz="0 {y:.4f} 0" rpy="0 0 0"/><axis xyz="-1 0 0"/>\n'
-        f'    <limit lower="0" upper="{TRAVEL}" effort="100" velocity="1.0"/>\n'
+        f'    <origin xyz="0 {cab.bay_y(name):.4f} 0" rpy="0 0 0"/><axis xyz="-1 0 0"/>\n'
+        f'    <limit lower="0" upper="{cab.travel}" effort="100" velocity="1.0"/>\n'
         f'    <dynamics damping="8.0" friction="0.5"/>\n'
         f"  </joint>\n"
     )
     return f'  <link name="{name}">\n    {inertial}\n{"".join(parts)}  </link>\n{joint}'
 
 
-def main() -> None:
-    body = carcass() + "".join(drawer(n, y) for n, y in DRAWERS.items())
-    text = f'<?xml version="1.0"?>\n<!-- generated by make_cabinet.py -->\n<robot name="cabinet">\n{body}</robot>\n'
-    Path(__file__).with_name("cabinet.urdf").write_text(text)
-
-
-if __name__ == "__main__":
-    main()
+def cabinet_urdf(cab: Cabinet) -> str:
+    """The URDF text of ``cab``: a fixed carcass and one prismatic drawer per name, in the model's order."""
+    body = _carcass(cab) + "".join(_drawer(cab, n) for n in cab.drawers)
+    return f'<?xml version="1.0"?>\n<!-- generated by vlinbt.sim.assets.make_cabinet -->\n<robot name="{cab.name}">\n{body}</robot>\n'
