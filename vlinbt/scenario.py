@@ -20,10 +20,12 @@ import numpy as np
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined, read_text_file, resolve_confined
 from vlinbt.desk_layout import (
     DESK_CENTRE,
+    MAX_REACH_M,
     MAX_TOP_DOWN_REACH_M,
     check_disturbances,
     check_layout,
     object_kind,
+    read_furniture,
 )
 from vlinbt.errors import ConfigError
 from vlinbt.scenario_schema import PDDL_NAME, SCENARIO_SCHEMA
@@ -31,7 +33,6 @@ from vlinbt.schema import validate
 from vlinbt.sim.camera import CameraSpec
 from vlinbt.sim.objects import CATALOGUE
 from vlinbt.sim.world import (
-    DRAWER_NAMES,
     ArmConfig,
     CameraFaults,
     Disturbance,
@@ -52,6 +53,7 @@ __all__ = [
     "PDDL_NAME",
     "MAX_TOP_DOWN_REACH_M",
     "restrict_reach",
+    "furniture_objects",
     "object_kind",
 ]
 
@@ -81,11 +83,10 @@ class Scenario:
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     def initial_scene(self) -> SceneDescription:
-        """What the cameras would tell the interpreter at the start: items on the desk are seen, items in
-        closed drawers are not; all drawers start closed."""
-        objects = [SceneObject("desk", "desk", "surface", position=DESK_CENTRE)]
-        for d in DRAWER_NAMES:
-            objects.append(SceneObject(d, "drawer", "drawer", is_open=False))
+        """What the cameras would tell the interpreter at the start: items on the desk (or a region of it)
+        are seen, items in closed drawers are not; all drawers start closed."""
+        furniture = self.world.furniture
+        objects = furniture_objects(furniture, set())
         for o in self.world.objects:
             kind = object_kind(o.cls)
             hidden = o.drawer is not None
@@ -96,7 +97,7 @@ class Scenario:
                     kind,
                     visible=not hidden,
                     position=None if hidden else (o.xy[0], o.xy[1], CATALOGUE[o.cls].size[2] / 2),
-                    on="desk" if kind == "item" and not hidden else None,
+                    on=furniture.support_on_desk(o.xy) if kind == "item" and not hidden else None,
                 )
             )
         return SceneDescription(
@@ -138,22 +139,42 @@ def scenario_path(name_or_path: str | Path) -> Path:
     return path
 
 
+def furniture_objects(furniture, open_drawers: set[str]) -> list[SceneObject]:
+    """The desk, its named regions (surfaces, at their centres) and every cabinet's drawers as scene
+    objects: the places the furniture gives, in a stable order."""
+    objects = [SceneObject("desk", "desk", "surface", position=DESK_CENTRE)]
+    for r in furniture.regions:
+        objects.append(SceneObject(r.name, "desk_region", "surface", position=(r.xy[0], r.xy[1], 0.0)))
+    for d in furniture.drawers:
+        objects.append(SceneObject(d, "drawer", "drawer", is_open=d in open_drawers))
+    return objects
+
+
 def restrict_reach(scene: SceneDescription, scenario: Scenario) -> SceneDescription:
     """The scenario says which places an arm may reach; where a place's extent depends on what is where
-    (the desk, the box, the pad), an arm reaches it only if every perceived object on or at it lies within
-    ``MAX_TOP_DOWN_REACH_M`` of the arm's base. The desk has no position of its own: it counts by the items
-    on it. ``vlinbt.run`` (from perception) and ``vlinbt.plan --scenario`` (from the layout) both apply it,
-    so they write the same problem for the same scene."""
+    (the desk, a region of it, the box, the pad), an arm reaches it only if every perceived object on or at
+    it lies within ``MAX_TOP_DOWN_REACH_M`` of the arm's base, and a drawer only if its handle (closed) lies
+    within ``MAX_REACH_M``. The desk has no position of its own: it counts by the items on it (and in its
+    regions). ``vlinbt.run`` (from perception) and ``vlinbt.plan --scenario`` (from the layout) both apply
+    it, so they write the same problem for the same scene."""
     bases = {a.name: np.asarray(a.base) for a in scenario.world.arms}
+    furniture = scenario.world.furniture
+    regions = {r.name for r in furniture.regions}
+
+    def on_place(o: SceneObject, place: str) -> bool:
+        return o.kind == "item" and (o.on == place or (place == "desk" and o.on in regions))
 
     def reachable(arm: str, place: str) -> bool:
+        if furniture.is_drawer(place):
+            h = furniture.cabinet_of(place).handle_position(place)
+            return bool(np.hypot(h[0] - bases[arm][0], h[1] - bases[arm][1]) <= MAX_REACH_M)
         positions = [
             o.position
             for o in scene.objects
             if o.position is not None
             and o.kind != "drawer"
             and o.name != "desk"
-            and (o.name == place or (place == "desk" and o.kind == "item" and o.on == "desk"))
+            and (o.name == place or on_place(o, place))
         ]
         return all(
             np.hypot(p[0] - bases[arm][0], p[1] - bases[arm][1]) <= MAX_TOP_DOWN_REACH_M for p in positions
@@ -197,6 +218,7 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
     domain, _ = read_text_confined(cfg["domain"], path.parent, roots, src, "domain")
 
     arms = [ArmConfig(n, tuple(a["base"]), a["yaw"]) for n, a in scene["arms"].items()]
+    furniture = read_furniture(src, scene, raw["scene"], arms, PDDL_NAME.fullmatch)
     objects: list[ObjectPlacement] = []
     for name, o in scene["objects"].items():
         where = f"scene.objects.{name}"
@@ -209,6 +231,11 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         xy = np.array(o["xy"]) + rng.uniform(-1, 1, 2) * o["jitter_xy"]
         yaw = o["yaw"] + rng.uniform(-1, 1) * o["jitter_yaw"]
         drawer = None
+        for i, d in enumerate(o["in_drawer"] or []):
+            if not furniture.is_drawer(d):
+                raise ConfigError(
+                    f"{src}: {where}.in_drawer[{i}]: unknown drawer {d!r} (drawers: {', '.join(furniture.drawers)})"
+                )
         if o["in_drawer"]:
             drawer = str(rng.choice(o["in_drawer"]))
         else:
@@ -218,20 +245,25 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
                     f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is {reach:.2f} m from the nearest "
                     f"arm base; unreachable (a top-down grasp or placement reaches {MAX_TOP_DOWN_REACH_M} m)"
                 )
-            cx, cy = scene["cabinet"]["xy"]
-            if cx - 0.06 <= xy[0] <= cx + 0.25 and abs(xy[1] - cy) <= 0.3:
-                raise ConfigError(
-                    f"{src}: {where}.xy: {[round(float(v), 3) for v in xy]} is inside the cabinet"
-                )
         objects.append(ObjectPlacement(name, o["class"], (float(xy[0]), float(xy[1])), float(yaw), drawer))
 
-    known = set(scene["objects"]) | set(DRAWER_NAMES) | set(_SURFACES) | set(scene["arms"])
+    places = {"desk"} | {r.name for r in furniture.regions} | set(furniture.drawers)
+    places |= {n for n, o in scene["objects"].items() if object_kind(o["class"]) != "item"}
+    known = set(scene["objects"]) | places | set(_SURFACES) | set(scene["arms"])
+    cabinets = {c.name: list(c.drawers) for c in furniture.cabinets}
+    reach: dict[str, list[str]] = {}
     for arm, a in scene["arms"].items():
+        if a["reach"] is None:  # every place; the reach model (restrict_reach) decides
+            reach[arm] = sorted(places)
+            continue
+        reach[arm] = []
         for i, place in enumerate(a["reach"]):
-            if place not in known:
+            if place not in known and place not in cabinets:
                 raise ConfigError(
-                    f"{src}: scene.arms.{arm}.reach[{i}]: unknown place {place!r} (known: {', '.join(sorted(known))})"
+                    f"{src}: scene.arms.{arm}.reach[{i}]: unknown place {place!r} "
+                    f"(known: {', '.join(sorted(known | set(cabinets)))})"
                 )
+            reach[arm] += cabinets.get(place, [place])
 
     cams = []
     for name, c in scene["cameras"].items():
@@ -305,15 +337,21 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
                 )
         success = (kind, args[0], args[1])
 
-    check_layout(src, objects, arms, tuple(scene["cabinet"]["xy"]), seed)
-    check_disturbances(src, disturbances, objects, arms, tuple(scene["cabinet"]["xy"]))
+    for i, d in enumerate(cfg["faults"]["stuck_drawers"]):
+        if not furniture.is_drawer(d):
+            raise ConfigError(
+                f"{src}: faults.stuck_drawers[{i}]: unknown drawer {d!r} (drawers: {', '.join(furniture.drawers)})"
+            )
+    check_layout(src, objects, arms, furniture, seed)
+    check_disturbances(src, disturbances, objects, arms, furniture)
 
     faults = cfg["faults"]
     world = WorldConfig(
         arms=arms,
         objects=objects,
         cameras=cams,
-        cabinet_xy=tuple(scene["cabinet"]["xy"]),
+        cabinets=list(furniture.cabinets),
+        regions=list(furniture.regions),
         physics_hz=cfg["rates"]["physics_hz"],
         control_hz=cfg["rates"]["control_hz"],
         disturbances=disturbances,
@@ -335,7 +373,7 @@ def load_scenario(name_or_path: str | Path, seed: int = 0) -> Scenario:
         domain_path=domain,
         success=success,
         world=world,
-        reach={n: a["reach"] for n, a in scene["arms"].items()},
+        reach=reach,
         rates=cfg["rates"],
         limits=cfg["limits"],
         bindings=bindings,

@@ -10,7 +10,6 @@ import re
 
 from vlinbt.schema import Field
 from vlinbt.sim.objects import CATALOGUE
-from vlinbt.sim.world import DRAWER_NAMES
 
 __all__ = ["SCENARIO_SCHEMA", "PDDL_NAME"]
 
@@ -44,11 +43,27 @@ _OBJECT = Field(
             "vec", n=2, **_POS, help="desk position, or position in the drawer frame when in_drawer is set"
         ),
         "in_drawer": Field(
-            "list", item=Field("str", choices=DRAWER_NAMES), help="drawers the seed picks from"
+            "list", item=Field("str"), help="drawers the seed picks from (names of the scene's drawers)"
         ),
         "yaw": _ANGLE,
         "jitter_xy": _JITTER,
         "jitter_yaw": Field("float", default=0.0, lo=0.0, hi=3.2),
+    },
+)
+_CABINET = Field(
+    "dict",
+    schema={
+        "xy": Field("vec", n=2, required=True, help="the drawer fronts' centre on the desk", **_POS),
+        "yaw": _ANGLE,
+        "drawers": Field("any", required=True, help="a number N (drawers NAME_1..N) or a list of names"),
+        "width": Field("float", lo=0.05, hi=3.0, help="outer width (default 0.2 m per drawer)"),
+    },
+)
+_REGION = Field(
+    "dict",
+    schema={
+        "xy": Field("vec", n=2, required=True, help="the region's centre on the desk", **_POS),
+        "size": Field("vec", n=2, required=True, lo=0.02, hi=3.0, help="its x, y extent"),
     },
 )
 _DISTURBANCE = Field(
@@ -117,15 +132,20 @@ SCENARIO_SCHEMA = Field(
                             "reach": Field(
                                 "list",
                                 item=Field("str"),
-                                required=True,
-                                help="names of the places this arm can reach",
+                                help="names of the places this arm may reach (a cabinet's name: all its "
+                                "drawers); left out: every place, as the reach model allows",
                             ),
                         },
                     ),
                 ),
                 "cabinet": Field(
-                    "dict", default={}, schema={"xy": Field("vec", n=2, default=[0.62, 0.0], **_POS)}
+                    "dict",
+                    default={},
+                    schema={"xy": Field("vec", n=2, default=[0.62, 0.0], **_POS)},
+                    help="the office's one cabinet (drawers drawer_left, drawer_middle, drawer_right)",
                 ),
+                "cabinets": Field("map", item=_CABINET, help="NAME: {xy, yaw, drawers: N or [names]}"),
+                "surfaces": Field("map", item=_REGION, help="NAME: {xy, size}: a named region of the desk"),
                 "objects": Field("map", required=True, item=_OBJECT),
                 "cameras": Field("map", required=True, item=_CAMERA),
             },
@@ -135,7 +155,7 @@ SCENARIO_SCHEMA = Field(
             "dict",
             default={},
             schema={
-                "stuck_drawers": Field("list", item=Field("str", choices=DRAWER_NAMES), default=[]),
+                "stuck_drawers": Field("list", item=Field("str"), default=[]),
                 "camera_dropouts": Field(
                     "list", item=Field("vec", n=2, lo=0.0, hi=86_400.0), default=[], help="[start_s, end_s]"
                 ),
