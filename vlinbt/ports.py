@@ -30,7 +30,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from vlinbt.behaviours.context import RunContext
-    from vlinbt.perception.config import CabinetMap
+    from vlinbt.furniture import Furniture
     from vlinbt.perception.tracking import ChangeEvent, DrawerEstimate, ObjectEstimate
     from vlinbt.sim.camera import CameraFrame
     from vlinbt.sim.panda import ArmState
@@ -154,7 +154,7 @@ class PerceptionView(Protocol):
     """What perception tells leaves, guards and the scene description: estimates, never ground truth.
 
     ``revision`` counts changes to what perception knows; a reader that compares it skips work when
-    nothing changed. ``names`` are the objects perception tracks; ``cabinet`` the cabinet's known geometry.
+    nothing changed. ``names`` are the objects perception tracks; ``furniture`` the known furniture map.
     """
 
     revision: int
@@ -163,8 +163,8 @@ class PerceptionView(Protocol):
     def names(self) -> list[str]: ...
 
     @property
-    def cabinet(self) -> CabinetMap:
-        """The cabinet's known geometry (bays, drawer interiors), the frame drawer estimates are given in."""
+    def furniture(self) -> Furniture:
+        """The furniture map: each cabinet's geometry (bays, drawer interiors, its frame), desk regions."""
         ...
 
     def estimate(self, name: str) -> ObjectEstimate | None: ...

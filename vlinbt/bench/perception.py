@@ -20,13 +20,14 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from vlinbt.furniture import office_cabinet
 from vlinbt.geometry import top_down_quat, yaw_of_quat
 from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.perception.detection import SegmentationOracleDetector
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import panda
 from vlinbt.sim.objects import CATALOGUE
-from vlinbt.sim.world import DRAWER_NAMES, HANDLE_OFFSET, CameraFaults, ObjectPlacement, World
+from vlinbt.sim.world import DRAWER_NAMES, CameraFaults, ObjectPlacement, World
 
 __all__ = ["add_arguments", "run", "random_desk_objects", "open_drawer", "hover_arm", "bench_world_config"]
 
@@ -63,7 +64,7 @@ def bench_world_config(objects: list[ObjectPlacement], depth_noise_m: float = 0.
 def _clear_of_furniture(x: float, y: float, r: float, cabinet_xy) -> bool:
     # keep footprints off the drawer handles (the pull tabs' cross bars stick out in front of the cabinet)
     cx, cy = cabinet_xy
-    return not (x + r > cx + HANDLE_OFFSET[0] - 0.02 and abs(y - cy) < 0.3 + r)
+    return not (x + r > cx + office_cabinet().handle_offset[0] - 0.02 and abs(y - cy) < 0.3 + r)
 
 
 def random_desk_objects(
@@ -95,7 +96,7 @@ def random_desk_objects(
 
 def open_drawer(world: World, drawer: str, opening: float, riders: tuple[str, ...] = ()) -> None:
     """Evaluator/test helper: slide a drawer out to ``opening`` and carry the named bodies with it."""
-    c, cab = world.client, world.bodies["cabinet"]
+    c, cab = world.client, world.drawer_body(drawer)
     j = world.drawer_links[drawer]
     before = world.drawer_frame(drawer)
     p.resetJointState(cab, j, opening, physicsClientId=c)

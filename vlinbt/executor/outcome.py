@@ -9,7 +9,7 @@ import py_trees
 from vlinbt.executor.report import RunReport, json_default
 from vlinbt.goal_evaluator import evaluate_goal
 from vlinbt.scenario import Scenario, object_kind
-from vlinbt.sim.world import DRAWER_NAMES, World
+from vlinbt.sim.world import World
 
 __all__ = ["expected_goal", "evaluate_run", "result_summary", "raising_behaviour"]
 
@@ -33,7 +33,8 @@ def evaluate_run(
     rep.sim_time_s = world.sim_time
     boxes = {o.name for o in scenario.world.objects if object_kind(o.cls) == "box"}
     try:
-        checks = evaluate_goal(gt, goal, set(DRAWER_NAMES), boxes)
+        furniture = scenario.world.furniture
+        checks = evaluate_goal(gt, goal, set(furniture.drawers), boxes, furniture.regions)
     except Exception as exc:  # the world may be gone after a crash; the report still gets written
         checks = []
         rep.failure = rep.failure or f"evaluation failed: {type(exc).__name__}: {exc}"

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 from vlinbt.behaviours.context import RunContext
-from vlinbt.desk_layout import DESK_CENTRE
 from vlinbt.ports import PerceptionView
-from vlinbt.scenario import Scenario, object_kind, restrict_reach
-from vlinbt.sim.world import DRAWER_NAMES
+from vlinbt.scenario import Scenario, furniture_objects, object_kind, restrict_reach
 from vlinbt.vlin.scene import SceneDescription, SceneObject
 
 __all__ = ["describe_scene", "OPEN_SEEN_M", "REMEMBER_S"]
@@ -26,11 +24,13 @@ def describe_scene(
     this run; no arm is told it can reach them, so no plan opens them again."""
     holding = ctx.holding if ctx else {a.name: None for a in scenario.world.arms}
     checked = set(ctx.checked_empty) if ctx else set()
-    objects = [SceneObject("desk", "desk", "surface", position=DESK_CENTRE)]
-    for d in DRAWER_NAMES:
+    furniture = scenario.world.furniture
+    open_drawers = set()
+    for d in furniture.drawers:
         est = perception.drawer(d)
-        is_open = bool(est is not None and est.opening is not None and est.opening > OPEN_SEEN_M)
-        objects.append(SceneObject(d, "drawer", "drawer", is_open=is_open))
+        if est is not None and est.opening is not None and est.opening > OPEN_SEEN_M:
+            open_drawers.add(d)
+    objects = furniture_objects(furniture, open_drawers)
     for o in scenario.world.objects:
         kind = object_kind(o.cls)
         est = perception.estimate(o.name)
