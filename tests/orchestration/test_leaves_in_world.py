@@ -351,7 +351,7 @@ def test_out_of_a_drawer_draws_the_held_item_clear_of_the_cabinet_top():
         )
         est, d = per.estimate("mouse"), per.drawer(drawer)
         assert est is not None and d is not None and d.opening > 0.15
-        front = per.config.cabinet.front_x
+        front = per.config.furniture.cabinet_of(drawer).xy[0]
         reach_x = abs(est.size[0] / 2 * math.cos(est.yaw)) + abs(est.size[1] / 2 * math.sin(est.yaw))
         assert est.position[0] + reach_x > front  # the problem is real here: it lies under the top
         hand = np.array([est.position[0], est.position[1], 0.095])

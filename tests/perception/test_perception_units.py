@@ -143,6 +143,8 @@ def test_config_from_scenario_holds_the_prior_only():
     sc = load_scenario("find_mouse", seed=3)
     cfg = PerceptionConfig.from_scenario(sc)
     assert cfg.objects == {"mouse": "mouse", "mouse_pad": "mouse_pad"}
-    assert cfg.cabinet.front_x == pytest.approx(0.62)
-    assert cfg.cabinet.bays == pytest.approx({"drawer_left": 0.2, "drawer_middle": 0.0, "drawer_right": -0.2})
+    (cab,) = cfg.furniture.cabinets
+    assert cab.xy == pytest.approx((0.62, 0.0)) and cab.yaw == 0.0
+    bays = {d: cab.drawer_origin(d)[1] for d in cab.drawers}
+    assert bays == pytest.approx({"drawer_left": 0.2, "drawer_middle": 0.0, "drawer_right": -0.2})
     assert cfg.detector == "colour" and cfg.stale_after_s == 1.0 and cfg.change_threshold_m == 0.01

@@ -11,21 +11,23 @@ import numpy as np
 from vlinbt.behaviours.context import Grip
 from vlinbt.behaviours.targets import DRAWER_DROP_M, parse_target
 from vlinbt.geometry import top_down_quat, yaw_of_quat
-from vlinbt.perception.config import CabinetMap
+from vlinbt.furniture import Furniture, office_cabinet
 
 HEIGHT_IN_HAND = 0.011
 
 
 def _context(yaw_in_hand: float):
-    cab = CabinetMap()
+    cab = office_cabinet()
     opening = 0.17
-    front = cab.front_x - opening
+    centre = cab.to_world([-opening + 0.085, cab.bay_y("drawer_right")])
     drawer = SimpleNamespace(
-        interior_center=np.array([front + 0.085, cab.bays["drawer_right"], cab.floor_z]),
+        interior_center=np.array([centre[0], centre[1], cab.floor_z]),
         floor_z=cab.floor_z,
         opening=opening,
     )
-    perception = SimpleNamespace(drawer=lambda name: drawer, cabinet=cab, estimate=lambda name: None)
+    perception = SimpleNamespace(
+        drawer=lambda name: drawer, furniture=Furniture((cab,)), estimate=lambda name: None
+    )
     hand = SimpleNamespace(grip_centre_y=0.0)
     robots = SimpleNamespace(state=lambda arm: hand)
     grips = {"right": Grip("remote", HEIGHT_IN_HAND, yaw_in_hand)}

@@ -77,7 +77,7 @@ CASES = {
     ),
     "unknown drawer": (
         _set(["scene", "objects", "mouse", "in_drawer"], ["drawer_top"]),
-        r"in_drawer\[0\]: expected one of",
+        r"in_drawer\[0\]: unknown drawer .drawer_top. \(drawers: drawer_left, drawer_middle, drawer_right\)",
     ),
     "unreachable pose": (
         _set(["scene", "objects", "mouse_pad", "xy"], [2.0, 0.0]),

@@ -1,0 +1,54 @@
+"""Two cabinets of two drawers each, end to end: an instruction naming a drawer of the second cabinet is
+grounded, planned, carried out in PyBullet and checked on ground truth; ``vlinbt.plan --scenario`` writes
+the problem ``vlinbt.run`` plans first."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from cabinet_scenes import write_two_cabinets
+
+from vlinbt.executor import Executor, RunOptions
+from vlinbt.scenario import SCENARIOS_DIR, load_scenario, restrict_reach
+from vlinbt.telemetry import Telemetry
+
+
+def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_ground_truth(tmp_path):
+    sc = load_scenario(write_two_cabinets(tmp_path))
+    rep = Executor(sc, RunOptions(telemetry=False, instruction="Open supply_1")).run()
+    assert rep.plan == ["(open-drawer right supply_1)"], rep.plan
+    assert rep.success, rep.failure
+    (atom,) = rep.goal
+    assert atom["atom"] == "(open supply_1)" and atom["holds"] and atom["measured"]["opening_m"] >= 0.10
+
+
+def test_plan_cli_writes_the_problem_the_run_plans_for_two_cabinets_and_a_region(tmp_path):
+    path = write_two_cabinets(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(SCENARIOS_DIR.parents[1])}
+    p = subprocess.run(
+        [sys.executable, "-m", "vlinbt.plan", "--scenario", str(path), "--json"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
+    cli = json.loads(p.stdout)
+    sc = load_scenario(path)
+    ex = Executor(sc, RunOptions(telemetry=False))
+    ex.telemetry = Telemetry(enabled=False)
+    res = ex._plan(restrict_reach(sc.initial_scene(), sc))
+    assert res.ok and res.problem == cli["problem"]
+    assert "filing_1 filing_2 supply_1 supply_2 - drawer" in res.problem
+    assert "desk left_side - surface" in res.problem
+    # each arm reaches its own cabinet's drawers (the scenario names the cabinet) and nothing else's
+    assert "(can-reach right supply_1)" in res.problem and "(can-reach left supply_1)" not in res.problem
+    assert "(can-reach left left_side)" in res.problem
+    assert [(a, args) for a, args in cli["plan"]] == [
+        ("open-drawer", ["right", "supply_1"]),
+        ("pick", ["right", "remote", "desk"]),
+        ("put-in", ["right", "remote", "supply_1"]),
+    ]
