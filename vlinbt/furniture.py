@@ -8,7 +8,9 @@ the recording draws it. Every size is derived from the constants here and the ca
 A cabinet's frame has its origin at the centre of the closed drawer fronts at desk height; +x points into
 the cabinet (away from the robots, turned by ``yaw`` about z), so a drawer opens along -x. Drawers are
 ordered from +y to -y of that frame: the first is on the robots' left when the cabinet faces them.
-A drawer's frame is the cabinet's frame moved to the drawer's bay and out by its opening.
+A drawer's frame is the cabinet's frame moved to the drawer's bay and out by its opening. Measurements
+are made in the cabinet's axes (``axes``: world coordinates turned by -yaw, not moved), so an unturned
+cabinet's numbers are the world's own.
 
 ``DeskRegion`` is a named rectangle of the desk top: a PDDL surface items can be put on.
 """
@@ -111,6 +113,32 @@ class Cabinet:
         """World unit vector a drawer opens along (the cabinet frame's -x), z = 0."""
         return np.array([-math.cos(self.yaw), -math.sin(self.yaw), 0.0])
 
+    def axes(self, world_xy) -> tuple[float, float]:
+        """A world (x, y) along and across the cabinet's axes (turned by -yaw, not moved)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return c * float(world_xy[0]) + s * float(world_xy[1]), -s * float(world_xy[0]) + c * float(
+            world_xy[1]
+        )
+
+    def axes_rows(self, world: np.ndarray) -> np.ndarray:
+        """World points (N, 2+) along and across the cabinet's axes (N, 2)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.column_stack([c * world[:, 0] + s * world[:, 1], -s * world[:, 0] + c * world[:, 1]])
+
+    def from_axes(self, along: float, across: float) -> np.ndarray:
+        """The world (x, y) of a point given along and across the cabinet's axes."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.array([c * along - s * across, s * along + c * across])
+
+    @property
+    def front_along(self) -> float:
+        """The closed drawer fronts, along the cabinet's axis."""
+        return self.axes(self.xy)[0]
+
+    def bay_across(self, drawer: str) -> float:
+        """A drawer's bay centre, across the cabinet's axis."""
+        return self.axes(self.xy)[1] + self.bay_y(drawer)
+
     def to_world(self, local) -> np.ndarray:
         """A point (x, y[, z]) of the cabinet frame in the world."""
         local = np.asarray(local, float)
@@ -125,12 +153,14 @@ class Cabinet:
 
     def drawer_origin(self, drawer: str, opening: float = 0.0) -> np.ndarray:
         """World position of a drawer's frame (its front face's centre at desk height) at ``opening``."""
-        return self.to_world([-opening, self.bay_y(drawer), 0.0])
+        xy = self.from_axes(self.front_along - opening, self.bay_across(drawer))
+        return np.array([xy[0], xy[1], 0.0])
 
     def handle_position(self, drawer: str, opening: float = 0.0) -> np.ndarray:
         """World position of a drawer's pull-tab cross bar at ``opening``."""
         ox, _, oz = self.handle_offset
-        return self.to_world([-opening + ox, self.bay_y(drawer), oz])
+        xy = self.from_axes(self.front_along - opening + ox, self.bay_across(drawer))
+        return np.array([xy[0], xy[1], oz])
 
     def footprint(self) -> np.ndarray:
         """World corners of the cabinet and the strip in front of it where its pull tabs stick out."""

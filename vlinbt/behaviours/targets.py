@@ -127,12 +127,12 @@ class TargetSpec:
             return pose
         cab = ctx.perception.furniture.cabinet_of(self.subject)
         hx, hy = quat_rotate(start.ee_quat, [1.0, 0.0, 0.0]), quat_rotate(start.ee_quat, [0.0, 1.0, 0.0])
-        centre = cab.to_local(start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy)
-        yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand - cab.yaw  # in the cabinet's frame
+        centre = cab.axes(start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy)[0]
+        yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand - cab.yaw  # in the cabinet's axes
         reach_x = abs(est.size[0] / 2 * math.cos(yaw)) + abs(est.size[1] / 2 * math.sin(yaw))
-        drawer_front = -d.opening + cab.interior[0]  # the inside of the drawer's front (cabinet frame)
-        need = centre[0] + reach_x + OUT_OF_CLEAR_M
-        room = centre[0] - reach_x - (drawer_front + 0.005)
+        drawer_front = cab.front_along - d.opening + cab.interior[0]  # the inside of the drawer's front
+        need = centre + reach_x - (cab.front_along - OUT_OF_CLEAR_M)
+        room = centre - reach_x - (drawer_front + 0.005)
         shift = max(0.0, min(need, room))
         return pose[0] + shift * cab.pull_axis, pose[1]
 

@@ -324,48 +324,40 @@ def measure_object(
 def handle_bay(cabinet: Cabinet, point: np.ndarray) -> tuple[str, float] | None:
     """The drawer of ``cabinet`` whose pull tab a green point can belong to and how far across its bay it
     lies (m), or None when the point is not in front of any of its bays, where a tab can be."""
-    lx, ly = cabinet.to_local(point[:2])
-    if not -(cabinet.travel + 0.2) <= lx <= 0.1:
+    along, across = cabinet.axes(point[:2])
+    if not -(cabinet.travel + 0.2) <= along - cabinet.front_along <= 0.1:
         return None
-    name = min(cabinet.drawers, key=lambda d: abs(cabinet.bay_y(d) - ly))
-    off = abs(cabinet.bay_y(name) - ly)
+    name = min(cabinet.drawers, key=lambda d: abs(cabinet.bay_across(d) - across))
+    off = abs(cabinet.bay_across(name) - across)
     return (name, off) if off <= 0.06 else None
 
 
 def measure_handle(points: np.ndarray, cabinet: Cabinet, camera: str = "") -> DrawerMeasurement | None:
     """Which drawer of ``cabinet`` a green pull-tab blob belongs to and how far that drawer is open.
 
-    Measured in the cabinet's frame: the tab's cross bar (the top-face points beside the stem) is centred
-    ``handle_offset`` in front of the drawer front, so its x gives the opening; the stem alone (bar hidden)
-    gives a coarser answer.
+    Measured along and across the cabinet's axes: the tab's cross bar (the top-face points beside the
+    stem) is centred ``handle_offset`` in front of the drawer front, so its position along gives the
+    opening; the stem alone (bar hidden) gives a coarser answer.
     """
     if len(points) < 4:
         return None
     top = points[points[:, 2] > cabinet.handle_top_z - 0.006]
     if len(top) < 3:
         return None
-    local = _to_local_rows(cabinet, top)
-    y = float(np.median(local[:, 1]))
-    name = min(cabinet.drawers, key=lambda d: abs(cabinet.bay_y(d) - y))
-    bay_y = cabinet.bay_y(name)
-    if abs(bay_y - y) > 0.06:
+    ab = cabinet.axes_rows(top)
+    y = float(np.median(ab[:, 1]))
+    name = min(cabinet.drawers, key=lambda d: abs(cabinet.bay_across(d) - y))
+    bay = cabinet.bay_across(name)
+    if abs(bay - y) > 0.06:
         return None
-    bar = local[np.abs(local[:, 1] - bay_y) > cabinet.stem_width / 2 + 0.003]
-    off_x, _, off_z = cabinet.handle_offset
+    bar = ab[np.abs(ab[:, 1] - bay) > cabinet.stem_width / 2 + 0.003]
+    off_x = cabinet.handle_offset[0]
     if len(bar) >= 2:
         front = float(np.mean(bar[:, 0])) - off_x
     else:
-        front = float(np.mean(local[:, 0])) + cabinet.stem_length / 2
-    opening = float(np.clip(-front, 0.0, cabinet.travel))
+        front = float(np.mean(ab[:, 0])) + cabinet.stem_length / 2
+    opening = float(np.clip(cabinet.front_along - front, 0.0, cabinet.travel))
     # reject green things nowhere near where a handle can be
-    if not -0.02 <= -front <= cabinet.travel + 0.03:
+    if not -0.02 <= cabinet.front_along - front <= cabinet.travel + 0.03:
         return None
-    handle = cabinet.handle_position(name, opening)
-    return DrawerMeasurement(name, handle, opening, len(points), camera)
-
-
-def _to_local_rows(cabinet: Cabinet, world: np.ndarray) -> np.ndarray:
-    """World points (N, 3) in the cabinet's frame."""
-    c, s = np.cos(cabinet.yaw), np.sin(cabinet.yaw)
-    dx, dy = world[:, 0] - cabinet.xy[0], world[:, 1] - cabinet.xy[1]
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, world[:, 2]])
+    return DrawerMeasurement(name, cabinet.handle_position(name, opening), opening, len(points), camera)

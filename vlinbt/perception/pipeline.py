@@ -343,10 +343,10 @@ class Perception:
         interior = None
         if track.opening >= self.config.open_threshold_m:
             # the middle of the floor that is out of the cabinet, across at the measured handle
-            front = -track.opening
-            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], -0.02)
-            across = cab.to_local(track.handle_position[:2])[1]
-            interior = np.concatenate([cab.to_world([(x0 + x1) / 2, across]), [cab.floor_z]])
+            front = cab.front_along - track.opening
+            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_along - 0.02)
+            across = cab.axes(track.handle_position[:2])[1]
+            interior = np.concatenate([cab.from_axes((x0 + x1) / 2, across), [cab.floor_z]])
         return DrawerEstimate(
             name=track.name,
             opening=float(track.opening),
