@@ -80,8 +80,8 @@ BAD = {
         r"scene\.cabinets\.supply\.xy: \[0\.1, -0\.35\]: cabinet supply stands on arm right's base",
     ),
     "cabinet out of reach": (
-        _set(["scene", "cabinets", "supply", "xy"], [1.10, -0.60]),
-        r"scene\.cabinets\.supply: the handle of supply_1 is 1\.\d\d m from the nearest arm base, out of "
+        _set(["scene", "cabinets", "supply", "xy"], [0.90, -0.60]),
+        r"scene\.cabinets\.supply: the handle of supply_1 is 0\.8\d m from the nearest arm base, out of "
         r"every arm's reach \(at most 0\.8 m\)",
     ),
     "duplicate drawer names": (
