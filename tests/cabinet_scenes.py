@@ -31,7 +31,9 @@ TWO_CABINETS = {
             "supply": {"xy": [0.62, -0.22], "drawers": 2},  # supply_1, supply_2 (right)
         },
         "surfaces": {"left_side": {"xy": [0.30, 0.25], "size": [0.20, 0.16]}},
-        "objects": {"remote": {"class": "remote", "xy": [0.25, -0.32], "yaw": 0.0}},  # clear of the open drawers
+        "objects": {
+            "remote": {"class": "remote", "xy": [0.25, -0.32], "yaw": 0.0}
+        },  # clear of the open drawers
         "cameras": {
             "overhead": {"eye": [0.42, 0.0, 1.25], "target": [0.42, 0.0, 0.0], "width": 320, "height": 240},
             "wrist_left": {"mount": "left", "rate_hz": 5.0},

@@ -93,7 +93,8 @@ def _check(gt, drawers: set[str], boxes: set[str], lit: Literal, regions: dict) 
                     if ok
                     else ("outside the region" if not r.contains(pos[:2]) else "not resting on the desk")
                 )
-                return AtomCheck(atom, ok, {"offset_from_centre_m": off, "height_m": _round(pos[2])}, why)
+                measured = {"distance_xy_m": _round(math.hypot(*off)), "offset_from_centre_m": off}
+                return AtomCheck(atom, ok, {**measured, "height_m": _round(pos[2])}, why)
             return AtomCheck(
                 atom, gt.on(item, surface), {"distance_xy_m": _round(gt.distance_xy(item, surface))}
             )

@@ -25,6 +25,23 @@ def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_g
     assert atom["atom"] == "(open supply_1)" and atom["holds"] and atom["measured"]["opening_m"] >= 0.10
 
 
+def test_an_item_put_on_a_named_desk_region_is_checked_inside_its_rectangle(tmp_path):
+    def on_the_left(raw):
+        raw["scene"]["objects"]["remote"]["xy"] = [0.30, 0.0]
+
+    sc = load_scenario(write_two_cabinets(tmp_path, on_the_left))
+    rep = Executor(sc, RunOptions(telemetry=False, instruction="Put the remote on left_side.")).run()
+    assert rep.plan == ["(pick left remote desk)", "(place left remote left_side)"], rep.plan
+    assert rep.success, rep.failure
+    (atom,) = rep.goal
+    assert atom["atom"] == "(on remote left_side)" and atom["holds"]
+    # the region is 20 x 16 cm: the remote's centre lands near its middle, not just inside
+    assert (
+        atom["measured"]["distance_xy_m"] < 0.03
+        and rep.final_pos_error_m == atom["measured"]["distance_xy_m"]
+    )
+
+
 def test_plan_cli_writes_the_problem_the_run_plans_for_two_cabinets_and_a_region(tmp_path):
     path = write_two_cabinets(tmp_path)
     env = {**os.environ, "PYTHONPATH": str(SCENARIOS_DIR.parents[1])}

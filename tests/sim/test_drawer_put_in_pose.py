@@ -10,8 +10,8 @@ import numpy as np
 
 from vlinbt.behaviours.context import Grip
 from vlinbt.behaviours.targets import DRAWER_DROP_M, parse_target
-from vlinbt.geometry import top_down_quat, yaw_of_quat
 from vlinbt.furniture import Furniture, office_cabinet
+from vlinbt.geometry import top_down_quat, yaw_of_quat
 
 HEIGHT_IN_HAND = 0.011
 
