@@ -13,6 +13,7 @@ from cabinet_scenes import write_two_cabinets
 from vlinbt.bench.perception import open_drawer
 from vlinbt.errors import ConfigError
 from vlinbt.furniture import Cabinet, office_cabinet
+from vlinbt.geometry import yaw_of_quat
 from vlinbt.goal_evaluator import evaluate_goal, literals
 from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.scenario import PACKAGE_DIR, load_scenario
@@ -199,5 +200,32 @@ def test_on_a_desk_region_holds_inside_its_rectangle_only(tmp_path):
         assert inside.holds and inside.measured["offset_from_centre_m"] == pytest.approx(
             (0.03, -0.03), abs=0.005
         )
+    finally:
+        world.close()
+
+
+def test_perception_measures_a_turned_cabinets_drawer_in_its_own_axes(tmp_path):
+    def turned(raw):
+        raw["scene"]["cabinets"]["supply"] = {"xy": [0.60, -0.30], "yaw": 0.35, "drawers": 2}
+
+    sc = load_scenario(write_two_cabinets(tmp_path, turned))
+    world = World(sc.world)
+    try:
+        per = Perception(world.cameras, PerceptionConfig.from_scenario(sc))
+        open_drawer(world, "supply_1", 0.14)
+        while world.sim_time < 1.0:
+            world.step(8)
+            per.update(world.sim_time)
+        gt = world.ground_truth()
+        est = per.drawer("supply_1")
+        assert est is not None and est.is_open and est.opening == pytest.approx(0.14, abs=0.01)
+        np.testing.assert_allclose(est.handle_position, gt.handle_position("supply_1"), atol=0.01)
+        # the grasp closes across the turned tab's stem, and the interior lies over the drawer's floor
+        assert yaw_of_quat(est.handle_grasp.quat) == pytest.approx(0.35, abs=1e-6) or yaw_of_quat(
+            est.handle_grasp.quat
+        ) == pytest.approx(0.35 - math.pi, abs=1e-6)
+        cab = sc.world.furniture.cabinet_of("supply_1")
+        assert cab.holds_point(est.interior_center[:2], "supply_1", gt.drawer_opening("supply_1"))
+        assert per.drawer("supply_2").opening == pytest.approx(0.0, abs=0.01)
     finally:
         world.close()
