@@ -25,6 +25,31 @@ def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_g
     assert atom["atom"] == "(open supply_1)" and atom["holds"] and atom["measured"]["opening_m"] >= 0.10
 
 
+def test_a_mouse_taken_out_of_the_second_cabinets_first_drawer_lands_on_the_pad(tmp_path):
+    def mouse_in_supply_1(raw):
+        raw["scene"]["objects"] = {
+            "mouse": {"class": "mouse", "in_drawer": ["supply_1"], "xy": [0.085, 0.0]},
+            "mouse_pad": {"class": "mouse_pad", "xy": [0.30, -0.05]},
+        }
+        raw["scene"]["arms"]["left"]["reach"] = ["desk", "left_side", "mouse_pad"]
+        raw["scene"]["arms"]["right"]["reach"] = ["supply", "desk", "mouse_pad"]
+
+    sc = load_scenario(write_two_cabinets(tmp_path, mouse_in_supply_1))
+    instruction = "Take the mouse out of supply_1 and put it on the mouse pad."
+    rep = Executor(sc, RunOptions(telemetry=False, instruction=instruction)).run()
+    assert rep.plan == [
+        "(open-drawer right supply_1)",
+        "(inspect supply_1 mouse)",
+        "(pick-from-drawer right mouse supply_1)",
+        "(place right mouse mouse_pad)",
+    ], rep.plan
+    assert rep.success and not rep.replans, rep.failure
+    (atom,) = rep.goal
+    assert (
+        atom["atom"] == "(on mouse mouse_pad)" and atom["holds"] and atom["measured"]["distance_xy_m"] < 0.03
+    )
+
+
 def test_an_item_put_on_a_named_desk_region_is_checked_inside_its_rectangle(tmp_path):
     def on_the_left(raw):
         raw["scene"]["objects"]["remote"]["xy"] = [0.30, 0.0]
