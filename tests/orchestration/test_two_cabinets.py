@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 
+import pytest
 from cabinet_scenes import write_two_cabinets
 
 from vlinbt.executor import Executor, RunOptions
@@ -16,6 +17,7 @@ from vlinbt.scenario import SCENARIOS_DIR, load_scenario, restrict_reach
 from vlinbt.telemetry import Telemetry
 
 
+@pytest.mark.slow  # a whole run through the real stack
 def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_ground_truth(tmp_path):
     sc = load_scenario(write_two_cabinets(tmp_path))
     rep = Executor(sc, RunOptions(telemetry=False, instruction="Open supply_1")).run()
@@ -25,6 +27,7 @@ def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_g
     assert atom["atom"] == "(open supply_1)" and atom["holds"] and atom["measured"]["opening_m"] >= 0.10
 
 
+@pytest.mark.slow  # a whole run through the real stack
 def test_a_mouse_taken_out_of_the_second_cabinets_first_drawer_lands_on_the_pad(tmp_path):
     def mouse_in_supply_1(raw):
         raw["scene"]["objects"] = {
@@ -50,6 +53,7 @@ def test_a_mouse_taken_out_of_the_second_cabinets_first_drawer_lands_on_the_pad(
     )
 
 
+@pytest.mark.slow  # a whole run through the real stack
 def test_an_item_put_on_a_named_desk_region_is_checked_inside_its_rectangle(tmp_path):
     def on_the_left(raw):
         raw["scene"]["objects"]["remote"]["xy"] = [0.30, 0.0]
