@@ -64,7 +64,8 @@ def bench_world_config(objects: list[ObjectPlacement], depth_noise_m: float = 0.
 def _clear_of_furniture(x: float, y: float, r: float, cabinet_xy) -> bool:
     # keep footprints off the drawer handles (the pull tabs' cross bars stick out in front of the cabinet)
     cx, cy = cabinet_xy
-    return not (x + r > cx + office_cabinet().handle_offset[0] - 0.02 and abs(y - cy) < 0.3 + r)
+    cab = office_cabinet(cabinet_xy)
+    return not (x + r > cx + cab.handle_offset[0] - 0.02 and abs(y - cy) < cab.width / 2 + r)
 
 
 def random_desk_objects(

@@ -1,4 +1,4 @@
-"""The simulated office (PyBullet): robots, desk, cabinet with drawers, objects, cameras, disturbances."""
+"""The simulated office (PyBullet): robots, desk, cabinets of drawers (built from ``vlinbt.furniture``), objects, cameras, disturbances."""
 
 from vlinbt.sim.camera import CameraFrame, CameraSpec
 from vlinbt.sim.world import (

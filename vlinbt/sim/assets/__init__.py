@@ -1,3 +1,3 @@
-"""Generated simulation assets (cabinet, render Panda) and the scripts that generate them."""
+"""Simulation assets: the cabinet URDF generated from its model (``make_cabinet``, at run time into a temporary file) and the render Panda with the script that generates it."""
 
 __all__: list[str] = []
