@@ -28,6 +28,23 @@ def test_opening_a_drawer_of_the_second_cabinet_by_name_is_done_and_checked_on_g
 
 
 @pytest.mark.slow  # a whole run through the real stack
+def test_the_remote_put_in_the_second_cabinets_drawer_by_name_lies_flat_inside_it(tmp_path):
+    def beside_the_right_arm(raw):
+        raw["scene"]["objects"]["remote"]["xy"] = [0.22, -0.08]  # clear of the drawer as it opens
+
+    sc = load_scenario(write_two_cabinets(tmp_path, beside_the_right_arm))
+    rep = Executor(sc, RunOptions(telemetry=False, instruction="Put the remote in supply_2.")).run()
+    assert rep.plan == [
+        "(open-drawer right supply_2)",
+        "(pick right remote desk)",
+        "(put-in right remote supply_2)",
+    ], rep.plan
+    assert rep.success, rep.failure
+    (atom,) = rep.goal
+    assert atom["atom"] == "(in remote supply_2)" and atom["holds"] and atom["measured"]["tilt_deg"] < 10
+
+
+@pytest.mark.slow  # a whole run through the real stack
 def test_a_mouse_taken_out_of_the_second_cabinets_first_drawer_lands_on_the_pad(tmp_path):
     def mouse_in_supply_1(raw):
         raw["scene"]["objects"] = {
