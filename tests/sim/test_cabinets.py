@@ -16,7 +16,7 @@ from vlinbt.furniture import Cabinet, office_cabinet
 from vlinbt.geometry import yaw_of_quat
 from vlinbt.goal_evaluator import evaluate_goal, literals
 from vlinbt.perception import Perception, PerceptionConfig
-from vlinbt.scenario import PACKAGE_DIR, load_scenario
+from vlinbt.scenario import PACKAGE_DIR, load_scenario, restrict_reach
 from vlinbt.sim.assets.make_cabinet import cabinet_urdf
 from vlinbt.sim.world import World
 
@@ -229,3 +229,16 @@ def test_perception_measures_a_turned_cabinets_drawer_in_its_own_axes(tmp_path):
         assert per.drawer("supply_2").opening == pytest.approx(0.0, abs=0.01)
     finally:
         world.close()
+
+
+def test_without_reach_lists_the_reach_model_decides_which_drawers_and_regions_an_arm_reaches(tmp_path):
+    def no_lists(raw):
+        for arm in raw["scene"]["arms"].values():
+            del arm["reach"]
+
+    sc = load_scenario(write_two_cabinets(tmp_path, no_lists))
+    reach = restrict_reach(sc.initial_scene(), sc).reach
+    # a drawer by its closed handle (0.8 m), a region by its centre and what lies on it (0.6 m), the desk
+    # by the items on it: the remote lies 0.72 m from the left base
+    assert set(reach["left"]) == {"left_side", "filing_1", "filing_2", "supply_1"}
+    assert set(reach["right"]) == {"desk", "filing_2", "supply_1", "supply_2"}
