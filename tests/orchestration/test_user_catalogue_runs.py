@@ -51,6 +51,31 @@ def test_the_own_object_example_runs_from_a_folder_outside_the_checkout(tmp_path
     assert atom["measured"]["distance_xy_m"] < 0.05
 
 
+def test_the_two_cabinet_example_puts_the_mug_on_the_tray_and_opens_the_second_cabinets_drawer(tmp_path):
+    # a new item class (a cylinder), a new surface, two cabinets and an instruction naming them, from a folder
+    # outside the checkout; each atom is checked on the simulator's ground truth
+    folder = tmp_path / "own_object"
+    shutil.copytree(EXAMPLE, folder)
+    report = tmp_path / "report.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "vlinbt.run", "--scenario", str(folder / "two_cabinets.yaml")]
+        + ["--no-telemetry", "--report", str(report)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+        env={**os.environ, "PYTHONPATH": str(CHECKOUT), "OMP_NUM_THREADS": "1"},
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    rep = json.loads(report.read_text())
+    assert any(step.endswith("supply_2)") and step.startswith("(open-drawer") for step in rep["final_plan"])
+    atoms = {a["atom"]: a for a in rep["goal"]}
+    assert set(atoms) == {"(on mug tray)", "(open supply_2)"}
+    assert all(a["holds"] and a["checked"] for a in atoms.values())
+    assert atoms["(on mug tray)"]["measured"]["distance_xy_m"] < 0.05
+    assert atoms["(open supply_2)"]["measured"]["opening_m"] >= 0.10
+
+
 def two_mice(tmp_path: Path, instruction: str) -> Path:
     def mutate(raw):
         raw["instruction"] = instruction
