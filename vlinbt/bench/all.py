@@ -26,6 +26,7 @@ SMALL: list[tuple[str, list[str]]] = [
     ("policy", ["--tasks", "100", "--busy-neighbour"]),
     ("ticks", ["--ticks", "600", "--repeats", "9"]),
     ("retarget", ["--seeds", "2"]),
+    ("run-speed", []),
 ]
 
 
@@ -151,6 +152,16 @@ def render_markdown(out: dict) -> str:
             f"{_fmt(v.get('retarget_ms'), ' ms', 1, 2)} / {v.get('replan_ticks')} ticks, {_fmt(v.get('replan_ms'), ' ms')} "
             "| same tick | `python -m vlinbt.bench retarget` |"
         )
+    if "run-speed" in r:
+        for v in r["run-speed"].get("runs", []):
+            mb = v.get("recording_mb")
+            per_s = mb / v["sim_s"] if mb is not None and v.get("sim_s") else None
+            lines.append(
+                f"| whole run {v['scenario']}:{v['seed']} with telemetry: wall / CPU / sim, recording | "
+                f"{_fmt(v.get('wall_s'), ' s')} / {_fmt(v.get('cpu_s'), ' s')} / {_fmt(v.get('sim_s'), ' s')}, "
+                f"{_fmt(per_s, ' MB per sim-s', 1, 2)} | ≥ 3× faster than at e7d865b, ≤ 1 MB per sim-s | "
+                "`python -m vlinbt.bench run-speed` |"
+            )
     for name, err in out.get("errors", {}).items():
         lines.append(f"| {name} | failed: {err.splitlines()[0]} | | |")
     return "\n".join(lines)
