@@ -1,6 +1,7 @@
 """Faults in the world: each fault case run end to end, with the report and the recording written.
 
-``python -m vlinbt.bench faults [--runs N] [--faults a,b] [--motion rl|ik] [--workers 2] [--json PATH]``:
+``python -m vlinbt.bench faults [--runs N] [--faults a,b] [--motion rl|ik] [--workers 2] [--ray [ADDRESS]]
+[--json PATH]``:
 per fault case, success rate, replans, retargets and sim time, and whether every run ended well: it
 succeeded, or failed with a reason within its time limit, without a traceback, with both files written.
 """
@@ -9,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 import tempfile
 import time
@@ -18,10 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
+from vlinbt.cluster.runs import map_runs
+from vlinbt.cluster.session import add_ray_argument
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.faults import FAULTS, fault_seeds
 
-__all__ = ["add_arguments", "run", "run_one", "summarise", "format_table"]
+__all__ = ["add_arguments", "run", "run_one", "lost_row", "summarise", "format_table"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,6 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--keep", type=Path, default=None, help="keep each run's report and recording in this folder"
     )
+    add_ray_argument(parser)
 
 
 def _init_worker() -> None:
@@ -50,6 +53,7 @@ def run_one(job: tuple[str, int, str, str | None, str]) -> dict:
     from vlinbt.faults import load_faulted
 
     out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)  # on a Ray cluster the worker's node may not have it yet
     rrd, report = out / f"{name}-{seed}.rrd", out / f"{name}-{seed}.json"
     row: dict = {"fault": name, "seed": seed, "error": None, "traceback": None}
     t0 = time.perf_counter()
@@ -103,6 +107,15 @@ def run_one(job: tuple[str, int, str, str | None, str]) -> dict:
         and (row["success"] or (bool(row["failure"]) and within))
     )
     return row
+
+
+def lost_row(job: tuple, reason: str) -> dict:
+    """The row of a run whose worker died twice: failed, with the reason as its error and its failure."""
+    name, seed = job[:2]
+    return {"fault": name, "seed": seed, "error": reason, "traceback": reason, "wall_s": 0.0,
+            "success": False, "sim_time_s": None, "replans": 0, "replan_reasons": [], "replan_texts": [],
+            "retargets": 0, "collisions": 0, "failure": reason, "report_written": False,
+            "rrd_written": False, "ended_well": False}  # fmt: skip
 
 
 def _report_ok(path: Path) -> bool:
@@ -169,7 +182,7 @@ def format_table(summary: dict) -> str:
 
 
 def run(args: argparse.Namespace) -> dict:
-    """Run every chosen fault case ``--runs`` times over ``--workers`` processes."""
+    """Run every chosen fault case ``--runs`` times over ``--workers`` processes (or as Ray tasks)."""
     names = [n for n in args.faults.split(",") if n] or list(FAULTS)
     unknown = [n for n in names if n not in FAULTS]
     if unknown:
@@ -190,15 +203,13 @@ def run(args: argparse.Namespace) -> dict:
         ]
         t0 = time.perf_counter()
         rows = []
-        if args.workers == 1:
-            _init_worker()
-            results = map(run_one, jobs)
+        results = map_runs(
+            run_one, jobs, workers=args.workers, ray=args.ray, initializer=_init_worker, lost=lost_row
+        )
+        try:
             rows = [_progress(r, len(jobs), i) for i, r in enumerate(results, 1)]
-        else:
-            # spawn: each worker starts clean (no inherited PyBullet or torch thread state)
-            with mp.get_context("spawn").Pool(args.workers, initializer=_init_worker) as pool:
-                results = pool.imap_unordered(run_one, jobs, chunksize=1)
-                rows = [_progress(r, len(jobs), i) for i, r in enumerate(results, 1)]
+        finally:
+            results.close()
         order = {(n, s): i for i, (n, s, *_) in enumerate(jobs)}
         rows.sort(key=lambda r: order[(r["fault"], r["seed"])])
         wall = time.perf_counter() - t0
@@ -208,6 +219,7 @@ def run(args: argparse.Namespace) -> dict:
         "motion": args.motion,
         "runs_per_fault": args.runs,
         "workers": args.workers,
+        "ray": args.ray,
         "wall_s": wall,
         "faults": summary,
         "rows": rows,

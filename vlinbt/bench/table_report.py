@@ -75,11 +75,17 @@ def seed_text(seeds: list[int]) -> str:
 def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str | None = None) -> str:
     """Our tables beside the paper's simulation figures, as markdown."""
     s: MethodSettings = meta["settings"]
+    ray = meta.get("ray")
+    where = (
+        f"{meta['workers']} worker processes"
+        if ray is None
+        else f"Ray tasks ({'a local Ray of ' + str(meta['workers']) + ' CPUs' if ray == 'local' else 'cluster ' + ray})"
+    )
     lines = [
         "# Tables I and II in simulation",
         "",
         f"Generated {meta['date']} by `vlinbt.bench tables`: {meta['runs']} runs per method and scenario "
-        f"(seeds {seed_text(meta['seeds'])}, the same for every method), {meta['workers']} worker processes, "
+        f"(seeds {seed_text(meta['seeds'])}, the same for every method), {where}, "
         f"{meta['elapsed_s'] / 60:.1f} min wall in all" + (f"; {meta['cut']}." if meta.get("cut") else "."),
     ]
     if meta.get("reused"):

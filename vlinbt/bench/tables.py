@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import multiprocessing
 import statistics
 import sys
 import time
@@ -34,12 +33,14 @@ from vlinbt.bench.methods import (
     method_llm_latency_s,
 )
 from vlinbt.bench.table_report import PAPER, TABLE_OF, llm_wait_s, plot_bars, render_markdown, seed_text
+from vlinbt.cluster.session import add_ray_argument
 from vlinbt.errors import ConfigError
 
 __all__ = [
     "add_arguments",
     "run",
     "run_one",
+    "lost_record",
     "aggregate",
     "complete_seeds",
     "render_markdown",
@@ -102,6 +103,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "again (a run whose motion, modelled LLM wait or sim-time limit differ is run again)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    add_ray_argument(parser)
 
 
 def _settings(args: argparse.Namespace) -> MethodSettings:
@@ -210,17 +212,32 @@ def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def lost_record(task: tuple, reason: str) -> dict[str, Any]:
+    """The record of a run whose worker died twice (or that raised past ``run_one``): a failed run with
+    its error, counted in ``errors`` like any crashed run."""
+    scenario, method, seed = task[:3]
+    return {"scenario": scenario, "method": method, "seed": seed, "success": False, "wall_time_s": 0.0,
+            "error": reason}  # fmt: skip
+
+
 def _run_all(
     tasks: list,
     workers: int,
     progress: bool,
     budget_s: float | None = None,
     records_path: Path | None = None,
-) -> tuple[list[dict[str, Any]], bool]:
-    """Run the tasks; returns the records and whether the time budget cut the bench short."""
+    ray: str | None = None,
+) -> tuple[list[dict[str, Any]], str | None]:
+    """Run the tasks (``vlinbt.cluster.runs.map_runs``: local processes, or Ray tasks with ``ray``);
+    returns the records and why the bench stopped early ("budget" or "interrupted"), None when it did not."""
     from tqdm import tqdm
 
-    bar = tqdm(total=len(tasks), disable=not progress, file=sys.stderr, unit="run", desc="tables")
+    from vlinbt.cluster.runs import map_runs
+
+    # quiet when stderr is not a terminal (tqdm's disable=None)
+    bar = tqdm(
+        total=len(tasks), disable=None if progress else True, file=sys.stderr, unit="run", desc="tables"
+    )
     out: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     sink = records_path.open("a") if records_path is not None else None
@@ -234,27 +251,21 @@ def _run_all(
         bar.update()
         return budget_s is not None and time.perf_counter() - t0 > budget_s
 
-    cut = False
+    stopped = None
+    records = map_runs(run_one, tasks, workers=workers, ray=ray, initializer=_init_worker, lost=lost_record)
     try:
-        if workers <= 1:
-            _init_worker()
-            for t in tasks:
-                if keep(run_one(t)):
-                    cut = True
-                    break
-        else:
-            # spawn: a fresh interpreter per worker, nothing inherited from PyBullet or torch threads here
-            ctx = multiprocessing.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker) as pool:
-                for rec in pool.imap_unordered(run_one, tasks, chunksize=1):
-                    if keep(rec):
-                        cut = True
-                        break  # leaving the block terminates the runs still going
+        for rec in records:
+            if keep(rec):
+                stopped = "budget"
+                break  # closing the stream stops the runs still going
+    except KeyboardInterrupt:
+        stopped = "interrupted"
     finally:
+        records.close()
         bar.close()
         if sink is not None:
             sink.close()
-    return out, cut and len(out) < len(tasks)
+    return out, stopped if len(out) < len(tasks) else None
 
 
 def _reusable(path: Path, tasks: list) -> list[dict[str, Any]]:
@@ -321,16 +332,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     done = {(r["scenario"], r["method"], r["seed"]) for r in reused}
     tasks = [t for t in tasks if (t[0], t[1], t[2]) not in done]
     t0 = time.perf_counter()
-    records, cut = _run_all(tasks, args.workers, not args.no_progress, args.time_budget_s, args.records)
+    records, stopped = _run_all(
+        tasks,
+        args.workers,
+        not args.no_progress,
+        args.time_budget_s,
+        args.records,
+        getattr(args, "ray", None),
+    )
+    cut = stopped is not None
     elapsed = time.perf_counter() - t0
     records = reused + records
     seeds = complete_seeds(records, args.scenarios, args.methods)
     records = [r for r in records if r["seed"] in seeds]
     if cut:
-        print(
-            f"tables: time budget reached; reporting seeds {seed_text(seeds)} of 0..{args.runs - 1}",
-            file=sys.stderr,
-        )
+        why = "time budget reached" if stopped == "budget" else "interrupted"
+        print(f"tables: {why}; reporting seeds {seed_text(seeds)} of 0..{args.runs - 1}", file=sys.stderr)
     result: dict[str, Any] = {}
     for sc in args.scenarios:
         result[sc] = {}
@@ -351,9 +368,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "workers": args.workers,
             "runs": len(seeds),
             "seeds": seeds,
-            "cut": f"stopped by --time-budget-s {args.time_budget_s:.0f} after {len(seeds)} of {args.runs} seeds"
-            if cut
-            else None,
+            "cut": None
+            if not cut
+            else f"stopped by --time-budget-s {args.time_budget_s:.0f} after {len(seeds)} of {args.runs} seeds"
+            if stopped == "budget"
+            else f"interrupted (Ctrl-C) after {len(seeds)} of {args.runs} seeds",
+            "ray": getattr(args, "ray", None),
             "settings": settings,
             "max_sim_s": args.max_sim_s,
             "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
