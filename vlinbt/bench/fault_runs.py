@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from vlinbt.cluster.runs import map_runs
-from vlinbt.cluster.session import add_ray_argument
+from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.faults import FAULTS, fault_seeds
 
@@ -189,6 +189,8 @@ def run(args: argparse.Namespace) -> dict:
         raise ConfigError(f"--faults: unknown case(s) {', '.join(unknown)} (known: {', '.join(FAULTS)})")
     if args.runs < 1 or args.workers < 1:
         raise ConfigError("--runs and --workers must be at least 1")
+    if getattr(args, "ray", None) is not None:
+        import_ray()  # without the cluster extra: one clear error with the install line, before any run
     if args.motion == "rl":
         from vlinbt.policy.inference import ReachPolicy
 

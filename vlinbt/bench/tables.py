@@ -33,7 +33,7 @@ from vlinbt.bench.methods import (
     method_llm_latency_s,
 )
 from vlinbt.bench.table_report import PAPER, TABLE_OF, llm_wait_s, plot_bars, render_markdown, seed_text
-from vlinbt.cluster.session import add_ray_argument
+from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import ConfigError
 
 __all__ = [
@@ -313,6 +313,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     """Run the bench; write --markdown (and its PNG) when asked; return the JSON dict."""
     if args.runs < 1:
         raise ConfigError(f"--runs: {args.runs}; give at least 1")
+    if getattr(args, "ray", None) is not None:
+        import_ray()  # without the cluster extra: one clear error with the install line, before any run
     from vlinbt.bench.methods import FIXED_PLANS
     from vlinbt.scenario import load_scenario
 

@@ -59,6 +59,9 @@ def _in_process(
 
 
 def _reason(exc: BaseException, tries: int) -> str:
+    cause = getattr(exc, "cause", None)  # a Ray task that raised carries the run's own exception
+    if isinstance(cause, BaseException):
+        exc = cause
     first = (str(exc).strip().splitlines() or [""])[0][:300]
     return f"run lost after {tries} tries: {type(exc).__name__}: {first}"
 

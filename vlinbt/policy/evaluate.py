@@ -1,7 +1,7 @@
 """Evaluate a reach planner (the shipped SAC actor by default, or a baseline) on WsReach tasks.
 
 ``python -m vlinbt.policy.evaluate [--checkpoint PATH] --split test|dynamic --tasks N --arms 1|2 --json
-[--baseline expert|ik|dls|goal|rrt]`` prints the metrics below as JSON. ``--split dynamic`` runs the
+[--baseline expert|ik|dls|goal|rrt] [--ray [ADDRESS]]`` prints the metrics below as JSON. ``--split dynamic`` runs the
 shipped dynamic split, whose targets move during the episode (``vlinbt.policy.target_motion``); there
 the RRT baseline replans when a target moves and its planning time is charged to the episode. Episodes run batched in one
 ``VecReach``; the learned actor is called on all arms of all running episodes at once (the same network
@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from vlinbt.cli import emit_json
+from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import VlinbtError
 from vlinbt.policy.dataset import (
     DYNAMIC_SPLIT_PATH,
@@ -126,8 +127,10 @@ def run_tasks(
     cfg: ReachConfig | None = None,
     progress: bool = False,
     settle_steps: int = 30,
+    outcomes: dict[str, np.ndarray] | None = None,
 ) -> dict[str, float]:
-    """Run every task once; returns success/collision rates, final errors and mean episode length.
+    """Run every task once; returns success/collision rates, final errors and mean episode length
+    (and fills ``outcomes``, when given, with the per-task arrays they are computed from).
 
     An episode succeeds the first step all arms are within tolerance (the paper's rule), which is
     usually at the tolerance boundary; to measure how precisely a controller converges, successful
@@ -188,6 +191,8 @@ def run_tasks(
                 ctl.reset(env, restarted)
     bar.close()
     env.close()
+    if outcomes is not None:
+        outcomes.update(succ=succ, coll=coll, pos_err=pos_err, ang_err=ang_err, steps=steps)
     return {
         **outcome_metrics(n, tasks.n_arms, succ, coll, pos_err, ang_err, steps),
         "controller_ms_per_arm_step_batched": 1000.0 * act_time / max(act_calls, 1),
@@ -224,14 +229,27 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--envs", type=int, default=64, help="episodes stepped together")
     ap.add_argument("--json", action="store_true", help="print only the JSON result")
     ap.add_argument("--out", type=Path, default=None, help="also write the JSON here")
+    add_ray_argument(ap)
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
+
+    def run_batched(tasks: Tasks, factory: Callable[[int, int], BatchController]) -> dict:
+        if args.ray is None:
+            return run_tasks(tasks, factory, args.envs, progress=not args.json)
+        from vlinbt.cluster.evaluation import evaluate_on_ray  # the same figures, from chunks on Ray
+
+        return evaluate_on_ray(tasks, factory, args.envs, args.ray)
+
     try:
+        if args.ray is not None:
+            import_ray()  # without the cluster extra: the install line, before any work
+            if args.baseline == "rrt":
+                raise VlinbtError("--ray: the rrt baseline is not batched; run it without --ray")
         tasks = split_tasks(args.split, args.tasks, args.arms)
         if args.baseline is None:
             path = resolve_checkpoint(args.checkpoint)
             actor, _ = load_actor(path)
-            res = run_tasks(tasks, lambda e, n: ActorController(actor), args.envs, progress=not args.json)
+            res = run_batched(tasks, lambda e, n: ActorController(actor))
             res["controller"] = f"sac_actor:{path}"
             res["inference_ms_per_arm_step"] = time_policy_steps(str(path), tasks)[
                 "inference_ms_per_arm_step"
@@ -243,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
             factory = {"expert": ExpertController, "goal": lambda e, n: GoalLineController()}.get(
                 kind, lambda e, n: LocalController(e, n, kind)
             )
-            res = run_tasks(tasks, factory, args.envs, progress=not args.json)
+            res = run_batched(tasks, factory)
             res["controller"] = kind
             res["inference_ms_per_arm_step"] = res["controller_ms_per_arm_step_batched"]
     except VlinbtError as exc:

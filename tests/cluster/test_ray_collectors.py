@@ -1,0 +1,38 @@
+"""Rollout collectors as Ray actors collect what the same collectors collect in this process."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from cluster_probes import GoalLineCollector
+
+from vlinbt.cluster.collectors import RayCollectorPool
+from vlinbt.cluster.session import LOCAL
+
+CONFIG = {"envs": 2, "arms": 2}
+
+
+def _same(a: dict, b: dict) -> bool:
+    return set(a) == set(b) and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_ray_collectors_collect_what_local_collectors_collect_index_by_index(ray_session):
+    here = [GoalLineCollector(CONFIG, 7, i) for i in range(2)]
+    with RayCollectorPool(CONFIG, 7, 2, LOCAL, factory=GoalLineCollector) as pool:
+        assert len(pool) == 2
+        for state in (None, {"gain": np.array(0.5)}):
+            pool.set_actor(state)
+            for c in here:
+                c.set_actor(state)
+            batches = pool.collect(20)
+            expected = [c.collect(20) for c in here]
+            assert all(_same(b, e) for b, e in zip(batches, expected))
+            assert [int(b["env_steps"]) for b in batches] == [40, 40]
+        # the two collectors are seeded apart, and the actor weights reach them
+        assert not np.array_equal(batches[0]["reward"], batches[1]["reward"])
+    assert ray_session.is_initialized()  # the pool leaves a Ray it did not start running
+
+
+def test_a_collector_that_cannot_be_built_fails_the_pool_at_once(ray_session):
+    with pytest.raises(Exception, match="arms"):
+        RayCollectorPool({"envs": 2, "arms": 3}, 0, 1, LOCAL, factory=GoalLineCollector)
