@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 from types import ModuleType
 
 from vlinbt.errors import VlinbtError
@@ -55,6 +56,10 @@ def connect(address: str, num_cpus: int | None = None) -> tuple[ModuleType, bool
     common = dict(logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
     try:
         if address == LOCAL:
+            # Ray starts its workers 15 nice levels below the driver; on a machine shared with other
+            # work that starves the runs (measured here: 2.1x the local pool's wall time). A local Ray's
+            # runs run at the driver's priority, as the local pool's do.
+            os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(num_cpus=num_cpus, include_dashboard=False, **common)
         else:
             ray.init(address=address, **common)
