@@ -28,8 +28,10 @@ def test_ray_collectors_collect_what_local_collectors_collect_index_by_index(ray
             expected = [c.collect(20) for c in here]
             assert all(_same(b, e) for b, e in zip(batches, expected))
             assert [int(b["env_steps"]) for b in batches] == [40, 40]
-        # the two collectors are seeded apart, and the actor weights reach them
+        # the two collectors are seeded apart
         assert not np.array_equal(batches[0]["reward"], batches[1]["reward"])
+        pool.submit(5)  # the learner's split form: start, update meanwhile, then gather
+        assert all(_same(b, c.collect(5)) for b, c in zip(pool.gather(), here))
     assert ray_session.is_initialized()  # the pool leaves a Ray it did not start running
 
 

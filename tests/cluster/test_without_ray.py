@@ -49,3 +49,12 @@ def test_ray_without_the_cluster_extra_exits_2_with_the_install_line(argv):
 def test_the_bench_runs_without_ray_when_not_asked_for_it():
     done = _run_without_ray("vlinbt.bench", "tables", "--help")
     assert done.returncode == 0 and "--ray" in done.stdout
+
+
+def test_ray_client_without_grpcio_names_what_to_install(monkeypatch):
+    import vlinbt.cluster.session as session
+    from vlinbt.cluster.session import RayMissing
+
+    monkeypatch.setitem(sys.modules, "grpc", None)  # the cluster extra is plain ray, without grpcio
+    with pytest.raises(RayMissing, match=r"ray\[client\]"):
+        session.connect("ray://head:10001")

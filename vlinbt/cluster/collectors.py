@@ -9,6 +9,7 @@ come back.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from typing import Any
 
@@ -47,10 +48,17 @@ class _CollectorHost:
     def collect(self, n_steps: int) -> dict[str, np.ndarray]:
         return self.collector.collect(n_steps)
 
+    def close(self) -> None:
+        close = getattr(self.collector, "close", None)
+        if close is not None:
+            close()
+
 
 class RayCollectorPool:
     """``n`` rollout collectors as Ray actors: ``set_actor(state)`` sends the learner's actor weights to
-    all of them, ``collect(n_steps)`` returns each collector's batch, in index order.
+    all of them, ``collect(n_steps)`` returns each collector's batch, in index order; ``submit`` and
+    ``gather`` split ``collect`` so the learner can update while the collectors step (the methods of the
+    trainer's ``LocalCollectorPool``).
 
     ``address``: ``"local"`` starts Ray on this machine with ``n`` CPUs, ``"auto"`` or ``ray://HOST:PORT``
     joins a cluster. ``factory(config, seed, index)`` builds a collector (default: the trainer's
@@ -70,6 +78,7 @@ class RayCollectorPool:
         host = self._ray.remote(num_cpus=1, max_concurrency=1)(_CollectorHost)
         make = factory or _rollout_collector
         self.actors = [host.remote(make, config, seed, i) for i in range(n)]
+        self._pending: list[Any] = []
         self._ray.get([a.ready.remote() for a in self.actors])  # a constructor's error surfaces here
 
     def __len__(self) -> int:
@@ -80,12 +89,25 @@ class RayCollectorPool:
         ref = self._ray.put(state)
         self._ray.get([a.set_actor.remote(ref) for a in self.actors])
 
+    def submit(self, n_steps: int) -> None:
+        """Start ``n_steps`` steps on every collector; ``gather`` waits for them."""
+        self._pending = [a.collect.remote(int(n_steps)) for a in self.actors]
+
+    def gather(self) -> list[dict[str, np.ndarray]]:
+        """The batches of the last ``submit``, in index order."""
+        refs, self._pending = self._pending, []
+        return self._ray.get(refs)
+
     def collect(self, n_steps: int) -> list[dict[str, np.ndarray]]:
         """``n_steps`` steps from every collector at once; their batches in index order."""
-        return self._ray.get([a.collect.remote(n_steps) for a in self.actors])
+        self.submit(n_steps)
+        return self.gather()
 
     def close(self) -> None:
         """End the actors (and a Ray this pool started)."""
+        if self.actors:
+            with contextlib.suppress(Exception):  # a collector that fails to close still ends below
+                self._ray.get([a.close.remote() for a in self.actors], timeout=60)
         for a in self.actors:
             self._ray.kill(a)
         self.actors = []

@@ -51,6 +51,14 @@ def connect(address: str, num_cpus: int | None = None) -> tuple[ModuleType, bool
     A local Ray has no dashboard and keeps its logs to itself (a worker's output is not echoed here; a
     run's error travels in its record). Ray gives each worker one OpenMP thread per CPU it holds."""
     ray = import_ray()
+    if address.startswith("ray://"):
+        try:
+            import grpc  # noqa: F401  (Ray Client's transport, not in plain ray)
+        except ImportError:
+            raise RayMissing(
+                f"--ray {address}: Ray Client (ray://) needs grpcio: pip install \"ray[client]==2.61.0\"; "
+                "or run the command on a node of the cluster with --ray auto"
+            ) from None
     if ray.is_initialized():
         return ray, False
     common = dict(logging_level=logging.ERROR, log_to_driver=False, configure_logging=True)
