@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "retarget": "retarget",
     "tables": "tables",
     "faults": "fault_runs",
+    "collection": "collection",
     "telemetry": "telemetry",
     "all": "all",
 }

@@ -28,9 +28,7 @@ def chunk_bounds(n: int, n_envs: int, workers: int) -> list[tuple[int, int]]:
 
 def _evaluate_chunk(job: tuple) -> dict[str, Any]:
     """One chunk in a worker: its tasks' outcome arrays and the batched controller time."""
-    index, tasks, make_controller, n_envs, settle_steps = job
-    from vlinbt.policy.evaluate import run_tasks
-
+    index, tasks, run_tasks, make_controller, n_envs, settle_steps = job
     outcomes: dict[str, np.ndarray] = {}
     res = run_tasks(tasks, make_controller, n_envs, settle_steps=settle_steps, outcomes=outcomes)
     return {"index": index, "outcomes": outcomes, "ms": res["controller_ms_per_arm_step_batched"]}
@@ -43,6 +41,7 @@ def _one_thread() -> None:
 
 
 def evaluate_on_ray(
+    run_tasks: Callable[..., dict[str, Any]],
     tasks: Any,
     make_controller: Callable[[int, int], Any],
     n_envs: int,
@@ -50,14 +49,14 @@ def evaluate_on_ray(
     workers: int = 2,
     settle_steps: int = 30,
 ) -> dict[str, Any]:
-    """The figures of ``run_tasks(tasks, make_controller, n_envs)``, computed from chunks run as Ray
-    tasks (``make_controller`` travels to the workers pickled, with the actor it holds; ``workers``: the
+    """The figures of ``run_tasks(tasks, make_controller, n_envs)`` (``vlinbt.policy.evaluate``'s, handed
+    in), computed from chunks run as Ray tasks (``make_controller`` travels to the workers pickled, with the actor it holds; ``workers``: the
     CPUs of a local Ray, a cluster brings its own)."""
     from vlinbt.policy.metrics import outcome_metrics
 
     bounds = chunk_bounds(len(tasks), n_envs, workers)
     jobs = [
-        (i, tasks.subset(slice(a, b)), make_controller, n_envs, settle_steps)
+        (i, tasks.subset(slice(a, b)), run_tasks, make_controller, n_envs, settle_steps)
         for i, (a, b) in enumerate(bounds)
     ]
     parts: dict[int, dict[str, Any]] = {}

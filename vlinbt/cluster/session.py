@@ -56,7 +56,7 @@ def connect(address: str, num_cpus: int | None = None) -> tuple[ModuleType, bool
             import grpc  # noqa: F401  (Ray Client's transport, not in plain ray)
         except ImportError:
             raise RayMissing(
-                f"--ray {address}: Ray Client (ray://) needs grpcio: pip install \"ray[client]==2.61.0\"; "
+                f'--ray {address}: Ray Client (ray://) needs grpcio: pip install "ray[client]==2.61.0"; '
                 "or run the command on a node of the cluster with --ray auto"
             ) from None
     if ray.is_initialized():

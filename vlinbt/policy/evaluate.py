@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
             return run_tasks(tasks, factory, args.envs, progress=not args.json)
         from vlinbt.cluster.evaluation import evaluate_on_ray  # the same figures, from chunks on Ray
 
-        return evaluate_on_ray(tasks, factory, args.envs, args.ray)
+        return evaluate_on_ray(run_tasks, tasks, factory, args.envs, args.ray)
 
     try:
         if args.ray is not None:
