@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, TypeVar
@@ -40,7 +40,7 @@ def map_runs(
     initializer: Callable[[], None] | None = None,
     lost: Callable[[T, str], R],
     attempts: int = ATTEMPTS,
-) -> Iterator[R]:
+) -> Generator[R, None, None]:
     """Each task's record, in the order the runs finish (see the module docstring)."""
     if ray is not None:
         return _ray_runs(run, tasks, ray, workers, initializer, lost, attempts)
@@ -51,7 +51,7 @@ def map_runs(
 
 def _in_process(
     run: Callable[[T], R], tasks: Sequence[T], initializer: Callable[[], None] | None
-) -> Iterator[R]:
+) -> Generator[R, None, None]:
     if initializer is not None:
         initializer()
     for task in tasks:
@@ -73,7 +73,7 @@ def _process_pool(
     initializer: Callable[[], None] | None,
     lost: Callable[[T, str], R],
     attempts: int,
-) -> Iterator[R]:
+) -> Generator[R, None, None]:
     # spawn: a fresh interpreter per worker, nothing inherited from PyBullet or torch threads here.
     # At most `workers` runs are handed out at a time, so a pool broken by a dead worker charges a try
     # only to the runs that were running in it; those are tried again one at a time, so that the run
@@ -151,7 +151,7 @@ def _ray_runs(
     initializer: Callable[[], None] | None,
     lost: Callable[[T, str], R],
     attempts: int,
-) -> Iterator[R]:
+) -> Generator[R, None, None]:
     ray, connected_here = connect(address, num_cpus=workers)
     # Ray's own retry is off: one rule for both backends (a dead worker and a raising run are retried
     # once here, then recorded), and the task count is exact.
