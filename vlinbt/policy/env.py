@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy.capsules import CapsuleChecker, CapsuleLineChecker
 from vlinbt.policy.collision_checks import CollisionWorld, shared_line_checker
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
 from vlinbt.policy.features import HISTORY, OBS_SHAPE, ahead_in_both_frames, arm_frames
@@ -63,10 +64,21 @@ class ReachConfig:
 class VecReach:
     """``n_envs`` independent WsReach episodes of ``n_arms`` arms, stepped together."""
 
-    def __init__(self, n_envs: int, n_arms: int, cfg: ReachConfig | None = None) -> None:
+    def __init__(
+        self, n_envs: int, n_arms: int, cfg: ReachConfig | None = None, collisions: str = "mesh"
+    ) -> None:
+        """``collisions``: ``mesh`` (PyBullet, the ground truth evaluation uses) or ``capsule`` (the
+        batched capsules of ``vlinbt.policy.capsules``, for training throughput; the goal tracker then
+        verifies its lines on capsules too)."""
+        if collisions not in ("mesh", "capsule"):
+            raise ValueError(f"collisions: expected 'mesh' or 'capsule', got {collisions!r}")
         self.cfg = cfg or ReachConfig()
         self.n_envs, self.n_arms = n_envs, n_arms
-        self.world = CollisionWorld(n_arms, n_envs)
+        self.collisions = collisions
+        self.world = CollisionWorld(n_arms, n_envs) if collisions == "mesh" else None
+        self.capsules = CapsuleChecker() if collisions == "capsule" else None
+        self.clearance = np.full((n_envs, n_arms), np.inf)
+        """Smallest capsule gap of each arm at the last step (m; capsule mode only, inf otherwise)."""
         e, n = n_envs, n_arms
         self.base_pos = np.zeros((e, n, 3))
         self.base_rot = np.tile(np.eye(3), (e, n, 1, 1))
@@ -91,17 +103,20 @@ class VecReach:
         self.ee_pos = np.zeros((e, n, 3))
         self.ee_rot = np.tile(np.eye(3), (e, n, 1, 1))
         self.links = np.zeros((e, n, 9, 3))
-        self.goals = GoalTracker(e * n, checker=shared_line_checker())
+        checker = shared_line_checker() if collisions == "mesh" else CapsuleLineChecker()
+        self.goals = GoalTracker(e * n, checker=checker)
 
     def close(self) -> None:
-        self.world.close()
+        if self.world is not None:
+            self.world.close()
 
     def set_task(self, i: int, tasks: Tasks, k: int) -> None:
         """Start episode ``i`` on task ``k`` of ``tasks`` (which must have ``n_arms`` arms)."""
         self.base_pos[i] = tasks.base_pos[k]
         self.base_rot[i] = kin.quat_to_matrix(tasks.base_quat[k])
         self.base_mat[i] = kin.base_matrix(tasks.base_pos[k], tasks.base_quat[k])
-        self.world.set_bases(i, tasks.base_pos[k], tasks.base_quat[k])
+        if self.world is not None:
+            self.world.set_bases(i, tasks.base_pos[k], tasks.base_quat[k])
         self.q[i] = tasks.q_start[k]
         self.q_target[i] = tasks.q_target[k]
         self.t_pos[i] = tasks.target_pos[k]
@@ -245,10 +260,13 @@ class VecReach:
         d0, a0 = self.dist.copy(), self.ang.copy()
         all_idx = np.arange(self.n_envs)
         self._kinematics(all_idx)
-        for i in range(self.n_envs):
-            for a in range(self.n_arms):
-                self.world.set_q(i, a, self.q[i, a])
-        arm_hit = self.world.collisions()
+        if self.world is not None:
+            for i in range(self.n_envs):
+                for a in range(self.n_arms):
+                    self.world.set_q(i, a, self.q[i, a])
+            arm_hit = self.world.collisions()
+        else:
+            arm_hit, self.clearance = self.capsules.check(self.q, self.base_mat)
         self.steps += 1
         at = self.at_target()
         success = at.all(axis=1) & ~arm_hit.any(axis=1) & (self.steps >= self.final_step)

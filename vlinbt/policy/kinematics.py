@@ -73,20 +73,44 @@ def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
 
 
 def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
-    """Frames of panda_link1..7 (B, 7, 4, 4), in the base frame unless ``base`` (B, 4, 4) is given."""
+    """Frames of panda_link1..7 (B, 7, 4, 4), in the base frame unless ``base`` (B, 4, 4) is given.
+
+    Each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
+    on (B,) arrays (the joint origins' rotations are signed permutations, so most terms vanish): several
+    times cheaper than stacked 4x4 products, which numpy loops over matrix by matrix."""
     q = np.asarray(q, dtype=float)
     b = q.shape[0]
-    c, s = np.cos(q), np.sin(q)
-    rz = np.zeros((b, 7, 4, 4))
-    rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
-    rz[..., 2, 2] = rz[..., 3, 3] = 1.0
-    local = _T_JOINT[None] @ rz  # (B, 7, 4, 4)
-    frames = np.empty_like(local)
-    t = np.broadcast_to(np.eye(4), (b, 4, 4)) if base is None else base
-    for i in range(7):
-        t = t @ local[:, i]
-        frames[:, i] = t
-    return frames
+    c, s = np.cos(q).T, np.sin(q).T
+    frames = np.zeros((7, 4, 4, b))
+    frames[:, 3, 3] = 1.0
+    if base is None:
+        rot = [[np.full(b, float(i == j)) for j in range(3)] for i in range(3)]
+        pos = [np.zeros(b) for _ in range(3)]
+    else:
+        rot = [[np.ascontiguousarray(base[:, i, j]) for j in range(3)] for i in range(3)]
+        pos = [np.ascontiguousarray(base[:, i, 3]) for i in range(3)]
+    for k in range(7):
+        rj, tj = _T_JOINT[k, :3, :3], _T_JOINT[k, :3, 3]
+        for i in range(3):
+            for j in range(3):
+                if tj[j] != 0.0:
+                    pos[i] = pos[i] + rot[i][j] * tj[j]
+        a = [
+            [sum(rot[i][m] * rj[m, j] for m in range(3) if abs(rj[m, j]) > 1e-12) for j in range(3)]
+            for i in range(3)
+        ]
+        for i in range(3):
+            a0 = a[i][0] if isinstance(a[i][0], np.ndarray) else np.zeros(b)
+            a1 = a[i][1] if isinstance(a[i][1], np.ndarray) else np.zeros(b)
+            a2 = a[i][2] if isinstance(a[i][2], np.ndarray) else np.zeros(b)
+            rot[i] = [a0 * c[k] + a1 * s[k], a1 * c[k] - a0 * s[k], a2]
+            frames[k, i, 0], frames[k, i, 1], frames[k, i, 2], frames[k, i, 3] = (
+                rot[i][0],
+                rot[i][1],
+                rot[i][2],
+                pos[i],
+            )
+    return frames.transpose(3, 0, 1, 2)
 
 
 def fk(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
