@@ -115,27 +115,26 @@ _PARENT = {0: -1, 1: 0, 2: 1, 3: 2, 4: 3, 5: 4, 6: 5, 8: 6, 9: 8}  # PyBullet li
 _LOOSE_BODIES = ({4, 6}, {4, 8})
 
 
-def _self_pairs() -> np.ndarray:
+def _self_pairs(loose: bool) -> np.ndarray:
+    """Capsule pairs of one arm that are checked (``loose``: the wrist pairs only the broad phase uses)."""
     out = []
     for i in range(len(_BODY)):
         for j in range(i + 1, len(_BODY)):
             bi, bj = int(_BODY[i]), int(_BODY[j])
-            if (
-                bi == bj
-                or _PARENT.get(bj) == bi
-                or _PARENT.get(bi) == bj
-                or abs(int(_FRAME[i]) - int(_FRAME[j])) <= 1
-            ):
+            near = abs(int(_FRAME[i]) - int(_FRAME[j])) <= 1
+            if bi == bj or _PARENT.get(bj) == bi or _PARENT.get(bi) == bj or near:
                 continue
-            if {bi, bj} == {6, 8} or {bi, bj} in _LOOSE_BODIES:  # link7 / hand: IGNORED_SELF_PAIRS
+            if {bi, bj} == {6, 8}:  # link7 / hand: IGNORED_SELF_PAIRS
                 continue
             if {bi, bj} == {5, 8} and i == int(np.flatnonzero(_BODY == 5)[-1]):
                 continue  # link6's flange-end capsule and the palm overlap in every configuration
-            out.append((i, j))
+            if ({bi, bj} in _LOOSE_BODIES) == loose:
+                out.append((i, j))
     return np.array(out)
 
 
-SELF_PAIRS = _self_pairs()
+SELF_PAIRS = _self_pairs(False)
+LOOSE_PAIRS = _self_pairs(True)
 _DESK = np.flatnonzero(_BODY >= 1)  # link0 stands on the desk, link1 cannot reach it
 
 
@@ -187,14 +186,19 @@ class CapsuleChecker:
         self._rr = self.radii[:, None] + self.radii[None]
         self._i, self._j = SELF_PAIRS[:, 0], SELF_PAIRS[:, 1]
         self._rij = self.radii[self._i] + self.radii[self._j]
+        self._li, self._lj = LOOSE_PAIRS[:, 0], LOOSE_PAIRS[:, 1]
+        self._lrij = self.radii[self._li] + self.radii[self._lj]
 
     def check(
         self, q: np.ndarray, base: np.ndarray, present: np.ndarray | None = None, margin: float = 0.05
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """q (E, n, 7), base (E, n, 4, 4) -> (hit (E, n) bool, clearance (E, n) m): the smallest gap
-        (negative: overlap) of any of the arm's capsules to the desk, itself or another present arm;
-        arm pairs whose bounding boxes are more than ``margin`` apart are not measured (clearance
-        then reads at least ``margin``). ``present`` (E, n) masks absent arms."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q (E, n, 7), base (E, n, 4, 4) -> (hit (E, n) bool, clearance (E, n) m, maybe (E, n) bool):
+        clearance is the smallest gap (negative: overlap) of any of the arm's capsules to the desk,
+        itself or another present arm; arm pairs whose bounding boxes are more than ``margin`` apart
+        are not measured (clearance then reads at least ``margin``). ``maybe`` adds the loose wrist
+        pairs (``LOOSE_PAIRS``): with radius_scale 1 an arm that is not ``maybe`` touches nothing (the
+        capsules bound the hulls), the broad phase of ``VecReach``'s capsule mode. ``present`` (E, n)
+        masks absent arms."""
         e, n = q.shape[:2]
         seg = capsule_segments(q.reshape(-1, 7), base.reshape(-1, 4, 4))  # (3, E*n, K, 2)
         r = self.radii
@@ -202,8 +206,12 @@ class CapsuleChecker:
         i, j = self._i, self._j
         d = _segment_distance(seg[:, :, i, 0], seg[:, :, i, 1], seg[:, :, j, 0], seg[:, :, j, 1]) - self._rij
         gap = np.minimum(gap, d.min(axis=1)).reshape(e, n)
+        li, lj = self._li, self._lj
+        dl = _segment_distance(seg[:, :, li, 0], seg[:, :, li, 1], seg[:, :, lj, 0], seg[:, :, lj, 1])
+        loose = ((dl - self._lrij).min(axis=1) < 0.0).reshape(e, n)
         if present is not None:
             gap = np.where(present, gap, np.inf)
+            loose &= present
         if n > 1:
             seg = seg.reshape(3, e, n, -1, 2)
             rmax = float(r.max())
@@ -226,20 +234,23 @@ class CapsuleChecker:
                         g[w] = (dd - self._rr).reshape(len(w), k * k).min(axis=1)
                     gap[:, a] = np.minimum(gap[:, a], g)
                     gap[:, b] = np.minimum(gap[:, b], g)
-        return gap < 0.0, gap
+        return gap < 0.0, gap, (gap < 0.0) | loose
 
 
 class CapsuleLineChecker:
-    """``LineChecker``'s interface (straight joint lines, the other arm on its own line) on capsules, so
-    a training ``GoalTracker`` verifies its branches without PyBullet; every sample of a line at once."""
+    """``LineChecker``'s interface (straight joint lines, the other arm on its own line): every sample
+    of a line through the capsule broad phase at once, and only the samples it flags through the mesh
+    check (``mesh=True``, the same answer as ``LineChecker``), or none (``mesh=False``: capsules only)."""
 
-    def __init__(self, spacing: float = 0.1, max_samples: int = 40, radius_scale: float = 1.0) -> None:
+    def __init__(self, spacing: float = 0.1, max_samples: int = 40, mesh: bool = True) -> None:
         self.spacing, self.max_samples = spacing, max_samples
-        self.checker = CapsuleChecker(radius_scale)
+        self.checker = CapsuleChecker()
+        self.mesh = mesh
         self.checks = 0
+        self.mesh_checks = 0
 
     def close(self) -> None:
-        """Nothing to release (no PyBullet client)."""
+        """Nothing of its own to release (the mesh world is the process's shared one)."""
 
     def hits(self, base, q0, g, other=None) -> bool:
         """True if the line q0 -> g of the arm at ``base`` (4, 4) collides (as ``LineChecker.hits``)."""
@@ -250,11 +261,33 @@ class CapsuleLineChecker:
         qs = q0[None] + d[None] * f[:, None]
         self.checks += m
         if other is None:
-            hit, _ = self.checker.check(qs[:, None], np.broadcast_to(base, (m, 1, 4, 4)))
+            hit, _, maybe = self.checker.check(qs[:, None], np.broadcast_to(base, (m, 1, 4, 4)))
+            qo = None
+        else:
+            do = other[2] - other[1]
+            span_o = max(float(np.abs(do).max()), 1e-9)
+            qo = other[1][None] + do[None] * np.minimum(1.0, f * span / span_o)[:, None]
+            bases = np.broadcast_to(np.stack([base, other[0]]), (m, 2, 4, 4))
+            hit, _, maybe = self.checker.check(np.stack([qs, qo], axis=1), bases)
+        if not self.mesh:
             return bool(hit[:, 0].any())
-        do = other[2] - other[1]
-        span_o = max(float(np.abs(do).max()), 1e-9)
-        qo = other[1][None] + do[None] * np.minimum(1.0, f * span / span_o)[:, None]
-        bases = np.broadcast_to(np.stack([base, other[0]]), (m, 2, 4, 4))
-        hit, _ = self.checker.check(np.stack([qs, qo], axis=1), bases)
-        return bool(hit[:, 0].any())
+        cand = np.flatnonzero(maybe[:, 0])
+        if cand.size == 0:
+            return False
+        from vlinbt.policy.collision_checks import shared_line_checker
+
+        world = shared_line_checker().world
+        bases = [base] if other is None else [base, other[0]]
+        pos = np.array([b[:3, 3] for b in bases] + [[0.0, 0.0, -50.0]] * (2 - len(bases)))
+        quat = np.array(
+            [kin.matrix_to_quat(b[:3, :3]) for b in bases] + [[0.0, 0.0, 0.0, 1.0]] * (2 - len(bases))
+        )
+        world.set_bases(0, pos, quat, n_active=len(bases))
+        for k in cand:
+            world.set_q(0, 0, qs[k])
+            if qo is not None:
+                world.set_q(0, 1, qo[k])
+            self.mesh_checks += 1
+            if world.collisions()[0, 0]:
+                return True
+        return False

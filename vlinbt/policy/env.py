@@ -67,16 +67,19 @@ class VecReach:
     def __init__(
         self, n_envs: int, n_arms: int, cfg: ReachConfig | None = None, collisions: str = "mesh"
     ) -> None:
-        """``collisions``: ``mesh`` (PyBullet, the ground truth evaluation uses) or ``capsule`` (the
-        batched capsules of ``vlinbt.policy.capsules``, for training throughput; the goal tracker then
-        verifies its lines on capsules too)."""
-        if collisions not in ("mesh", "capsule"):
-            raise ValueError(f"collisions: expected 'mesh' or 'capsule', got {collisions!r}")
+        """``collisions``: ``mesh`` (PyBullet on every scene, the ground truth evaluation uses),
+        ``capsule`` (the batched capsules of ``vlinbt.policy.capsules`` as a broad phase, PyBullet only
+        on the scenes they flag: the same answers at a fraction of the cost; the goal tracker's line
+        checks likewise) or ``capsule_only`` (capsules alone: a proxy, for benchmarks)."""
+        if collisions not in ("mesh", "capsule", "capsule_only"):
+            raise ValueError(f"collisions: expected 'mesh', 'capsule' or 'capsule_only', got {collisions!r}")
         self.cfg = cfg or ReachConfig()
         self.n_envs, self.n_arms = n_envs, n_arms
         self.collisions = collisions
-        self.world = CollisionWorld(n_arms, n_envs) if collisions == "mesh" else None
-        self.capsules = CapsuleChecker() if collisions == "capsule" else None
+        self.world = CollisionWorld(n_arms, n_envs) if collisions != "capsule_only" else None
+        self.capsules = CapsuleChecker() if collisions != "mesh" else None
+        self.mesh_checked = 0
+        """Scenes the mesh check ran on (capsule mode: the ones the broad phase flagged)."""
         self.clearance = np.full((n_envs, n_arms), np.inf)
         """Smallest capsule gap of each arm at the last step (m; capsule mode only, inf otherwise)."""
         e, n = n_envs, n_arms
@@ -103,7 +106,11 @@ class VecReach:
         self.ee_pos = np.zeros((e, n, 3))
         self.ee_rot = np.tile(np.eye(3), (e, n, 1, 1))
         self.links = np.zeros((e, n, 9, 3))
-        checker = shared_line_checker() if collisions == "mesh" else CapsuleLineChecker()
+        checker = (
+            shared_line_checker()
+            if collisions == "mesh"
+            else CapsuleLineChecker(mesh=collisions == "capsule")
+        )
         self.goals = GoalTracker(e * n, checker=checker)
 
     def close(self) -> None:
@@ -260,13 +267,23 @@ class VecReach:
         d0, a0 = self.dist.copy(), self.ang.copy()
         all_idx = np.arange(self.n_envs)
         self._kinematics(all_idx)
-        if self.world is not None:
+        if self.capsules is None:
             for i in range(self.n_envs):
                 for a in range(self.n_arms):
                     self.world.set_q(i, a, self.q[i, a])
             arm_hit = self.world.collisions()
+            self.mesh_checked += self.n_envs
         else:
-            arm_hit, self.clearance = self.capsules.check(self.q, self.base_mat)
+            arm_hit, self.clearance, maybe = self.capsules.check(self.q, self.base_mat)
+            if self.world is not None:  # the mesh check decides the scenes the capsules flag
+                idx = np.flatnonzero(maybe.any(axis=1))
+                arm_hit = np.zeros_like(arm_hit)
+                for i in idx:
+                    for a in range(self.n_arms):
+                        self.world.set_q(i, a, self.q[i, a])
+                if idx.size:
+                    arm_hit[idx] = self.world.collisions(idx)[idx]
+                self.mesh_checked += idx.size
         self.steps += 1
         at = self.at_target()
         success = at.all(axis=1) & ~arm_hit.any(axis=1) & (self.steps >= self.final_step)

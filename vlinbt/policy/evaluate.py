@@ -126,16 +126,18 @@ def run_tasks(
     cfg: ReachConfig | None = None,
     progress: bool = False,
     settle_steps: int = 30,
+    collisions: str = "mesh",
 ) -> dict[str, float]:
     """Run every task once; returns success/collision rates, final errors and mean episode length.
 
     An episode succeeds the first step all arms are within tolerance (the paper's rule), which is
     usually at the tolerance boundary; to measure how precisely a controller converges, successful
     episodes keep running for ``settle_steps`` more steps and the errors are read after that.
+    ``collisions="capsule"`` runs the training env's capsule checks instead of the meshes (benchmarks).
     """
     n = len(tasks)
     e = min(n_envs, n)
-    env = VecReach(e, tasks.n_arms, cfg)
+    env = VecReach(e, tasks.n_arms, cfg, collisions=collisions)  # mesh: the ground truth
     ctl = make_controller(e, tasks.n_arms)
     slot_task = np.full(e, -1)
     nxt = 0

@@ -72,12 +72,26 @@ def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
     return t
 
 
+def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
+    """For each column j of a signed permutation matrix r: (row m, sign) with r[m, j] = sign."""
+    out = []
+    for j in range(3):
+        m = int(np.argmax(np.abs(r[:, j])))
+        if abs(abs(r[m, j]) - 1.0) > 1e-9 or np.abs(r[:, j]).sum() - 1.0 > 1e-9:
+            raise ValueError("joint origin rotation is not a signed permutation")
+        out.append((m, float(np.sign(r[m, j]))))
+    return out
+
+
+_JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
+
+
 def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     """Frames of panda_link1..7 (B, 7, 4, 4), in the base frame unless ``base`` (B, 4, 4) is given.
 
     Each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
-    on (B,) arrays (the joint origins' rotations are signed permutations, so most terms vanish): several
-    times cheaper than stacked 4x4 products, which numpy loops over matrix by matrix."""
+    on (B,) arrays (the joint origins' rotations are signed permutations, ``_JOINT_PERM``): several times
+    cheaper than stacked 4x4 products, which numpy loops over matrix by matrix."""
     q = np.asarray(q, dtype=float)
     b = q.shape[0]
     c, s = np.cos(q).T, np.sin(q).T
@@ -90,20 +104,16 @@ def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
         rot = [[np.ascontiguousarray(base[:, i, j]) for j in range(3)] for i in range(3)]
         pos = [np.ascontiguousarray(base[:, i, 3]) for i in range(3)]
     for k in range(7):
-        rj, tj = _T_JOINT[k, :3, :3], _T_JOINT[k, :3, 3]
-        for i in range(3):
-            for j in range(3):
-                if tj[j] != 0.0:
+        tj = _T_JOINT[k, :3, 3]
+        for j in range(3):
+            if tj[j] != 0.0:
+                for i in range(3):
                     pos[i] = pos[i] + rot[i][j] * tj[j]
-        a = [
-            [sum(rot[i][m] * rj[m, j] for m in range(3) if abs(rj[m, j]) > 1e-12) for j in range(3)]
-            for i in range(3)
-        ]
+        perm = _JOINT_PERM[k]
+        ck, sk = c[k], s[k]
         for i in range(3):
-            a0 = a[i][0] if isinstance(a[i][0], np.ndarray) else np.zeros(b)
-            a1 = a[i][1] if isinstance(a[i][1], np.ndarray) else np.zeros(b)
-            a2 = a[i][2] if isinstance(a[i][2], np.ndarray) else np.zeros(b)
-            rot[i] = [a0 * c[k] + a1 * s[k], a1 * c[k] - a0 * s[k], a2]
+            a0, a1, a2 = (rot[i][m] if sg > 0 else -rot[i][m] for m, sg in perm)
+            rot[i] = [a0 * ck + a1 * sk, a1 * ck - a0 * sk, a2]
             frames[k, i, 0], frames[k, i, 1], frames[k, i, 2], frames[k, i, 3] = (
                 rot[i][0],
                 rot[i][1],

@@ -81,6 +81,11 @@ class SACConfig:
     bc_avoid_weight: float = 0.0
     """Extra BC weight on labels that leave the straight line to the observed IK goal (retract, hold,
     detour: the rare decisions that avoid collisions); 0 = every label counts the same."""
+    prior_weight: float = 0.0
+    """Weight of the mean squared residual (the residual actor's pre-tanh departure from the prior):
+    keeps the learned actor near the analytic prior where the critic sees no gain."""
+    q_normalise: bool = True
+    """Divide the SAC objective by the batch's mean |Q| (TD3+BC style; invariant to the reward scale)."""
 
 
 class Encoder(nn.Module):
@@ -164,9 +169,15 @@ class SAC:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
 
     def update(
-        self, batch: dict[str, torch.Tensor], *, critic: bool = True, q_weight: float | None = None
+        self,
+        batch: dict[str, torch.Tensor],
+        *,
+        critic: bool = True,
+        q_weight: float | None = None,
+        actor: bool = True,
     ) -> dict[str, float]:
-        """One gradient step. Batch keys: obs, act, rew, next_obs, done, expert (actions normalised)."""
+        """One gradient step (``actor=False``: the critic's only). Batch keys: obs, act, rew, next_obs,
+        done, expert (actions normalised)."""
         c = self.cfg
         qw = c.q_weight if q_weight is None else q_weight
         out: dict[str, float] = {}
@@ -184,28 +195,46 @@ class SAC:
                 for p, pt in zip(self.critic.parameters(), self.critic_target.parameters()):
                     pt.mul_(1 - c.tau).add_(p, alpha=c.tau)
             out["loss/critic"] = float(lc)
+        if not actor or (qw <= 0 and c.bc_weight <= 0 and c.prior_weight <= 0):
+            return out  # critic-only update (the actor waits for the critic)
         a, logp, mean = self.actor.sample(batch["obs"])
         per = ((mean - batch["expert"]) ** 2).sum(-1)
         bc = per.mean()
-        if c.bc_avoid_weight > 0 and OBS.holds(OBS.goal_step, self.net.frame_dim):
+        loss = torch.zeros((), device=bc.device)
+        if c.bc_weight > 0 and c.bc_avoid_weight > 0 and OBS.holds(OBS.goal_step, self.net.frame_dim):
             straight = batch["obs"][:, -1, OBS.goal_step]
             off = ((batch["expert"] - straight).abs().amax(-1) > _OFF_LINE).float()
             w = 1.0 + c.bc_avoid_weight * off
             loss = c.bc_weight * (w * per).sum() / w.sum()
             out["bc/off_line_share"] = float(off.mean())
-        else:
+        elif c.bc_weight > 0:
             loss = c.bc_weight * bc
+        if c.prior_weight > 0 and self.net.residual:
+            mu = self.actor.forward(batch["obs"])[0]
+            res = ((mu - goal_prior(batch["obs"])) ** 2).sum(-1).mean()
+            loss = loss + c.prior_weight * res
+            out["loss/residual"] = float(res.detach())
         if qw > 0:
             q1, q2 = self.critic(batch["obs"], a)
             q = torch.min(q1, q2)
-            loss = loss + qw * (c.alpha * logp - q).mean() / q.abs().mean().detach().clamp(min=1e-3)
+            obj = (c.alpha * logp - q).mean()
+            if c.q_normalise:
+                obj = obj / q.abs().mean().detach().clamp(min=1e-3)
+            loss = loss + qw * obj
             out["q/mean"] = float(q.mean())
-        self.actor_opt.zero_grad()
-        loss.backward()
-        self.actor_opt.step()
+        if loss.requires_grad:
+            self.actor_opt.zero_grad()
+            loss.backward()
+            self.actor_opt.step()
         out["loss/bc"] = float(bc.detach())
         out["loss/actor"] = float(loss.detach())
         return out
+
+    def to(self, device: str) -> SAC:
+        """Move the networks (and so the optimisers' future state) to ``device``."""
+        for m in (self.actor, self.critic, self.critic_target):
+            m.to(device)
+        return self
 
     def state_dict(self) -> dict:
         return {

@@ -62,6 +62,7 @@ class Replay:
 
 
 def plot_curves(csv_path: Path, png_path: Path) -> None:
+    """Success and collision rates (left) and losses and throughput (right) of a run's curves.csv."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,15 +73,20 @@ def plot_curves(csv_path: Path, png_path: Path) -> None:
         return
     x = [float(r["minutes"]) for r in rows]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    for key in ("eval/dual_success", "eval/single_success", "eval/dual_collision"):
-        ax[0].plot(x, [float(r[key]) for r in rows], label=key)
+    rates = [k for k in rows[0] if k.startswith("eval/") or k in ("train/success", "train/collision")]
+    for key in rates:
+        ax[0].plot(x, [float(r[key]) for r in rows], label=key, marker=".")
     ax[0].set_xlabel("minutes")
-    ax[0].set_ylim(0, 1)
-    ax[0].legend()
+    ax[0].set_ylim(0, 1.02)
+    ax[0].legend(fontsize=7)
     ax[0].grid(alpha=0.3)
-    ax[1].semilogy(x, [max(float(r["loss/bc"]), 1e-6) for r in rows], label="loss/bc")
+    for key in ("loss/bc", "loss/critic", "loss/residual", "env_steps_per_s", "updates_per_s"):
+        if key in rows[0]:
+            ys = [float(r[key]) for r in rows]
+            if any(np.isfinite(ys)) and max(y for y in ys if np.isfinite(y)) > 0:
+                ax[1].semilogy(x, [max(y, 1e-6) for y in ys], label=key, marker=".")
     ax[1].set_xlabel("minutes")
-    ax[1].legend()
+    ax[1].legend(fontsize=7)
     ax[1].grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(png_path, dpi=90)
