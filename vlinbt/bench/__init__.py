@@ -11,6 +11,7 @@ SUBCOMMANDS = {
     "plan": "planning_latency",
     "perception": "perception",
     "policy": "policy",
+    "policy-env": "policy_env",
     "ticks": "ticks",
     "retarget": "retarget",
     "tables": "tables",

@@ -194,7 +194,7 @@ class SAC:
             with torch.no_grad():
                 for p, pt in zip(self.critic.parameters(), self.critic_target.parameters()):
                     pt.mul_(1 - c.tau).add_(p, alpha=c.tau)
-            out["loss/critic"] = float(lc)
+            out["loss/critic"] = float(lc.detach())
         if not actor or (qw <= 0 and c.bc_weight <= 0 and c.prior_weight <= 0):
             return out  # critic-only update (the actor waits for the critic)
         a, logp, mean = self.actor.sample(batch["obs"])
