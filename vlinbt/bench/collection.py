@@ -48,7 +48,12 @@ def run(args: argparse.Namespace) -> dict:
         raise ConfigError("--collectors, --steps and --rounds must be at least 1")
     if "ray" in args.backends:
         import_ray()
-    cfg = asdict(load_config(args.config))
+    from vlinbt.policy.collect import task_pool
+
+    cfg_obj = load_config(args.config)
+    Path(cfg_obj.run_dir).mkdir(parents=True, exist_ok=True)
+    task_pool(cfg_obj)  # drawn once here (as train does), not by every collector
+    cfg = asdict(cfg_obj)
     out: dict = {"config": str(args.config), "steps": args.steps, "rounds": args.rounds}
     for backend in args.backends:
         rows = {}
