@@ -1,4 +1,4 @@
-"""The plan -> tree compiler: structure, guards, causal-link parallelism and compile-time errors that
+"""The plan -> tree compiler: structure, guards, per-arm chains ordered by causal links and compile-time errors that
 name the action and the file."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ import pytest
 from vlinbt.behaviours import GoalLeaf, PullDrawer, Reach, TargetGuard
 from vlinbt.errors import ConfigError
 from vlinbt.scenario import DOMAINS_DIR, SCENARIOS_DIR
-from vlinbt.tree_builder import compile_plan, independent_groups, load_bindings
+from vlinbt.tree_builder import AwaitSteps, SharedSpaces, chain_steps, compile_plan, load_bindings
+from vlinbt.tree_builder.builder import step_label
 from vlinbt.vlin.pddl_reader import read_domain
 
 DOMAIN = read_domain((DOMAINS_DIR / "office.pddl").read_text())
@@ -67,28 +68,127 @@ def test_parameters_are_substituted_into_leaves(bindings):
     assert reaches[0].target.subject == "remote"
 
 
-def test_independent_steps_of_different_arms_run_in_parallel(bindings):
+TWO_GOALS_PLAN = [
+    ("pick", ["right", "remote", "desk"]),
+    ("pick", ["left", "mouse", "desk"]),
+    ("place", ["left", "mouse", "mouse_pad"]),
+    ("put-in", ["right", "remote", "box"]),
+]
+
+
+def _chains(root):
+    """The per-arm chains under the plan's Parallel: arm name -> the names of its children."""
+    (arms,) = root.children
+    assert isinstance(arms, py_trees.composites.Parallel)
+    return {c.name: [n.name for n in c.children] for c in arms.children}
+
+
+def test_two_goals_compile_to_one_chain_per_arm_with_no_wait_between_them(bindings):
+    """No causal link joins the arms' goals: each arm's place follows its own pick, not the other arm's."""
+    root = compile_plan(TWO_GOALS_PLAN, bindings, DOMAIN)
+    assert _chains(root) == {
+        "right arm": ["(pick right remote desk)", "(put-in right remote box)"],
+        "left arm": ["(pick left mouse desk)", "(place left mouse mouse_pad)"],
+    }
+    assert not [n for n in root.iterate() if isinstance(n, AwaitSteps)]
+
+
+def test_sequential_order_makes_one_chain_wait_for_the_other(bindings):
+    root = compile_plan(TWO_GOALS_PLAN, bindings, DOMAIN, order="sequential")
+    chains = _chains(root)
+    assert chains["right arm"] == ["(pick right remote desk)", "(put-in right remote box)"]
+    assert chains["left arm"][0] == "wait for (put-in right remote box) [sequential]"
+    (wait,) = [n for n in root.iterate() if isinstance(n, AwaitSteps)]
+    assert [s.name for s in wait.steps] == ["(put-in right remote box)"] and wait.arm == "left"
+
+
+def test_a_cross_arm_causal_link_is_a_wait_leaf_before_the_dependent_step(bindings):
+    # the right arm opens the drawer the left arm puts the remote in, then closes it after the put-in
     plan = [
-        ("open-drawer", ["left", "drawer_left"]),
+        ("pick", ["left", "remote", "desk"]),
+        ("open-drawer", ["right", "drawer_middle"]),
+        ("put-in", ["left", "remote", "drawer_middle"]),
+        ("close-drawer", ["right", "drawer_middle"]),
+    ]
+    chains = _chains(compile_plan(plan, bindings, DOMAIN))
+    assert chains == {
+        "left arm": [
+            "(pick left remote desk)",
+            "wait for (open-drawer right drawer_middle) [open drawer_middle]",
+            "(put-in left remote drawer_middle)",
+        ],
+        "right arm": [
+            "(open-drawer right drawer_middle)",
+            "wait for (put-in left remote drawer_middle) [open drawer_middle]",
+            "(close-drawer right drawer_middle)",
+        ],
+    }
+
+
+def test_two_arms_in_one_drawer_or_neighbouring_drawers_take_turns_in_plan_order():
+    plan = [
+        ("pick-from-drawer", ["left", "mouse", "drawer_left"]),
+        ("pick-from-drawer", ["right", "remote", "drawer_left"]),
+        ("open-drawer", ["left", "drawer_right"]),
+    ]
+    shared = SharedSpaces.row(["drawer_left", "drawer_middle", "drawer_right"])
+    split = chain_steps(plan, DOMAIN, shared)
+    assert split.chains == {"left": [0, 2], "right": [1]}
+    assert [(d.before, d.why) for d in split.deps[1]] == [(0, "space drawer_left")]
+    assert split.deps[2] == []  # the far drawer is free while the right hand is in the left one
+    # neighbours clash, drawers two apart do not
+    near = [("open-drawer", ["left", "drawer_left"]), ("open-drawer", ["right", "drawer_middle"])]
+    far = [("open-drawer", ["left", "drawer_left"]), ("open-drawer", ["right", "drawer_right"])]
+    assert [d.why for d in chain_steps(near, DOMAIN, shared).deps[1]] == ["space drawer_middle"]
+    assert chain_steps(far, DOMAIN, shared).deps[1] == []
+    assert chain_steps(near, DOMAIN).deps[1] == []  # no shared spaces given: only causal links order
+
+
+def test_an_armless_step_joins_the_chain_of_the_arm_it_follows(bindings):
+    plan = [
         ("open-drawer", ["right", "drawer_right"]),
-        ("inspect", ["drawer_left", "mouse"]),
+        ("pick", ["left", "mouse", "desk"]),
+        ("inspect", ["drawer_right", "remote"]),
+        ("pick-from-drawer", ["left", "remote", "drawer_right"]),
     ]
-    assert independent_groups(plan, DOMAIN) == [[0, 1], [2]]
-    root = compile_plan(plan, bindings, DOMAIN)
-    assert isinstance(root.children[0], py_trees.composites.Parallel)
-    assert len(root.children[0].children) == 2
+    split = chain_steps(plan, DOMAIN)
+    assert split.chains == {"right": [0, 2], "left": [1, 3]}
+    # the left arm waits for the inspect only: the inspect itself waited for the drawer's opening
+    assert [(d.before, d.why) for d in split.deps[3]] == [(2, "in remote drawer_right")]
 
 
-def test_causally_linked_steps_stay_in_sequence():
-    # the place needs the holding that the pick adds (same arm anyway); open-drawer then pick-from-drawer by
-    # another arm needs (open drawer_middle): a causal link
-    plan = [
-        ("open-drawer", ["left", "drawer_middle"]),
-        ("pick-from-drawer", ["right", "mouse", "drawer_middle"]),
+def _acyclic(split) -> bool:
+    """No step waits, through chain order and dependencies, on itself (a deadlock)."""
+    edges = {i: {d.before for d in ds} for i, ds in split.all_deps.items()}
+    for steps in split.chains.values():
+        for a, b in zip(steps, steps[1:]):
+            edges[b].add(a)
+    state: dict[int, int] = {}
+
+    def visit(i: int) -> bool:
+        if state.get(i) == 1:
+            return False
+        if state.get(i) == 2:
+            return True
+        state[i] = 1
+        ok = all(visit(j) for j in edges[i])
+        state[i] = 2
+        return ok
+
+    return all(visit(i) for i in edges)
+
+
+@pytest.mark.parametrize("order", ["partial", "sequential"])
+def test_no_chain_waits_on_itself_through_the_other_arm(order):
+    shared = SharedSpaces.row(["drawer_left", "drawer_middle", "drawer_right"])
+    tangled = [  # the left chain needs the right's open-drawer, the right needs the left's put-in
+        ("pick", ["left", "remote", "desk"]),
+        ("open-drawer", ["right", "drawer_middle"]),
+        ("put-in", ["left", "remote", "drawer_middle"]),
+        ("close-drawer", ["right", "drawer_middle"]),
     ]
-    assert independent_groups(plan, DOMAIN) == [[0], [1]]
-    same_arm = [("open-drawer", ["left", "drawer_left"]), ("open-drawer", ["left", "drawer_middle"])]
-    assert independent_groups(same_arm, DOMAIN) == [[0], [1]]
+    for plan in (TWO_GOALS_PLAN, tangled, TWO_GOALS_PLAN + [("open-drawer", ["right", "drawer_left"])]):
+        assert _acyclic(chain_steps(plan, DOMAIN, shared, order))
 
 
 def _bindings(raw):
@@ -219,10 +319,9 @@ junk = st.one_of(
 @given(st.lists(valid_steps(), min_size=1, max_size=6))
 def test_any_valid_plan_compiles(bindings, plan):
     root = compile_plan(plan, bindings, DOMAIN)
-    n_steps = sum(
-        len(c.children) if isinstance(c, py_trees.composites.Parallel) else 1 for c in root.children
-    )
-    assert n_steps == len(plan)
+    labels = {step_label((name, list(args))) for name, args in plan}
+    compiled = [n for n in root.iterate() if n.name in labels and isinstance(n, py_trees.composites.Sequence)]
+    assert len(compiled) == len(plan)  # every step once, in one chain or the plan's sequence
 
 
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -16,5 +16,6 @@ SUBCOMMANDS = {
     "tables": "tables",
     "faults": "fault_runs",
     "telemetry": "telemetry",
+    "partial-order": "partial_order",
     "all": "all",
 }

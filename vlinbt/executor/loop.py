@@ -42,8 +42,8 @@ from vlinbt.ports import (
     TickObserver,
 )
 from vlinbt.scenario import Scenario, allowed_roots, restrict_reach
-from vlinbt.sim.world import World
-from vlinbt.tree_builder import ControlTree, compile_plan, load_bindings
+from vlinbt.sim.world import DRAWER_NAMES, World
+from vlinbt.tree_builder import ControlTree, SharedSpaces, compile_plan, load_bindings
 from vlinbt.tree_builder.builder import step_label
 from vlinbt.vlin.interpreter import make_interpreter
 from vlinbt.vlin.loop import PlanResult
@@ -429,7 +429,10 @@ class Executor:
                 self.telemetry.event("collision", f"{c.arm} link {c.link} touched {c.other}", "WARN")
 
     def _compile(self, result: PlanResult) -> py_trees.behaviour.Behaviour:
-        return compile_plan(result.plan, self.bindings, self.domain, name=f"plan {len(self.report.plans)}")
+        name = f"plan {len(self.report.plans)}"
+        # two hands in one drawer or in neighbouring ones would cross: the plan's order decides who goes first
+        shared = SharedSpaces.row(DRAWER_NAMES)
+        return compile_plan(result.plan, self.bindings, self.domain, name, shared, self.opt.order)
 
     def compile_first_plan(self) -> py_trees.behaviour.Behaviour:
         """The tree of the first plan, planned from the scenario's initial layout (for --print-tree)."""

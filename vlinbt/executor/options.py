@@ -41,6 +41,9 @@ class RunOptions:
     report: Path | None = None
     max_wall_s: float | None = None
     log: Callable[[str], None] | None = None
+    # "partial": each arm's chain starts a step when the steps it depends on are done; "sequential": the
+    # arms' chains one after the other (the baseline partial order is measured against)
+    order: str = "partial"
     # called every PROGRESS_EVERY ticks with (sim time s, the running leaf's name, replans so far)
     progress: Callable[[float, str, int], None] | None = None
     task_planner: TaskPlannerFactory | None = None

@@ -13,8 +13,8 @@ Each PDDL action maps, through its binding, to a subtree template: a list of ste
 
 A step names a registered leaf class (built with the step's parameters) or a template function (called
 with them; it returns the ``Step``s it expands to, built in a Sequence). Reach leaves whose target follows
-a perceived object are wrapped in a TargetGuard. Consecutive plan steps of different arms with no causal
-link between them run together in a Parallel; the rest in Sequence(memory=True). Every error names the
+a perceived object are wrapped in a TargetGuard. The plan's steps run as one chain per arm, each step
+waiting only on the steps it depends on (``vlinbt.tree_builder.partial_order``). Every error names the
 action and the file.
 """
 
@@ -38,9 +38,10 @@ from vlinbt.behaviours.targets import parse_target
 from vlinbt.behaviours.templates import Step
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
+from vlinbt.tree_builder.partial_order import AwaitSteps, SharedSpaces, chain_steps
 from vlinbt.vlin.pddl_reader import Domain
 
-__all__ = ["Bindings", "PlanStep", "load_bindings", "compile_plan", "independent_groups", "step_label"]
+__all__ = ["Bindings", "PlanStep", "load_bindings", "compile_plan", "step_label"]
 
 PlanStep = tuple[str, list[str]]
 
@@ -282,45 +283,18 @@ def _action_subtree(
     return py_trees.composites.Sequence(step_label(step), memory=True, children=children)
 
 
-def _effects(domain: Domain, step: PlanStep):
-    schema = domain.actions[step[0]]
-    env = {v: a for (v, _), a in zip(schema.params, step[1])}
-
-    def atoms(lits):
-        return {(lit.predicate, tuple(env.get(a, a) for a in lit.args)) for lit in lits}
-
-    arms = [a for (v, t), a in zip(schema.params, step[1]) if t == "arm"]
-    return atoms(schema.pre), atoms(schema.add), atoms(schema.delete), arms
-
-
-def independent_groups(plan: list[PlanStep], domain: Domain | None) -> list[list[int]]:
-    """Group consecutive plan steps that may run at once: each done by a different arm, and no causal
-    link or interference between any two of them (no step adds or deletes what another needs, nor deletes
-    what another adds)."""
-    if domain is None:
-        return [[i] for i in range(len(plan))]
-    info = [_effects(domain, s) for s in plan]
-    groups: list[list[int]] = []
-    for i in range(len(plan)):
-        pre_i, add_i, del_i, arms_i = info[i]
-        if groups and arms_i:
-            g = groups[-1]
-            ok = all(info[j][3] for j in g) and not set(arms_i) & {a for j in g for a in info[j][3]}
-            for j in g:
-                pre_j, add_j, del_j, _ = info[j]
-                if (add_j | del_j) & pre_i or del_i & (pre_j | add_j) or add_i & pre_j:
-                    ok = False
-            if ok:
-                g.append(i)
-                continue
-        groups.append([i])
-    return groups
-
-
 def compile_plan(
-    plan: list[PlanStep], bindings: Bindings, domain: Domain | None, name: str = "plan"
+    plan: list[PlanStep],
+    bindings: Bindings,
+    domain: Domain | None,
+    name: str = "plan",
+    shared: SharedSpaces | None = None,
+    order: str = "partial",
 ) -> py_trees.behaviour.Behaviour:
-    """The plan as one tree: Sequence(memory=True) of action subtrees, Parallel for independent groups."""
+    """The plan as one tree: a Sequence(memory=True) of the action subtrees when one arm does it all (or
+    without a domain to read causal links from); otherwise a Parallel of per-arm chains in which a step
+    waits only on the steps it depends on (``vlinbt.tree_builder.partial_order``; ``shared``: the places two
+    arms may not work in at once; ``order="sequential"``: each chain waits for the one before)."""
     for k, step in enumerate(plan):
         ok = (
             isinstance(step, (tuple, list))
@@ -342,20 +316,34 @@ def compile_plan(
             )
     plan = [(s[0], list(s[1])) for s in plan]
     built = [_action_subtree(step, bindings, domain) for step in plan]  # validates every step first
-    children = []
-    for group in independent_groups(plan, domain):
-        subtrees = [built[i] for i in group]
-        if len(subtrees) == 1:
-            children.append(subtrees[0])
-        else:
-            label = " || ".join(step_label(plan[i]) for i in group)
-            children.append(
-                py_trees.composites.Parallel(
-                    label,
-                    policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
-                    children=subtrees,
+    if not built:
+        return py_trees.composites.Sequence(
+            name, memory=True, children=[py_trees.behaviours.Success("nothing to do")]
+        )
+    if domain is None:
+        return py_trees.composites.Sequence(name, memory=True, children=built)
+    split = chain_steps(plan, domain, shared, order)
+    if len(split.chains) == 1:
+        return py_trees.composites.Sequence(name, memory=True, children=built)
+    chains = []
+    for arm, steps in split.chains.items():
+        children: list[py_trees.behaviour.Behaviour] = []
+        for i in steps:
+            if split.deps[i]:
+                waits = [f"{step_label(plan[d.before])} [{d.why}]" for d in split.deps[i]]
+                children.append(
+                    AwaitSteps(
+                        "wait for " + ", ".join(waits),
+                        arm,
+                        [built[d.before] for d in split.deps[i]],
+                        [d.why for d in split.deps[i]],
+                    )
                 )
-            )
-    if not children:
-        children = [py_trees.behaviours.Success("nothing to do")]
-    return py_trees.composites.Sequence(name, memory=True, children=children)
+            children.append(built[i])
+        chains.append(py_trees.composites.Sequence(f"{arm} arm", memory=True, children=children))
+    arms = py_trees.composites.Parallel(
+        " | ".join(split.chains),
+        policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=True),
+        children=chains,
+    )
+    return py_trees.composites.Sequence(name, memory=True, children=[arms])
