@@ -183,6 +183,11 @@ class PerceptionView(Protocol):
         """Whether the item was seen in the container; None while no camera has looked in."""
         ...
 
+    def unseen_in_view_s(self, name: str) -> float:
+        """Seconds the object has gone unseen although a camera looked, unobstructed, at its estimate
+        (0.0 when seen since, or never looked at): how long its estimate has been contradicted."""
+        ...
+
 
 @runtime_checkable
 class PerceptionPipeline(PerceptionView, Protocol):

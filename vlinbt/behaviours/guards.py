@@ -2,7 +2,11 @@
 
 When perception reports the watched object moved, the guard re-targets the running leaf in that same tick
 (no policy reset, no replanning) and counts a retarget. When the target has not been seen for longer than
-``target_lost_s`` while the guard watches, the guard fails the subtask, which escalates to VLIN.
+``target_lost_s`` while the guard watches, the guard fails the subtask, which escalates to VLIN. It fails
+sooner, and at once when it starts, when the cameras have looked at the target's estimate for
+``LOST_IN_VIEW_S`` without seeing it there (``PerceptionView.unseen_in_view_s``): an estimate the cameras
+contradict is not reached for again (a remote knocked off the desk), and the replan's scene no longer places
+the item there (``vlinbt.executor.scene``).
 
 Perception changes only when it processes a camera frame (10 Hz against 30 Hz control by default): a guard
 re-reads estimates and events only when ``perception.revision`` moved, and between frames only advances the
@@ -19,7 +23,9 @@ from py_trees.common import Status
 from vlinbt.behaviours.context import FailureReason, RunContext
 from vlinbt.behaviours.reach import Reach
 
-__all__ = ["TargetGuard"]
+__all__ = ["TargetGuard", "LOST_IN_VIEW_S"]
+
+LOST_IN_VIEW_S = 0.5  # five overhead frames in a row looked where the target was and did not see it
 
 
 class TargetGuard(py_trees.decorators.Decorator):
@@ -83,6 +89,12 @@ class TargetGuard(py_trees.decorators.Decorator):
 
     def _update_lost(self) -> None:
         est, ctx = self._est, self.ctx
+        if (
+            self.reach.target.kind != "handle"
+            and ctx.perception.unseen_in_view_s(self.watch) > LOST_IN_VIEW_S
+        ):
+            self._lost = True  # the cameras looked where it was estimated and it is not there
+            return
         if est is not None and not est.visible and self.reach.status == Status.RUNNING:
             # counted from when this guard started watching at the earliest: a target last seen before a
             # wait (a replan, the language model) gets its full allowance to come back into view
@@ -94,9 +106,13 @@ class TargetGuard(py_trees.decorators.Decorator):
             self.initialise()
         self._check()
         if self._lost:
-            self.ctx.fail(
-                FailureReason.TARGET_LOST, f"lost sight of {self.watch}", self.name, **self.reach.concerns()
+            unseen = self.ctx.perception.unseen_in_view_s(self.watch)
+            text = (
+                f"lost sight of {self.watch}: not where it was estimated for {unseen:.1f} s of camera looks"
+                if unseen > LOST_IN_VIEW_S
+                else f"lost sight of {self.watch}"
             )
+            self.ctx.fail(FailureReason.TARGET_LOST, text, self.name, **self.reach.concerns())
             self.decorated.stop(Status.INVALID)
             new_status = Status.FAILURE
         else:

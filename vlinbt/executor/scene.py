@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from vlinbt.behaviours.context import RunContext
+from vlinbt.behaviours.guards import LOST_IN_VIEW_S
 from vlinbt.desk_layout import DESK_CENTRE
 from vlinbt.ports import PerceptionView
 from vlinbt.scenario import Scenario, object_kind, restrict_reach
@@ -35,7 +36,9 @@ def describe_scene(
         kind = object_kind(o.cls)
         est = perception.estimate(o.name)
         held = o.name in holding.values()
-        known = est is not None and (est.visible or sim_time - est.stamp < REMEMBER_S)
+        # remembered out of view for a while; not where the cameras looked and did not see it
+        contradicted = perception.unseen_in_view_s(o.name) > LOST_IN_VIEW_S
+        known = est is not None and not contradicted and (est.visible or sim_time - est.stamp < REMEMBER_S)
         objects.append(
             SceneObject(
                 o.name,

@@ -43,6 +43,12 @@ from vlinbt.sim.camera import CameraFrame
 
 __all__ = ["Perception", "FrameTiming"]
 
+# A frame looked at an object's estimate when the estimate projects this share of the image size inside
+# the border, at least this far from the lens, with nothing nearer than OBSTRUCTED_M in front of its top.
+LOOK_MARGIN = 0.1
+MIN_LOOK_DEPTH_M = 0.25
+OBSTRUCTED_M = 0.03
+
 
 @dataclass
 class FrameTiming:
@@ -82,6 +88,8 @@ class Perception:
         self.revision = 0
         self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
         self._labels = sorted(set(config.objects.values())) + [HANDLE_LABEL]
+        # per object: the time of the first frame since its last sighting that should have shown it
+        self._missed_since: dict[str, float] = {}
 
     # ------------------------------------------------------------------ public API
     @property
@@ -182,11 +190,45 @@ class Perception:
             return est.inside == container
         return None
 
+    def unseen_in_view_s(self, name: str) -> float:
+        """Seconds since a camera frame first looked, unobstructed, at where the object is estimated and
+        did not see it, when no frame has seen it since; 0.0 otherwise (seen since, never looked at,
+        never seen). A hand or a drawer's wall in front of the estimate is no look."""
+        t = self._missed_since.get(name)
+        track = self.tracks.get(name)
+        if t is None or track is None or track.last_seen >= t:
+            return 0.0
+        return max(0.0, self.now - t)
+
     # ------------------------------------------------------------------ processing
     def process(self, frame: CameraFrame) -> None:
         """Detect, localise and track in one frame (public so recorded or doctored frames can be fed)."""
         self.revision += 1
         self._process(frame)
+        self._note_misses(frame)
+
+    def _note_misses(self, frame: CameraFrame) -> None:
+        """Remember, per object this frame did not see, whether it should have: the estimate projects well
+        inside the image, far enough from the lens, and the depth there is not nearer than the estimate."""
+        h, w = frame.depth.shape
+        for name, track in self.tracks.items():
+            if track.position is None or track.last_seen >= frame.time_s:
+                continue
+            pc = frame.cam_rot.T @ (track.position - frame.cam_pos)
+            if pc[2] < MIN_LOOK_DEPTH_M:
+                continue
+            u, v = (frame.K @ pc)[:2] / pc[2]
+            if not (
+                LOOK_MARGIN * w <= u < (1 - LOOK_MARGIN) * w and LOOK_MARGIN * h <= v < (1 - LOOK_MARGIN) * h
+            ):
+                continue
+            d = float(frame.depth[int(v), int(u)])
+            top = self.config.catalogue[track.cls].size[2] / 2  # the estimate is the object's middle
+            if d <= 0.0 or d < pc[2] - top - OBSTRUCTED_M:
+                continue  # something stands in front of where it was: no look
+            since = self._missed_since.get(name)
+            if since is None or since <= track.last_seen:
+                self._missed_since[name] = frame.time_s
 
     def _process(self, frame: CameraFrame) -> None:
         dets = self.detector.detect(frame, self._labels)
