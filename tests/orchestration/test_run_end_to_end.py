@@ -144,6 +144,16 @@ def test_cli_print_tree_shows_the_compiled_first_plan(tmp_path):
     assert dot.exists() and "digraph" in dot.read_text()
 
 
+def test_cli_print_tree_shows_each_arms_chain_and_what_it_waits_for():
+    out = _cli("--scenario", "stow_remote", "--print-tree")
+    assert out.returncode == 0, out.stderr
+    lines = [line.strip() for line in out.stdout.splitlines()]
+    assert "{-} left arm" in lines and "{-} right arm" in lines
+    # the left arm puts the remote in once the right arm has opened the drawer, which it closes after
+    assert "--> wait for (open-drawer right drawer_middle) [open drawer_middle]" in lines
+    assert "--> wait for (put-in left remote drawer_middle) [open drawer_middle]" in lines
+
+
 def test_cli_instruction_with_unknown_word_fails_cleanly():
     out = _cli("--scenario", "find_mouse", "--instruction", "Juggle the flamingo.", "--no-telemetry")
     assert out.returncode == 2
