@@ -8,6 +8,7 @@ import pytest
 
 from vlinbt.behaviours import Reach, TargetSpec
 from vlinbt.behaviours.context import Grip, RunContext
+from vlinbt.behaviours.guards import LOST_IN_VIEW_S
 from vlinbt.geometry import quat_rotate
 from vlinbt.motion import IkServo
 from vlinbt.perception import Perception, PerceptionConfig
@@ -243,9 +244,27 @@ class _SlowServo(IkServo):
         return [dq * 0.2 for dq in super().act(arms, targets)]
 
 
+def _blind(per) -> None:
+    """No camera frame any more: nothing looks where the target was (as when every view of it is blocked)."""
+    per.camera_names = []
+
+
+def test_a_guard_fails_target_lost_soon_when_the_cameras_look_where_the_target_was(office):
+    world, per, ctx, ticks = office
+    _hide(world, "remote")
+    ctx.motion = _SlowServo(world.robots)
+    guard = _guarded_grasp(ctx)
+    t0 = world.sim_time
+    assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
+    assert ctx.failure.reason == "target-lost" and "not where it was estimated" in ctx.failure.text
+    # the cameras' looks contradict the estimate: no waiting out the allowance for it to come back
+    assert LOST_IN_VIEW_S < world.sim_time - t0 < LOST_IN_VIEW_S + 0.5 < ctx.limits["target_lost_s"]
+
+
 def test_a_guard_fails_target_lost_when_the_target_stays_out_of_view(office):
     world, per, ctx, ticks = office
     _hide(world, "remote")
+    _blind(per)
     # at full speed the hand reaches the remote's last seen pose within the allowance, and succeeds there
     ctx.motion = _SlowServo(world.robots)
     guard = _guarded_grasp(ctx)
@@ -260,6 +279,7 @@ def test_a_guard_fails_target_lost_when_the_target_stays_out_of_view(office):
 def test_a_target_last_seen_before_the_guard_started_gets_its_full_allowance(office):
     world, per, ctx, ticks = office
     _hide(world, "remote")
+    _blind(per)
     for _ in range(round(3.0 * 30)):  # out of view for 3 s before the subtask starts (a replan's wait)
         world.step(8)
         per.update(world.sim_time)
@@ -270,6 +290,21 @@ def test_a_target_last_seen_before_the_guard_started_gets_its_full_allowance(off
     assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
     assert ctx.failure.reason == "target-lost"
     assert world.sim_time - t0 >= ctx.limits["target_lost_s"]  # not at its first tick
+
+
+def test_a_target_the_cameras_saw_gone_before_the_guard_started_fails_at_its_first_tick(office):
+    """The re-grasp at a stale estimate: the cameras looked and did not see it, so no new allowance."""
+    world, per, ctx, ticks = office
+    _hide(world, "remote")
+    for _ in range(round(1.0 * 30)):
+        world.step(8)
+        per.update(world.sim_time)
+    assert per.unseen_in_view_s("remote") > LOST_IN_VIEW_S
+    guard = _guarded_grasp(ctx)
+    t0 = world.sim_time
+    assert _run(world, per, ctx, ticks, guard, 6.0) == Status.FAILURE
+    assert ctx.failure.reason == "target-lost"
+    assert world.sim_time - t0 <= 0.05  # one control tick
 
 
 def test_placing_on_the_desk_picks_a_free_spot_between_the_arms(office):
