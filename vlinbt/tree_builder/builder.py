@@ -38,12 +38,10 @@ from vlinbt.behaviours.targets import parse_target
 from vlinbt.behaviours.templates import Step
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
-from vlinbt.tree_builder.partial_order import AwaitSteps, SharedSpaces, chain_steps
+from vlinbt.tree_builder.partial_order import AwaitSteps, PlanStep, SharedSpaces, chain_steps
 from vlinbt.vlin.pddl_reader import Domain
 
 __all__ = ["Bindings", "PlanStep", "load_bindings", "compile_plan", "step_label"]
-
-PlanStep = tuple[str, list[str]]
 
 
 @dataclass

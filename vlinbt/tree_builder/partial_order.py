@@ -31,10 +31,10 @@ from py_trees.common import Status
 
 from vlinbt.vlin.pddl_reader import Domain
 
-__all__ = ["AwaitSteps", "Dependency", "SharedSpaces", "StepChains", "ORDERS", "chain_steps"]
+__all__ = ["AwaitSteps", "Dependency", "PlanStep", "SharedSpaces", "StepChains", "ORDERS", "chain_steps"]
 
 ORDERS = ("partial", "sequential")
-PlanStep = tuple[str, list[str]]
+PlanStep = tuple[str, list[str]]  # (action name, its arguments), as Fast Downward planned it
 
 
 @dataclass(frozen=True)
