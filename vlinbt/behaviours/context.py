@@ -51,10 +51,6 @@ class RunContext:
     failure: Failure | None = None
     events: Callable[[str, str, str], None] = lambda kind, text, level="INFO": None
     park_poses: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
-    # per arm, the tick and goal of its last motion step, and this tick's planner call (tick, targets,
-    # steps): the other arm's occupancy the motion planner is told (vlinbt.behaviours.motion_step)
-    motion_goals: dict[str, tuple[int, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
-    motion_tick: tuple[int, list, list] | None = None
 
     @property
     def arm_names(self) -> list[str]:
