@@ -19,5 +19,6 @@ SUBCOMMANDS = {
     "collection": "collection",
     "telemetry": "telemetry",
     "run-speed": "run_speed",
+    "partial-order": "partial_order",
     "all": "all",
 }
