@@ -68,7 +68,9 @@ def connect(address: str, num_cpus: int | None = None) -> tuple[ModuleType, bool
             # work that starves the runs (measured here: 2.1x the local pool's wall time). A local Ray's
             # runs run at the driver's priority, as the local pool's do.
             os.environ.setdefault("RAY_worker_niceness", "0")
-            ray.init(num_cpus=num_cpus, include_dashboard=False, **common)
+            # address="local": a Ray of this process's own, even where a `ray start` node runs or ran here
+            # (a bare ray.init() joins the node /tmp/ray/ray_current_cluster names, and refuses num_cpus)
+            ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, **common)
         else:
             ray.init(address=address, **common)
     except (ConnectionError, RuntimeError, ValueError) as exc:
