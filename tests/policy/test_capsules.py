@@ -69,3 +69,13 @@ def test_capsule_env_and_line_checks_give_the_mesh_answers(small_tasks):
         g = np.clip(tasks.q_start[0, 0] + rng.normal(0, 1.0, 7), JOINT_LOWER, JOINT_UPPER)
         assert mesh.hits(base, tasks.q_start[0, 0], g, other) == cap.hits(base, tasks.q_start[0, 0], g, other)
     mesh.close()
+
+
+def test_the_shipped_wrist_table_is_what_the_meshes_say():
+    from vlinbt.policy.capsules import WRIST_TABLE_PATH, wrist_contact_table
+
+    with np.load(WRIST_TABLE_PATH) as z:
+        shipped, lower, step = z["table"], z["lower"], float(z["step"])
+    tab, lo, st = wrist_contact_table(step)
+    assert np.array_equal(tab, shipped) and np.allclose(lo, lower) and st == step
+    assert 0.0 < tab.mean() < 0.5

@@ -1,7 +1,8 @@
 """Motion planners behind the ``vlinbt.ports.MotionPlanner`` port, and the registry ``--motion`` names.
 
 ``MOTION_PLANNERS`` maps a name to a factory ``(robots, checkpoint) -> MotionPlanner``: ``rl`` (the trained
-reach actor, ``vlinbt.policy.ReachPolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
+reach actor, ``vlinbt.policy.ReachPolicy``), ``line`` (its analytic prior alone: the straight joint line to
+the verified IK goal, ``LinePolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
 interpolation, planned once per goal) and ``rrt`` (OMPL RRT-Connect, its planning time charged to the
 robot). ``register_motion_planner`` adds one of your own (``docs/architecture.md``).
 """
@@ -35,8 +36,15 @@ def _learned(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
     return ReachPolicy.load(checkpoint)
 
 
+def _line(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
+    from vlinbt.policy.inference import LinePolicy
+
+    return LinePolicy()
+
+
 MOTION_PLANNERS: dict[str, MotionPlannerFactory] = {
     "rl": _learned,
+    "line": _line,
     "ik": lambda robots, checkpoint=None: IkServo(robots),
     "waypoints": lambda robots, checkpoint=None: Waypoints(robots),
     "rrt": lambda robots, checkpoint=None: TimedRRT(len(robots.names)),

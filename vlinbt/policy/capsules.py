@@ -110,13 +110,12 @@ def _fit_all() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 CAPSULES, _RADII, _FRAME, _BODY = _fit_all()
 _PARENT = {0: -1, 1: 0, 2: 1, 3: 2, 4: 3, 5: 4, 6: 5, 8: 6, 9: 8}  # PyBullet link -> collision parent
-# Wrist pairs PyBullet checks but whose bounding capsules overlap in many (link5 / link7, link5 / hand)
-# or all (link6's flange end / hand) mesh-free configurations: left out, measured as false-free contacts.
-_LOOSE_BODIES = ({4, 6}, {4, 8})
+_WRIST_PAIRS = ({4, 6}, {4, 8}, {5, 8}, {4, 9}, {4, 10}, {5, 9}, {5, 10})  # PyBullet link numbers
 
 
-def _self_pairs(loose: bool) -> np.ndarray:
-    """Capsule pairs of one arm that are checked (``loose``: the wrist pairs only the broad phase uses)."""
+def _self_pairs() -> np.ndarray:
+    """Capsule pairs of one arm that are checked: the pairs PyBullet checks, less link7 / hand and the
+    wrist pairs (``_WRIST_PAIRS``, whose bounding capsules overlap in most configurations)."""
     out = []
     for i in range(len(_BODY)):
         for j in range(i + 1, len(_BODY)):
@@ -126,16 +125,75 @@ def _self_pairs(loose: bool) -> np.ndarray:
                 continue
             if {bi, bj} == {6, 8}:  # link7 / hand: IGNORED_SELF_PAIRS
                 continue
-            if {bi, bj} == {5, 8} and i == int(np.flatnonzero(_BODY == 5)[-1]):
-                continue  # link6's flange-end capsule and the palm overlap in every configuration
-            if ({bi, bj} in _LOOSE_BODIES) == loose:
-                out.append((i, j))
+            if {bi, bj} in _WRIST_PAIRS:  # decided by the wrist table (``wrist_maybe``)
+                continue
+            out.append((i, j))
     return np.array(out)
 
 
-SELF_PAIRS = _self_pairs(False)
-LOOSE_PAIRS = _self_pairs(True)
+SELF_PAIRS = _self_pairs()
 _DESK = np.flatnonzero(_BODY >= 1)  # link0 stands on the desk, link1 cannot reach it
+
+
+# Wrist contacts (link5 / link7, link5 / hand and fingers, link6 / hand and fingers): their relative pose
+# depends on joints 6 and 7 alone, so the meshes were checked once on a grid of those two joints
+# (``wrist_contact_table``, shipped in data/); a lookup, dilated by one cell, is their broad phase.
+WRIST_TABLE_PATH = Path(__file__).resolve().parent / "data" / "wrist_contacts.npz"
+
+
+def wrist_contact_table(step: float = 0.06) -> tuple[np.ndarray, np.ndarray, float]:
+    """(table (n6, n7) bool, lower corner (2,), step): whether the meshes of the wrist pairs touch at
+    joints 6 and 7 on a grid (PyBullet, one arm at HOME_Q otherwise)."""
+    import pybullet as pb
+
+    from vlinbt.sim.panda import ARM_JOINTS, HOME_Q, JOINT_LOWER, JOINT_UPPER, load_panda
+
+    client = pb.connect(pb.DIRECT)
+    try:
+        body = load_panda(client, [0, 0, 0], [0, 0, 0, 1])
+        g6 = np.arange(JOINT_LOWER[5], JOINT_UPPER[5] + step, step)
+        g7 = np.arange(JOINT_LOWER[6], JOINT_UPPER[6] + step, step)
+        tab = np.zeros((len(g6), len(g7)), bool)
+        q = HOME_Q.copy()
+        for i, a in enumerate(g6):
+            for j, b in enumerate(g7):
+                q[5], q[6] = min(a, JOINT_UPPER[5]), min(b, JOINT_UPPER[6])
+                pb.resetJointStatesMultiDof(
+                    body, list(ARM_JOINTS), [[float(v)] for v in q], physicsClientId=client
+                )
+                pb.performCollisionDetection(physicsClientId=client)
+                for cp in pb.getContactPoints(bodyA=body, bodyB=body, physicsClientId=client):
+                    if cp[8] < 0 and {cp[3], cp[4]} in _WRIST_PAIRS:
+                        tab[i, j] = True
+    finally:
+        pb.disconnect(client)
+    return tab, np.array([JOINT_LOWER[5], JOINT_LOWER[6]]), step
+
+
+def _load_wrist_table() -> tuple[np.ndarray, np.ndarray, float]:
+    with np.load(WRIST_TABLE_PATH) as z:
+        tab, lo, step = z["table"], z["lower"], float(z["step"])
+    d = tab.copy()  # dilate by one cell: a contact between grid points is flagged too
+    d[1:] |= tab[:-1]
+    d[:-1] |= tab[1:]
+    e = d.copy()
+    e[:, 1:] |= d[:, :-1]
+    e[:, :-1] |= d[:, 1:]
+    return e, lo, step
+
+
+_WRIST, _WRIST_LO, _WRIST_STEP = _load_wrist_table() if WRIST_TABLE_PATH.is_file() else (None, None, None)
+
+
+def wrist_maybe(q: np.ndarray) -> np.ndarray:
+    """(...) bool: whether joints 6 and 7 of q (..., 7) are near a grid cell where the wrist touches."""
+    if _WRIST is None:
+        raise FileNotFoundError(
+            f"{WRIST_TABLE_PATH}: the wrist contact table (python -m vlinbt.policy.capsules)"
+        )
+    i = np.clip(np.rint((q[..., 5] - _WRIST_LO[0]) / _WRIST_STEP).astype(int), 0, _WRIST.shape[0] - 1)
+    j = np.clip(np.rint((q[..., 6] - _WRIST_LO[1]) / _WRIST_STEP).astype(int), 0, _WRIST.shape[1] - 1)
+    return _WRIST[i, j]
 
 
 def link_frames(q: np.ndarray, base: np.ndarray) -> np.ndarray:
@@ -186,8 +244,6 @@ class CapsuleChecker:
         self._rr = self.radii[:, None] + self.radii[None]
         self._i, self._j = SELF_PAIRS[:, 0], SELF_PAIRS[:, 1]
         self._rij = self.radii[self._i] + self.radii[self._j]
-        self._li, self._lj = LOOSE_PAIRS[:, 0], LOOSE_PAIRS[:, 1]
-        self._lrij = self.radii[self._li] + self.radii[self._lj]
 
     def check(
         self, q: np.ndarray, base: np.ndarray, present: np.ndarray | None = None, margin: float = 0.05
@@ -195,10 +251,10 @@ class CapsuleChecker:
         """q (E, n, 7), base (E, n, 4, 4) -> (hit (E, n) bool, clearance (E, n) m, maybe (E, n) bool):
         clearance is the smallest gap (negative: overlap) of any of the arm's capsules to the desk,
         itself or another present arm; arm pairs whose bounding boxes are more than ``margin`` apart
-        are not measured (clearance then reads at least ``margin``). ``maybe`` adds the loose wrist
-        pairs (``LOOSE_PAIRS``): with radius_scale 1 an arm that is not ``maybe`` touches nothing (the
-        capsules bound the hulls), the broad phase of ``VecReach``'s capsule mode. ``present`` (E, n)
-        masks absent arms."""
+        are not measured (clearance then reads at least ``margin``). ``maybe`` adds the wrist pairs
+        the capsules leave out (``wrist_maybe``): with radius_scale 1 an arm that is not ``maybe``
+        touches nothing (the capsules bound the hulls), the broad phase of ``VecReach``'s capsule mode.
+        ``present`` (E, n) masks absent arms."""
         e, n = q.shape[:2]
         seg = capsule_segments(q.reshape(-1, 7), base.reshape(-1, 4, 4))  # (3, E*n, K, 2)
         r = self.radii
@@ -206,9 +262,7 @@ class CapsuleChecker:
         i, j = self._i, self._j
         d = _segment_distance(seg[:, :, i, 0], seg[:, :, i, 1], seg[:, :, j, 0], seg[:, :, j, 1]) - self._rij
         gap = np.minimum(gap, d.min(axis=1)).reshape(e, n)
-        li, lj = self._li, self._lj
-        dl = _segment_distance(seg[:, :, li, 0], seg[:, :, li, 1], seg[:, :, lj, 0], seg[:, :, lj, 1])
-        loose = ((dl - self._lrij).min(axis=1) < 0.0).reshape(e, n)
+        loose = wrist_maybe(q)  # the wrist pairs the capsules leave out
         if present is not None:
             gap = np.where(present, gap, np.inf)
             loose &= present
@@ -291,3 +345,15 @@ class CapsuleLineChecker:
             if world.collisions()[0, 0]:
                 return True
         return False
+
+
+def main() -> int:
+    """Regenerate the shipped wrist contact table (``python -m vlinbt.policy.capsules``)."""
+    tab, lo, step = wrist_contact_table()
+    np.savez_compressed(WRIST_TABLE_PATH, table=tab, lower=lo, step=np.array(step))
+    print(f"{WRIST_TABLE_PATH}: {tab.shape} cells, {tab.mean():.3f} in contact")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -22,13 +22,15 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
-from vlinbt.policy.model import Actor, goal_prior, load_actor
+from vlinbt.policy.joint_paths import scale_step
+from vlinbt.policy.model import Actor, NetConfig, goal_prior, load_actor
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
 
 __all__ = [
     "ReachPolicy",
+    "LinePolicy",
     "DEFAULT_CHECKPOINT",
     "resolve_checkpoint",
     "arm_state_from_arrays",
@@ -306,6 +308,25 @@ class ReachPolicy:
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
         return live, obs
+
+
+class LinePolicy(ReachPolicy):
+    """The analytic prior behind the ``MotionPlanner`` port (``--motion line``): the straight joint line
+    to each arm's ``GoalTracker`` goal (its branch chosen and mesh-verified clear of the desk, the arm
+    itself and the other arm), what ``evaluate --baseline goal`` runs and what a residual actor adds to.
+    No network: the goal tracker's work is the tick's."""
+
+    def __init__(self) -> None:
+        super().__init__(Actor(NetConfig(residual=True, embed=8, hidden=8)), None, {"planner": "line"})
+
+    def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
+        """Per arm a dq (7,) toward its IK goal, the largest joint at most MAX_DELTA_Q; zeros where the
+        target is None."""
+        out = [np.zeros(7) for _ in range(len(arms))]
+        live, _ = self.observe(arms, targets)
+        for i in live:
+            out[i] = scale_step(self.goals.goal[i] - np.asarray(arms[i].q, float))
+        return out
 
 
 def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[str, float]:

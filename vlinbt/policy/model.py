@@ -221,7 +221,7 @@ class SAC:
             if c.q_normalise:
                 obj = obj / q.abs().mean().detach().clamp(min=1e-3)
             loss = loss + qw * obj
-            out["q/mean"] = float(q.mean())
+            out["q/mean"] = float(q.mean().detach())
         if loss.requires_grad:
             self.actor_opt.zero_grad()
             loss.backward()

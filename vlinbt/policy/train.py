@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.policy.dataset import generate
+from vlinbt.policy.dataset import generate, load_tasks, save_tasks
 from vlinbt.policy.evaluate import ActorController, run_tasks
 from vlinbt.policy.model import SAC, load_actor, save_actor, widen_inputs, zero_departures
 from vlinbt.policy.target_motion import draw_schedules
@@ -167,6 +167,12 @@ def _val_tasks(cfg: TrainConfig):
     single-arm."""
     tcfg = WsReachConfig(**{**asdict(cfg.tasks), "n_arms": 2})
     n_dyn = cfg.eval_dynamic_tasks
+    cache = Path(cfg.run_dir) / f"val_tasks_seed{cfg.seed}_{cfg.eval_dual_tasks}_{n_dyn}"
+    if (cache.parent / (cache.name + "_static.npz")).is_file():
+        static = load_tasks(cache.parent / (cache.name + "_static.npz"))
+        dp = cache.parent / (cache.name + "_dynamic.npz")
+        dyn = load_tasks(dp) if dp.is_file() else None
+        return static, dyn, static.subset(slice(0, cfg.eval_single_tasks)).arms(1)
     val = generate(tcfg, cfg.eval_dual_tasks + n_dyn, cfg.seed, "val", workers=1)
     static = val.subset(slice(0, cfg.eval_dual_tasks))
     dyn = None
@@ -176,6 +182,8 @@ def _val_tasks(cfg: TrainConfig):
         dyn.schedule = draw_schedules(
             dyn.base_pos, dyn.base_quat, dyn.q_start, dyn.q_target, dyn.target_pos, dyn.target_quat, rng
         )
+        save_tasks(dyn, cache.parent / (cache.name + "_dynamic.npz"))
+    save_tasks(static, cache.parent / (cache.name + "_static.npz"))
     single = static.subset(slice(0, cfg.eval_single_tasks)).arms(1)
     return static, dyn, single
 
