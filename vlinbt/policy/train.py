@@ -197,7 +197,11 @@ def train(
 ) -> Path:
     """Run training until the time budget ends; returns the path of the best actor checkpoint.
 
-    ``pool_factory(config_dict, seed, n)`` makes the collector pool (default ``LocalCollectorPool``)."""
+    ``pool_factory(config_dict, seed, n)`` makes the collector pool (default ``LocalCollectorPool``): an
+    object with ``set_actor(state)`` and ``collect(n_steps) -> list[dict]`` (and optionally ``submit`` /
+    ``gather``, ``collect`` split in two so the collectors step while the learner updates) and
+    ``close()``. Each round the learner runs ``updates_per_round`` updates on the data of earlier
+    rounds, so the run is the same whichever kind of pool steps it."""
     from vlinbt.policy.collect import task_pool
 
     torch.set_num_threads(1)
@@ -292,9 +296,12 @@ def train(
         rate["t"] = time.time()  # evaluation time is not training time
 
     next_eval = time.time()  # the first row: the actor as it starts (the prior on a fresh run)
+    # A pool with submit/gather steps while the learner updates; one with only collect steps after.
+    overlap = hasattr(pool, "submit") and hasattr(pool, "gather")
     try:
         while time.time() < deadline:
-            pool.submit(cfg.round_steps)
+            if overlap:
+                pool.submit(cfg.round_steps)
             if time.time() >= next_eval:
                 evaluate_and_log()
                 next_eval = time.time() + cfg.eval_every_min * 60
@@ -311,7 +318,7 @@ def train(
                     for k, v in out.items():
                         losses.setdefault(k, []).append(v)
                     updates += 1
-            for res in pool.gather():
+            for res in pool.gather() if overlap else pool.collect(cfg.round_steps):
                 buf.add(res)
                 env_steps += int(res["env_steps"])
                 episodes += len(res["ep_success"])
