@@ -328,9 +328,12 @@ def train(
             for k in recent:
                 del recent[k][:-5000]
             pool.set_actor(_actor_state(sac))
-            if time.time() - last_bar > 5:
+            if time.time() - last_bar > (5 if not bar.disable else 120):
                 bar.update(int(time.time() - last_bar))
                 bar.set_postfix(upd=updates, steps=env_steps, ep=episodes)
+                if bar.disable:  # not a terminal: a status line every two minutes instead of the bar
+                    print(f"progress: {minutes():.1f} min, {updates} updates, {env_steps} env steps, "
+                          f"{episodes} episodes", flush=True)  # fmt: skip
                 last_bar = time.time()
         evaluate_and_log()
     finally:
