@@ -86,14 +86,35 @@ def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
 _JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
 
 
+_ENTRYWISE_FROM = 96  # rows from which the entry-by-entry chain beats stacked 4x4 products
+
+
+def _chain_stacked(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
+    """``_chain`` by stacked 4x4 products: cheapest for a few rows (a policy step, an IK refinement)."""
+    b = q.shape[0]
+    c, s = np.cos(q), np.sin(q)
+    rz = np.zeros((b, 7, 4, 4))
+    rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
+    rz[..., 2, 2] = rz[..., 3, 3] = 1.0
+    local = _T_JOINT[None] @ rz  # (B, 7, 4, 4)
+    frames = np.empty_like(local)
+    t = np.broadcast_to(np.eye(4), (b, 4, 4)) if base is None else base
+    for i in range(7):
+        t = t @ local[:, i]
+        frames[:, i] = t
+    return frames
+
+
 def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     """Frames of panda_link1..7 (B, 7, 4, 4), in the base frame unless ``base`` (B, 4, 4) is given.
 
-    Each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
+    Below ``_ENTRYWISE_FROM`` rows by stacked 4x4 products (``_chain_stacked``); from there each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
     on (B,) arrays (the joint origins' rotations are signed permutations, ``_JOINT_PERM``): several times
     cheaper than stacked 4x4 products, which numpy loops over matrix by matrix."""
     q = np.asarray(q, dtype=float)
     b = q.shape[0]
+    if b < _ENTRYWISE_FROM:
+        return _chain_stacked(q, base)
     c, s = np.cos(q).T, np.sin(q).T
     frames = np.zeros((7, 4, 4, b))
     frames[:, 3, 3] = 1.0
