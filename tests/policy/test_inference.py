@@ -145,3 +145,31 @@ def test_a_base_moved_by_a_millimetre_is_seen_by_a_warm_policy(office):
     own = slice(0, OBS.goal_step.start)
     np.testing.assert_array_equal(warm[0, -1, own], fresh[0, -1, own])  # the moved base, converted again
     np.testing.assert_allclose(warm[1, -1, own], fresh[1, -1, own], atol=1e-6)  # the kept one: drift only
+
+
+def test_the_line_planner_reaches_easy_targets_with_bounded_steps(office):
+    """``--motion line`` (the analytic prior, no network) drives real PyBullet arms to easy dual-arm
+    targets through the MotionPlanner port, never stepping a joint more than MAX_DELTA_Q."""
+    from vlinbt.motion import make_motion_planner
+    from vlinbt.policy.inference import LinePolicy
+
+    planner = make_motion_planner("line", None)
+    assert isinstance(planner, LinePolicy) and isinstance(planner, MotionPlanner)
+    client, bodies = office
+    tasks = _easy_targets(np.random.default_rng(4), 3)
+    reached = 0
+    for targets in tasks:
+        for b in bodies:
+            reset_arm(client, b, HOME_Q)
+        planner.reset()
+        for _ in range(300):
+            states = [read_arm_state(client, b) for b in bodies]
+            if all(np.linalg.norm(s.ee_pos - t[0]) <= 0.02 for s, t in zip(states, targets)):
+                reached += 1
+                break
+            steps = planner.act(states, targets)
+            assert max(float(np.abs(d).max()) for d in steps) <= MAX_DELTA_Q + 1e-12
+            for s, b, d in zip(states, bodies, steps):
+                reset_arm(client, b, s.q + d)
+    assert reached >= 2, f"reached {reached} of {len(tasks)} easy dual-arm tasks"
+    assert planner.act(states, [None, None])[0].tolist() == [0.0] * 7
