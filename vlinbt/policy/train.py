@@ -33,7 +33,7 @@ import torch
 
 from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import ConfigError, VlinbtError
-from vlinbt.policy.dataset import generate
+from vlinbt.policy.dataset import generate, load_tasks, save_tasks
 from vlinbt.policy.evaluate import ActorController, run_tasks
 from vlinbt.policy.model import SAC, load_actor, save_actor, widen_inputs, zero_departures
 from vlinbt.policy.target_motion import draw_schedules
@@ -168,6 +168,12 @@ def _val_tasks(cfg: TrainConfig):
     single-arm."""
     tcfg = WsReachConfig(**{**asdict(cfg.tasks), "n_arms": 2})
     n_dyn = cfg.eval_dynamic_tasks
+    cache = Path(cfg.run_dir) / f"val_tasks_seed{cfg.seed}_{cfg.eval_dual_tasks}_{n_dyn}"
+    if (cache.parent / (cache.name + "_static.npz")).is_file():
+        static = load_tasks(cache.parent / (cache.name + "_static.npz"))
+        dp = cache.parent / (cache.name + "_dynamic.npz")
+        dyn = load_tasks(dp) if dp.is_file() else None
+        return static, dyn, static.subset(slice(0, cfg.eval_single_tasks)).arms(1)
     val = generate(tcfg, cfg.eval_dual_tasks + n_dyn, cfg.seed, "val", workers=1)
     static = val.subset(slice(0, cfg.eval_dual_tasks))
     dyn = None
@@ -177,6 +183,8 @@ def _val_tasks(cfg: TrainConfig):
         dyn.schedule = draw_schedules(
             dyn.base_pos, dyn.base_quat, dyn.q_start, dyn.q_target, dyn.target_pos, dyn.target_quat, rng
         )
+        save_tasks(dyn, cache.parent / (cache.name + "_dynamic.npz"))
+    save_tasks(static, cache.parent / (cache.name + "_static.npz"))
     single = static.subset(slice(0, cfg.eval_single_tasks)).arms(1)
     return static, dyn, single
 
@@ -190,7 +198,11 @@ def train(
 ) -> Path:
     """Run training until the time budget ends; returns the path of the best actor checkpoint.
 
-    ``pool_factory(config_dict, seed, n)`` makes the collector pool (default ``LocalCollectorPool``)."""
+    ``pool_factory(config_dict, seed, n)`` makes the collector pool (default ``LocalCollectorPool``): an
+    object with ``set_actor(state)`` and ``collect(n_steps) -> list[dict]`` (and optionally ``submit`` /
+    ``gather``, ``collect`` split in two so the collectors step while the learner updates) and
+    ``close()``. Each round the learner runs ``updates_per_round`` updates on the data of earlier
+    rounds, so the run is the same whichever kind of pool steps it."""
     from vlinbt.policy.collect import task_pool
 
     torch.set_num_threads(1)
@@ -285,9 +297,12 @@ def train(
         rate["t"] = time.time()  # evaluation time is not training time
 
     next_eval = time.time()  # the first row: the actor as it starts (the prior on a fresh run)
+    # A pool with submit/gather steps while the learner updates; one with only collect steps after.
+    overlap = hasattr(pool, "submit") and hasattr(pool, "gather")
     try:
         while time.time() < deadline:
-            pool.submit(cfg.round_steps)
+            if overlap:
+                pool.submit(cfg.round_steps)
             if time.time() >= next_eval:
                 evaluate_and_log()
                 next_eval = time.time() + cfg.eval_every_min * 60
@@ -304,7 +319,7 @@ def train(
                     for k, v in out.items():
                         losses.setdefault(k, []).append(v)
                     updates += 1
-            for res in pool.gather():
+            for res in pool.gather() if overlap else pool.collect(cfg.round_steps):
                 buf.add(res)
                 env_steps += int(res["env_steps"])
                 episodes += len(res["ep_success"])
@@ -314,9 +329,12 @@ def train(
             for k in recent:
                 del recent[k][:-5000]
             pool.set_actor(_actor_state(sac))
-            if time.time() - last_bar > 5:
+            if time.time() - last_bar > (5 if not bar.disable else 120):
                 bar.update(int(time.time() - last_bar))
                 bar.set_postfix(upd=updates, steps=env_steps, ep=episodes)
+                if bar.disable:  # not a terminal: a status line every two minutes instead of the bar
+                    print(f"progress: {minutes():.1f} min, {updates} updates, {env_steps} env steps, "
+                          f"{episodes} episodes", flush=True)  # fmt: skip
                 last_bar = time.time()
         evaluate_and_log()
     finally:
