@@ -28,13 +28,15 @@ CHECKOUT = Path(__file__).resolve().parents[2]
 EXAMPLE = CHECKOUT / "examples" / "own_object"
 
 
-def test_the_own_object_example_runs_from_a_folder_outside_the_checkout(tmp_path):
+def run_example_outside(tmp_path: Path, scenario_file: str) -> dict:
+    """``python -m vlinbt.run`` on a copy of the example folder in ``tmp_path`` (outside the checkout, run
+    from there); its report."""
     folder = tmp_path / "own_object"
     shutil.copytree(EXAMPLE, folder)
     report = tmp_path / "report.json"
-    cmd = [sys.executable, "-m", "vlinbt.run", "--scenario", str(folder / "scenario.yaml")]
     done = subprocess.run(
-        [*cmd, "--no-telemetry", "--report", str(report)],
+        [sys.executable, "-m", "vlinbt.run", "--scenario", str(folder / scenario_file)]
+        + ["--no-telemetry", "--report", str(report)],
         capture_output=True,
         text=True,
         timeout=300,
@@ -42,7 +44,11 @@ def test_the_own_object_example_runs_from_a_folder_outside_the_checkout(tmp_path
         env={**os.environ, "PYTHONPATH": str(CHECKOUT), "OMP_NUM_THREADS": "1"},
     )
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    rep = json.loads(report.read_text())
+    return json.loads(report.read_text())
+
+
+def test_the_own_object_example_runs_from_a_folder_outside_the_checkout(tmp_path):
+    rep = run_example_outside(tmp_path, "scenario.yaml")
     assert rep["plan"] == ["(pick right mug desk)", "(place right mug tray)"] or rep["plan"][-1].endswith(
         "mug tray)"
     )
@@ -54,20 +60,7 @@ def test_the_own_object_example_runs_from_a_folder_outside_the_checkout(tmp_path
 def test_the_two_cabinet_example_puts_the_mug_on_the_tray_and_opens_the_second_cabinets_drawer(tmp_path):
     # a new item class (a cylinder), a new surface, two cabinets and an instruction naming them, from a folder
     # outside the checkout; each atom is checked on the simulator's ground truth
-    folder = tmp_path / "own_object"
-    shutil.copytree(EXAMPLE, folder)
-    report = tmp_path / "report.json"
-    done = subprocess.run(
-        [sys.executable, "-m", "vlinbt.run", "--scenario", str(folder / "two_cabinets.yaml")]
-        + ["--no-telemetry", "--report", str(report)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=tmp_path,
-        env={**os.environ, "PYTHONPATH": str(CHECKOUT), "OMP_NUM_THREADS": "1"},
-    )
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    rep = json.loads(report.read_text())
+    rep = run_example_outside(tmp_path, "two_cabinets.yaml")
     assert any(step.endswith("supply_2)") and step.startswith("(open-drawer") for step in rep["final_plan"])
     atoms = {a["atom"]: a for a in rep["goal"]}
     assert set(atoms) == {"(on mug tray)", "(open supply_2)"}
