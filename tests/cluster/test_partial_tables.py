@@ -15,7 +15,14 @@ import pytest
 @pytest.mark.slow
 def test_ctrl_c_reports_the_finished_seeds_and_stops_the_workers(tmp_path):
     records, out = tmp_path / "records.jsonl", tmp_path / "tables.json"
-    cmd = [sys.executable, "-m", "vlinbt.bench", "tables", "--runs", "6", "--workers", "2",
+    # A terminal's Ctrl-C reaches a bench whose SIGINT is Python's default; a test suite started in the
+    # background of a non-interactive shell (`.ci/run &`) hands its children SIGINT ignored, so the bench is
+    # started with the default handler put back, as a terminal would have it.
+    restore = (
+        "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "sys.argv[0] = 'vlinbt.bench'; runpy.run_module('vlinbt.bench', run_name='__main__', alter_sys=True)"
+    )
+    cmd = [sys.executable, "-c", restore, "tables", "--runs", "6", "--workers", "2",
            "--scenarios", "dynamic_pick_place", "--methods", "vlinbt", "--llm-latency-s", "0",
            "--max-sim-s", "2", "--no-progress", "--records", str(records), "--json", str(out)]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,

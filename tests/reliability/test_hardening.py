@@ -427,6 +427,11 @@ def test_a_full_disk_fails_the_run_in_one_line_and_never_leaves_a_truncated_file
     tmp_path, kib, needles, report_written, recording_verifies
 ):
     scen = _scenario(tmp_path, limits__max_sim_time_s=4.0)
+    from vlinbt.scenario import load_scenario
+    from vlinbt.sim.assets.make_cabinet import cabinet_urdf_file
+
+    for cab in load_scenario(scen).world.furniture.cabinets:
+        cabinet_urdf_file(cab)  # in the URDF cache, as after any earlier run here; then the disk fills
     report, rrd = tmp_path / "out" / "r.json", tmp_path / "out" / "r.rrd"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
     env["VLINBT_RECORDING_RESERVE_MB"] = "1"  # a recording keeps 1 MB free (32 MB by default)

@@ -242,3 +242,22 @@ def test_without_reach_lists_the_reach_model_decides_which_drawers_and_regions_a
     # by the items on it: the remote lies 0.72 m from the left base
     assert set(reach["left"]) == {"left_side", "filing_1", "filing_2", "supply_1"}
     assert set(reach["right"]) == {"desk", "filing_2", "supply_1", "supply_2"}
+
+
+def test_a_cabinet_urdf_is_written_once_per_geometry_and_a_failed_write_names_the_file(tmp_path, monkeypatch):
+    from vlinbt.errors import ResourceError
+    from vlinbt.furniture import office_cabinet
+    from vlinbt.sim.assets.make_cabinet import cabinet_urdf, cabinet_urdf_file
+
+    monkeypatch.setenv("VLINBT_CACHE_DIR", str(tmp_path / "cache"))
+    first = cabinet_urdf_file(office_cabinet())
+    assert first.parent == tmp_path / "cache" / "urdf" and first.read_text() == cabinet_urdf(office_cabinet())
+    stamp = first.stat().st_mtime_ns
+    assert cabinet_urdf_file(office_cabinet((0.7, 0.1))) == first  # the pose is not in the URDF
+    assert first.stat().st_mtime_ns == stamp  # not written again
+    (tmp_path / "blocked").write_text("a file where the cache folder would be")
+    monkeypatch.setenv("VLINBT_CACHE_DIR", str(tmp_path / "blocked"))
+    with pytest.raises(
+        ResourceError, match=r"cannot write cabinet cabinet's URDF to .*blocked/urdf/cabinet-"
+    ):
+        cabinet_urdf_file(office_cabinet())

@@ -1,13 +1,12 @@
 """What a simulated office is made of and how it is put into PyBullet: its configuration (arms, objects,
 cameras, furniture, disturbances, faults) and the builders for cabinets, arms and objects. ``World`` builds
 one from a ``WorldConfig``. The cabinets' geometry is ``vlinbt.furniture.Cabinet``; their bodies are built
-from a URDF generated from it into a temporary file (nothing is written into the package).
+from a URDF generated from it into the URDF cache (``make_cabinet.cabinet_urdf_file``; nothing is written
+into the package).
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +16,7 @@ from vlinbt.catalogue import ObjectClass, builtin_catalogue
 from vlinbt.furniture import DEFAULT_DRAWERS, Cabinet, DeskRegion, Furniture, office_cabinet
 from vlinbt.geometry import quat_from_yaw
 from vlinbt.sim import panda
-from vlinbt.sim.assets.make_cabinet import cabinet_urdf
+from vlinbt.sim.assets.make_cabinet import cabinet_urdf_file
 from vlinbt.sim.camera import CameraSpec
 from vlinbt.sim.objects import create_object
 
@@ -122,19 +121,13 @@ class WorldConfig:
 def load_cabinet(client: int, model: Cabinet, config: WorldConfig) -> tuple[int, dict[str, int]]:
     """A cabinet built from its model: its body and drawer name -> slide joint. Each slide has a velocity
     motor with target 0, which acts as Coulomb friction (a stuck drawer's is too strong to pull)."""
-    fd, path = tempfile.mkstemp(prefix=f"vlinbt-{model.name}-", suffix=".urdf")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(cabinet_urdf(model))
-        cab = p.loadURDF(
-            path,
-            basePosition=[model.xy[0], model.xy[1], 0.0],
-            baseOrientation=quat_from_yaw(model.yaw).tolist(),
-            useFixedBase=True,
-            physicsClientId=client,
-        )
-    finally:
-        os.unlink(path)
+    cab = p.loadURDF(
+        str(cabinet_urdf_file(model)),
+        basePosition=[model.xy[0], model.xy[1], 0.0],
+        baseOrientation=quat_from_yaw(model.yaw).tolist(),
+        useFixedBase=True,
+        physicsClientId=client,
+    )
     drawer_links = {
         p.getJointInfo(cab, j, physicsClientId=client)[1].decode().removesuffix("_slide"): j
         for j in range(p.getNumJoints(cab, physicsClientId=client))
