@@ -59,7 +59,7 @@ handle:
   rgb: [0.12, 0.55, 0.36]
   colour: {hue_tol: 8, sat_tol: 40, value_scale: [0.4, 1.15]}
 
-# The furniture's albedos (vlinbt/sim/objects.py's desk, vlinbt/sim/assets/cabinet.urdf): no class may
+# The furniture's albedos (vlinbt/sim/objects.py's desk, vlinbt/sim/assets/make_cabinet.py, which generates the cabinets): no class may
 # look like them, or the detector would find the furniture.
 background:
   desk: [0.80, 0.78, 0.73]
