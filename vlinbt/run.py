@@ -14,6 +14,7 @@ from pathlib import Path
 
 from vlinbt.cli import add_llm_arguments, llm_options
 from vlinbt.errors import ResourceError, VlinbtError
+from vlinbt.motion import DEFAULT_MOTION
 from vlinbt.outputs import printable, redact
 
 __all__ = ["main", "build_parser"]
@@ -29,8 +30,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_llm_arguments(ap)
     ap.add_argument(
         "--motion",
-        default="rl",
-        help="motion planner (vlinbt.motion): rl (default), ik, waypoints, rrt, or one a scenario plugin registers",
+        default=DEFAULT_MOTION,
+        help=f"motion planner (vlinbt.motion): {DEFAULT_MOTION} (default: the analytic prior), rl (the prior plus "
+        "the learned residual), ik, waypoints, rrt, or one a scenario plugin registers",
     )
     ap.add_argument("--checkpoint", help="policy checkpoint (default: the shipped one)")
     ap.add_argument("--gui", action="store_true", help="open the PyBullet GUI")

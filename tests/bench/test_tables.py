@@ -154,7 +154,7 @@ def test_methods_configure_the_same_executor_differently():
         "vlin_rrt": "rrt",
         "rl_only": "rl",
         "vla_only": "waypoints",
-        "vlinbt": "rl",
+        "vlinbt": "line",
     }
     sc = load_scenario("find_mouse", seed=3)
     fixed = opts["rl_only"].task_planner(sc, None)
@@ -165,6 +165,8 @@ def test_methods_configure_the_same_executor_differently():
     ik = MethodSettings(motion_override="ik")
     assert make_options("vlinbt", "find_mouse", 0, ik).motion == "ik"
     assert make_options("vlin_rrt", "find_mouse", 0, ik).motion == "rrt"
+    assert make_options("rl_only", "find_mouse", 0, ik).motion == "ik"
+    assert make_options("vla_only", "find_mouse", 0, ik).motion == "waypoints"
     settings = MethodSettings()
     assert (
         statistics.fmean([method_llm_latency_s(m, settings) for m in ("vlin_rrt", "vla_only", "vlinbt")]) > 0

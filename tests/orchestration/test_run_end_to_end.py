@@ -12,14 +12,15 @@ from pathlib import Path
 import pytest
 
 from vlinbt.executor import Executor, RunOptions
+from vlinbt.motion import DEFAULT_MOTION
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import Disturbance
 from vlinbt.telemetry import read_recording
 
 pytestmark = pytest.mark.slow  # whole scenarios through the real stack
 
-# The motion planner the runs use: the shipped RL checkpoint (what `python -m vlinbt.run` uses).
-MOTION = os.environ.get("VLINBT_TEST_MOTION", "rl")
+# The motion planner the runs use: the default (what `python -m vlinbt.run` uses).
+MOTION = os.environ.get("VLINBT_TEST_MOTION", DEFAULT_MOTION)
 CHECKOUT = Path(__file__).resolve().parents[2]
 
 

@@ -22,6 +22,7 @@ from vlinbt.cluster.runs import map_runs
 from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import ConfigError, VlinbtError
 from vlinbt.faults import FAULTS, fault_seeds
+from vlinbt.motion import DEFAULT_MOTION
 
 __all__ = ["add_arguments", "run", "run_one", "lost_row", "summarise", "format_table"]
 
@@ -30,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``python -m vlinbt.bench faults``."""
     parser.add_argument("--runs", type=int, default=3, help="runs (seeds) per fault case")
     parser.add_argument("--faults", default="", help="comma list of fault cases (default: all)")
-    parser.add_argument("--motion", default="rl", help="motion planner: rl (default), ik, waypoints, rrt")
+    parser.add_argument(
+        "--motion",
+        default=DEFAULT_MOTION,
+        help=f"motion planner: {DEFAULT_MOTION} (default), rl, ik, waypoints, rrt",
+    )
     parser.add_argument("--checkpoint", default=None, help="policy checkpoint for --motion rl")
     parser.add_argument("--seed-start", type=int, default=0, help="first seed tried for each case")
     parser.add_argument("--workers", type=int, default=2, help="worker processes (one per core)")

@@ -15,8 +15,9 @@
   (``vlinbt.bench.baselines.EscalateOnMove``: an object seen to move, other than the item in a hand or in a
   drawer, which move because the robot carries them or pulls the drawer); motion by open-loop joint
   waypoints planned once per goal.
-- ``vlinbt`` (Ours): VLIN + RL leaves + guards (re-target without replanning) + escalation only when a
-  subtask fails; the default ``RunOptions`` with ``motion="rl"``.
+- ``vlinbt`` (Ours): VLIN + reach leaves + guards (re-target without replanning) + escalation only when a
+  subtask fails; the default ``RunOptions``, whose motion is ``vlinbt.motion.DEFAULT_MOTION`` (``line``, the
+  analytic prior: the learned residual did not beat it, issue 24).
 
 Language-model latency. The rule-based interpreter answers in milliseconds and the executor does not
 advance sim time while it plans, so a language model's response time is *modelled*: ``llm_latency_s``
@@ -52,6 +53,7 @@ from typing import Any
 from vlinbt.bench.baselines import EscalateOnMove, FixedPlan, ModelledLatency
 from vlinbt.errors import ConfigError
 from vlinbt.executor import RunOptions
+from vlinbt.motion import DEFAULT_MOTION
 
 __all__ = [
     "METHODS",
@@ -92,8 +94,15 @@ LLM_LATENCY_MODELS: dict[str, LlmLatencyModel] = {
     "none": LlmLatencyModel(0.0, 1.0, output_tokens=0, source="no language-model wait"),
 }
 
-# The motion planner that defines each method (``MethodSettings.motion_override`` replaces "rl" only).
-METHOD_MOTION: dict[str, str] = {"vlin_rrt": "rrt", "rl_only": "rl", "vla_only": "waypoints", "vlinbt": "rl"}
+# The motion planner that defines each method. ``MethodSettings.motion_override`` replaces the reach
+# planner's (``rl`` or the default) only, not VLIN-RRT's or VLA-Only's.
+METHOD_MOTION: dict[str, str] = {
+    "vlin_rrt": "rrt",
+    "rl_only": "rl",
+    "vla_only": "waypoints",
+    "vlinbt": DEFAULT_MOTION,
+}
+_REACH_MOTIONS = frozenset({"rl", DEFAULT_MOTION})
 VLIN_METHODS = frozenset({"vlin_rrt", "vla_only", "vlinbt"})
 
 # RL-only's hand-written action sequences: the action names and arguments of vlinbt/domains/office.pddl.
@@ -115,7 +124,7 @@ FIXED_PLANS: dict[str, list[tuple[str, list[str]]]] = {
 class MethodSettings:
     """What the bench's command line changes for every method of a run."""
 
-    motion_override: str | None = None  # replaces "rl" (e.g. "ik" while no checkpoint is trained)
+    motion_override: str | None = None  # replaces the reach planner of vlinbt and rl_only (e.g. "rl", "ik")
     llm_latency_s: float = field(default_factory=lambda: LLM_LATENCY_MODELS["gpt-4o"].seconds)
     llm_latency_for: frozenset[str] = VLIN_METHODS  # which methods wait for the language model
     llm: str = "rule"
@@ -126,7 +135,7 @@ class MethodSettings:
 
 def _motion(method: str, s: MethodSettings) -> str:
     m = METHOD_MOTION[method]
-    return s.motion_override if (m == "rl" and s.motion_override) else m
+    return s.motion_override if (m in _REACH_MOTIONS and s.motion_override) else m
 
 
 def method_llm_latency_s(method: str, settings: MethodSettings) -> float:

@@ -14,12 +14,16 @@ import math
 import statistics
 import time
 
+from vlinbt.motion import DEFAULT_MOTION
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=3, help="runs of dynamic_pick_place (seeds 0..N-1)")
-    parser.add_argument("--motion", default="rl", help="motion planner of the runs (default: the RL policy)")
+    parser.add_argument(
+        "--motion", default=DEFAULT_MOTION, help=f"motion planner of the runs (default: {DEFAULT_MOTION})"
+    )
     parser.add_argument("--replan-repeats", type=int, default=10)
 
 

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vlinbt.motion import DEFAULT_MOTION
 from vlinbt.ports import Escalation, PerceptionPipeline, TaskPlanner, TickObserver
 from vlinbt.scenario import Scenario
 from vlinbt.sim.camera import Cameras
@@ -31,7 +32,7 @@ class RunOptions:
     instruction: str | None = None
     llm: str = "rule"
     llm_options: dict[str, LlmOption] = field(default_factory=dict)
-    motion: str = "rl"
+    motion: str = DEFAULT_MOTION
     checkpoint: str | None = None
     rrd: Path | None = None
     spawn: bool = False

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from vlinbt.motion import DEFAULT_MOTION
 from vlinbt.outputs import redact_data, write_text_atomic
 
 __all__ = ["RunReport", "json_default"]
@@ -35,7 +36,7 @@ class RunReport:
     collisions: int = 0
     final_pos_error_m: float | None = None
     failure: str | None = None
-    motion: str = "rl"
+    motion: str = DEFAULT_MOTION
     interpreter: str = "rule"
     rounds: list[dict] = field(default_factory=list)
     planning_ms: list[float] = field(default_factory=list)

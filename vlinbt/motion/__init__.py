@@ -1,8 +1,8 @@
 """Motion planners behind the ``vlinbt.ports.MotionPlanner`` port, and the registry ``--motion`` names.
 
-``MOTION_PLANNERS`` maps a name to a factory ``(robots, checkpoint) -> MotionPlanner``: ``rl`` (the trained
-reach actor, ``vlinbt.policy.ReachPolicy``), ``line`` (its analytic prior alone: the straight joint line to
-the verified IK goal, ``LinePolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
+``MOTION_PLANNERS`` maps a name to a factory ``(robots, checkpoint) -> MotionPlanner``: ``line`` (the
+default, ``DEFAULT_MOTION``: the analytic prior, the straight joint line to the verified IK goal,
+``LinePolicy``), ``rl`` (the prior plus the learned residual actor, ``vlinbt.policy.ReachPolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
 interpolation, planned once per goal) and ``rrt`` (OMPL RRT-Connect, its planning time charged to the
 robot). ``register_motion_planner`` adds one of your own (``docs/architecture.md``).
 """
@@ -17,6 +17,7 @@ from vlinbt.motion.servo import IkServo, Waypoints
 from vlinbt.ports import MotionPlanner, RobotIO
 
 __all__ = [
+    "DEFAULT_MOTION",
     "MOTION_PLANNERS",
     "MotionPlannerFactory",
     "IkServo",
@@ -28,6 +29,11 @@ __all__ = [
 ]
 
 MotionPlannerFactory = Callable[[RobotIO, "str | None"], MotionPlanner]
+
+DEFAULT_MOTION = "line"
+"""The motion planner a run uses unless told otherwise: the analytic prior. The learned residual (``rl``)
+did not beat it on the static or the dynamic WsReach split (issue 24, ``docs/experiments/rl_reach.md``), so
+it is an option, not the default."""
 
 
 def _learned(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
