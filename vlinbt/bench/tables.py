@@ -58,7 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--markdown", type=Path, default=None, help="write the tables here (and a PNG beside)"
     )
     parser.add_argument(
-        "--motion-override", default=None, help="use this planner wherever a method uses the reach planner (vlinbt, rl_only; e.g. rl or ik)"
+        "--motion-override",
+        default=None,
+        help="use this planner wherever a method uses the reach planner (vlinbt, rl_only; e.g. rl or ik)",
     )
     parser.add_argument("--checkpoint", default=None, help="RL checkpoint (default: the shipped one)")
     parser.add_argument(
