@@ -23,6 +23,7 @@ import torch
 from vlinbt.cli import emit_json
 from vlinbt.cluster.session import add_ray_argument, import_ray
 from vlinbt.errors import VlinbtError
+from vlinbt.policy.coordination import Coordinator, CoordinatorConfig
 from vlinbt.policy.dataset import (
     DYNAMIC_SPLIT_PATH,
     TEST_SPLIT_PATH,
@@ -48,6 +49,7 @@ __all__ = [
     "ExpertController",
     "LocalController",
     "GoalLineController",
+    "CoordinatedLineController",
     "run_tasks",
     "split_tasks",
     "main",
@@ -101,6 +103,30 @@ class GoalLineController:
 
     def act(self, env: VecReach) -> np.ndarray:
         return scale_step(env.goals.goal.reshape(env.n_envs, env.n_arms, 7) - env.q)
+
+
+class CoordinatedLineController(GoalLineController):
+    """The goal line with the two arms' look-ahead (``vlinbt.policy.coordination.Coordinator``): where
+    both arms move and their lines would meet, one waits or backs off; an arm that waited or resumes has
+    its goal solved afresh against the other arm as it is then. Two-arm tasks only."""
+
+    def __init__(self, n_envs: int, n_arms: int, cfg: CoordinatorConfig | None = None) -> None:
+        if n_arms != 2:
+            raise VlinbtError(f"the coordinated baseline needs two arms, got {n_arms}")
+        self.cfg = cfg
+        self.coordinator: Coordinator | None = None
+
+    def reset(self, env: VecReach, envs: np.ndarray) -> None:
+        if self.coordinator is None:  # the env's line checker decides what the capsules flag
+            self.coordinator = Coordinator(self.cfg, checker=env.goals.checker)
+        if self.coordinator.waited is not None:
+            self.coordinator.waited[envs] = 0
+
+    def act(self, env: VecReach) -> np.ndarray:
+        stuck = self.coordinator.stuck()
+        if stuck.any():
+            env.goals.reset(np.flatnonzero(stuck.ravel()))  # solved afresh at the env's next step
+        return self.coordinator.step(env.q, env.goals.goal.reshape(env.n_envs, 2, 7), env.base_mat)
 
 
 class LocalController:
@@ -225,8 +251,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--baseline",
         default=None,
-        choices=["expert", "ik", "dls", "goal", "rrt"],
-        help="goal: the straight joint line to the observation's IK goal (GoalTracker), no learning",
+        choices=["expert", "ik", "dls", "goal", "coordinated", "rrt"],
+        help="goal: the straight joint line to the observation's IK goal (GoalTracker), no learning; "
+        "coordinated: the same with the two arms' look-ahead (one waits while the other passes)",
     )
     ap.add_argument("--envs", type=int, default=64, help="episodes stepped together")
     ap.add_argument("--json", action="store_true", help="print only the JSON result")
@@ -260,9 +287,11 @@ def main(argv: list[str] | None = None) -> int:
             res = evaluate_rrt(tasks, progress=not args.json, charge_planning=args.split == "dynamic")
         else:
             kind = args.baseline
-            factory = {"expert": ExpertController, "goal": lambda e, n: GoalLineController()}.get(
-                kind, lambda e, n: LocalController(e, n, kind)
-            )
+            factory = {
+                "expert": ExpertController,
+                "goal": lambda e, n: GoalLineController(),
+                "coordinated": CoordinatedLineController,
+            }.get(kind, lambda e, n: LocalController(e, n, kind))
             res = run_batched(tasks, factory)
             res["controller"] = kind
             res["inference_ms_per_arm_step"] = res["controller_ms_per_arm_step_batched"]

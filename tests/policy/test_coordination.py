@@ -1,0 +1,88 @@
+"""The two arms' look-ahead (``vlinbt.policy.coordination``): capsule gaps between arms, who waits, and
+what it does on the shipped dynamic split's tasks the line prior fails by arm-arm contact."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vlinbt.policy import kinematics as kin
+from vlinbt.policy.coordination import Coordinator, CoordinatorConfig, pair_clearance
+from vlinbt.sim.panda import MAX_DELTA_Q
+
+Q_HOME = np.array([0.0, -0.6, 0.0, -2.2, 0.0, 1.6, 0.8])
+
+
+def _bases(gap: float) -> np.ndarray:
+    """Two bases facing each other along x, ``gap`` metres apart."""
+    a = kin.base_matrix(np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 1.0]))
+    b = kin.base_matrix(np.array([gap, 0.0, 0.0]), np.array([0.0, 0.0, 1.0, 0.0]))  # yaw 180 degrees
+    return np.stack([a, b])
+
+
+def _reach_out(q: np.ndarray) -> np.ndarray:
+    """Joints that stretch the arm forward along its base x axis (toward the other base)."""
+    out = q.copy()
+    out[1], out[3] = 0.9, -0.6
+    return out
+
+
+def test_pair_clearance_is_large_far_apart_and_negative_when_the_arms_overlap():
+    far, near = _bases(3.0), _bases(0.0)
+    assert pair_clearance(Q_HOME, far[0], Q_HOME, far[1]) > 2.0
+    assert pair_clearance(Q_HOME, near[0], Q_HOME, near[1]) < 0.0
+    # batched rows and broadcast bases give the per-row answers
+    rows = pair_clearance(np.stack([Q_HOME, Q_HOME]), far[0], np.stack([Q_HOME, Q_HOME]), far[1])
+    assert rows.shape == (2,) and np.allclose(rows, rows[0])
+
+
+def test_both_arms_move_when_clear_and_one_waits_when_their_lines_meet():
+    base = _bases(1.2)[None]  # (1, 2, 4, 4)
+    q = np.stack([Q_HOME, Q_HOME])[None]
+    # far apart and moving away from each other: both go, each by the straight step
+    calm = Coordinator()
+    goal_back = q.copy()
+    goal_back[0, :, 1] -= 0.3
+    dq = calm.step(q, goal_back, _bases(3.0)[None])
+    assert np.allclose(np.abs(dq).max(axis=-1), MAX_DELTA_Q)
+    # both reach toward each other across a 1.2 m gap: their lines meet in the middle
+    goal = np.stack([_reach_out(Q_HOME), _reach_out(Q_HOME)])[None]
+    reach = pair_clearance(goal[0, 0], base[0, 0], goal[0, 1], base[0, 1])
+    assert reach < 0.0, "the scene must make the two straight lines collide"
+    c = Coordinator(CoordinatorConfig(horizon=40))
+    dq = c.step(q, goal, base)
+    moving = np.abs(dq[0]).max(axis=-1) > 0
+    assert moving.sum() <= 1, "at most one arm may move into the shared space"
+    assert c.holds >= 1
+    # one arm without a target is an obstacle where it stands: the other is not held for it
+    lone = Coordinator(CoordinatorConfig(horizon=40))
+    dq = lone.step(q, goal, base, active=np.array([[True, False]]))
+    assert np.abs(dq[0, 1]).max() == 0.0 and np.abs(dq[0, 0]).max() > 0.0
+
+
+def test_an_arm_that_waited_too_long_is_flagged_for_a_fresh_goal():
+    base = _bases(1.2)[None]
+    q = np.stack([Q_HOME, Q_HOME])[None]
+    goal = np.stack([_reach_out(Q_HOME), _reach_out(Q_HOME)])[None]
+    c = Coordinator(CoordinatorConfig(horizon=40, resolve_after=3, back_off=False))
+    for _ in range(3):
+        assert not c.stuck().any()
+        c.step(q, goal, base)  # the arms never move here, so the same arm keeps waiting
+    stuck = c.stuck()
+    assert stuck.sum() >= 1
+    assert not c.stuck().any(), "a flagged wait starts again from zero"
+
+
+@pytest.mark.slow
+def test_on_the_dynamic_split_the_look_ahead_turns_arm_arm_contacts_into_successes():
+    """The first 100 dynamic tasks: wherever the line prior ends in a collision, the coordinated line
+    mostly does not, and it fails no task the line prior passes by more than it gains (mesh checks)."""
+    from vlinbt.policy.evaluate import CoordinatedLineController, GoalLineController, run_tasks, split_tasks
+
+    tasks = split_tasks("dynamic", 100, 2)
+    line, coord = {}, {}
+    r_line = run_tasks(tasks, lambda e, n: GoalLineController(), 50, outcomes=line)
+    r_coord = run_tasks(tasks, CoordinatedLineController, 50, outcomes=coord)
+    assert line["coll"].sum() >= 5, "the split must have the contacts this test is about"
+    assert coord["coll"].sum() < line["coll"].sum()
+    assert r_coord["success_rate"] > r_line["success_rate"]
