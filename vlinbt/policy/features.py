@@ -143,22 +143,11 @@ _MID = (JOINT_UPPER + JOINT_LOWER) / 2
 _HALF = (JOINT_UPPER - JOINT_LOWER) / 2
 
 
-def _clearances(
-    links_b: np.ndarray, world_z: np.ndarray, height: np.ndarray, other_b: np.ndarray | None
-) -> np.ndarray:
-    """(B, 3): lowest link height above the desk, nearest other-arm distance (capped at 1 m; 1 when
-    alone), nearest hand-to-upper-arm distance; links_b (B, 9, 3) and other_b (B, 9, 3) in the base
-    frame (an absent other arm: points far away)."""
-    b = links_b.shape[0]
-    low = np.einsum("bkj,bj->bk", links_b[:, 1:], world_z).min(axis=1) + height[:, 0]
-    if other_b is None:
-        near = np.ones(b)
-    else:
-        diff = other_b[:, None] - links_b[:, :, None]
-        near = np.sqrt(np.einsum("bijk,bijk->bij", diff, diff).reshape(b, -1).min(axis=1))
-    sd = links_b[:, UPPER_POINTS][:, None] - links_b[:, HAND_POINTS][:, :, None]
-    selfd = np.sqrt(np.einsum("bijk,bijk->bij", sd, sd).reshape(b, -1).min(axis=1))
-    return np.stack([low, np.minimum(near, 1.0), selfd], axis=1)
+# Hand-to-upper-arm point pairs, flattened hand-major (pair h * 3 + u: UPPER_POINTS[u] - HAND_POINTS[h]).
+_PAIR_UPPER = np.array([u for _ in HAND_POINTS for u in UPPER_POINTS])
+_PAIR_HAND = np.array([h for h in HAND_POINTS for _ in UPPER_POINTS])
+_DLS_EYE = np.eye(6) * _DLS_DAMPING**2
+_N_LOOK = len(_LOOK_DQ)
 
 
 def _ahead_q(q: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -190,40 +179,53 @@ def ahead_in_both_frames(
 
 
 def _goal_block(
+    out: np.ndarray,
     q: np.ndarray,
     goal: tuple[np.ndarray, np.ndarray],
     world_z: np.ndarray,
     height: np.ndarray,
     other_b: np.ndarray | None,
     other_ahead_b: np.ndarray | None,
-    own_ahead: np.ndarray | None = None,
-) -> np.ndarray:
-    """The IK goal block, the clearance lookahead along the straight joint line to the goal, and the
-    distance to the other arm moving along its own line (other_ahead_b (B, m, 9, 3), base frame).
-    ``own_ahead``: this arm's ``links_ahead`` toward ``goal`` in its base frame, when already computed."""
-    b = q.shape[0]
+    own_ahead: np.ndarray | None,
+) -> None:
+    """Writes the IK goal block, the clearance lookahead along the straight joint line to the goal and
+    the distance to the other arm moving along its own line (other_ahead_b (B, m, 9, 3), base frame)
+    into ``out`` (B, FRAME_DIM). ``other_b``: the other arm now in the base frame (far away where
+    absent), or None (alone); ``own_ahead``: this arm's ``links_ahead`` toward the goal in its base
+    frame, or None (computed here)."""
+    b, m = q.shape[0], _N_LOOK
     g, ok = goal
     d = g - q
-    step = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
-    m = len(_LOOK_DQ)
+    s = OBS.goal_step.start
+    out[:, s : s + 7] = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
+    out[:, s + 7 : s + 14] = np.clip(d / _GOAL_FAR, -1.0, 1.0)
+    out[:, s + 14] = ok
     if own_ahead is None:
         own_ahead = links_ahead(q, g)
-    links = own_ahead.transpose(1, 0, 2, 3).reshape(m * b, 9, 3)  # base frame, lookahead-major
-    clear = _clearances(
-        links,
-        np.tile(world_z, (m, 1)),
-        np.tile(height, (m, 1)),
-        None if other_b is None else np.tile(other_b, (m, 1, 1)),
-    ).reshape(m, b, 3)
+    # lookahead-major rows (m * B, 9, 3), as links_ahead computes them (no copy when it made own_ahead)
+    links = own_ahead.transpose(1, 0, 2, 3).reshape(m * b, 9, 3)
+    clear = np.empty((m, b, 3))  # per lookahead point: lowest link, nearest other arm, hand to upper arm
+    clear[:, :, 0] = (
+        np.einsum("bkj,bj->bk", links[:, 1:], np.tile(world_z, (m, 1))).min(axis=1).reshape(m, b)
+        + height[:, 0]
+    )
+    if other_b is None:
+        clear[:, :, 1] = 1.0
+    else:
+        diff = np.tile(other_b, (m, 1, 1))[:, None] - links[:, :, None]  # (m * B, 9 own, 9 other, 3)
+        near = np.sqrt(np.einsum("bijk,bijk->bij", diff, diff).reshape(m * b, -1).min(axis=1))
+        clear[:, :, 1] = np.minimum(near, 1.0).reshape(m, b)
+    sd = links[:, _PAIR_UPPER] - links[:, _PAIR_HAND]
+    clear[:, :, 2] = np.sqrt(np.einsum("bik,bik->bi", sd, sd).min(axis=1)).reshape(m, b)
+    c = OBS.clearance_ahead.start
+    out[:, c : c + 3 * m] = clear.transpose(1, 0, 2).reshape(b, 3 * m)  # lookahead-major
+    a = OBS.both_ahead
     if other_ahead_b is None:
-        both = np.ones((b, m))
+        out[:, a] = 1.0
     else:
         diff = other_ahead_b[:, :, None] - own_ahead[:, :, :, None]  # (B, m, 9, 9, 3)
         both = np.sqrt(np.einsum("bmijk,bmijk->bmij", diff, diff).reshape(b, m, -1).min(axis=2))
-    return np.concatenate(
-        [step, np.clip(d / _GOAL_FAR, -1.0, 1.0), ok[:, None].astype(float), *clear, np.minimum(both, 1.0)],
-        axis=1,
-    )
+        out[:, a] = np.minimum(both, 1.0)
 
 
 def to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -247,7 +249,7 @@ def arm_frames(
     other_ahead: np.ndarray | None = None,
     own_ahead: np.ndarray | None = None,
 ) -> np.ndarray:
-    """One observation frame per row (B, FRAME_DIM); every pose input is world-frame.
+    """One observation frame per row (B, FRAME_DIM) float32; every pose input is world-frame.
 
     Shapes: base_pos (B, 3), base_rot (B, 3, 3), q (B, 7), ee_pos (B, 3), ee_rot (B, 3, 3),
     links (B, 9, 3), t_pos (B, 3), t_rot (B, 3, 3), other_links (B, 9, 3) or None (arm alone; rows of
@@ -257,83 +259,87 @@ def arm_frames(
     count as absent), own_ahead (B, m, 9, 3) this arm's ``links_ahead`` toward the goal in its base
     frame, or None (computed here; ``ahead_in_both_frames`` gives it with the world-frame copy the other
     arm reads, from one FK).
+
+    Small batches (a control tick: B = 2) are dominated by numpy's per-call cost, so every world point
+    goes to the base frame in one product and every block is written into one preallocated frame.
     """
     b = q.shape[0]
+    out = np.empty((b, FRAME_DIM), np.float32)
     rt = base_rot.transpose(0, 2, 1)
     world_z = rt[:, :, 2]  # the desk normal in the base frame
     height = base_pos[:, 2:3]  # base height above the desk plane z = 0
+    # Every world point in the base frame at once: links (0..8), the other arm's links (9..17), the
+    # other arm's lookahead points (18..); the grasp and target points by their own (single-row) products.
+    pts = [links]
+    absent = None
+    if other_links is not None:
+        absent = np.isnan(other_links).any(axis=(1, 2))
+        pts.append(np.nan_to_num(other_links) if absent.any() else other_links)
+        if other_ahead is not None:
+            nan = np.isnan(other_ahead).any(axis=(1, 2, 3))
+            pts.append((np.nan_to_num(other_ahead) if nan.any() else other_ahead).reshape(b, -1, 3))
+    allb = (np.concatenate(pts, axis=1) if len(pts) > 1 else links) - base_pos[:, None]
+    allb = allb @ base_rot
+    links_b = allb[:, :9]
     ee_b = to_base(base_rot, base_pos, ee_pos)
-    ee_rb = rt @ ee_rot
     t_b = to_base(base_rot, base_pos, t_pos)
+    ee_rb = rt @ ee_rot
     t_rb = rt @ t_rot
-    links_b = to_base(base_rot, base_pos, links)
     ep, er = kin.pose_error(ee_b, ee_rb, t_b, t_rb)
     err = np.concatenate([ep, er], axis=1)
     jac, _, _ = kin.jacobian(q)  # base frame, from the joints alone
-    jjt = jac @ jac.transpose(0, 2, 1) + np.eye(6) * _DLS_DAMPING**2
-    dls = (jac.transpose(0, 2, 1) @ np.linalg.solve(jjt, err[..., None]))[..., 0]
-    dls_dir = dls / np.maximum(np.abs(dls).max(axis=1, keepdims=True), 1e-6)
+    jt = jac.transpose(0, 2, 1)
+    dls = (jt @ np.linalg.solve(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
+    o = OBS
+    out[:, 0:3] = world_z
+    out[:, 3:4] = height
+    out[:, o.q] = (q - _MID) / _HALF
+    out[:, 11:14] = ee_b
+    out[:, 14:17] = ee_rb[:, :, 0]
+    out[:, 17:20] = ee_rb[:, :, 1]
+    out[:, 20:23] = t_b
+    out[:, 23:26] = t_rb[:, :, 0]
+    out[:, 26:29] = t_rb[:, :, 1]
+    out[:, o.error] = err * 10.0
+    out[:, o.error_fine] = np.clip(err * 100.0, -1.0, 1.0)
+    out[:, o.links] = links_b.reshape(b, 27)
+    out[:, o.links_to_target] = (links_b - t_b[:, None]).reshape(b, 27)
+    dl = o.dls.start
+    out[:, dl : dl + 7] = dls / np.maximum(np.abs(dls).max(axis=1, keepdims=True), 1e-6)
+    out[:, dl + 7 : dl + 14] = np.clip(dls * 10.0, -1.0, 1.0)
+    ol, px = o.other_links.start, o.proximity.start
+    ob_or_none = ahead_b = None
+    rows = np.arange(b)
     if other_links is None:
-        other = np.zeros((b, 27))
-        flag = np.zeros((b, 1))
+        out[:, ol : ol + 28] = 0.0
+        out[:, px] = 1.0
+        out[:, px + 1 : px + 4] = 0.0
     else:
-        absent = np.isnan(other_links).any(axis=(1, 2))
-        other = to_base(base_rot, base_pos, np.nan_to_num(other_links) if absent.any() else other_links)
-        other = other.reshape(b, 27)
-        other[absent] = 0.0
-        flag = (~absent).astype(float)[:, None]
-    # Proximity blocks (base frame vectors, world heights).
-    ob_or_none = None
-    if other_links is None:
-        near_d, near_v = np.ones((b, 1)), np.zeros((b, 3))
-    else:
-        ob = other.reshape(b, 9, 3)
-        ob_or_none = np.where(flag[:, :, None] > 0, ob, _FAR)
+        ob = allb[:, 9:18]
+        present = ~absent
+        out[:, ol : ol + 27] = np.where(present[:, None], ob.reshape(b, 27), 0.0)
+        out[:, ol + 27] = present
+        if absent.any():
+            ob = np.where(present[:, None, None], ob, 0.0)
+        ob_or_none = np.where(present[:, None, None], ob, _FAR)
         diff = ob[:, None, :, :] - links_b[:, :, None, :]  # (B, 9 own, 9 other, 3)
-        dist = np.linalg.norm(diff, axis=-1).reshape(b, -1)
+        dist = np.sqrt(np.add.reduce(diff * diff, axis=-1)).reshape(b, -1)
         k = np.argmin(dist, axis=1)
-        near_d = np.where(flag > 0, dist[np.arange(b), k][:, None], 1.0)
-        near_v = np.where(flag > 0, diff.reshape(b, -1, 3)[np.arange(b), k], 0.0)
-    ahead_b = None
-    if other_ahead is not None and other_links is not None:
-        nan = np.isnan(other_ahead).any(axis=(1, 2, 3))
-        gone = nan | (flag[:, 0] == 0)
-        ahead_b = to_base(base_rot, base_pos, np.nan_to_num(other_ahead) if nan.any() else other_ahead)
-        ahead_b[gone] = _FAR
-    low = links[:, 1:, 2].min(axis=1, keepdims=True)  # lowest link above the desk (world z)
-    sd = links_b[:, UPPER_POINTS][:, None] - links_b[:, HAND_POINTS][:, :, None]  # (B, 3, 3, 3)
-    sdist = np.linalg.norm(sd, axis=-1).reshape(b, -1)
+        out[:, px] = np.where(present, np.minimum(dist[rows, k], 1.0), 1.0)
+        out[:, px + 1 : px + 4] = np.where(present[:, None], diff.reshape(b, -1, 3)[rows, k], 0.0)
+        if other_ahead is not None:
+            ahead_b = allb[:, 18:].reshape(other_ahead.shape)
+            gone = nan | absent
+            if gone.any():
+                ahead_b = np.where(gone[:, None, None, None], _FAR, ahead_b)
+    out[:, px + 4] = links[:, 1:, 2].min(axis=1)  # lowest link above the desk (world z)
+    sd = links_b[:, _PAIR_UPPER] - links_b[:, _PAIR_HAND]  # (B, 9 pairs, 3)
+    sdist = np.sqrt(np.add.reduce(sd * sd, axis=-1))
     ks = np.argmin(sdist, axis=1)
-    self_d = sdist[np.arange(b), ks][:, None]
-    self_v = sd.reshape(b, -1, 3)[np.arange(b), ks]
-    out = np.concatenate(
-        [
-            world_z,
-            height,
-            (q - _MID) / _HALF,
-            ee_b,
-            ee_rb[:, :, 0],
-            ee_rb[:, :, 1],
-            t_b,
-            t_rb[:, :, 0],
-            t_rb[:, :, 1],
-            err * 10.0,
-            np.clip(err * 100.0, -1.0, 1.0),
-            links_b.reshape(b, 27),
-            (links_b - t_b[:, None]).reshape(b, 27),
-            other,
-            flag,
-            dls_dir,
-            np.clip(dls * 10.0, -1.0, 1.0),
-            np.minimum(near_d, 1.0),
-            near_v,
-            low,
-            self_d,
-            self_v,
-            np.zeros((b, FRAME_DIM - OBS.goal_step.start))
-            if goal is None
-            else _goal_block(q, goal, world_z, height, ob_or_none, ahead_b, own_ahead),
-        ],
-        axis=1,
-    )
-    return out.astype(np.float32)
+    out[:, px + 5] = sdist[rows, ks]
+    out[:, px + 6 : px + 9] = sd[rows, ks]
+    if goal is None:
+        out[:, o.goal_step.start :] = 0.0
+    else:
+        _goal_block(out, q, goal, world_z, height, ob_or_none, ahead_b, own_ahead)
+    return out

@@ -86,6 +86,7 @@ def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
 _JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
 
 
+_RV_I, _RV_J = np.array([2, 0, 1]), np.array([1, 2, 0])  # _rotvec's antisymmetric entries
 _ENTRYWISE_FROM = 96  # rows from which the entry-by-entry chain beats stacked 4x4 products
 
 
@@ -118,29 +119,27 @@ def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     c, s = np.cos(q).T, np.sin(q).T
     frames = np.zeros((7, 4, 4, b))
     frames[:, 3, 3] = 1.0
+    # rot[i, j] and pos[i] as (B,) rows; each column update below is elementwise over all three rows
     if base is None:
-        rot = [[np.full(b, float(i == j)) for j in range(3)] for i in range(3)]
-        pos = [np.zeros(b) for _ in range(3)]
+        rot = np.zeros((3, 3, b))
+        rot[[0, 1, 2], [0, 1, 2]] = 1.0
+        pos = np.zeros((3, b))
     else:
-        rot = [[np.ascontiguousarray(base[:, i, j]) for j in range(3)] for i in range(3)]
-        pos = [np.ascontiguousarray(base[:, i, 3]) for i in range(3)]
+        rot = base[:, :3, :3].transpose(1, 2, 0).copy()
+        pos = base[:, :3, 3].T.copy()
     for k in range(7):
         tj = _T_JOINT[k, :3, 3]
         for j in range(3):
             if tj[j] != 0.0:
-                for i in range(3):
-                    pos[i] = pos[i] + rot[i][j] * tj[j]
-        perm = _JOINT_PERM[k]
+                pos = pos + rot[:, j] * tj[j]
         ck, sk = c[k], s[k]
-        for i in range(3):
-            a0, a1, a2 = (rot[i][m] if sg > 0 else -rot[i][m] for m, sg in perm)
-            rot[i] = [a0 * ck + a1 * sk, a1 * ck - a0 * sk, a2]
-            frames[k, i, 0], frames[k, i, 1], frames[k, i, 2], frames[k, i, 3] = (
-                rot[i][0],
-                rot[i][1],
-                rot[i][2],
-                pos[i],
-            )
+        a0, a1, a2 = (rot[:, m] if sg > 0 else -rot[:, m] for m, sg in _JOINT_PERM[k])
+        out = frames[k]
+        out[:3, 0] = a0 * ck + a1 * sk
+        out[:3, 1] = a1 * ck - a0 * sk
+        out[:3, 2] = a2
+        out[:3, 3] = pos
+        rot = out[:3, :3]
     return frames.transpose(3, 0, 1, 2)
 
 
@@ -168,19 +167,23 @@ def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray,
     frames = _chain(q, base)
     grasp = frames[:, 6] @ _T_GRASP
     p = grasp[:, :3, 3]
-    z = frames[:, :, :3, 2]  # joint axes (B, 7, 3): each joint turns about its link frame's z
-    o = frames[:, :, :3, 3]
+    # joint axes z (each joint turns about its link frame's z) and origins o, coordinate first (3, B, 7)
+    z = frames[:, :, :3, 2].transpose(2, 0, 1)
+    r = p.T[:, :, None] - frames[:, :, :3, 3].transpose(2, 0, 1)
     jac = np.empty((q.shape[0], 6, 7))
-    jac[:, :3] = np.cross(z, p[:, None] - o).transpose(0, 2, 1)
-    jac[:, 3:] = z.transpose(0, 2, 1)
+    # z x (p - o), entry by entry as np.cross computes it (the same numbers at a fraction of its cost)
+    jac[:, 0] = z[1] * r[2] - z[2] * r[1]
+    jac[:, 1] = z[2] * r[0] - z[0] * r[2]
+    jac[:, 2] = z[0] * r[1] - z[1] * r[0]
+    jac[:, 3:] = z.transpose(1, 0, 2)
     return jac, p, grasp[:, :3, :3]
 
 
 def _rotvec(r: np.ndarray) -> np.ndarray:
     """Axis-angle vectors (B, 3) of rotation matrices (B, 3, 3)."""
-    cos = np.clip((np.trace(r, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+    cos = np.clip((r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
     ang = np.arccos(cos)
-    v = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    v = r[:, _RV_I, _RV_J] - r[:, _RV_J, _RV_I]  # (r21 - r12, r02 - r20, r10 - r01)
     sin = np.sin(ang)
     small = sin < 1e-6
     scale = np.where(small, 0.5, ang / (2 * np.where(small, 1.0, sin)))

@@ -1,0 +1,181 @@
+"""The fast observation builder, kinematics and numpy actor give the numbers of the code they replaced.
+
+The shipped checkpoint and runs in training read these observations, so a speed-up must not move them:
+every function is compared with its frozen copy (``frozen_policy_reference``) on random states and on
+the states of real episodes, for a control tick's batch (2 rows) and a collector's (128 rows), with and
+without the other arm, with absent (NaN) other-arm rows, with and without an IK goal.
+"""
+
+from __future__ import annotations
+
+import frozen_policy_reference as ref
+import numpy as np
+import pytest
+
+from vlinbt.policy import env as env_module
+from vlinbt.policy import kinematics as kin
+from vlinbt.policy.env import VecReach
+from vlinbt.policy.evaluate import GoalLineController, split_tasks
+from vlinbt.policy.features import ahead_in_both_frames, arm_frames, links_ahead
+from vlinbt.policy.inference import NumpyActor, ReachPolicy
+from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER
+
+TOL = 1e-9
+
+
+def _base(rng, b):
+    """Random bases (B, 4, 4): on or near the desk, turned about z and a little tilted."""
+    yaw, tilt = rng.uniform(-np.pi, np.pi, b), rng.uniform(-0.3, 0.3, b)
+    quat = np.stack([np.sin(tilt / 2), np.zeros(b), np.zeros(b), np.cos(tilt / 2)], axis=1)
+    rz = kin.quat_to_matrix(np.stack([np.zeros(b), np.zeros(b), np.sin(yaw / 2), np.cos(yaw / 2)], 1))
+    t = np.tile(np.eye(4), (b, 1, 1))
+    t[:, :3, :3] = rz @ kin.quat_to_matrix(quat)
+    t[:, :3, 3] = rng.uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 0.3], (b, 3))
+    return t
+
+
+def _random_inputs(rng, b, other: bool, goal: bool, ahead: bool, own: bool, absent: float = 0.0):
+    """arm_frames' arguments for b random rows (world frame), the other arm's rows NaN with
+    probability ``absent``."""
+    base = _base(rng, b)
+    q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+    ee, rot, links = kin.fk_links(q, base)
+    t_pos, t_rot = kin.fk(rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7)), base)
+    if rng.uniform() < 0.3:  # some targets right at the grasp (errors near zero, rotvec near 0)
+        t_pos, t_rot = ee + rng.normal(0, 1e-4, ee.shape), rot
+    other_links = other_ahead = None
+    if other:
+        ob = _base(rng, b)
+        oq = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+        other_links = kin.fk_links(oq, ob)[2]
+        if ahead:
+            og = np.clip(oq + rng.normal(0, 0.6, oq.shape), JOINT_LOWER, JOINT_UPPER)
+            other_ahead = links_ahead(oq, og, ob)
+        gone = rng.uniform(size=b) < absent
+        other_links[gone] = np.nan
+        if other_ahead is not None:
+            other_ahead[gone] = np.nan
+            other_ahead[rng.uniform(size=b) < absent] = np.nan  # its line unknown, the arm there
+    g = None
+    if goal:
+        g = (np.clip(q + rng.normal(0, 0.8, q.shape), JOINT_LOWER, JOINT_UPPER), rng.uniform(size=b) < 0.7)
+    own_ahead = None
+    if own and g is not None:
+        own_ahead = ahead_in_both_frames(q, g[0], base[:, :3, :3], base[:, :3, 3])[0]
+    return (
+        base[:, :3, 3],
+        base[:, :3, :3],
+        q,
+        ee,
+        rot,
+        links,
+        t_pos,
+        t_rot,
+        other_links,
+        g,
+        other_ahead,
+        own_ahead,
+    )
+
+
+def _assert_same_frames(args):
+    new = arm_frames(*args)
+    old = ref.ref_arm_frames(*args)
+    assert new.dtype == np.float32 and new.shape == old.shape
+    assert np.isfinite(new).all()
+    # float64 to float32 once: the shipped frames are the reference's, cast
+    assert np.abs(new.astype(float) - old.astype(np.float32).astype(float)).max() <= TOL
+    # and within float32 rounding of the reference's float64 values
+    assert np.abs(new - old).max() <= 1e-6 * max(1.0, np.abs(old).max())
+
+
+@pytest.mark.parametrize("b", [1, 2, 128])
+@pytest.mark.parametrize(
+    "other,goal,ahead,own,absent",
+    [
+        (False, False, False, False, 0.0),
+        (False, True, False, False, 0.0),
+        (False, True, False, True, 0.0),
+        (True, False, False, False, 0.0),
+        (True, True, False, False, 0.0),
+        (True, True, True, False, 0.0),
+        (True, True, True, True, 0.0),
+        (True, True, True, True, 0.4),
+        (True, False, False, False, 0.5),
+    ],
+)
+def test_arm_frames_match_the_frozen_reference_on_random_states(b, other, goal, ahead, own, absent):
+    rng = np.random.default_rng(hash((b, other, goal, ahead, own, absent)) % 2**32)
+    for _ in range(20 if b < 128 else 4):
+        _assert_same_frames(_random_inputs(rng, b, other, goal, ahead, own, absent))
+
+
+def test_arm_frames_with_every_other_arm_absent_match_the_reference():
+    rng = np.random.default_rng(5)
+    args = list(_random_inputs(rng, 2, True, True, True, True))
+    args[8] = np.full_like(args[8], np.nan)
+    args[10] = np.full_like(args[10], np.nan)
+    _assert_same_frames(tuple(args))
+
+
+def test_kinematics_match_the_frozen_reference():
+    rng = np.random.default_rng(1)
+    for b in (1, 2, 7, 65, 95, 96, 130, 520):
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+        base = _base(rng, b)
+        for mine, old in zip(kin.fk_links(q, base), ref.fk_links(q, base)):
+            assert np.abs(mine - old).max() <= TOL
+        for mine, old in zip(kin.fk(q), ref.fk(q)):
+            assert np.abs(mine - old).max() <= TOL
+        for mine, old in zip(kin.jacobian(q), ref.jacobian(q)):
+            assert np.abs(mine - old).max() <= TOL
+        p_t, r_t = kin.fk(rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7)))
+        r_t[: b // 3] = kin.fk(q[: b // 3])[1]  # zero rotation errors
+        for mine, old in zip(kin.pose_error(*kin.fk(q), p_t, r_t), ref.pose_error(*ref.fk(q), p_t, r_t)):
+            assert np.abs(mine - old).max() <= TOL
+        for ng in (0.0, 0.05):
+            for mine, old in zip(
+                kin.solve_ik(p_t, r_t, q, iters=5, null_gain=ng),
+                ref.solve_ik(p_t, r_t, q, iters=5, null_gain=ng),
+            ):
+                assert np.abs(mine - old).max() <= TOL
+
+
+def _actor():
+    return ReachPolicy.load(None).actor
+
+
+@pytest.mark.parametrize("b", [1, 2, 128])
+def test_numpy_actor_matches_the_frozen_reference(b):
+    actor = _actor()
+    fast = NumpyActor(actor)
+    rng = np.random.default_rng(b)
+    for _ in range(5):
+        obs = rng.normal(0, 0.5, (b, 2, actor.cfg.frame_dim)).astype(np.float32)
+        obs[:, :, ref.OBS.goal_step] = rng.uniform(-1, 1, (b, 2, 7))  # goal_prior's atanh domain
+        assert np.abs(fast.mean_action(obs).astype(float) - ref.ref_mean_action(actor, obs)).max() <= TOL
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_envs,n_arms", [(1, 2), (64, 2), (8, 1)])
+def test_env_frames_of_real_episodes_match_the_reference(monkeypatch, n_envs, n_arms):
+    """Every arm_frames call of real episodes (the prior's steps on test tasks), against the reference."""
+    calls = []
+
+    def checked(*args):
+        _assert_same_frames(args)
+        calls.append(len(args[2]))
+        return arm_frames(*args)
+
+    monkeypatch.setattr(env_module, "arm_frames", checked)
+    tasks = split_tasks("test", n_envs, n_arms)
+    env = VecReach(n_envs, n_arms, collisions="capsule_only")
+    try:
+        for i in range(n_envs):
+            env.set_task(i, tasks, i)
+        ctl = GoalLineController()
+        for _ in range(15):
+            env.step(ctl.act(env))
+    finally:
+        env.close()
+    assert n_envs * n_arms in calls
