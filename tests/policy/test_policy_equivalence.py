@@ -179,3 +179,62 @@ def test_env_frames_of_real_episodes_match_the_reference(monkeypatch, n_envs, n_
     finally:
         env.close()
     assert n_envs * n_arms in calls
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_arms,with_target", [(2, (True, True)), (2, (True, False)), (1, (True,))])
+def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
+    monkeypatch, n_arms, with_target
+):
+    """The shipped policy driven through real episodes (its own steps, on the env's kinematics): every
+    arm_frames call against the reference, and every action against the reference actor on the
+    reference frames."""
+    from vlinbt.policy import inference
+    from vlinbt.policy.inference import arm_state_from_arrays
+    from vlinbt.sim.panda import MAX_DELTA_Q
+
+    frames = []
+
+    def checked(*args):
+        _assert_same_frames(args)
+        frames.append(ref.ref_arm_frames(*args).astype(np.float32))
+        return arm_frames(*args)
+
+    monkeypatch.setattr(inference, "arm_frames", checked)
+    policy = ReachPolicy.load(None)
+    tasks = split_tasks("test", 3, n_arms)
+    env = VecReach(3, n_arms, collisions="capsule_only")
+    try:
+        for i in range(3):
+            env.set_task(i, tasks, i)
+            policy.reset()
+            prev = {}
+            for _ in range(12):
+                arms = [
+                    arm_state_from_arrays(
+                        tasks.base_pos[i, a], tasks.base_quat[i, a], env.q[i, a], env.ee_pos[i, a],
+                        env.ee_rot[i, a], env.links[i, a],
+                    )
+                    for a in range(n_arms)
+                ]  # fmt: skip
+                targets = [
+                    (env.t_pos[i, a], tasks.target_quat[i, a]) if with_target[a] else None
+                    for a in range(n_arms)
+                ]
+                live = [a for a in range(n_arms) if with_target[a]]
+                dq = policy.act(arms, targets)
+                cur = frames[-1]
+                obs = np.stack([np.stack([prev.get(a, cur[j]), cur[j]]) for j, a in enumerate(live)])
+                want = np.clip(
+                    ref.ref_mean_action(policy.actor, obs).astype(float) * MAX_DELTA_Q,
+                    -MAX_DELTA_Q,
+                    MAX_DELTA_Q,
+                )
+                for j, a in enumerate(live):
+                    assert np.abs(dq[a] - want[j]).max() <= TOL
+                    prev[a] = cur[j]
+                step = np.zeros((3, n_arms, 7))
+                step[i] = [dq[a] for a in range(n_arms)]
+                env.step(step)
+    finally:
+        env.close()
