@@ -238,3 +238,28 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
                 env.step(step)
     finally:
         env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_arms", [2, 1])
+def test_remembered_episode_starts_are_the_starts_computed_afresh(n_arms):
+    """A VecReach with ``start_cache`` gives the same frames, goals and steps, to the bit, as one that
+    searches every start again, over episodes that start on the same tasks again."""
+    tasks = split_tasks("test", 3, n_arms)
+    envs = [VecReach(2, n_arms, collisions="capsule_only", start_cache=c) for c in (0, 100)]
+    ctl = GoalLineController()
+    try:
+        for round_ in range(3):
+            for e in envs:
+                e.set_task(0, tasks, round_ % 2)
+                e.set_task(1, tasks, 2 - round_ % 2)
+            for _ in range(8):
+                outs = [e.step(ctl.act(e)) for e in envs]
+                np.testing.assert_array_equal(outs[0][0], outs[1][0])
+                np.testing.assert_array_equal(outs[0][1], outs[1][1])
+                for name in ("goal", "ok", "has", "on_via", "final"):
+                    np.testing.assert_array_equal(getattr(envs[0].goals, name), getattr(envs[1].goals, name))
+        assert len(envs[1]._starts) == 3  # every task's start searched once
+    finally:
+        for e in envs:
+            e.close()

@@ -84,7 +84,9 @@ class _Group:
 
     def __init__(self, n_envs: int, n_arms: int, cfg: TrainConfig) -> None:
         self.n_arms = n_arms
-        self.env = VecReach(n_envs, n_arms, cfg.reach, collisions=cfg.collisions)
+        # every start is a task of the run's pool: each is searched for its IK goals once
+        pool = cfg.static_pool + cfg.dynamic_pool
+        self.env = VecReach(n_envs, n_arms, cfg.reach, collisions=cfg.collisions, start_cache=pool)
         self.source = [("static", 0)] * n_envs
         self.hard = np.zeros(n_envs, bool)
         self.by_expert = np.zeros(n_envs, bool)

@@ -65,12 +65,22 @@ class VecReach:
     """``n_envs`` independent WsReach episodes of ``n_arms`` arms, stepped together."""
 
     def __init__(
-        self, n_envs: int, n_arms: int, cfg: ReachConfig | None = None, collisions: str = "mesh"
+        self,
+        n_envs: int,
+        n_arms: int,
+        cfg: ReachConfig | None = None,
+        collisions: str = "mesh",
+        start_cache: int = 0,
     ) -> None:
         """``collisions``: ``mesh`` (PyBullet on every scene, the ground truth evaluation uses),
         ``capsule`` (the batched capsules of ``vlinbt.policy.capsules`` as a broad phase, PyBullet only
         on the scenes they flag: the same answers at a fraction of the cost; the goal tracker's line
-        checks likewise) or ``capsule_only`` (capsules alone: a proxy, for benchmarks)."""
+        checks likewise) or ``capsule_only`` (capsules alone: a proxy, for benchmarks).
+
+        ``start_cache``: how many distinct episode starts ``set_task`` remembers (0: none). A start's
+        first frame and IK goals are a function of the task alone (its bases, start joints and targets)
+        and cost a branch search (~0.1 s); a collector that draws its episodes from a fixed task pool
+        and replays its hard tasks meets the same starts again and again, and gets them back exactly."""
         if collisions not in ("mesh", "capsule", "capsule_only"):
             raise ValueError(f"collisions: expected 'mesh', 'capsule' or 'capsule_only', got {collisions!r}")
         self.cfg = cfg or ReachConfig()
@@ -112,6 +122,8 @@ class VecReach:
             else CapsuleLineChecker(mesh=collisions == "capsule")
         )
         self.goals = GoalTracker(e * n, checker=checker)
+        self.start_cache = start_cache
+        self._starts: dict[bytes, tuple[np.ndarray, ...]] = {}  # task key -> what set_task computed
 
     def close(self) -> None:
         if self.world is not None:
@@ -139,10 +151,31 @@ class VecReach:
             self.move_rot[i] = kin.quat_to_matrix(s.move_quat[k].reshape(-1, 4)).reshape(-1, MAX_MOVES, 3, 3)
             self.final_step[i] = max(int(s.move_end[k].max()), 0)
         self.steps[i] = 0
-        self.goals.reset(np.arange(i * self.n_arms, (i + 1) * self.n_arms))
+        rows = np.arange(i * self.n_arms, (i + 1) * self.n_arms)
+        self.goals.reset(rows)
         self._kinematics(np.array([i]))
+        key = None
+        if self.start_cache > 0:
+            parts = (tasks.base_pos, tasks.base_quat, tasks.q_start, tasks.target_pos, tasks.target_quat)
+            key = b"".join(np.ascontiguousarray(a[k], dtype=float).tobytes() for a in parts)
+            hit = self._starts.get(key)
+            if hit is not None:
+                self._restore_start(rows, hit)
+                self.frames[i] = hit[-1][:, None]
+                return
         f = self._frames(np.array([i]))
         self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
+        if key is not None and len(self._starts) < self.start_cache:
+            g = self.goals
+            self._starts[key] = tuple(
+                a[rows].copy() for a in (g.goal, g.ok, g._exact, g._still, g.on_via, g.final)
+            ) + (f[0].copy(),)
+
+    def _restore_start(self, rows: np.ndarray, hit: tuple[np.ndarray, ...]) -> None:
+        """The goal tracker's rows as the start that made ``hit`` left them."""
+        g = self.goals
+        g.goal[rows], g.ok[rows], g._exact[rows], g._still[rows], g.on_via[rows], g.final[rows] = hit[:6]
+        g.has[rows] = True
 
     def _move_targets(self, t: np.ndarray) -> np.ndarray:
         """Put the targets of scheduled episodes where they are at steps t (n_envs,); returns the
