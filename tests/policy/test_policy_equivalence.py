@@ -259,7 +259,7 @@ def test_remembered_episode_starts_are_the_starts_computed_afresh(n_arms):
                 np.testing.assert_array_equal(outs[0][1], outs[1][1])
                 for name in ("goal", "ok", "has", "on_via", "final"):
                     np.testing.assert_array_equal(getattr(envs[0].goals, name), getattr(envs[1].goals, name))
-        assert len(envs[1]._starts) == 3  # every task's start searched once
+        assert len(envs[1]._starts) == 3 and envs[1].starts_reused == 3  # each task searched once
     finally:
         for e in envs:
             e.close()

@@ -11,7 +11,10 @@ false-free rate (mesh contact the check misses / mesh contacts), false-collision
 the mesh does not have / mesh-free arms) and the share of scenes the broad phase sends to the meshes.
 ``throughput``: env steps/s (one env step = one episode's control step, all its arms) of
 ``RolloutCollector`` with the config's env counts and actor, in this process (1) and as a
-``LocalCollectorPool`` of 2 processes; and the learner's SAC updates/s on the config's network.
+``LocalCollectorPool`` of 2 processes (fresh collectors: a collector remembers the episode starts of the
+tasks it has met, ``VecReach(start_cache=...)``, so a long-running one is faster than these figures;
+``starts_reused`` counts the remembered starts of the timed episodes); and the learner's SAC updates/s
+on the config's network.
 """
 
 from __future__ import annotations
@@ -128,9 +131,11 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int) 
         if n == 1:
             col = RolloutCollector(asdict(cfg), cfg.seed, 0)
             col.collect(max(cfg.dual_envs + cfg.single_envs, 1))  # warm up
+            reused0 = sum(g.env.starts_reused for g in col.groups)
             t0 = time.perf_counter()
             res = col.collect(steps)
             dt = time.perf_counter() - t0
+            reused = sum(g.env.starts_reused for g in col.groups) - reused0
             col.close()
             got = int(res["env_steps"])
         else:
@@ -143,6 +148,9 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int) 
             got = sum(int(r["env_steps"]) for r in res_all)
             res = res_all[0]
         out[f"collectors_{n}"] = {"env_steps": got, "seconds": dt, "env_steps_per_s": got / dt}
+        if n == 1:  # episodes started during the timing, and how many of their starts were remembered
+            out["collectors_1"]["episodes_started"] = int(len(res["ep_success"]))
+            out["collectors_1"]["starts_reused"] = int(reused)
     if n_updates > 0:
         torch.set_num_threads(1)
         col = RolloutCollector(asdict(replace(cfg, dual_envs=16, single_envs=4)), cfg.seed, 0)

@@ -124,6 +124,8 @@ class VecReach:
         self.goals = GoalTracker(e * n, checker=checker)
         self.start_cache = start_cache
         self._starts: dict[bytes, tuple[np.ndarray, ...]] = {}  # task key -> what set_task computed
+        self.starts_reused = 0
+        """Episode starts ``set_task`` took from ``start_cache`` (the rest were searched)."""
 
     def close(self) -> None:
         if self.world is not None:
@@ -160,6 +162,7 @@ class VecReach:
             key = b"".join(np.ascontiguousarray(a[k], dtype=float).tobytes() for a in parts)
             hit = self._starts.get(key)
             if hit is not None:
+                self.starts_reused += 1
                 self._restore_start(rows, hit)
                 self.frames[i] = hit[-1][:, None]
                 return
