@@ -147,13 +147,16 @@ class GoalTracker:
         ``scene`` (or a function making it, called only when some row needs a new goal) turns on the
         branch choice; None: the nearest branch."""
         rows = np.asarray(rows)
-        held = self._advance(rows, q)
-        goal = self.goal[rows].copy()
-        ok = held.copy()  # a row on its way to a via point goes there
+        on_via = self.on_via[rows]
+        held = self._advance(rows, q) if on_via.any() else on_via  # (a fresh copy, all False)
+        goal = self.goal[rows]  # fancy indexing: a copy
+        has = self.has[rows]
         key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
-        same = self._exact[rows] & self.has[rows] & (key == self._still[rows]).all(axis=1) & ~held
-        ok[same] = True  # the target of last tick, for which the goal was exact
-        old = self.has[rows] & ~same & ~held
+        same = self._exact[rows] & has & (key == self._still[rows]).all(axis=1) & ~held
+        # a row on its way to a via point goes there; the target of last tick, for which the goal
+        # was exact, needs no work
+        ok = held | same
+        old = has & ~ok
         exact_rows = same.copy()
         if old.any():
             i = np.flatnonzero(old)
