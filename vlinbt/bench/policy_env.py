@@ -1,7 +1,7 @@
 """Training-env benchmark: capsule collision checks against the meshes, and env steps/s and updates/s.
 
 ``python -m vlinbt.bench policy-env [--tasks N] [--config configs/policy/reach.json] [--steps N]
-[--collectors 1,2] [--updates N] [--json PATH]``
+[--collectors 1,2] [--updates N] [--settle N] [--json PATH]``
 
 ``agreement``: on states of the shipped test split (the analytic prior's trajectories on the first N
 tasks, and the same states with every joint perturbed by N(0, 0.3 rad) so that contacts occur), the
@@ -43,6 +43,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=3000, help="env steps per throughput timing")
     parser.add_argument("--collectors", default="1,2", help="collector counts to time ('' for none)")
     parser.add_argument("--updates", type=int, default=30, help="learner updates to time")
+    parser.add_argument(
+        "--settle",
+        type=int,
+        default=0,
+        help="env steps each collector runs before the timing (default: one round of its envs); "
+        "the first few thousand steps end few episodes, a settled collector starts new ones as training does",
+    )
 
 
 def _states(n_tasks: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -117,7 +124,7 @@ def agreement(n_tasks: int) -> dict:
     return out
 
 
-def throughput(config_path: str, steps: int, counts: list[int], n_updates: int) -> dict:
+def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, settle: int = 0) -> dict:
     from vlinbt.policy.collect import RolloutCollector, task_pool
     from vlinbt.policy.model import SAC
     from vlinbt.policy.train import LocalCollectorPool, load_config
@@ -127,10 +134,12 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int) 
     cfg = replace(cfg, run_dir=cfg.run_dir)  # the run's task pool (drawn once, cached there)
     task_pool(cfg)
     out: dict = {"config": config_path, "dual_envs": cfg.dual_envs, "single_envs": cfg.single_envs}
+    warm = max(cfg.dual_envs + cfg.single_envs, settle, 1)
+    out["settle_steps"] = warm
     for n in counts:
         if n == 1:
             col = RolloutCollector(asdict(cfg), cfg.seed, 0)
-            col.collect(max(cfg.dual_envs + cfg.single_envs, 1))  # warm up
+            col.collect(warm)
             reused0 = sum(g.env.starts_reused for g in col.groups)
             t0 = time.perf_counter()
             res = col.collect(steps)
@@ -140,7 +149,7 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int) 
             got = int(res["env_steps"])
         else:
             pool = LocalCollectorPool(asdict(cfg), cfg.seed, n)
-            pool.collect(max(cfg.dual_envs + cfg.single_envs, 1))
+            pool.collect(warm)
             t0 = time.perf_counter()
             res_all = pool.collect(steps)
             dt = time.perf_counter() - t0
@@ -177,5 +186,5 @@ def run(args: argparse.Namespace) -> dict:
     torch.set_num_threads(1)
     out = {"agreement": agreement(args.tasks)}
     counts = [int(c) for c in args.collectors.split(",") if c]
-    out["throughput"] = throughput(args.config, args.steps, counts, args.updates)
+    out["throughput"] = throughput(args.config, args.steps, counts, args.updates, args.settle)
     return out

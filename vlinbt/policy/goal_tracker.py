@@ -147,8 +147,7 @@ class GoalTracker:
         ``scene`` (or a function making it, called only when some row needs a new goal) turns on the
         branch choice; None: the nearest branch."""
         rows = np.asarray(rows)
-        on_via = self.on_via[rows]
-        held = self._advance(rows, q) if on_via.any() else on_via  # (a fresh copy, all False)
+        held = self._advance(rows, q)
         goal = self.goal[rows]  # fancy indexing: a copy
         has = self.has[rows]
         key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
@@ -188,7 +187,10 @@ class GoalTracker:
     def _advance(self, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Which of ``rows`` keep the goal they hold (bool, len(rows)): those still on the way to their
         via point. A row at its via point takes its branch (refined toward the target as any kept goal)."""
-        at_via = self.on_via[rows] & (np.abs(q - self.goal[rows]).max(axis=1) < self.choice.via_reached)
+        on_via = self.on_via[rows]  # fancy indexing: a copy
+        if not on_via.any():
+            return on_via
+        at_via = on_via & (np.abs(q - self.goal[rows]).max(axis=1) < self.choice.via_reached)
         if at_via.any():
             r = rows[at_via]
             self.goal[r], self.on_via[r], self._exact[r] = self.final[r], False, False
