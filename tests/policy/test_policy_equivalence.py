@@ -17,6 +17,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.evaluate import GoalLineController, split_tasks
 from vlinbt.policy.features import ahead_in_both_frames, arm_frames, links_ahead
+from vlinbt.policy.goal_tracker import EINSUM_ORDER, pair_dist2
 from vlinbt.policy.inference import NumpyActor, ReachPolicy
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER
 
@@ -263,3 +264,18 @@ def test_remembered_episode_starts_are_the_starts_computed_afresh(n_arms):
     finally:
         for e in envs:
             e.close()
+
+
+@pytest.mark.parametrize("shape", [(2, 9), (128, 9), (12, 65, 9), (12, 65, 2, 3)])
+def test_pair_distances_sum_the_squares_as_the_numpy_calls_they_replace(shape):
+    """``pair_dist2`` reproduces np.linalg.norm's and np.einsum's sums to the bit (the einsum order is
+    numpy's: if a numpy release changes it, this fails and the frames would drift by round-off)."""
+    rng = np.random.default_rng(len(shape))
+    own, other = rng.normal(size=shape + (3,)), rng.normal(size=shape[:-1] + (9, 3))
+    diff = other[..., None, :, :] - own[..., :, None, :]
+    np.testing.assert_array_equal(
+        pair_dist2(other, own), np.add.reduce(diff * diff, axis=-1)
+    )  # np.linalg.norm squared
+    np.testing.assert_array_equal(
+        pair_dist2(other, own, EINSUM_ORDER), np.einsum("...k,...k->...", diff, diff)
+    )

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
-from vlinbt.policy.goal_tracker import HAND_POINTS, UPPER_POINTS, joint_line
+from vlinbt.policy.goal_tracker import EINSUM_ORDER, HAND_POINTS, UPPER_POINTS, joint_line, pair_dist2
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
 __all__ = [
@@ -150,24 +150,6 @@ _DLS_EYE = np.eye(6) * _DLS_DAMPING**2
 _N_LOOK = len(_LOOK_DQ)
 
 
-def _pair_dist2(other: np.ndarray, own: np.ndarray, order: tuple[int, int, int] = (0, 1, 2)) -> np.ndarray:
-    """(..., 9 own, 9 other): squared distances between points own (..., 9, 3) and other (..., 9, 3),
-    one coordinate at a time (numpy's broadcast over a trailing axis of 3 is several times slower), the
-    squares summed in ``order``: (0, 1, 2) is what ``np.linalg.norm`` sums, (0, 2, 1) what ``np.einsum``
-    sums over a contiguous axis of 3 (numpy 2), so each block keeps the numbers it was trained on
-    (``tests/policy/test_policy_equivalence.py`` checks both against the code they replaced)."""
-    d = other[..., None, :, order[0]] - own[..., :, None, order[0]]
-    out = d * d
-    for c in order[1:]:
-        np.subtract(other[..., None, :, c], own[..., :, None, c], out=d)
-        d *= d
-        out += d
-    return out
-
-
-_EINSUM_ORDER = (0, 2, 1)
-
-
 def _ahead_q(q: np.ndarray, g: np.ndarray) -> np.ndarray:
     """(m, B, 7): the lookahead configurations on the straight joint line from q to g (last: g)."""
     return joint_line(q, g, _LOOK_DQ)
@@ -230,7 +212,7 @@ def _goal_block(
     if other_b is None:
         clear[:, :, 1] = 1.0
     else:
-        near = np.sqrt(_pair_dist2(other_b[:, None], own_ahead, _EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        near = np.sqrt(pair_dist2(other_b[:, None], own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
         clear[:, :, 1] = np.minimum(near, 1.0).T
     sd = links[:, _PAIR_UPPER] - links[:, _PAIR_HAND]
     clear[:, :, 2] = np.sqrt(np.einsum("bik,bik->bi", sd, sd).min(axis=1)).reshape(m, b)
@@ -240,7 +222,7 @@ def _goal_block(
     if other_ahead_b is None:
         out[:, a] = 1.0
     else:
-        both = np.sqrt(_pair_dist2(other_ahead_b, own_ahead, _EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        both = np.sqrt(pair_dist2(other_ahead_b, own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
         out[:, a] = np.minimum(both, 1.0)
 
 
@@ -338,7 +320,7 @@ def arm_frames(
         if absent.any():
             ob = np.where(present[:, None, None], ob, 0.0)
         ob_or_none = np.where(present[:, None, None], ob, _FAR)
-        dist = _pair_dist2(ob, links_b).reshape(b, -1)  # (B, 9 own x 9 other)
+        dist = pair_dist2(ob, links_b).reshape(b, -1)  # (B, 9 own x 9 other)
         np.sqrt(dist, out=dist)
         k = np.argmin(dist, axis=1)
         out[:, px] = np.where(present, np.minimum(dist[rows, k], 1.0), 1.0)

@@ -19,7 +19,16 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
 
-__all__ = ["BranchChoice", "GoalScene", "GoalTracker", "joint_line", "HAND_POINTS", "UPPER_POINTS"]
+__all__ = [
+    "BranchChoice",
+    "GoalScene",
+    "GoalTracker",
+    "joint_line",
+    "pair_dist2",
+    "EINSUM_ORDER",
+    "HAND_POINTS",
+    "UPPER_POINTS",
+]
 
 _EXACT_POS, _EXACT_ROT = 2e-4, 2e-3  # a goal this close to its target is not refined again
 HAND_POINTS = [6, 7, 8]  # LINK_POINTS indices of the flange, hand and grasp frame
@@ -245,8 +254,8 @@ class GoalTracker:
         _, _, links = kin.fk_links(path.reshape(-1, 7), np.tile(base, (m * k, 1, 1)))
         links = links.reshape(m, k, n, 9, 3)
         low = links[:, :, :, 1:, 2].min(axis=3)
-        sd = links[:, :, :, UPPER_POINTS][:, :, :, None] - links[:, :, :, HAND_POINTS][:, :, :, :, None]
-        selfd = np.sqrt(np.einsum("...k,...k->...", sd, sd)).reshape(m, k, n, -1).min(axis=3)
+        sd2 = pair_dist2(links[:, :, :, UPPER_POINTS], links[:, :, :, HAND_POINTS], EINSUM_ORDER)
+        selfd = np.sqrt(sd2).reshape(m, k, n, -1).min(axis=3)
         own = np.maximum(0.0, c.desk_clear - low).max(axis=0) + np.maximum(0.0, c.self_clear - selfd).max(
             axis=0
         )  # (k, n)
@@ -281,8 +290,8 @@ class GoalTracker:
                     continue
                 ob, oq, og = other
                 ol = kin.fk_links(joint_line(oq[None], og[None], dq)[:, 0], np.tile(ob, (m, 1, 1)))[2]
-                diff = links[:, :, j, :, None] - ol[:, None, None]  # (m, k, 9, 9, 3)
-                d = np.sqrt(np.einsum("...k,...k->...", diff, diff)).reshape(m, k, -1).min(axis=2)
+                d2 = pair_dist2(ol[:, None], links[:, :, j], EINSUM_ORDER)  # (m, k, 9, 9)
+                d = np.sqrt(d2).reshape(m, k, -1).min(axis=2)
                 cost[:, j] += c.shortfall_weight * np.maximum(0.0, c.arm_clear - d).max(axis=0)
             best = np.argmin(cost, axis=0)
             best[~conv.any(axis=0)] = 0
@@ -368,3 +377,22 @@ def joint_line(q: np.ndarray, g: np.ndarray, dq: np.ndarray) -> np.ndarray:
     d = g - q
     big = np.maximum(np.abs(d).max(axis=-1, keepdims=True), 1e-9)
     return q[None] + d[None] * np.minimum(1.0, dq.reshape((-1,) + (1,) * d.ndim) / big[None])
+
+
+def pair_dist2(other: np.ndarray, own: np.ndarray, order: tuple[int, int, int] = (0, 1, 2)) -> np.ndarray:
+    """(..., N own, M other): squared distances between points own (..., N, 3) and other (..., M, 3),
+    one coordinate at a time (numpy's broadcast over a trailing axis of 3 is several times slower), the
+    squares summed in ``order``: (0, 1, 2) is what ``np.linalg.norm`` sums, (0, 2, 1) what ``np.einsum``
+    sums over a contiguous axis of 3 (numpy 2), so each block keeps the numbers it was trained on
+    (``tests/policy/test_policy_equivalence.py`` checks them against the code they replaced)."""
+    d = other[..., None, :, order[0]] - own[..., :, None, order[0]]
+    out = d * d
+    for c in order[1:]:
+        np.subtract(other[..., None, :, c], own[..., :, None, c], out=d)
+        d *= d
+        out += d
+    return out
+
+
+EINSUM_ORDER = (0, 2, 1)
+"""``pair_dist2``'s order that gives ``np.einsum('...k,...k->...', d, d)``'s numbers."""
