@@ -112,16 +112,17 @@ class Coordinator:
         ba, bb = base[:, 0, None], base[:, 1, None]
         out = dq.copy()
         m = self.cfg.margin
-        # Only two moving arms need each other's look-ahead: a still arm is in the scene the goal
-        # tracker verified the mover's line against.
+        # Two moving arms: who goes. (One moving toward a still arm: ``_into_still``.)
         both = np.flatnonzero(wants.all(axis=1))
         tight = both[pair_clearance(go[0][both], ba[both], go[1][both], bb[both]).min(axis=1) <= m]
         if tight.size and self.checker is not None:
             tight = np.array(
                 [i for i in tight if self._meets(base[i], q[i], go[0][i, -1], go[1][i, -1])], int
             )
+        self._into_still(q, base, go, still, wants, out)
         if tight.size == 0:
-            self.waited[:] = 0
+            moving = np.abs(out).max(axis=-1) > 0
+            self.waited = np.where(wants & ~moving, self.waited + 1, 0)
             return out
         t = tight
         gap_0 = pair_clearance(go[0][t], ba[t], still[1][t], bb[t]).min(axis=1)  # arm 0 goes, 1 holds
@@ -159,6 +160,26 @@ class Coordinator:
         moving = np.abs(out).max(axis=-1) > 0
         self.waited = np.where(wants & ~moving, self.waited + 1, 0)
         return out
+
+    def _into_still(self, q, base, go, still, wants, out) -> None:
+        """One arm moving toward the other, which stands still: the mover's goal may have been refined
+        toward a moving target since the goal tracker checked its line (it checks a new goal's line, not
+        a refined one's). Where the look-ahead meets the still arm, the mover holds this step and its goal
+        is solved afresh (the tracker then checks it against the arm where it stands)."""
+        m = self.cfg.margin
+        for a in range(2):
+            b = 1 - a
+            rows = np.flatnonzero(wants[:, a] & ~wants[:, b])
+            if rows.size == 0:
+                continue
+            pa, pb = (go[a][rows], still[b][rows]) if a == 0 else (still[b][rows], go[a][rows])
+            near = rows[pair_clearance(pa, base[rows, 0, None], pb, base[rows, 1, None]).min(axis=1) <= m]
+            for i in near:
+                ends = (go[0][i, -1], q[i, 1]) if a == 0 else (q[i, 0], go[1][i, -1])
+                if self.checker is None or self._meets(base[i], q[i], *ends):
+                    out[i, a] = 0.0
+                    self.waited[i, a] = self.cfg.resolve_after - 1  # flagged by stuck() after this step
+                    self.holds += 1
 
     def _meets(self, base: np.ndarray, q: np.ndarray, end0: np.ndarray, end1: np.ndarray) -> bool:
         """Whether the meshes of arm 0 moving q[0] -> end0 and arm 1 moving q[1] -> end1 together touch."""
