@@ -1,9 +1,9 @@
 """Wall time of whole scenario runs: sim time, wall time, real-time factor and camera renders.
 
 Each ``SCENARIO:SEED`` is run end to end by the executor as ``python -m vlinbt.run`` runs it (rule
-interpreter, the RL policy), with telemetry on by default (a Rerun recording into a temporary folder, deleted
-afterwards). The policy's modules (torch) are imported before the first run, so no run pays that one-off
-start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
+interpreter, the ``--motion`` planner: ``line`` by default), with telemetry on by default (a Rerun recording
+into a temporary folder, deleted afterwards). With ``--motion rl`` the policy's modules (torch) are imported
+before the first run, so no run pays that one-off start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
 the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
 moved (``vlinbt.sim.camera``), and the wall milliseconds perception spent rendering and processing frames.
@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--runs", default=DEFAULT_RUNS, help=f"comma-separated SCENARIO:SEED (default {DEFAULT_RUNS})"
     )
     parser.add_argument("--no-telemetry", action="store_true", help="record nothing")
+    parser.add_argument(
+        "--motion", default="line", help="motion planner of every run (default line; rl imports torch)"
+    )
 
 
 def parse_runs(text: str) -> list[tuple[str, int]]:
@@ -42,7 +45,7 @@ def parse_runs(text: str) -> list[tuple[str, int]]:
     return out
 
 
-def _one(name: str, seed: int, rrd: Path | None) -> dict[str, Any]:
+def _one(name: str, seed: int, rrd: Path | None, motion: str = "line") -> dict[str, Any]:
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.perception import Perception, PerceptionConfig
     from vlinbt.scenario import load_scenario
@@ -55,7 +58,9 @@ def _one(name: str, seed: int, rrd: Path | None) -> dict[str, Any]:
         return seen["perception"]
 
     sc = load_scenario(name, seed=seed)
-    opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception)
+    opt = RunOptions(
+        seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion
+    )
     t0, c0 = time.perf_counter(), time.process_time()
     rep = Executor(sc, opt).run()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
@@ -85,15 +90,17 @@ def _one(name: str, seed: int, rrd: Path | None) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     runs = parse_runs(args.runs)
-    import vlinbt.policy.inference  # noqa: F401  (torch: a one-off start-up no run is charged for)
+    if args.motion == "rl":
+        import vlinbt.policy.inference  # noqa: F401  (torch: a one-off start-up no run is charged for)
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="vlinbt_run_speed_") as tmp:
         for name, seed in runs:
             rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}.rrd"
-            rows.append(_one(name, seed, rrd))
+            rows.append(_one(name, seed, rrd, args.motion))
     return {
         "telemetry": not args.no_telemetry,
+        "motion": args.motion,
         "runs": rows,
         "wall_s_total": round(sum(r["wall_s"] for r in rows), 2),
         "sim_s_total": round(sum(r["sim_s"] for r in rows), 2),

@@ -41,7 +41,7 @@ from vlinbt.perception.tracking import (
     ObjectEstimate,
     ObjectTrack,
 )
-from vlinbt.sim.camera import CameraFrame
+from vlinbt.sim.camera import CameraFrame, intrinsics_matrix
 
 __all__ = ["Perception", "FrameTiming"]
 
@@ -79,6 +79,8 @@ class Perception:
             n: 1.0 / float(config.camera_rates_hz.get(n, cameras.spec(n).rate_hz)) for n in self.camera_names
         }
         self._next_due = dict.fromkeys(self.camera_names, -np.inf)
+        self._wrist = {n for n in self.camera_names if cameras.spec(n).mount is not None}
+        self.skipped = dict.fromkeys(self.camera_names, 0)  # due wrist frames not rendered (nothing to show)
         cat = config.catalogue
         self.tracks = {
             name: ObjectTrack(name, cls, cat[cls].symmetry_deg) for name, cls in config.objects.items()
@@ -109,7 +111,8 @@ class Perception:
         return self.config.furniture
 
     def update(self, sim_time: float) -> list[CameraFrame]:
-        """Render the cameras that are due at ``sim_time``, process their frames and age the tracks."""
+        """Render the cameras that are due at ``sim_time`` (a wrist camera only with something known in
+        view, see ``PerceptionConfig.wrist_on_demand``), process their frames and age the tracks."""
         self.now = float(sim_time)
         frames = []
         for name in self.camera_names:
@@ -120,6 +123,9 @@ class Perception:
             due = self._next_due[name] + period
             # keep a steady cadence; after a gap (or at the start) restart it from now
             self._next_due[name] = due if due > sim_time + 1e-6 else sim_time + period
+            if self.config.wrist_on_demand and name in self._wrist and not self._worth_a_look(name):
+                self.skipped[name] += 1
+                continue
             t0 = time.perf_counter()
             if self.detector.needs_segmentation:
                 frame = self.cameras.render(name, with_segmentation=True)
@@ -132,6 +138,40 @@ class Perception:
             frames.append(frame)
         self._expire(self.now)
         return frames
+
+    def _worth_a_look(self, camera: str) -> bool:
+        """Whether a wrist camera's frame would show perception something it lacks: an object's or a drawer
+        handle's estimate that no frame has confirmed for ``wrist_unconfirmed_s``, or, while some object is
+        not in sight, an open drawer's floor, projecting into the image within ``wrist_view_m`` in front of
+        the camera (at its pose now, before rendering)."""
+        now, cfg = self.now, self.config
+        points = [
+            t.position
+            for t in self.tracks.values()
+            if t.position is not None and now - t.last_seen > cfg.wrist_unconfirmed_s
+        ]
+        searching = any(not t.visible for t in self.tracks.values())
+        for name, track in self.drawer_tracks.items():
+            if track.handle_position is None:
+                continue
+            if now - track.last_seen > cfg.wrist_unconfirmed_s:
+                points.append(track.handle_position)
+            if searching:
+                d = self.drawer(name)
+                if d is not None and d.interior_center is not None:
+                    points.append(d.interior_center)
+        if not points:
+            return False
+        spec = self.cameras.spec(camera)
+        eye, rot = self.cameras.pose(camera)
+        pc = (np.asarray(points, dtype=float) - eye) @ rot
+        z = pc[:, 2]
+        ahead = (z > spec.near) & (z < cfg.wrist_view_m)
+        if not ahead.any():
+            return False
+        uv = pc[ahead] @ intrinsics_matrix(spec.width, spec.height, spec.fov_deg).T
+        u, v = uv[:, 0] / uv[:, 2], uv[:, 1] / uv[:, 2]
+        return bool(((u >= 0) & (u < spec.width) & (v >= 0) & (v < spec.height)).any())
 
     def estimate(self, name: str) -> ObjectEstimate | None:
         """The current estimate of an object, or None if it has never been seen."""

@@ -323,6 +323,10 @@ class Cameras:
             for n, c in self._w._cameras.items()
         }
 
+    def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where camera ``name`` is now: position and rotation (columns = camera axes, OpenCV) in the world."""
+        return self._w._cameras[name].pose()
+
     def render(self, name: str, with_segmentation: bool = False) -> CameraFrame:
         w = self._w
         frame = w._cameras[name].render(w.sim_time, with_segmentation)
