@@ -109,7 +109,13 @@ def test_render_counts_name_every_camera(world):
     world.cameras.render("overhead")
     counts = world.cameras.render_counts()
     assert set(counts) == {"overhead", "wrist_left", "wrist_right"}
-    assert counts["overhead"] == {"rendered": 1, "patched": 0, "patched_share": 0.0, "reused": 1}
+    assert counts["overhead"] == {
+        "rendered": 1,
+        "patched": 0,
+        "patched_share": 0.0,
+        "patch_draws": 0,
+        "reused": 1,
+    }
 
 
 def test_invalidating_the_world_state_makes_every_camera_draw_whole(world):

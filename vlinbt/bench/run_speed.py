@@ -58,9 +58,7 @@ def _one(name: str, seed: int, rrd: Path | None, motion: str = "line") -> dict[s
         return seen["perception"]
 
     sc = load_scenario(name, seed=seed)
-    opt = RunOptions(
-        seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion
-    )
+    opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion)
     t0, c0 = time.perf_counter(), time.process_time()
     rep = Executor(sc, opt).run()
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -9,8 +9,9 @@ camera on a moving arm), or after ``Camera.forget``, it draws the whole frame. O
 body link's pose with the one it was drawn at (a change above ``STILL_TOL`` is a move): with no moved link
 in view it hands out a copy of its last frame; else it draws again only the pixel rectangle around the moved
 links' boxes (PyBullet's, widened by ``VIEW_MARGIN_M``) where they were and where they are, through an
-off-centre frustum that covers the same pixels, and pastes it in (a rectangle above ``PATCH_MAX_SHARE`` of
-the frame: the whole frame). This is what drawing the whole frame would give, pixels at triangle edges
+off-centre frustum that covers the same pixels, and pastes it in (rectangles above ``PATCH_MAX_SHARE`` of
+the frame: the whole frame). Each moved link gets its own rectangle; neighbouring ones are drawn as one
+where a second draw's fixed cost (``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
 aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
 here: a link cannot change a pixel outside its own outline.
 """
@@ -39,8 +40,36 @@ VIEW_MARGIN_M = 0.03  # widens a link's (collision) bounding box to cover its vi
 # hundredth of a wrist camera pixel at 10 cm, far less for the overhead camera); bodies
 # at rest creep by ~1e-8 m and arms holding still by ~1e-12 per physics step
 STILL_TOL = 1e-5
-# a frame is drawn whole when the rectangle around what moved would cover more than this share of it
+# a frame is drawn whole when the rectangles around what moved would cover more than this share of it
 PATCH_MAX_SHARE = 0.6
+# what one more draw costs beside its pixels, in pixels (TinyRenderer: ~1.7 ms a call, ~0.4 us a pixel):
+# two rectangles are drawn as the one around both when that adds fewer pixels than this
+PATCH_DRAW_PIXELS = 4000
+
+
+def _area(r: tuple[int, int, int, int]) -> int:
+    return (r[2] - r[0]) * (r[3] - r[1])
+
+
+def _merge_rects(rects: list[tuple[int, int, int, int]], draw_pixels: int) -> list[tuple[int, int, int, int]]:
+    """Rectangles to draw for ``rects``: the pair whose common rectangle costs least more than the two
+    apart (one draw saved is worth ``draw_pixels``) merged, again and again while that pays."""
+    rects = list(rects)
+    while len(rects) > 1:
+        best, pair = 0, None
+        for i in range(len(rects)):
+            a = rects[i]
+            for j in range(i + 1, len(rects)):
+                b = rects[j]
+                u = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                gain = _area(a) + _area(b) + draw_pixels - _area(u)
+                if gain >= best:
+                    best, pair = gain, (i, j, u)
+        if pair is None:
+            break
+        i, j, u = pair
+        rects = [r for k, r in enumerate(rects) if k not in (i, j)] + [u]
+    return rects
 
 
 @dataclass
@@ -159,9 +188,9 @@ class _Picture:
 class Camera:
     """Renders frames for one CameraSpec in a PyBullet client.
 
-    ``renders`` counts whole frames drawn, ``patches`` frames of which only the rectangle around the links
-    that moved was drawn again (``patched_share``: their summed share of a frame's pixels), ``reuses``
-    frames handed out again unchanged."""
+    ``renders`` counts whole frames drawn, ``patches`` frames of which only the rectangles around the links
+    that moved were drawn again (``patch_draws`` of them in all; ``patched_share``: their summed share of a
+    frame's pixels), ``reuses`` frames handed out again unchanged."""
 
     def __init__(self, client: int, spec: CameraSpec, mount_body: int | None = None, mount_link: int = 8):
         self.client = client
@@ -178,6 +207,7 @@ class Camera:
         self.renders = 0
         self.patches = 0
         self.patched_share = 0.0
+        self.patch_draws = 0
         self.reuses = 0
 
     def forget(self) -> None:
@@ -214,19 +244,21 @@ class Camera:
             self.renders += 1
             self._last = _Picture(eye, rot, keys, poses, boxes, with_segmentation, images)
         else:
-            rect, moved = plan
+            rects, moved = plan
             images = last.images
-            if rect is None:
+            if not rects:
                 self.reuses += 1
             else:
-                u0, v0, u1, v1 = rect
-                patch = self._draw(eye, rot, with_segmentation, rect)
                 images = tuple(None if a is None else a.copy() for a in images)
-                for whole, part in zip(images, patch):
-                    if whole is not None:
-                        whole[v0:v1, u0:u1] = part
+                for rect in rects:
+                    u0, v0, u1, v1 = rect
+                    patch = self._draw(eye, rot, with_segmentation, rect)
+                    for whole, part in zip(images, patch):
+                        if whole is not None:
+                            whole[v0:v1, u0:u1] = part
+                    self.patched_share += (u1 - u0) * (v1 - v0) / (s.width * s.height)
                 self.patches += 1
-                self.patched_share += (u1 - u0) * (v1 - v0) / (s.width * s.height)
+                self.patch_draws += len(rects)
             # links that moved too little to count keep the pose they were drawn with (no creeping drift)
             last.poses[moved], last.boxes[moved] = poses[moved], boxes[moved]
             last.images = images
@@ -234,8 +266,8 @@ class Camera:
         return CameraFrame(s.name, time_s, rgb, depth, self.K.copy(), eye, rot, segm)
 
     def _dirty(self, eye, rot, keys, poses, boxes, with_segmentation: bool):
-        """None when the frame must be drawn whole; else (the pixel rectangle (u0, v0, u1, v1) to draw
-        again, or None when nothing in view moved; the mask of links that moved)."""
+        """None when the frame must be drawn whole; else (the pixel rectangles (u0, v0, u1, v1) to draw
+        again, none when nothing in view moved; the mask of links that moved)."""
         last, s = self._last, self.spec
         if last is None or last.with_segmentation != with_segmentation or keys != last.keys:
             return None
@@ -245,23 +277,30 @@ class Camera:
         ):
             return None
         moved = np.abs(poses - last.poses).max(axis=1) > STILL_TOL
-        # each moved link's box where it was drawn and where it is now
+        # each moved link's box where it was drawn and where it is now, one rectangle per link
+        n = int(moved.sum())
         pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
-        pc = pc[_in_frustum(pc, self._half_w, self._half_h, s.far)]
+        seen = _in_frustum(pc, self._half_w, self._half_h, s.far)
+        link = np.concatenate([np.arange(n), np.arange(n)])[seen]
+        pc = pc[seen]
         if len(pc) == 0:
-            return None, moved
+            return [], moved
         if (pc[..., 2] <= s.near).any():
             return None  # reaches in front of the image plane: no rectangle bounds it
         uv = (pc @ self.K.T)[..., :2] / pc[..., 2:3]
-        lo, hi = uv.reshape(-1, 2).min(axis=0), uv.reshape(-1, 2).max(axis=0)
-        # two pixels of slack for the rasteriser's rounding, clipped to the image
-        u0, v0 = (max(0, int(np.floor(x)) - 2) for x in lo)
-        u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
-        if u1 <= u0 or v1 <= v0:
-            return None, moved
-        if (u1 - u0) * (v1 - v0) > PATCH_MAX_SHARE * s.width * s.height:
+        rects = []
+        for i in np.unique(link):
+            pts = uv[link == i].reshape(-1, 2)
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            # two pixels of slack for the rasteriser's rounding, clipped to the image
+            u0, v0 = (max(0, int(np.floor(x)) - 2) for x in lo)
+            u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
+            if u1 > u0 and v1 > v0:
+                rects.append((u0, v0, u1, v1))
+        rects = _merge_rects(rects, PATCH_DRAW_PIXELS)
+        if sum(_area(r) for r in rects) > PATCH_MAX_SHARE * s.width * s.height:
             return None
-        return (u0, v0, u1, v1), moved
+        return rects, moved
 
     def _draw(self, eye, rot, with_segmentation: bool, rect: tuple[int, int, int, int] | None = None):
         """(rgb, depth, segmentation or None) of the whole frame, or of the pixel rectangle ``rect`` only
@@ -311,13 +350,15 @@ class Cameras:
         return self._w._cameras[name].spec
 
     def render_counts(self) -> dict[str, dict[str, int]]:
-        """Per camera: frames drawn whole, frames drawn again only around what moved (and their summed share
-        of a frame's pixels), and frames handed out again because nothing in view moved."""
+        """Per camera: frames drawn whole, frames drawn again only around what moved (the rectangles drawn for
+        them and their summed share of a frame's pixels), and frames handed out again because nothing in view
+        moved."""
         return {
             n: {
                 "rendered": c.renders,
                 "patched": c.patches,
                 "patched_share": round(c.patched_share, 2),
+                "patch_draws": c.patch_draws,
                 "reused": c.reuses,
             }
             for n, c in self._w._cameras.items()
