@@ -27,9 +27,9 @@ def test_a_run_without_a_seed_is_refused_by_name(bad):
 
 @pytest.mark.slow
 def test_a_recorded_run_reports_times_and_camera_counts():
-    out = run_speed.run(argparse.Namespace(runs="dynamic_pick_place:0", no_telemetry=False))
+    out = run_speed.run(argparse.Namespace(runs="dynamic_pick_place:0", no_telemetry=False, motion="line"))
     (row,) = out["runs"]
-    assert out["telemetry"] is True
+    assert out["telemetry"] is True and out["motion"] == "line"
     assert row["success"] is True
     assert row["sim_s"] > 1.0 and row["wall_s"] > 0 and row["cpu_s"] > 0
     assert row["real_time_factor"] == pytest.approx(row["sim_s"] / row["wall_s"], rel=0.02)

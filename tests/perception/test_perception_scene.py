@@ -9,7 +9,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from vlinbt.bench.perception import bench_world_config, open_drawer
+from vlinbt.bench.perception import bench_world_config, hover_arm, open_drawer
 from vlinbt.geometry import quat_from_yaw, quat_rotate, top_down_quat, yaw_of_quat
 from vlinbt.perception import (
     ChangeEvent,
@@ -373,13 +373,45 @@ def test_revision_moves_only_with_news(desk):
 def test_cameras_run_at_their_own_rates(desk):
     world, per = desk
     taken: dict[str, int] = {}
+    skipped_before = dict(per.skipped)
     for _ in range(30):  # one second at 30 Hz
         world.step(8)
         for f in per.update(world.sim_time):
             taken[f.camera] = taken.get(f.camera, 0) + 1
     expected = {name: round(world.cameras.spec(name).rate_hz) for name in world.cameras.names}
     assert expected["overhead"] == 10 and expected["wrist_left"] < 10
-    assert taken == expected
+    # a due wrist frame that would show nothing new is counted, not rendered
+    skipped = {n: per.skipped[n] - skipped_before[n] for n in expected}
+    assert {n: taken.get(n, 0) + skipped[n] for n in expected} == expected
+
+
+def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
+    mouse = DESK[0]
+    world, per = make(DESK, camera_rates_hz={"overhead": 0.5})  # one overhead frame, then 2 s without
+    try:
+        x, y = mouse.xy
+        hover_arm(world, "right", (x, y, 0.35), mouse.yaw)  # the right wrist camera looks down at the mouse
+        world.step(8)
+        taken = [f.camera for f in per.update(world.sim_time)]
+        assert taken == ["overhead"]  # every estimate was just confirmed: no wrist frame is needed
+        assert per.skipped["wrist_right"] == 1 and per.skipped["wrist_left"] == 1
+        seen_by: dict[str, list[str]] = {}
+        for _ in range(15):  # half a second: the overhead's estimates age past wrist_unconfirmed_s
+            world.step(8)
+            for f in per.update(world.sim_time):
+                seen_by.setdefault(f.camera, []).append(per.tracks["mouse"].camera)
+        assert "overhead" not in seen_by and len(seen_by["wrist_right"]) >= 2
+        assert "wrist_right" in seen_by["wrist_right"]  # the wrist camera confirmed the mouse
+        assert per.estimate("mouse").visible
+    finally:
+        world.close()
+    world, per = make(DESK, wrist_on_demand=False)
+    try:
+        world.step(8)
+        assert [f.camera for f in per.update(world.sim_time)] == ["overhead", "wrist_left", "wrist_right"]
+        assert set(per.skipped.values()) == {0}
+    finally:
+        world.close()
 
 
 def test_segmentation_oracle_ablation_finds_the_same_poses():

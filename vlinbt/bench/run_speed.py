@@ -6,7 +6,9 @@ into a temporary folder, deleted afterwards). With ``--motion rl`` the policy's 
 before the first run, so no run pays that one-off start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
 the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
-moved (``vlinbt.sim.camera``), and the wall milliseconds perception spent rendering and processing frames.
+moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for because they would
+have shown it nothing it lacked (``skipped``, ``PerceptionConfig.wrist_on_demand``), and the wall
+milliseconds perception spent rendering and processing frames.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ def _one(name: str, seed: int, rrd: Path | None, motion: str = "line") -> dict[s
         timings = [t for t in seen["perception"].timings if t.camera == n]
         cameras[n] = {
             **counts,
+            "skipped": seen["perception"].skipped.get(n, 0),
             "render_ms_total": round(sum(t.render_ms for t in timings), 1),
             "process_ms_total": round(sum(t.process_ms for t in timings), 1),
         }

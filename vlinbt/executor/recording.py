@@ -2,9 +2,11 @@
 Rerun layer (``vlinbt.telemetry``) after each step and tick.
 
 After every control step: the sim clock and the camera frames perception processed. After every tick: the
-tick's wall time. Once: the desk and the cabinets (one box each, ``world/furniture/cabinet``) as boxes. Every ``TickTrace.sample_every`` ticks (5 Hz): arm
-states, each running goal leaf's goal, estimated object poses beside ground truth, the drawers where they
-are (the recording may show ground truth; the leaves never read it).
+tick's wall time. Once: the desk and the cabinets (one box each, ``world/furniture/cabinet``) as boxes.
+Every ``TickTrace.sample_every`` ticks (5 Hz): arm states, each running goal leaf's goal, estimated object
+poses beside ground truth, and the drawers where they are when one moved ``DRAWER_STEP_M`` since (its
+joint read, then its boxes compared to a millimetre). The recording may show ground truth; the leaves
+never read it.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 
+import pybullet as p
 from py_trees.common import Status
 
 from vlinbt.behaviours.base import GoalLeaf
@@ -26,6 +29,7 @@ from vlinbt.tree_builder import ControlTree
 __all__ = ["RunRecording"]
 
 DESK_COLOR, CABINET_COLOR, DRAWER_COLOR = 0xD8D2C4FF, 0x8A8F98FF, 0x4F6D8FFF  # RGBA
+DRAWER_STEP_M = 0.001  # a drawer's boxes are read again at a sample when it moved this far since
 _RUNNING = Status.RUNNING  # a module constant: Status.RUNNING is an attribute lookup on the Enum class
 
 
@@ -61,6 +65,13 @@ class RunRecording:
             telemetry.boxes("cabinet", carcasses, CABINET_COLOR, wireframe=True, static=True)
         self._drawer_names = world.furniture.drawers
         self._drawers_logged: tuple | None = None
+        # each cabinet's drawer joints, read at a sample to tell whether a drawer moved (one call a
+        # cabinet) before its boxes are read and compared
+        joints: dict[int, list[int]] = {}
+        for d in self._drawer_names:
+            joints.setdefault(world.drawer_body(d), []).append(world.drawer_links[d])
+        self._drawer_joints = list(joints.items())
+        self._drawer_q: list[float] = self._drawer_openings()
         self._log_drawers(bounds)
 
     def on_tree(self, tree: ControlTree) -> None:
@@ -95,7 +106,10 @@ class RunRecording:
                 robots=True,  # robots drawn at every sample (5 Hz)
             )
             self._log_objects(reaches)
-            self._log_drawers(self.world.furniture_bounds())
+            q = self._drawer_openings()
+            if any(abs(a - b) >= DRAWER_STEP_M for a, b in zip(q, self._drawer_q)):
+                self._drawer_q = q
+                self._log_drawers(self.world.furniture_bounds())
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
         trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
 
@@ -115,6 +129,15 @@ class RunRecording:
             if goal is not None and logged.get(node.arm) is not goal:
                 logged[node.arm] = goal
                 self.telemetry.target(node.arm, goal[0], goal[1])
+
+    def _drawer_openings(self) -> list[float]:
+        """Every drawer's joint position now (the recording may read ground truth; the leaves never do)."""
+        c = self.world.client
+        return [
+            s[0]
+            for body, joints in self._drawer_joints
+            for s in p.getJointStates(body, joints, physicsClientId=c)
+        ]
 
     def _log_drawers(self, bounds: dict[str, tuple]) -> None:
         """The drawers as boxes, logged when one moved by a millimetre or more."""

@@ -79,6 +79,8 @@ class Perception:
             n: 1.0 / float(config.camera_rates_hz.get(n, cameras.spec(n).rate_hz)) for n in self.camera_names
         }
         self._next_due = dict.fromkeys(self.camera_names, -np.inf)
+        self._first_due = -np.inf  # the earliest of them
+        self._expire_at = -np.inf  # no visible track goes stale before this time
         self._wrist = {n for n in self.camera_names if cameras.spec(n).mount is not None}
         self.skipped = dict.fromkeys(self.camera_names, 0)  # due wrist frames not rendered (nothing to show)
         cat = config.catalogue
@@ -114,6 +116,8 @@ class Perception:
         """Render the cameras that are due at ``sim_time`` (a wrist camera only with something known in
         view, see ``PerceptionConfig.wrist_on_demand``), process their frames and age the tracks."""
         self.now = float(sim_time)
+        if sim_time + 1e-6 < self._first_due and self.now < self._expire_at - 1e-9:
+            return []  # most control ticks: no camera due, no track going stale
         frames = []
         for name in self.camera_names:
             # 1 us slack: sim time is a float sum of physics steps
@@ -136,6 +140,7 @@ class Perception:
             t2 = time.perf_counter()
             self.timings.append(FrameTiming(name, frame.time_s, 1e3 * (t1 - t0), 1e3 * (t2 - t1)))
             frames.append(frame)
+        self._first_due = min(self._next_due.values(), default=np.inf)
         self._expire(self.now)
         return frames
 
@@ -250,6 +255,7 @@ class Perception:
     def process(self, frame: CameraFrame) -> None:
         """Detect, localise and track in one frame (public so recorded or doctored frames can be fed)."""
         self.revision += 1
+        self._expire_at = -np.inf  # a track seen again may go stale sooner than the ones before
         self._process(frame)
         self._note_misses(frame)
 
@@ -381,6 +387,8 @@ class Perception:
 
     def _expire(self, now: float) -> None:
         stale = self.config.stale_after_s
+        if now < self._expire_at - 1e-9:
+            return
         for track in self.tracks.values():
             if track.visible and now - track.last_seen > stale:
                 self.revision += 1
@@ -392,6 +400,9 @@ class Perception:
                 self.revision += 1
                 d.visible = False
                 d.open_frames = 0
+        seen = [t.last_seen for t in self.tracks.values() if t.visible]
+        seen += [d.last_seen for d in self.drawer_tracks.values() if d.visible]
+        self._expire_at = min(seen, default=np.inf) + stale
 
     # ------------------------------------------------------------------ snapshots and relations
     def _confidence(self, quality: float, last_seen: float) -> float:
