@@ -3,7 +3,8 @@
 Each placement is a fresh World (from the dynamic_pick_place scenario's arms and cameras) with the mouse,
 remote, mouse pad and box at random desk poses; every ``--drawer-every``-th placement hides the mouse in a
 random drawer instead, alternately left closed (the mouse must not be reported) and opened by the bench
-(the mouse must be found inside it). One perception update renders and processes every camera once.
+(the mouse must be found inside it). One perception update renders and processes every camera once (the
+wrist cameras too: ``wrist_on_demand`` off, so the figures score the detector on every camera's frame).
 
 "Visible" for recall means the overhead camera's segmentation buffer (read here, by the evaluator) shows
 at least ``--visible-share`` of the object's footprint. A false positive is an object reported visible
@@ -233,7 +234,8 @@ def run(args: argparse.Namespace) -> dict:
                     )  # fingertips above every object
                     hover_arm(world, arm, xyz, rng.uniform(-np.pi, np.pi))
                 world.step(12)
-            config = PerceptionConfig(objects={o.name: o.cls for o in objects})
+            # every camera's frame is scored: a run's wrist cameras look on demand, the bench asks all
+            config = PerceptionConfig(objects={o.name: o.cls for o in objects}, wrist_on_demand=False)
             detector = None
             if args.detector == "segmentation_oracle":
                 detector = SegmentationOracleDetector(
