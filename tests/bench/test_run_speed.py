@@ -4,6 +4,8 @@ what each camera drew (the figures themselves are not judged here)."""
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 
 import pytest
 
@@ -40,3 +42,14 @@ def test_a_recorded_run_reports_times_and_camera_counts():
     # the overhead camera runs at 10 Hz for the whole run
     assert frames == pytest.approx(10 * row["sim_s"], abs=3)
     assert over["rendered"] >= 1 and over["render_ms_total"] > 0
+
+
+def test_the_line_planner_runs_without_torch():
+    # a fresh interpreter: torch, once imported by another test, stays in sys.modules
+    code = (
+        "import sys; from vlinbt.motion import make_motion_planner; "
+        "planner = make_motion_planner('line', None); "
+        "print(type(planner).__name__, 'torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["LinePolicy", "False"]

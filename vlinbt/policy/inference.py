@@ -13,20 +13,22 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 
 from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
-from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
+from vlinbt.policy.features import FRAME_DIM, OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.joint_paths import scale_step
-from vlinbt.policy.model import Actor, NetConfig, goal_prior, load_actor
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
+
+if TYPE_CHECKING:  # torch loads with the networks only (LinePolicy runs without them)
+    from vlinbt.policy.model import Actor
 
 __all__ = [
     "ReachPolicy",
@@ -82,6 +84,9 @@ class NumpyActor:
     """
 
     def __init__(self, actor: Actor) -> None:
+        from vlinbt.policy.model import goal_prior
+
+        self._goal_prior = goal_prior
         sd = {k: v.detach().cpu().numpy().astype(np.float32) for k, v in actor.state_dict().items()}
         self.w_ih, self.w_hh = sd["enc.lstm.weight_ih_l0"].T.copy(), sd["enc.lstm.weight_hh_l0"].T.copy()
         self.b = sd["enc.lstm.bias_ih_l0"] + sd["enc.lstm.bias_hh_l0"]
@@ -109,7 +114,7 @@ class NumpyActor:
             if j < 2:
                 np.maximum(x, 0, out=x)
         mu = x[:, : self.act_dim]
-        return np.tanh(mu + goal_prior(obs) if self.residual else mu)
+        return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -123,8 +128,12 @@ class ReachPolicy:
     closed_loop = True
 
     def __init__(self, actor: Actor, path: Path | None = None, meta: dict | None = None) -> None:
-        self.actor = actor.eval()
-        self.fast = NumpyActor(self.actor)
+        self.actor: Actor | None = actor.eval()
+        self.fast: NumpyActor | None = NumpyActor(actor)
+        self._start(actor.cfg.frame_dim, path, meta)
+
+    def _start(self, frame_dim: int, path: Path | None, meta: dict | None) -> None:
+        self.frame_dim = frame_dim
         self.path = path
         self.meta = meta or {}
         self._prev: dict[int, np.ndarray] = {}
@@ -137,13 +146,17 @@ class ReachPolicy:
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
-            if OBS.holds(OBS.goal_step, actor.cfg.frame_dim)
+            if OBS.holds(OBS.goal_step, frame_dim)
             else None
         )
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> ReachPolicy:
         """Load an actor checkpoint (None = the shipped one); CheckpointError if missing or unusable."""
+        import torch
+
+        from vlinbt.policy.model import load_actor
+
         torch.set_num_threads(1)
         p = resolve_checkpoint(path)
         actor, meta = load_actor(p)
@@ -288,7 +301,7 @@ class ReachPolicy:
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
-            if other is not None and OBS.holds(OBS.both_ahead, self.actor.cfg.frame_dim):
+            if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
                 own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
                 ahead = np.stack(
@@ -317,7 +330,9 @@ class LinePolicy(ReachPolicy):
     No network: the goal tracker's work is the tick's."""
 
     def __init__(self) -> None:
-        super().__init__(Actor(NetConfig(residual=True, embed=8, hidden=8)), None, {"planner": "line"})
+        # no network, so no torch: the full observation frame, for the goal tracker's block
+        self.actor, self.fast = None, None
+        self._start(FRAME_DIM, None, {"planner": "line"})
 
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) toward its IK goal, the largest joint at most MAX_DELTA_Q; zeros where the
@@ -342,6 +357,7 @@ def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[s
     ``goal_tracker_ms_first_tick`` (that first call, which chose the goals).
     """
     import pybullet as p
+    import torch
 
     from vlinbt.sim.panda import load_panda, read_arm_state, reset_arm
 
