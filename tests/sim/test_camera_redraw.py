@@ -9,7 +9,7 @@ import pytest
 
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import World
-from vlinbt.sim.camera import CameraFrame
+from vlinbt.sim.camera import CameraFrame, _merge_rects
 from vlinbt.sim.panda import HOME_Q
 
 pytestmark = pytest.mark.slow  # steps and renders the simulated office
@@ -125,3 +125,26 @@ def test_invalidating_the_world_state_makes_every_camera_draw_whole(world):
     for name in world.cameras.names:
         world.cameras.render(name)
     assert all(c["rendered"] == 2 for c in world.cameras.render_counts().values())
+
+
+def test_two_arms_moving_apart_are_redrawn_in_a_rectangle_each(world):
+    over = world._cameras["overhead"]
+    over.render(world.sim_time)
+    for arm in ("left", "right"):
+        q = HOME_Q.copy()
+        q[3] += 0.3
+        world._command(arm, q)
+    for _ in range(2):
+        world.step(8)
+        frame = over.render(world.sim_time)
+        assert _differing_pixels(frame, _whole(world, "overhead")) <= EDGE_PIXELS
+    assert over.patches == 2 and over.patch_draws == 4  # one rectangle per arm, the desk between not drawn
+    assert over.patched_share < 2 * 0.6
+
+
+def test_rectangles_are_merged_only_where_one_draw_costs_less_than_two():
+    near = [(0, 0, 10, 10), (12, 0, 22, 10)]  # 40 pixels between them: one draw
+    assert _merge_rects(near, draw_pixels=100) == [(0, 0, 22, 10)]
+    far = [(0, 0, 10, 10), (200, 0, 210, 10)]  # 1,900 pixels between: two draws
+    assert sorted(_merge_rects(far, draw_pixels=100)) == far
+    assert _merge_rects([(0, 0, 10, 10), (5, 5, 8, 8)], draw_pixels=0) == [(0, 0, 10, 10)]

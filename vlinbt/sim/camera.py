@@ -10,8 +10,9 @@ body link's pose with the one it was drawn at (a change above ``STILL_TOL`` is a
 in view it hands out a copy of its last frame; else it draws again only the pixel rectangle around the moved
 links' boxes (PyBullet's, widened by ``VIEW_MARGIN_M``) where they were and where they are, through an
 off-centre frustum that covers the same pixels, and pastes it in (rectangles above ``PATCH_MAX_SHARE`` of
-the frame: the whole frame). Each moved link gets its own rectangle; neighbouring ones are drawn as one
-where a second draw's fixed cost (``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
+the frame: the whole frame). Each body with a moved link gets its own rectangle (an arm, a drawer's
+cabinet, an object); neighbouring ones are drawn as one where a second draw's fixed cost
+(``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
 aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
 here: a link cannot change a pixel outside its own outline.
 """
@@ -188,7 +189,7 @@ class _Picture:
 class Camera:
     """Renders frames for one CameraSpec in a PyBullet client.
 
-    ``renders`` counts whole frames drawn, ``patches`` frames of which only the rectangles around the links
+    ``renders`` counts whole frames drawn, ``patches`` frames of which only the rectangles around the bodies
     that moved were drawn again (``patch_draws`` of them in all; ``patched_share``: their summed share of a
     frame's pixels), ``reuses`` frames handed out again unchanged."""
 
@@ -277,11 +278,11 @@ class Camera:
         ):
             return None
         moved = np.abs(poses - last.poses).max(axis=1) > STILL_TOL
-        # each moved link's box where it was drawn and where it is now, one rectangle per link
-        n = int(moved.sum())
+        # each moved link's box where it was drawn and where it is now, one rectangle per body
+        body = np.array([b for b, _ in keys])[moved]
         pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
         seen = _in_frustum(pc, self._half_w, self._half_h, s.far)
-        link = np.concatenate([np.arange(n), np.arange(n)])[seen]
+        body = np.concatenate([body, body])[seen]
         pc = pc[seen]
         if len(pc) == 0:
             return [], moved
@@ -289,8 +290,8 @@ class Camera:
             return None  # reaches in front of the image plane: no rectangle bounds it
         uv = (pc @ self.K.T)[..., :2] / pc[..., 2:3]
         rects = []
-        for i in np.unique(link):
-            pts = uv[link == i].reshape(-1, 2)
+        for b in np.unique(body):
+            pts = uv[body == b].reshape(-1, 2)
             lo, hi = pts.min(axis=0), pts.max(axis=0)
             # two pixels of slack for the rasteriser's rounding, clipped to the image
             u0, v0 = (max(0, int(np.floor(x)) - 2) for x in lo)
