@@ -93,6 +93,7 @@ class Perception:
         self.now = 0.0
         self.revision = 0
         self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
+        self._drawer_parts: dict[str, tuple] = {}  # drawer -> (its measurement, cabinet, grasp, floor)
         # what the detector looks for: the classes, and the objects with a look of their own by name
         own = cat.instances
         shared = {c for n, c in config.objects.items() if n not in own}
@@ -407,7 +408,8 @@ class Perception:
     # ------------------------------------------------------------------ snapshots and relations
     def _confidence(self, quality: float, last_seen: float) -> float:
         age = max(0.0, self.now - last_seen)
-        return float(np.clip(quality, 0.0, 1.0) * max(0.0, 1.0 - age / (2 * self.config.stale_after_s)))
+        # plain floats: np.clip on a scalar costs microseconds, and this runs at every snapshot
+        return min(max(float(quality), 0.0), 1.0) * max(0.0, 1.0 - age / (2 * self.config.stale_after_s))
 
     def _snapshot(self, track: ObjectTrack) -> ObjectEstimate:
         model = self.config.catalogue[track.cls]
@@ -429,6 +431,30 @@ class Perception:
         )
 
     def _drawer_snapshot(self, track: DrawerTrack) -> DrawerEstimate:
+        # the grasp and the floor change only with a measurement of this drawer (its stamp, its opening):
+        # most snapshots (another camera's frame, the confidence aging) reuse them, read-only
+        key = (track.last_seen, float(track.opening))
+        hit = self._drawer_parts.get(track.name)
+        if hit is None or hit[0] != key:
+            hit = self._drawer_parts[track.name] = (key, *self._drawer_parts_now(track))
+        _, cab, grasp, interior = hit
+        return DrawerEstimate(
+            name=track.name,
+            opening=float(track.opening),
+            is_open=bool(track.opening >= self.config.open_threshold_m),
+            handle_position=track.handle_position.copy(),
+            handle_grasp=grasp,
+            interior_center=interior,
+            floor_z=cab.floor_z,
+            stamp=track.last_seen,
+            confidence=self._confidence(1.0, track.last_seen),
+            visible=track.visible and self.now - track.last_seen <= self.config.stale_after_s,
+            open_frames=track.open_frames,
+        )
+
+    def _drawer_parts_now(self, track: DrawerTrack):
+        """(the drawer's cabinet, the grasp on its handle, the middle of its floor out of the cabinet or None
+        when closed), the arrays read-only."""
         cab = self.config.furniture.cabinet_of(track.name)
         interior = None
         if track.opening >= self.config.open_threshold_m:
@@ -437,16 +463,8 @@ class Perception:
             x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_along - 0.02)
             across = cab.axes(track.handle_position[:2])[1]
             interior = np.concatenate([cab.from_axes((x0 + x1) / 2, across), [cab.floor_z]])
-        return DrawerEstimate(
-            name=track.name,
-            opening=float(track.opening),
-            is_open=bool(track.opening >= self.config.open_threshold_m),
-            handle_position=track.handle_position.copy(),
-            handle_grasp=handle_grasp(track.handle_position, cab),
-            interior_center=interior,
-            floor_z=cab.floor_z,
-            stamp=track.last_seen,
-            confidence=self._confidence(1.0, track.last_seen),
-            visible=track.visible and self.now - track.last_seen <= self.config.stale_after_s,
-            open_frames=track.open_frames,
-        )
+            interior.setflags(write=False)
+        grasp = handle_grasp(track.handle_position, cab)
+        grasp.position.setflags(write=False)
+        grasp.quat.setflags(write=False)
+        return cab, grasp, interior
