@@ -42,6 +42,11 @@ def test_a_recorded_run_reports_times_and_camera_counts():
     # the overhead camera runs at 10 Hz for the whole run
     assert frames == pytest.approx(10 * row["sim_s"], abs=3)
     assert over["rendered"] >= 1 and over["render_ms_total"] > 0
+    for name in ("wrist_left", "wrist_right"):  # 5 Hz, each due frame drawn or skipped (nothing to show)
+        w = row["cameras"][name]
+        assert w["rendered"] + w["patched"] + w["reused"] + w["skipped"] == pytest.approx(
+            5 * row["sim_s"], abs=3
+        )
 
 
 def test_the_line_planner_runs_without_torch():

@@ -205,6 +205,10 @@ class Camera:
         self._half_h = float(np.tan(np.deg2rad(spec.fov_deg) / 2.0))
         self._half_w = self._half_h * spec.width / spec.height
         self._last: _Picture | None = None
+        # a fixed camera's pose, worked out once (its look-at costs two cross products a frame)
+        self._fixed = None
+        if mount_body is None:
+            self._fixed = (np.asarray(spec.eye, float), _look_at_rot(spec.eye, spec.target, spec.up))
         self.renders = 0
         self.patches = 0
         self.patched_share = 0.0
@@ -219,8 +223,8 @@ class Camera:
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Current camera position and rotation (columns = camera axes) in the world."""
         s = self.spec
-        if self._mount_body is None:
-            return np.asarray(s.eye, float), _look_at_rot(s.eye, s.target, s.up)
+        if self._fixed is not None:
+            return self._fixed[0].copy(), self._fixed[1].copy()
         ls = p.getLinkState(
             self._mount_body, self._mount_link, computeForwardKinematics=True, physicsClientId=self.client
         )
