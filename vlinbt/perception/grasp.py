@@ -1,4 +1,5 @@
-"""Grasp poses: top-down antipodal grasps across an object's short axis, and drawer-handle grasps.
+"""Grasp poses: top-down antipodal grasps across an object's short axis, and drawer-handle grasps; where
+to put things in an open drawer.
 
 A grasp position is the point midway between the Panda's fingertips (its grasp-target link). The
 orientation is ``geometry.top_down_quat(yaw)`` with ``yaw`` the object's long-axis direction: the hand's
@@ -15,7 +16,14 @@ from vlinbt.catalogue import GRASP_CLEARANCE_M, GRIPPER_OPENING_M, fits_gripper
 from vlinbt.furniture import Cabinet
 from vlinbt.geometry import top_down_quat
 
-__all__ = ["GraspPose", "GRIPPER_MAX_OPENING", "top_down_grasp", "handle_grasp"]
+__all__ = [
+    "GraspPose",
+    "GRIPPER_MAX_OPENING",
+    "top_down_grasp",
+    "handle_grasp",
+    "drawer_floor_centre",
+    "drawer_poses",
+]
 
 GRIPPER_MAX_OPENING = GRIPPER_OPENING_M  # Panda fingers fully open (m)
 _CLEARANCE = GRASP_CLEARANCE_M  # open this much wider than the object before closing
@@ -65,3 +73,27 @@ def handle_grasp(handle_position: np.ndarray, cabinet: Cabinet) -> GraspPose:
     pos = np.array([x, y, tip_z])
     width = cabinet.stem_width
     return GraspPose(pos, top_down_quat(cabinet.yaw), width, min(GRIPPER_MAX_OPENING, width + 0.03), True)
+
+
+def drawer_floor_centre(cabinet: Cabinet, opening: float, handle_position: np.ndarray) -> np.ndarray:
+    """The middle of the part of a drawer's floor that is out of the cabinet, across at the measured
+    handle, for a drawer ``opening`` m out: where to put things in it."""
+    front = cabinet.front_along - opening
+    x0, x1 = front + cabinet.interior[0], min(front + cabinet.interior[1], cabinet.front_along - 0.02)
+    across = cabinet.axes(handle_position[:2])[1]
+    return np.concatenate([cabinet.from_axes((x0 + x1) / 2, across), [cabinet.floor_z]])
+
+
+def drawer_poses(
+    cabinet: Cabinet, opening: float, handle_position: np.ndarray, open_m: float
+) -> tuple[GraspPose, np.ndarray | None]:
+    """The grasp on a drawer's handle and, when the drawer is out at least ``open_m``, the middle of its
+    floor out of the cabinet (else None); their arrays read-only, so snapshots may share them."""
+    grasp = handle_grasp(handle_position, cabinet)
+    grasp.position.setflags(write=False)
+    grasp.quat.setflags(write=False)
+    if opening < open_m:
+        return grasp, None
+    floor = drawer_floor_centre(cabinet, opening, handle_position)
+    floor.setflags(write=False)
+    return grasp, floor

@@ -22,7 +22,7 @@ from vlinbt.furniture import Furniture
 from vlinbt.perception.association import Fragment, assign_fragments
 from vlinbt.perception.config import PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
-from vlinbt.perception.grasp import handle_grasp, top_down_grasp
+from vlinbt.perception.grasp import drawer_poses, top_down_grasp
 from vlinbt.perception.localisation import (
     ObjectMeasurement,
     backproject,
@@ -41,7 +41,7 @@ from vlinbt.perception.tracking import (
     ObjectEstimate,
     ObjectTrack,
 )
-from vlinbt.sim.camera import CameraFrame, intrinsics_matrix
+from vlinbt.sim.camera import CameraFrame, in_view
 
 __all__ = ["Perception", "FrameTiming"]
 
@@ -168,16 +168,8 @@ class Perception:
                     points.append(d.interior_center)
         if not points:
             return False
-        spec = self.cameras.spec(camera)
         eye, rot = self.cameras.pose(camera)
-        pc = (np.asarray(points, dtype=float) - eye) @ rot
-        z = pc[:, 2]
-        ahead = (z > spec.near) & (z < cfg.wrist_view_m)
-        if not ahead.any():
-            return False
-        uv = pc[ahead] @ intrinsics_matrix(spec.width, spec.height, spec.fov_deg).T
-        u, v = uv[:, 0] / uv[:, 2], uv[:, 1] / uv[:, 2]
-        return bool(((u >= 0) & (u < spec.width) & (v >= 0) & (v < spec.height)).any())
+        return in_view(self.cameras.spec(camera), eye, rot, points, cfg.wrist_view_m)
 
     def estimate(self, name: str) -> ObjectEstimate | None:
         """The current estimate of an object, or None if it has never been seen."""
@@ -436,7 +428,9 @@ class Perception:
         key = (track.last_seen, float(track.opening))
         hit = self._drawer_parts.get(track.name)
         if hit is None or hit[0] != key:
-            hit = self._drawer_parts[track.name] = (key, *self._drawer_parts_now(track))
+            cab = self.config.furniture.cabinet_of(track.name)
+            poses = drawer_poses(cab, track.opening, track.handle_position, self.config.open_threshold_m)
+            hit = self._drawer_parts[track.name] = (key, cab, *poses)
         _, cab, grasp, interior = hit
         return DrawerEstimate(
             name=track.name,
@@ -451,20 +445,3 @@ class Perception:
             visible=track.visible and self.now - track.last_seen <= self.config.stale_after_s,
             open_frames=track.open_frames,
         )
-
-    def _drawer_parts_now(self, track: DrawerTrack):
-        """(the drawer's cabinet, the grasp on its handle, the middle of its floor out of the cabinet or None
-        when closed), the arrays read-only."""
-        cab = self.config.furniture.cabinet_of(track.name)
-        interior = None
-        if track.opening >= self.config.open_threshold_m:
-            # the middle of the floor that is out of the cabinet, across at the measured handle
-            front = cab.front_along - track.opening
-            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_along - 0.02)
-            across = cab.axes(track.handle_position[:2])[1]
-            interior = np.concatenate([cab.from_axes((x0 + x1) / 2, across), [cab.floor_z]])
-            interior.setflags(write=False)
-        grasp = handle_grasp(track.handle_position, cab)
-        grasp.position.setflags(write=False)
-        grasp.quat.setflags(write=False)
-        return cab, grasp, interior

@@ -31,6 +31,7 @@ __all__ = [
     "Cameras",
     "intrinsics_matrix",
     "project",
+    "in_view",
     "VIEW_MARGIN_M",
     "STILL_TOL",
     "PATCH_MAX_SHARE",
@@ -115,6 +116,18 @@ def project(K: np.ndarray, cam_pos: np.ndarray, cam_rot: np.ndarray, point_world
     pc = cam_rot.T @ (np.asarray(point_world, dtype=float) - cam_pos)
     uvw = K @ pc
     return uvw[:2] / uvw[2]
+
+
+def in_view(spec: CameraSpec, cam_pos: np.ndarray, cam_rot: np.ndarray, points, max_depth_m: float) -> bool:
+    """Whether any of the world ``points`` (N, 3) projects into the image of a camera at (``cam_pos``,
+    ``cam_rot``), in front of its near plane and nearer than ``max_depth_m`` along its axis."""
+    pc = (np.asarray(points, dtype=float).reshape(-1, 3) - cam_pos) @ cam_rot
+    pc = pc[(pc[:, 2] > spec.near) & (pc[:, 2] < max_depth_m)]
+    if not len(pc):
+        return False
+    uv = pc @ intrinsics_matrix(spec.width, spec.height, spec.fov_deg).T
+    u, v = uv[:, 0] / uv[:, 2], uv[:, 1] / uv[:, 2]
+    return bool(((u >= 0) & (u < spec.width) & (v >= 0) & (v < spec.height)).any())
 
 
 def _look_at_rot(eye, target, up) -> np.ndarray:
