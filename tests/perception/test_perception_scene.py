@@ -387,7 +387,8 @@ def test_cameras_run_at_their_own_rates(desk):
 
 def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
     mouse = DESK[0]
-    world, per = make(DESK, camera_rates_hz={"overhead": 0.5})  # one overhead frame, then 2 s without
+    # one overhead frame, then 2 s without
+    world, per = make(DESK, camera_rates_hz={"overhead": 0.5}, wrist_on_demand=True)
     try:
         x, y = mouse.xy
         hover_arm(world, "right", (x, y, 0.35), mouse.yaw)  # the right wrist camera looks down at the mouse
@@ -405,7 +406,7 @@ def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
         assert per.estimate("mouse").visible
     finally:
         world.close()
-    world, per = make(DESK, wrist_on_demand=False)
+    world, per = make(DESK)  # the default: every due frame
     try:
         world.step(8)
         assert [f.camera for f in per.update(world.sim_time)] == ["overhead", "wrist_left", "wrist_right"]

@@ -7,7 +7,7 @@ before the first run, so no run pays that one-off start-up. ``real_time_factor``
 the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
 moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for because they would
-have shown it nothing it lacked (``skipped``, ``PerceptionConfig.wrist_on_demand``), and the wall
+have shown it nothing it lacked (``skipped``, with ``--wrist-on-demand``: ``PerceptionConfig.wrist_on_demand``), and the wall
 milliseconds perception spent rendering and processing frames.
 """
 
@@ -32,6 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-telemetry", action="store_true", help="record nothing")
     parser.add_argument(
+        "--wrist-on-demand",
+        action="store_true",
+        help="wrist cameras render only what perception lacks (PerceptionConfig.wrist_on_demand)",
+    )
+    parser.add_argument(
         "--motion", default="line", help="motion planner of every run (default line; rl imports torch)"
     )
 
@@ -47,7 +52,9 @@ def parse_runs(text: str) -> list[tuple[str, int]]:
     return out
 
 
-def _one(name: str, seed: int, rrd: Path | None, motion: str = "line") -> dict[str, Any]:
+def _one(
+    name: str, seed: int, rrd: Path | None, motion: str = "line", wrist_on_demand: bool = False
+) -> dict[str, Any]:
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.perception import Perception, PerceptionConfig
     from vlinbt.scenario import load_scenario
@@ -56,7 +63,8 @@ def _one(name: str, seed: int, rrd: Path | None, motion: str = "line") -> dict[s
 
     def perception(cameras, sc):
         seen["cameras"] = cameras
-        seen["perception"] = Perception(cameras, PerceptionConfig.from_scenario(sc))
+        config = PerceptionConfig.from_scenario(sc, wrist_on_demand=wrist_on_demand)
+        seen["perception"] = Perception(cameras, config)
         return seen["perception"]
 
     sc = load_scenario(name, seed=seed)
@@ -98,10 +106,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="vlinbt_run_speed_") as tmp:
         for name, seed in runs:
             rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}.rrd"
-            rows.append(_one(name, seed, rrd, args.motion))
+            rows.append(_one(name, seed, rrd, args.motion, getattr(args, "wrist_on_demand", False)))
     return {
         "telemetry": not args.no_telemetry,
         "motion": args.motion,
+        "wrist_on_demand": getattr(args, "wrist_on_demand", False),
         "runs": rows,
         "wall_s_total": round(sum(r["wall_s"] for r in rows), 2),
         "sim_s_total": round(sum(r["sim_s"] for r in rows), 2),

@@ -28,11 +28,12 @@ class PerceptionConfig:
     detector:           name in the detector registry (``vlinbt.perception.detection.DETECTORS``).
     camera_rates_hz:    per-camera rate overrides; a camera not named here runs at its spec's rate_hz.
     cameras:            which cameras to use (None: all the world has).
-    wrist_on_demand:    a wrist camera (one on an arm) renders a due frame only when it would show something
-                        perception lacks: an estimate (object or drawer handle) no frame confirmed for
-                        ``wrist_unconfirmed_s``, or an open drawer's floor while an object is out of sight,
-                        within ``wrist_view_m`` in its view. Its frames matter where the arm hides things
-                        from the fixed cameras (a grasp, a look into a drawer). False: every due frame.
+    wrist_on_demand:    True: a wrist camera (one on an arm) renders a due frame only when it would show
+                        something perception lacks: an estimate (object or drawer handle) no frame confirmed
+                        for ``wrist_unconfirmed_s``, a drawer not seen yet, or an open drawer's floor while an
+                        object is out of sight, within ``wrist_view_m`` in its view. Off by default: close-up
+                        wrist frames also sharpen estimates the fixed cameras confirm (a put-in into a far
+                        cabinet's drawer misses its floor by ~2 cm without them). False: every due frame.
     wrist_unconfirmed_s: an estimate older than this asks a wrist camera with it in view to look.
     wrist_view_m:       how far along its axis a wrist camera is asked to look.
     change_threshold_m: an object that moved more than this from its last reported position raises an event.
@@ -54,7 +55,7 @@ class PerceptionConfig:
     detector: str = "colour"
     camera_rates_hz: dict[str, float] = field(default_factory=dict)
     cameras: list[str] | None = None
-    wrist_on_demand: bool = True
+    wrist_on_demand: bool = False
     wrist_unconfirmed_s: float = 0.15
     wrist_view_m: float = 1.0
     change_threshold_m: float = 0.01

@@ -88,6 +88,8 @@ class Perception:
             name: ObjectTrack(name, cls, cat[cls].symmetry_deg) for name, cls in config.objects.items()
         }
         self.drawer_tracks = {name: DrawerTrack(name) for name in config.furniture.drawers}
+        # the furniture map's handles, for a wrist camera to look at a drawer no frame has shown yet
+        self._closed_handles = {d: c.handle_position(d) for c in config.furniture.cabinets for d in c.drawers}
         self.events = EventLog(keep=config.max_events)
         self.timings: deque[FrameTiming] = deque(maxlen=2000)
         self.now = 0.0
@@ -147,9 +149,10 @@ class Perception:
 
     def _worth_a_look(self, camera: str) -> bool:
         """Whether a wrist camera's frame would show perception something it lacks: an object's or a drawer
-        handle's estimate that no frame has confirmed for ``wrist_unconfirmed_s``, or, while some object is
-        not in sight, an open drawer's floor, projecting into the image within ``wrist_view_m`` in front of
-        the camera (at its pose now, before rendering)."""
+        handle's estimate that no frame has confirmed for ``wrist_unconfirmed_s``, a drawer no frame has
+        shown (its handle where the furniture map has it, closed), or, while some object is not in sight,
+        an open drawer's floor, projecting into the image within ``wrist_view_m`` in front of the camera
+        (at its pose now, before rendering)."""
         now, cfg = self.now, self.config
         points = [
             t.position
@@ -158,7 +161,8 @@ class Perception:
         ]
         searching = any(not t.visible for t in self.tracks.values())
         for name, track in self.drawer_tracks.items():
-            if track.handle_position is None:
+            if track.handle_position is None:  # never seen: where the furniture map has its handle
+                points.append(self._closed_handles[name])
                 continue
             if now - track.last_seen > cfg.wrist_unconfirmed_s:
                 points.append(track.handle_position)
@@ -393,8 +397,7 @@ class Perception:
                 self.revision += 1
                 d.visible = False
                 d.open_frames = 0
-        seen = [t.last_seen for t in self.tracks.values() if t.visible]
-        seen += [d.last_seen for d in self.drawer_tracks.values() if d.visible]
+        seen = [t.last_seen for t in (*self.tracks.values(), *self.drawer_tracks.values()) if t.visible]
         self._expire_at = min(seen, default=np.inf) + stale
 
     # ------------------------------------------------------------------ snapshots and relations
