@@ -4,6 +4,8 @@ what each camera drew (the figures themselves are not judged here)."""
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 
 import pytest
 
@@ -27,9 +29,9 @@ def test_a_run_without_a_seed_is_refused_by_name(bad):
 
 @pytest.mark.slow
 def test_a_recorded_run_reports_times_and_camera_counts():
-    out = run_speed.run(argparse.Namespace(runs="dynamic_pick_place:0", no_telemetry=False))
+    out = run_speed.run(argparse.Namespace(runs="dynamic_pick_place:0", no_telemetry=False, motion="line"))
     (row,) = out["runs"]
-    assert out["telemetry"] is True
+    assert out["telemetry"] is True and out["motion"] == "line"
     assert row["success"] is True
     assert row["sim_s"] > 1.0 and row["wall_s"] > 0 and row["cpu_s"] > 0
     assert row["real_time_factor"] == pytest.approx(row["sim_s"] / row["wall_s"], rel=0.02)
@@ -40,3 +42,19 @@ def test_a_recorded_run_reports_times_and_camera_counts():
     # the overhead camera runs at 10 Hz for the whole run
     assert frames == pytest.approx(10 * row["sim_s"], abs=3)
     assert over["rendered"] >= 1 and over["render_ms_total"] > 0
+    for name in ("wrist_left", "wrist_right"):  # 5 Hz, each due frame drawn or skipped (nothing to show)
+        w = row["cameras"][name]
+        assert w["rendered"] + w["patched"] + w["reused"] + w["skipped"] == pytest.approx(
+            5 * row["sim_s"], abs=3
+        )
+
+
+def test_the_line_planner_runs_without_torch():
+    # a fresh interpreter: torch, once imported by another test, stays in sys.modules
+    code = (
+        "import sys; from vlinbt.motion import make_motion_planner; "
+        "planner = make_motion_planner('line', None); "
+        "print(type(planner).__name__, 'torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["LinePolicy", "False"]

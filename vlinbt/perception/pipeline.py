@@ -22,7 +22,7 @@ from vlinbt.furniture import Furniture
 from vlinbt.perception.association import Fragment, assign_fragments
 from vlinbt.perception.config import PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
-from vlinbt.perception.grasp import handle_grasp, top_down_grasp
+from vlinbt.perception.grasp import drawer_poses, top_down_grasp
 from vlinbt.perception.localisation import (
     ObjectMeasurement,
     backproject,
@@ -41,7 +41,7 @@ from vlinbt.perception.tracking import (
     ObjectEstimate,
     ObjectTrack,
 )
-from vlinbt.sim.camera import CameraFrame
+from vlinbt.sim.camera import CameraFrame, in_view
 
 __all__ = ["Perception", "FrameTiming"]
 
@@ -79,16 +79,23 @@ class Perception:
             n: 1.0 / float(config.camera_rates_hz.get(n, cameras.spec(n).rate_hz)) for n in self.camera_names
         }
         self._next_due = dict.fromkeys(self.camera_names, -np.inf)
+        self._first_due = -np.inf  # the earliest of them
+        self._expire_at = -np.inf  # no visible track goes stale before this time
+        self._wrist = {n for n in self.camera_names if cameras.spec(n).mount is not None}
+        self.skipped = dict.fromkeys(self.camera_names, 0)  # due wrist frames not rendered (nothing to show)
         cat = config.catalogue
         self.tracks = {
             name: ObjectTrack(name, cls, cat[cls].symmetry_deg) for name, cls in config.objects.items()
         }
         self.drawer_tracks = {name: DrawerTrack(name) for name in config.furniture.drawers}
+        # the furniture map's handles, for a wrist camera to look at a drawer no frame has shown yet
+        self._closed_handles = {d: c.handle_position(d) for c in config.furniture.cabinets for d in c.drawers}
         self.events = EventLog(keep=config.max_events)
         self.timings: deque[FrameTiming] = deque(maxlen=2000)
         self.now = 0.0
         self.revision = 0
         self._snapshots: dict[tuple[str, str], tuple[tuple[int, float], object]] = {}
+        self._drawer_parts: dict[str, tuple] = {}  # drawer -> (its measurement, cabinet, grasp, floor)
         # what the detector looks for: the classes, and the objects with a look of their own by name
         own = cat.instances
         shared = {c for n, c in config.objects.items() if n not in own}
@@ -109,8 +116,11 @@ class Perception:
         return self.config.furniture
 
     def update(self, sim_time: float) -> list[CameraFrame]:
-        """Render the cameras that are due at ``sim_time``, process their frames and age the tracks."""
+        """Render the cameras that are due at ``sim_time`` (a wrist camera only with something known in
+        view, see ``PerceptionConfig.wrist_on_demand``), process their frames and age the tracks."""
         self.now = float(sim_time)
+        if sim_time + 1e-6 < self._first_due and self.now < self._expire_at - 1e-9:
+            return []  # most control ticks: no camera due, no track going stale
         frames = []
         for name in self.camera_names:
             # 1 us slack: sim time is a float sum of physics steps
@@ -120,6 +130,9 @@ class Perception:
             due = self._next_due[name] + period
             # keep a steady cadence; after a gap (or at the start) restart it from now
             self._next_due[name] = due if due > sim_time + 1e-6 else sim_time + period
+            if self.config.wrist_on_demand and name in self._wrist and not self._worth_a_look(name):
+                self.skipped[name] += 1
+                continue
             t0 = time.perf_counter()
             if self.detector.needs_segmentation:
                 frame = self.cameras.render(name, with_segmentation=True)
@@ -130,8 +143,37 @@ class Perception:
             t2 = time.perf_counter()
             self.timings.append(FrameTiming(name, frame.time_s, 1e3 * (t1 - t0), 1e3 * (t2 - t1)))
             frames.append(frame)
+        self._first_due = min(self._next_due.values(), default=np.inf)
         self._expire(self.now)
         return frames
+
+    def _worth_a_look(self, camera: str) -> bool:
+        """Whether a wrist camera's frame would show perception something it lacks: an object's or a drawer
+        handle's estimate that no frame has confirmed for ``wrist_unconfirmed_s``, a drawer no frame has
+        shown (its handle where the furniture map has it, closed), or, while some object is not in sight,
+        an open drawer's floor, projecting into the image within ``wrist_view_m`` in front of the camera
+        (at its pose now, before rendering)."""
+        now, cfg = self.now, self.config
+        points = [
+            t.position
+            for t in self.tracks.values()
+            if t.position is not None and now - t.last_seen > cfg.wrist_unconfirmed_s
+        ]
+        searching = any(not t.visible for t in self.tracks.values())
+        for name, track in self.drawer_tracks.items():
+            if track.handle_position is None:  # never seen: where the furniture map has its handle
+                points.append(self._closed_handles[name])
+                continue
+            if now - track.last_seen > cfg.wrist_unconfirmed_s:
+                points.append(track.handle_position)
+            if searching:
+                d = self.drawer(name)
+                if d is not None and d.interior_center is not None:
+                    points.append(d.interior_center)
+        if not points:
+            return False
+        eye, rot = self.cameras.pose(camera)
+        return in_view(self.cameras.spec(camera), eye, rot, points, cfg.wrist_view_m)
 
     def estimate(self, name: str) -> ObjectEstimate | None:
         """The current estimate of an object, or None if it has never been seen."""
@@ -210,6 +252,7 @@ class Perception:
     def process(self, frame: CameraFrame) -> None:
         """Detect, localise and track in one frame (public so recorded or doctored frames can be fed)."""
         self.revision += 1
+        self._expire_at = -np.inf  # a track seen again may go stale sooner than the ones before
         self._process(frame)
         self._note_misses(frame)
 
@@ -341,6 +384,8 @@ class Perception:
 
     def _expire(self, now: float) -> None:
         stale = self.config.stale_after_s
+        if now < self._expire_at - 1e-9:
+            return
         for track in self.tracks.values():
             if track.visible and now - track.last_seen > stale:
                 self.revision += 1
@@ -352,11 +397,14 @@ class Perception:
                 self.revision += 1
                 d.visible = False
                 d.open_frames = 0
+        seen = [t.last_seen for t in (*self.tracks.values(), *self.drawer_tracks.values()) if t.visible]
+        self._expire_at = min(seen, default=np.inf) + stale
 
     # ------------------------------------------------------------------ snapshots and relations
     def _confidence(self, quality: float, last_seen: float) -> float:
         age = max(0.0, self.now - last_seen)
-        return float(np.clip(quality, 0.0, 1.0) * max(0.0, 1.0 - age / (2 * self.config.stale_after_s)))
+        # plain floats: np.clip on a scalar costs microseconds, and this runs at every snapshot
+        return min(max(float(quality), 0.0), 1.0) * max(0.0, 1.0 - age / (2 * self.config.stale_after_s))
 
     def _snapshot(self, track: ObjectTrack) -> ObjectEstimate:
         model = self.config.catalogue[track.cls]
@@ -378,20 +426,21 @@ class Perception:
         )
 
     def _drawer_snapshot(self, track: DrawerTrack) -> DrawerEstimate:
-        cab = self.config.furniture.cabinet_of(track.name)
-        interior = None
-        if track.opening >= self.config.open_threshold_m:
-            # the middle of the floor that is out of the cabinet, across at the measured handle
-            front = cab.front_along - track.opening
-            x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_along - 0.02)
-            across = cab.axes(track.handle_position[:2])[1]
-            interior = np.concatenate([cab.from_axes((x0 + x1) / 2, across), [cab.floor_z]])
+        # the grasp and the floor change only with a measurement of this drawer (its stamp, its opening):
+        # most snapshots (another camera's frame, the confidence aging) reuse them, read-only
+        key = (track.last_seen, float(track.opening))
+        hit = self._drawer_parts.get(track.name)
+        if hit is None or hit[0] != key:
+            cab = self.config.furniture.cabinet_of(track.name)
+            poses = drawer_poses(cab, track.opening, track.handle_position, self.config.open_threshold_m)
+            hit = self._drawer_parts[track.name] = (key, cab, *poses)
+        _, cab, grasp, interior = hit
         return DrawerEstimate(
             name=track.name,
             opening=float(track.opening),
             is_open=bool(track.opening >= self.config.open_threshold_m),
             handle_position=track.handle_position.copy(),
-            handle_grasp=handle_grasp(track.handle_position, cab),
+            handle_grasp=grasp,
             interior_center=interior,
             floor_z=cab.floor_z,
             stamp=track.last_seen,
