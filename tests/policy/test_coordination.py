@@ -54,10 +54,16 @@ def test_both_arms_move_when_clear_and_one_waits_when_their_lines_meet():
     moving = np.abs(dq[0]).max(axis=-1) > 0
     assert moving.sum() <= 1, "at most one arm may move into the shared space"
     assert c.holds >= 1
-    # one arm without a target is an obstacle where it stands: the other is not held for it
+    # one arm without a target is an obstacle where it stands: the other goes when its line stays clear
+    # of it, and holds (its goal flagged to be solved afresh) when its line runs into it
     lone = Coordinator(CoordinatorConfig(horizon=40))
-    dq = lone.step(q, goal, base, active=np.array([[True, False]]))
+    one = np.array([[True, False]])
+    dq = lone.step(q, goal, _bases(3.0)[None], active=one)
     assert np.abs(dq[0, 1]).max() == 0.0 and np.abs(dq[0, 0]).max() > 0.0
+    assert pair_clearance(goal[0, 0], base[0, 0], Q_HOME, base[0, 1]) < 0.0
+    dq = lone.step(q, goal, base, active=one)
+    assert np.abs(dq[0]).max() == 0.0
+    assert lone.stuck()[0].tolist() == [True, False]
 
 
 def test_an_arm_that_waited_too_long_is_flagged_for_a_fresh_goal():
