@@ -2,7 +2,8 @@
 
 ``MOTION_PLANNERS`` maps a name to a factory ``(robots, checkpoint) -> MotionPlanner``: ``line`` (the
 default, ``DEFAULT_MOTION``: the analytic prior, the straight joint line to the verified IK goal,
-``LinePolicy``), ``rl`` (the prior plus the learned residual actor, ``vlinbt.policy.ReachPolicy``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
+``LinePolicy``), ``rl`` (the prior plus the learned residual actor, ``vlinbt.policy.ReachPolicy``), ``coordinated`` (the prior
+with the two arms' look-ahead, ``vlinbt.policy.coordination``), ``ik`` (closed-loop IK servo), ``waypoints`` (open-loop joint
 interpolation, planned once per goal) and ``rrt`` (OMPL RRT-Connect, its planning time charged to the
 robot). ``register_motion_planner`` adds one of your own (``docs/architecture.md``).
 """
@@ -48,9 +49,16 @@ def _line(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
     return LinePolicy()
 
 
+def _coordinated(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
+    from vlinbt.policy.inference import LinePolicy
+
+    return LinePolicy(coordinate=True)
+
+
 MOTION_PLANNERS: dict[str, MotionPlannerFactory] = {
     "rl": _learned,
     "line": _line,
+    "coordinated": _coordinated,
     "ik": lambda robots, checkpoint=None: IkServo(robots),
     "waypoints": lambda robots, checkpoint=None: Waypoints(robots),
     "rrt": lambda robots, checkpoint=None: TimedRRT(len(robots.names)),
