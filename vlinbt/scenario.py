@@ -184,6 +184,7 @@ def restrict_reach(scene: SceneDescription, scenario: Scenario) -> SceneDescript
         )
 
     scene.reach = {arm: [n for n in places if reachable(arm, n)] for arm, places in scene.reach.items()}
+    scene.arm_bases = {a: (float(b[0]), float(b[1])) for a, b in bases.items()}
     return scene
 
 

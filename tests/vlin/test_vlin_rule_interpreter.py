@@ -107,6 +107,35 @@ def test_open_drawer_seen_without_the_item_gets_no_belief(find_mouse_scene, doma
     assert any(lit.atom == ("open", "drawer_middle") for lit in prob.init)
 
 
+def test_an_item_lost_after_every_drawer_was_checked_reopens_the_search(find_mouse_scene, domain_text):
+    # every drawer was opened, seen without the mouse and closed again; then the mouse is lost (it slipped
+    # from a hand): the checks were of the search before it moved, so each closed drawer is a maybe again
+    for d in ("drawer_left", "drawer_middle", "drawer_right"):
+        find_mouse_scene.checked_empty.add(d)
+    prob = read_problem(RuleInterpreter().interpret(FIND_MOUSE[0], find_mouse_scene, domain_text))
+    assert {lit.args for lit in prob.init if lit.predicate == "maybe-in"} == {
+        ("mouse", "drawer_left"),
+        ("mouse", "drawer_middle"),
+        ("mouse", "drawer_right"),
+    }
+    res = plan_instruction(FIND_MOUSE[0], find_mouse_scene, DOMAIN, RuleInterpreter())
+    assert res.ok, res.message
+    assert [a for a, _ in res.plan][:2] == ["open-drawer", "inspect"]
+    # one drawer still unchecked: only it is searched, as before
+    find_mouse_scene.checked_empty.discard("drawer_right")
+    prob = read_problem(RuleInterpreter().interpret(FIND_MOUSE[0], find_mouse_scene, domain_text))
+    assert {lit.args[1] for lit in prob.init if lit.predicate == "maybe-in"} == {"drawer_right"}
+
+
+def test_an_item_with_no_place_left_to_search_fails_naming_it(find_mouse_scene):
+    for d in ("drawer_left", "drawer_middle", "drawer_right"):
+        find_mouse_scene.get(d).is_open = True  # each open and seen without the mouse
+        find_mouse_scene.checked_empty.add(d)
+    res = plan_instruction(FIND_MOUSE[0], find_mouse_scene, DOMAIN, RuleInterpreter())
+    assert not res.ok and res.category == "unsolvable"
+    assert "mouse is nowhere known" in res.message and "no closed drawer is left to search" in res.message
+
+
 def test_objects_and_reach_come_from_the_scene(pick_place_scene, domain_text):
     pick_place_scene.reach["right"] = ["desk"]  # the right arm now reaches only the desk
     prob = read_problem(RuleInterpreter().interpret(PICK_PLACE[0], pick_place_scene, domain_text))

@@ -3,6 +3,8 @@ is open, ``Inspect`` looks into an open one for an item."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from py_trees.common import Status
 
@@ -11,11 +13,14 @@ from vlinbt.behaviours.context import FailureReason
 from vlinbt.behaviours.motion_step import step_toward
 from vlinbt.behaviours.registry import register
 
-__all__ = ["PullDrawer", "CheckDrawer", "Inspect", "PULL_ACCEL_M_S2"]
+__all__ = ["PullDrawer", "CheckDrawer", "Inspect", "PULL_ACCEL_M_S2", "SHUT_M"]
 
 # PullDrawer's hand speeds up at most this fast (m/s^2): below the ~5.9 m/s^2 that the mouse's friction on
 # a drawer floor (combined coefficient 0.6) can give it, so what lies in the drawer comes out with it.
 PULL_ACCEL_M_S2 = 1.5
+CLOSE_OVERSHOOT_M = 0.005  # a push with no distance goes this much past the opening perception sees
+FIT_SLACK_M = 0.006  # a pull for an item leaves this much more than it needs (the hand sets it down +-3 mm)
+SHUT_M = 0.02  # a push that stalls with the drawer seen open less than this has shut it (CheckDrawer's test)
 
 
 @register("PullDrawer")
@@ -25,8 +30,13 @@ class PullDrawer(GoalLeaf):
 
     The motion planner is sent to a carrot ``lead`` m ahead of the hand on the pull line, so it tracks a
     straight line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full
-    speed, what lies in the drawer would slide toward its back. A negative ``distance`` pushes the drawer
-    shut. FAILURE when the hand stops making progress (the drawer is stuck) or the handle slips, and after
+    speed, what lies in the drawer would slide toward its back. Pulling, it slows down as fast toward the
+    end, so the drawer, let go, stops near ``distance`` rather than coasting on toward its stop. A negative ``distance`` pushes the drawer
+    shut; ``distance=None`` pushes it by as much as perception sees it open (CLOSE_OVERSHOOT_M more). Told
+    by the builder which items later steps put into the drawer (``plan_successors``), a pull
+    opens it farther when the longest of them would not lie flat in ``distance`` (an 18 cm remote needs
+    20 cm of a 17 cm drawer's floor out of the cabinet). A push that stalls with the drawer seen shut (open less than ``SHUT_M``) succeeds: the drawer was
+    open less than the push. FAILURE when the hand stops making progress (the drawer is stuck) or the handle slips, and after
     ``timeout_s``. Its ``goal`` is the hand's pose when the pull started (the pull line's origin).
     """
 
@@ -35,7 +45,7 @@ class PullDrawer(GoalLeaf):
         name: str,
         arm: str,
         drawer: str,
-        distance: float = 0.17,
+        distance: float | None = 0.17,
         lead: float = 0.03,
         stall_s: float = 1.5,
         timeout_s: float | None = 6.0,
@@ -43,8 +53,10 @@ class PullDrawer(GoalLeaf):
         super().__init__(name)
         self.arm, self.drawer, self.lead, self.stall_s = arm, drawer, lead, stall_s
         self.timeout_s = timeout_s
-        self.sign = 1.0 if distance >= 0 else -1.0
-        self.distance = abs(distance)
+        self.sign = 1.0 if distance is not None and distance >= 0 else -1.0
+        self.given = None if distance is None else abs(distance)
+        self.distance = self.given or 0.0
+        self.fit_for: list[str] = []  # objects later put into the drawer (plan_successors)
         self.goal = None
 
     def initialise(self) -> None:
@@ -53,9 +65,37 @@ class PullDrawer(GoalLeaf):
         self.goal = self.start.ee_pos.copy(), self.start.ee_quat.copy()
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self.origin = self.start.ee_pos.copy()
-        self.axis = self.ctx.perception.furniture.cabinet_of(self.drawer).pull_axis
+        cab = self.ctx.perception.furniture.cabinet_of(self.drawer)
+        self.axis = cab.pull_axis
         self.best, self.best_t = 0.0, self.now()
+        if self.given is None:  # push it shut by as much as it is seen open
+            seen = self.ctx.perception.drawer(self.drawer)
+            self.distance = CLOSE_OVERSHOOT_M + (seen.opening if seen is not None else cab.travel)
+        if self.sign > 0 and self.fit_for:
+            self.distance = max(self.distance, self._opening_needed(cab))
         self.feedback_message = f"{self.arm}: pulling {self.drawer}"
+
+    def plan_successors(self, steps: list) -> None:
+        """The plan steps that need this pull (the builder's causal links): the objects they name are what
+        may go into the drawer, and the pull opens it far enough for the longest of them."""
+        self.fit_for = sorted({a for _, args in steps for a in args if a != self.drawer})
+
+    def _opening_needed(self, cab) -> float:
+        """How far to pull so the longest perceived item of ``fit_for`` lies flat in the drawer's part out of
+        the cabinet, its long side along the drawer (targets.DRAWER_END_CLEAR_M at each end, FIT_SLACK_M
+        more), with the pull's own 1 cm short-fall; never past the cabinet's travel. Only as far as needed:
+        a drawer pulled out all the way puts its pull tab over the desk in front of it."""
+        from vlinbt.behaviours.targets import DRAWER_END_CLEAR_M
+
+        lengths = []
+        for name in self.fit_for:
+            est = self.ctx.perception.estimate(name)
+            if est is not None and est.size is not None:
+                lengths.append(max(float(est.size[0]), float(est.size[1])))
+        if not lengths:
+            return 0.0
+        need = cab.interior[0] + max(lengths) + 2 * DRAWER_END_CLEAR_M + FIT_SLACK_M + 0.01
+        return min(need, cab.travel - 0.005)
 
     def update(self) -> Status:
         ctx, arm = self.ctx, self.arm
@@ -72,6 +112,11 @@ class PullDrawer(GoalLeaf):
         if progress > self.best + 0.003:
             self.best, self.best_t = progress, self.now()
         elif self.now() - self.best_t > self.stall_s:
+            seen = ctx.perception.drawer(self.drawer)
+            if self.sign < 0 and seen is not None and seen.opening < SHUT_M:
+                ctx.robots.hold(arm)  # pushed against the carcass: it was open less than the push
+                self.feedback_message = f"{arm}: pushed {self.drawer} shut ({progress * 100:.0f} cm)"
+                return Status.SUCCESS
             return self.failed(
                 FailureReason.DRAWER_STUCK,
                 f"{self.drawer} did not open (stuck after {progress * 100:.0f} cm)",
@@ -82,9 +127,10 @@ class PullDrawer(GoalLeaf):
                 FailureReason.MOTION_TIMEOUT, f"{arm}: pulling {self.drawer} timed out", place=self.drawer
             )
         carrot = self.origin + self.sign * min(progress + self.lead, self.distance) * self.axis
-        step_toward(
-            ctx, arm, (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
-        )
+        speed = PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
+        if self.sign > 0:  # and slows down as fast toward the end: let go, the drawer coasts on a little
+            speed = min(speed, max(0.03, math.sqrt(2 * PULL_ACCEL_M_S2 * max(0.0, self.distance - progress))))
+        step_toward(ctx, arm, (carrot, self.start.ee_quat), max_speed=speed)
         self.feedback_message = f"{arm}: pulling {self.drawer}, {progress * 100:.0f} cm"
         return Status.RUNNING
 
@@ -106,7 +152,7 @@ class CheckDrawer(VlinbtBehaviour):
         d = self.ctx.perception.drawer(self.drawer)
         opening = None if d is None else d.opening
         if opening is not None:
-            ok = opening >= self.min_opening if self.want_open else opening < 0.02
+            ok = opening >= self.min_opening if self.want_open else opening < SHUT_M
             if ok:
                 self.feedback_message = (
                     f"{self.drawer} {'open' if self.want_open else 'closed'} ({opening * 100:.0f} cm)"

@@ -19,6 +19,7 @@ from vlinbt.sim.panda import REACH_M
 __all__ = ["Reach", "APPROACH_FLOOR_M_S"]
 
 APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
+CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
 
 
 def _within(pos, goal, xy: float, z: float) -> bool:
@@ -51,6 +52,10 @@ class Reach(GoalLeaf):
     motion planner gets the carrot: one that plans a path once per goal (``closed_loop = False``: the
     open-loop baselines) is given the goal itself.
 
+    With ``climb_first`` as well, a hand below the goal and off it horizontally first rises straight up to
+    the goal's height (the carrot over the hand), then crosses: a held item is not dragged diagonally up
+    into what stands between (a drawer's front, on the way into it).
+
     With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
     for (a residual actor's straight step is normalised: it keeps the joint limit, ~35 cm/s at the hand,
     until it is at its goal): within ``approach_zone`` m of the goal its speed is capped at
@@ -76,6 +81,7 @@ class Reach(GoalLeaf):
         descend_align: float = 0.01,
         approach_speed: float | None = None,
         approach_zone: float = 0.03,
+        climb_first: bool = False,
     ):
         super().__init__(name)
         self.arm = arm
@@ -101,6 +107,7 @@ class Reach(GoalLeaf):
         if approach_speed is not None and (approach_speed <= 0 or approach_zone <= 0):
             raise ValueError(f"{name}: approach_speed and approach_zone must be > 0")
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
+        self.climb_first = climb_first
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -215,9 +222,11 @@ class Reach(GoalLeaf):
         """The point the policy is sent to on a descent from above (see ``descend_lead``)."""
         gx, gy, gz = floats(goal[0])[:3]
         ex, ey, z = floats(ee)[:3]
+        off = math.hypot(ex - gx, ey - gy)
+        if self.climb_first and z < gz - CLIMB_SLACK_M and off > 2 * self.descend_align:
+            return np.array([ex, ey, gz]), goal[1]
         if z <= gz:
             return goal
-        off = math.hypot(ex - gx, ey - gy)
         share = min(1.0, max(0.0, 2.0 - off / self.descend_align))  # 1 within align, 0 beyond twice it
         cz = max(gz, z - share * self.descend_lead)
         return (goal[0] if cz <= gz else np.array([gx, gy, cz])), goal[1]

@@ -44,6 +44,21 @@ OUT_OF_CLEAR_M = 0.015  # an item drawn out of a drawer ends this far in front o
 # cabinet; the hand's body stays above the walls
 DRAWER_DROP_M = 0.015
 DRAWER_APPROACH_M = 0.05  # over an open drawer the hand comes down from at most this far above the release
+# but never lower than with the held item's bottom this far over the drawer's front (carried lower, the item
+# meets the front on its way in and pushes the drawer shut)
+DRAWER_CARRY_CLEAR_M = 0.02
+# the held item's ends stay this far inside the open part of the drawer: off its front panel, and out from
+# under the cabinet's top, which it would meet coming down from straight above
+DRAWER_END_CLEAR_M = 0.004
+# a grasp is moved along the item (at most to GRASP_END_M from its end) so that the hand, GRASP_HAND_HALF_M
+# about the grasp (along its x, the item's long side; across, the fingers' and the hand's width), stays
+# TAB_CLEAR_M off a pull tab's cross bar (TAB_BAR_HALF_M along and across the cabinet), which a drawer pulled
+# out far puts over the desk
+GRASP_END_M = 0.03
+GRASP_HAND_HALF_M = (0.03, 0.105)
+TAB_BAR_HALF_M = (0.007, 0.03)
+TAB_CLEAR_M = 0.008
+TAB_TOP_Z_M = 0.105  # the bar's top over the desk: a grasp well above it meets no tab
 
 
 def _wrap(a: float) -> float:
@@ -91,7 +106,8 @@ class TargetSpec:
             if est is None or est.grasp is None:
                 return None
             yaw = nearest_equivalent_yaw(yaw_of_quat(est.grasp.quat), ref_yaw)
-            return np.asarray(est.grasp.position, float) + self.offset, top_down_quat(yaw)
+            pos = _clear_of_pull_tabs(ctx, np.asarray(est.grasp.position, float), yaw, est.size)
+            return pos + self.offset, top_down_quat(yaw)
         if self.kind == "handle":
             d = p.drawer(self.subject)
             if d is None or d.handle_grasp is None:
@@ -148,7 +164,11 @@ class TargetSpec:
             d = p.drawer(self.subject)
             if d is None or d.interior_center is None:
                 return None
+            cab = furniture.cabinet_of(self.subject)
             centre, top = np.asarray(d.interior_center, float), d.floor_z + DRAWER_DROP_M
+            held = p.estimate(grip.item) if grip is not None else None
+            if held is not None:
+                centre = _along_open_drawer(cab, d.opening, centre, max(held.size[0], held.size[1]))
             yaw_t = ref_yaw
             if grip is not None:
                 # the held item's long side along the drawer (along its cabinet's axis): the part of a
@@ -158,6 +178,9 @@ class TargetSpec:
                 )
             if offset[2] > DRAWER_APPROACH_M:
                 offset = np.array([offset[0], offset[1], DRAWER_APPROACH_M])
+            if offset[2] > 0:  # the approach: the item's bottom clears the drawer's front
+                clear = cab.front_top_z + DRAWER_CARRY_CLEAR_M - (top + RELEASE_CLEARANCE_M)
+                offset = np.array([offset[0], offset[1], max(offset[2], clear)])
         elif self.kind == "place_on" and (self.subject == DESK or region is not None):
             # the desk is no perceived object: set the item down between the arms, where either can pick
             # it up (a handover), clear of what perception sees on the desk; in a region, in its rectangle
@@ -188,6 +211,59 @@ class TargetSpec:
             dy = ctx.robots.state(arm).grip_centre_y
             xy -= dx * quat_rotate(quat, [1.0, 0.0, 0.0])[:2] + dy * quat_rotate(quat, [0.0, 1.0, 0.0])[:2]
         return np.array([xy[0], xy[1], z]) + offset, quat
+
+
+def _hand_meets_tab(pos: np.ndarray, yaw: float, bar: np.ndarray, cab) -> bool:
+    """Whether a top-down hand at ``pos`` turned by ``yaw`` (its x along the item's long side) covers any
+    part of the pull tab's cross bar centred at ``bar`` (GRASP_HAND_HALF_M, TAB_CLEAR_M around it)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    hx, hy = GRASP_HAND_HALF_M
+    for du in (-TAB_BAR_HALF_M[0], 0.0, TAB_BAR_HALF_M[0]):
+        for dv in np.linspace(-TAB_BAR_HALF_M[1], TAB_BAR_HALF_M[1], 5):
+            q = bar[:2] + cab.from_axes(du, dv) - cab.from_axes(0.0, 0.0)  # a point of the bar
+            rx, ry = q[0] - pos[0], q[1] - pos[1]
+            if abs(c * rx + s * ry) <= hx + TAB_CLEAR_M and abs(-s * rx + c * ry) <= hy + TAB_CLEAR_M:
+                return True
+    return False
+
+
+def _clear_of_pull_tabs(ctx: RunContext, pos: np.ndarray, yaw: float, size) -> np.ndarray:
+    """A grasp at ``pos`` moved along the item's long side (the hand's x) until the hand clears the pull
+    tabs of the perceived open drawers, at most to GRASP_END_M from the item's end; ``pos`` unchanged when
+    it clears them already, or when no shift within the item does. A drawer pulled far out puts its tab
+    over the desk in front of the cabinet, where a hand coming down on an item would meet it."""
+    p = ctx.perception
+    furniture = getattr(p, "furniture", None)
+    if furniture is None or pos[2] > TAB_TOP_Z_M + 0.06:
+        return pos
+    bars = []
+    for name in furniture.drawers:
+        d = p.drawer(name)
+        if d is not None and d.handle_position is not None:
+            bars.append((np.asarray(d.handle_position, float), furniture.cabinet_of(name)))
+    if not bars or not any(_hand_meets_tab(pos, yaw, b, cab) for b, cab in bars):
+        return pos
+    along = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    room = max(0.0, max(float(size[0]), float(size[1])) / 2 - GRASP_END_M)
+    for k in range(1, int(room / 0.005) + 1):
+        for sign in (1.0, -1.0):
+            cand = pos + sign * k * 0.005 * along
+            if not any(_hand_meets_tab(cand, yaw, b, cab) for b, cab in bars):
+                return cand
+    return pos
+
+
+def _along_open_drawer(cab, opening: float, centre: np.ndarray, length: float) -> np.ndarray:
+    """Where along an open drawer an item ``length`` m long, its long side along the drawer, is let go:
+    perception's centre of the drawer's open part (``centre``), moved along the cabinet's axis until both
+    ends are DRAWER_END_CLEAR_M inside the open part (off the drawer's front panel, out from under the
+    cabinet's top); midway when the open part is too short for that."""
+    front = cab.front_along - opening + cab.interior[0]  # the inside of the drawer's front
+    lo = front + DRAWER_END_CLEAR_M + length / 2
+    hi = cab.front_along - DRAWER_END_CLEAR_M - length / 2
+    along, across = cab.axes(centre[:2])
+    along = min(max(along, lo), hi) if lo <= hi else (lo + hi) / 2
+    return np.array([*cab.from_axes(along, across), centre[2]])
 
 
 def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None) -> np.ndarray:

@@ -99,6 +99,7 @@ def _release(
     settle_tolerance: float | None = None,
     settle_z: float | None = None,
     settle_orient: float | None = None,
+    climb_first: bool = False,
 ) -> list[Step]:
     above = {
         "arm": arm,
@@ -109,6 +110,8 @@ def _release(
         "descend_lead": DESCEND_LEAD_M,
         "holding": item,
     }
+    if climb_first:
+        above["climb_first"] = True
     settle = {
         "settle_tolerance": settle_tolerance,
         "settle_z": settle_z,
@@ -157,13 +160,25 @@ def put_in(arm: str, item: str, container: str) -> list[Step]:
     """Carry the held item over a container (aligned with a box), drop it in, retreat and park."""
     # into a box the release is low (targets.BOX_DROP_M above its bottom) but the approach stays high over
     # the rim: a lower one lets the held item drag across the rim and push the box away
-    approach_m = 0.05 if container.startswith("drawer") else 0.12
+    into_drawer = container.startswith("drawer")
+    approach_m = 0.05 if into_drawer else 0.12
     # a low release can be stopped short by the box (hand on the rim, item on its floor): let go there when
-    # the item is over the box's centre, up to 4 cm higher than planned
-    return _release(arm, item, "put_in", container, approach_m, 0.005, settle_tolerance=0.012, settle_z=0.04)
+    # the item is over the box's centre, up to 4 cm higher than planned. Into a drawer the item rises over
+    # the drawer's front before it crosses (the approach is at least that high: targets.DRAWER_CARRY_CLEAR_M)
+    return _release(
+        arm,
+        item,
+        "put_in",
+        container,
+        approach_m,
+        0.005,
+        settle_tolerance=0.012,
+        settle_z=0.04,
+        climb_first=into_drawer,
+    )
 
 
-def _drawer(arm: str, drawer: str, distance: float, check_open: bool) -> list[Step]:
+def _drawer(arm: str, drawer: str, distance: float | None, check_open: bool) -> list[Step]:
     return [
         Step("Gripper", {"arm": arm, "width": OPEN}),
         Step(
@@ -187,6 +202,7 @@ def open_drawer(arm: str, drawer: str, distance: float = 0.17) -> list[Step]:
 
 
 @register("CloseDrawer")
-def close_drawer(arm: str, drawer: str, distance: float = 0.17) -> list[Step]:
-    """Grip the pull tab, push the drawer shut, let go, park, see that it is closed."""
-    return _drawer(arm, drawer, -distance, False)
+def close_drawer(arm: str, drawer: str, distance: float | None = None) -> list[Step]:
+    """Grip the pull tab, push the drawer shut (by ``distance`` m; default: as far as it is seen open, a
+    drawer pulled wide for a long item included), let go, park, see that it is closed."""
+    return _drawer(arm, drawer, None if distance is None else -distance, False)

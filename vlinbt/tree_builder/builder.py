@@ -281,6 +281,22 @@ def _action_subtree(
     return py_trees.composites.Sequence(step_label(step), memory=True, children=children)
 
 
+def _tell_successors(plan: list[PlanStep], built: list[py_trees.behaviour.Behaviour], split) -> None:
+    """Each leaf with a ``plan_successors(steps)`` method is told the later plan steps that need what its
+    step makes true (the causal links, not the order of an arm or a shared space): OpenDrawer's pull opens
+    the drawer as far as the items later put into it need."""
+    after: dict[int, list[PlanStep]] = {i: [] for i in range(len(plan))}
+    for i, deps in split.all_deps.items():
+        for d in deps:
+            if not d.why.startswith(("arm ", "space ", "sequential")):
+                after[d.before].append(plan[i])
+    for j, subtree in enumerate(built):
+        for node in subtree.iterate():
+            hook = getattr(node, "plan_successors", None)
+            if callable(hook):
+                hook(list(after[j]))
+
+
 def compile_plan(
     plan: list[PlanStep],
     bindings: Bindings,
@@ -321,6 +337,7 @@ def compile_plan(
     if domain is None:
         return py_trees.composites.Sequence(name, memory=True, children=built)
     split = chain_steps(plan, domain, shared, order)
+    _tell_successors(plan, built, split)
     if len(split.chains) == 1:
         return py_trees.composites.Sequence(name, memory=True, children=built)
     chains = []

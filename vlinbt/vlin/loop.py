@@ -17,6 +17,7 @@ from pathlib import Path
 
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import PlanningError
+from vlinbt.vlin.arm_assignment import assign_nearer_arms
 from vlinbt.vlin.checks import Fault, check_problem, simulate_plan, unreachable_goals
 from vlinbt.vlin.downward import FastDownward
 from vlinbt.vlin.interpreter import Interpreter, Round
@@ -100,11 +101,13 @@ def check_and_plan(
     problem_text: str,
     planner: FastDownward | None = None,
     scene_objects: Collection[str] | None = None,
+    scene: SceneDescription | None = None,
 ) -> CheckResult:
     """Check ``problem_text`` against the domain layer by layer, plan it, and replay the plan.
 
     ``scene_objects`` (the scene's object and arm names), when given, are the only objects the problem
-    may declare.
+    may declare. With the ``scene``, the plan's arms are renamed so that each works nearer its base
+    (``vlinbt.vlin.arm_assignment``; its time counts in ``validate``).
     """
     t0 = time.perf_counter()
     domain = _domain(domain_text)
@@ -120,12 +123,30 @@ def check_and_plan(
         fault = _planner_fault(domain, prob, fd.status, fd.message)
         return CheckResult(False, fault.category, fault.message, timings_ms=timings)
     why = simulate_plan(domain, prob, fd.plan)
+    plan = fd.plan
+    if why is None and scene is not None:
+        plan = assign_nearer_arms(fd.plan, scene, domain, prob)
     timings["validate"] = (time.perf_counter() - t2) * 1000
     if why is not None:
         # Not the problem's fault; reported as unsolvable so the loop cannot act on a wrong plan.
         msg = f"Fast Downward's plan does not replay on the problem: {why}"
         return CheckResult(False, "unsolvable", msg, timings_ms=timings)
-    return CheckResult(True, None, "", fd.plan, timings_ms=timings)
+    return CheckResult(True, None, "", plan, timings_ms=timings)
+
+
+def _unplaced(prob, missing: list[str]) -> list[str]:
+    """The items of the unreachable goal atoms that :init places nowhere: no on, in, maybe-in or holding
+    fact names them (a lost item with no place left to look in)."""
+    placed = set()
+    for lit in prob.init:
+        pred, *args = lit.atom
+        if pred in ("on", "in", "maybe-in") and args:
+            placed.add(args[0])
+        elif pred == "holding" and len(args) == 2:
+            placed.add(args[1])
+    items = [n for n, t in prob.objects.items() if str(t) == "item"]
+    named = [n for n in items if any(f" {n} " in f" {m.strip('()')} " for m in missing)]
+    return [n for n in named if n not in placed]
 
 
 def _planner_fault(domain: Domain, prob, status: str, message: str) -> Fault:
@@ -138,6 +159,12 @@ def _planner_fault(domain: Domain, prob, status: str, message: str) -> Fault:
             hint = (
                 f"; the reachability analysis stopped at its budget ({reach.bindings:,} action bindings), "
                 "so no hint on which goal atom is out of reach"
+            )
+        elif reach.missing and _unplaced(prob, reach.missing):
+            lost = _unplaced(prob, reach.missing)
+            hint = (
+                f"; {', '.join(lost)} {'is' if len(lost) == 1 else 'are'} nowhere known: not seen, not held, "
+                "and no closed drawer is left to search (every drawer is open and seen without it)"
             )
         elif reach.missing:
             hint = (
@@ -180,7 +207,7 @@ def plan_instruction(
         if any(r.problem == problem for r in rounds):
             log.info("round %d: %s repeated a rejected problem; stopping", k, interpreter.name)
             break
-        res = check_and_plan(domain_text, problem, planner, in_scene)
+        res = check_and_plan(domain_text, problem, planner, in_scene, scene)
         t2 = time.perf_counter()
         timings = {"interpret": (t1 - t0) * 1000, **res.timings_ms}
         rnd = Round(k, problem, res.ok, res.category, res.message, (t2 - t0) * 1000, timings)

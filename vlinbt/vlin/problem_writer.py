@@ -3,7 +3,9 @@
 Shared by the rule-based interpreter (which adds a goal) and the LLM prompt (which shows the facts).
 Hidden items (not visible, place unknown) get belief facts: (maybe-in ?i ?d) for every closed drawer
 not in ``scene.checked_empty``. An open drawer gets none: perception sees into it, so an item not seen
-there is not there. A visible item with no estimated support is taken to be on the desk. Reach entries
+there is not there. An item lost after every closed drawer was checked (it went missing since, say slipping
+from a hand) gets them all back: the checks were of a search before it moved, so the search re-opens over
+every closed drawer; with none closed it gets no place at all, and the planner's failure names it. A visible item with no estimated support is taken to be on the desk. Reach entries
 naming places the scene does not hold are left out.
 """
 
@@ -55,9 +57,9 @@ def scene_init(scene: SceneDescription) -> list[str]:
             # Seen, support not estimated (e.g. just set down): the desk is where loose items rest.
             facts.append(f"(on {item.name} desk)")
         else:
-            for d in drawers:
-                if not d.is_open and d.name not in scene.checked_empty:
-                    facts.append(f"(maybe-in {item.name} {d.name})")
+            closed = [d.name for d in drawers if not d.is_open]
+            unchecked = [d for d in closed if d not in scene.checked_empty]
+            facts.extend(f"(maybe-in {item.name} {d})" for d in unchecked or closed)
     names = {o.name for o in scene.objects}
     for arm in scene.arms:
         for place in scene.reach.get(arm, []):

@@ -53,6 +53,8 @@ class SceneDescription:
     checked_empty:  drawers already opened and seen not to contain the sought item(s) (learned facts).
     notes:          learned facts in words, for the language model ("drawer_left checked, empty").
     catalogue:      the object classes of the scenario (their words name them in an instruction).
+    arm_bases:      arm -> its base's world (x, y), when known: a plan's arms are assigned so that each
+                    works nearer its base (``vlinbt.vlin.arm_assignment``).
     """
 
     arms: list[str]
@@ -62,6 +64,7 @@ class SceneDescription:
     checked_empty: set[str] = field(default_factory=set)
     notes: list[str] = field(default_factory=list)
     catalogue: Catalogue = field(default_factory=builtin_catalogue, repr=False)
+    arm_bases: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def get(self, name: str) -> SceneObject | None:
         return next((o for o in self.objects if o.name == name), None)

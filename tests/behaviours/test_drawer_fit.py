@@ -1,0 +1,145 @@
+"""Putting a long item into a drawer: the pull opens the drawer as far as the item needs, the item is let go
+with both ends inside the drawer's open part, carried in above the drawer's front, and a grasp on the desk
+keeps the hand off a pull tab that a wide-open drawer puts over it. Real leaves and targets on a small
+stand-in of perception (the geometry is the cabinet model's own)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from vlinbt.behaviours.context import Grip
+from vlinbt.behaviours.drawer import PullDrawer
+from vlinbt.behaviours.reach import Reach
+from vlinbt.behaviours.targets import (
+    DRAWER_CARRY_CLEAR_M,
+    DRAWER_END_CLEAR_M,
+    GRASP_END_M,
+    _hand_meets_tab,
+    parse_target,
+)
+from vlinbt.furniture import Furniture, office_cabinet
+from vlinbt.geometry import top_down_quat
+from vlinbt.perception.grasp import top_down_grasp
+
+REMOTE = (0.18, 0.048, 0.022)
+MOUSE = (0.10, 0.058, 0.035)
+HEIGHT_IN_HAND = 0.011
+
+
+def _drawer(cab, name, opening):
+    front = cab.front_along - opening
+    x0, x1 = front + cab.interior[0], min(front + cab.interior[1], cab.front_along - 0.02)
+    centre = cab.from_axes((x0 + x1) / 2, cab.bay_across(name))
+    return SimpleNamespace(
+        interior_center=np.array([centre[0], centre[1], cab.floor_z]),
+        floor_z=cab.floor_z,
+        opening=opening,
+        handle_position=cab.handle_position(name, opening),
+    )
+
+
+def _ctx(opening: float, item_size, item="remote", item_xy=(0.28, -0.13)):
+    cab = office_cabinet()
+    drawers = {d: _drawer(cab, d, opening if d == "drawer_right" else 0.0) for d in cab.drawers}
+    est = SimpleNamespace(
+        size=np.array(item_size),
+        position=np.array([item_xy[0], item_xy[1], item_size[2] / 2]),
+        grasp=top_down_grasp(np.array([item_xy[0], item_xy[1], item_size[2] / 2]), 0.0, item_size),
+    )
+    perception = SimpleNamespace(
+        drawer=lambda name: drawers.get(name),
+        furniture=Furniture((cab,)),
+        estimate=lambda name: est if name == item else None,
+    )
+    robots = SimpleNamespace(state=lambda arm: SimpleNamespace(grip_centre_y=0.0))
+    grips = {"right": Grip(item, HEIGHT_IN_HAND, 0.0)}
+    return SimpleNamespace(perception=perception, robots=robots, grips=grips), cab
+
+
+def _release(ctx, offset=None):
+    raw = {"put_in": "drawer_right", "item": "remote"}
+    if offset is not None:
+        raw["offset"] = offset
+    start = SimpleNamespace(ee_pos=np.array([0.3, -0.2, 0.2]), ee_quat=top_down_quat(0.0))
+    return parse_target(raw, "test").resolve(ctx, "right", start)
+
+
+def _ends(cab, pos, length):
+    along = cab.axes(pos[:2])[0]
+    return along - length / 2, along + length / 2
+
+
+def test_a_remote_is_let_go_with_both_ends_in_the_open_part_of_the_drawer():
+    opening = 0.205
+    ctx, cab = _ctx(opening, REMOTE)
+    pos, _ = _release(ctx)
+    near, far = _ends(cab, pos, REMOTE[0])
+    assert near >= cab.front_along - opening + cab.interior[0] + DRAWER_END_CLEAR_M - 1e-9  # off the front
+    assert far <= cab.front_along - DRAWER_END_CLEAR_M + 1e-9  # out from under the cabinet's top
+    # perception's centre of the open part (which ends 2 cm short of the cabinet's front) would have put
+    # the near end on the drawer's front
+    centre = cab.axes(ctx.perception.drawer("drawer_right").interior_center[:2])[0]
+    assert centre - REMOTE[0] / 2 < cab.front_along - opening + cab.interior[0]
+
+
+def test_the_approach_over_a_drawer_carries_the_item_above_the_drawer_front():
+    ctx, cab = _ctx(0.205, REMOTE)
+    above, _ = _release(ctx, [0.0, 0.0, 0.05])
+    at, _ = _release(ctx)
+    assert above[2] - HEIGHT_IN_HAND >= cab.front_top_z + DRAWER_CARRY_CLEAR_M - 1e-9
+    np.testing.assert_allclose(above[:2], at[:2], atol=1e-9)  # then straight down
+    assert at[2] - HEIGHT_IN_HAND < cab.floor_z + 0.044  # let go below the walls' top
+
+
+def _pull(opening_items, ctx):
+    leaf = PullDrawer("pull", "right", "drawer_right", 0.17)
+    leaf.ctx = ctx
+    leaf.plan_successors([("put-in", ["right", *opening_items, "drawer_right"])])
+    return leaf._opening_needed(ctx.perception.furniture.cabinet_of("drawer_right"))
+
+
+def test_a_drawer_is_pulled_as_far_as_the_item_put_into_it_needs():
+    ctx, cab = _ctx(0.0, REMOTE)
+    need = _pull(["remote"], ctx)
+    assert 0.17 < need <= cab.travel
+    # the opening it reaches (the pull stops within 1 cm of its distance) takes the remote with room
+    got = need - 0.01
+    assert got - cab.interior[0] - 2 * DRAWER_END_CLEAR_M >= REMOTE[0]
+    ctx, _ = _ctx(0.0, MOUSE, item="mouse")
+    assert _pull(["mouse"], ctx) < 0.17  # a mouse fits the usual 17 cm pull: no wider
+    assert _pull(["nothing_seen"], ctx) == 0.0
+
+
+def test_a_grasp_under_a_wide_open_drawers_tab_moves_along_the_item():
+    opening = 0.21
+    ctx, cab = _ctx(opening, REMOTE, item_xy=(0.30, -0.13))
+    bar = cab.handle_position("drawer_right", opening)
+    start = SimpleNamespace(ee_pos=np.array([0.3, -0.3, 0.3]), ee_quat=top_down_quat(0.0))
+    plain = ctx.perception.estimate("remote").grasp.position
+    assert _hand_meets_tab(plain, 0.0, bar, cab)  # the centred grasp would come down on the tab
+    pos, quat = parse_target({"grasp": "remote"}, "test").resolve(ctx, "right", start)
+    assert not _hand_meets_tab(pos, 0.0, bar, cab)
+    shift = pos - plain
+    assert shift[0] < 0 and abs(shift[1]) < 1e-9 and abs(shift[2]) < 1e-9  # toward the robots, along it
+    assert abs(shift[0]) <= REMOTE[0] / 2 - GRASP_END_M + 1e-9
+    # a drawer at the usual 17 cm leaves the grasp where perception put it
+    ctx, _ = _ctx(0.17, REMOTE, item_xy=(0.30, -0.13))
+    pos, _ = parse_target({"grasp": "remote"}, "test").resolve(ctx, "right", start)
+    np.testing.assert_allclose(pos, ctx.perception.estimate("remote").grasp.position)
+
+
+def test_climb_first_rises_over_the_hand_before_it_crosses():
+    spec = parse_target({"pose": [0.5, 0.0, 0.2, 0.0]}, "test")
+    leaf = Reach("r", "right", spec, descend_lead=0.03, climb_first=True)
+    goal = (np.array([0.5, 0.0, 0.2]), top_down_quat(0.0))
+    carrot, _ = leaf._carrot(np.array([0.3, -0.1, 0.14]), goal)
+    np.testing.assert_allclose(carrot, [0.3, -0.1, 0.2])  # straight up first
+    carrot, _ = leaf._carrot(np.array([0.3, -0.1, 0.195]), goal)
+    np.testing.assert_allclose(carrot, goal[0])  # at height: across
+    plain = Reach("r", "right", spec, descend_lead=0.03)
+    carrot, _ = plain._carrot(np.array([0.3, -0.1, 0.14]), goal)
+    np.testing.assert_allclose(carrot, goal[0])  # without it, the diagonal the office keeps
+    assert math.isclose(float(np.linalg.norm(goal[0])), float(np.linalg.norm([0.5, 0.0, 0.2])))
