@@ -9,6 +9,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 
 from vlinbt.behaviours.context import Grip
 from vlinbt.behaviours.drawer import PullDrawer
@@ -143,3 +144,56 @@ def test_climb_first_rises_over_the_hand_before_it_crosses():
     carrot, _ = plain._carrot(np.array([0.3, -0.1, 0.14]), goal)
     np.testing.assert_allclose(carrot, goal[0])  # without it, the diagonal the office keeps
     assert math.isclose(float(np.linalg.norm(goal[0])), float(np.linalg.norm([0.5, 0.0, 0.2])))
+
+
+def _gripper_ctx(neighbour_xy):
+    from vlinbt.perception.grasp import top_down_grasp as grasp
+
+    def est(xy, size):
+        pos = np.array([xy[0], xy[1], 0.02 + size[2] / 2])
+        return SimpleNamespace(position=pos, size=np.array(size), grasp=grasp(pos, 0.0, size))
+
+    ests = {"mouse": est((0.52, 0.035), MOUSE), "remote": est(neighbour_xy, REMOTE)}
+    ests["drawer_floor_pad"] = SimpleNamespace(  # what the mouse lies on does not count
+        position=np.array([0.52, 0.035, 0.01]), size=np.array([0.2, 0.2, 0.02]), grasp=None
+    )
+    sent = {}
+    robots = SimpleNamespace(set_gripper=lambda arm, w: sent.update(width=w), finger_width=lambda arm: 0.08)
+    perception = SimpleNamespace(names=list(ests), estimate=ests.get)
+    return SimpleNamespace(perception=perception, robots=robots, grips={}, clock=lambda: 0.0), sent
+
+
+def test_the_fingers_open_only_as_wide_as_the_item_when_another_lies_beside_it():
+    from vlinbt.behaviours.gripper import Gripper
+
+    for neighbour, narrow in (((0.56, -0.045), True), ((0.56, -0.30), False)):
+        ctx, sent = _gripper_ctx(neighbour)
+        leaf = Gripper("open", "left", 0.08, fit="mouse")
+        leaf.ctx = ctx
+        leaf.now = lambda: 0.0
+        leaf.initialise()
+        want = ctx.perception.estimate("mouse").grasp.opening if narrow else 0.08
+        assert sent["width"] == pytest.approx(want), neighbour
+        assert (sent["width"] < 0.08) == narrow
+
+
+def test_a_grasp_beside_a_drawer_wall_moves_toward_the_middle_within_the_opening():
+    from vlinbt.behaviours.gripper import FINGER_M
+    from vlinbt.behaviours.targets import WALL_CLEAR_M, _clear_of_drawer_wall
+
+    cab = office_cabinet()
+    ctx = SimpleNamespace(perception=SimpleNamespace(furniture=Furniture((cab,))))
+    y_mid = cab.bay_across("drawer_middle")
+    for across, moves in ((-0.045, True), (0.0, False)):
+        pos = np.array([0.52, y_mid + across, 0.04])
+        g = top_down_grasp(pos, 0.0, REMOTE)
+        est = SimpleNamespace(inside="drawer_middle", grasp=g)
+        out = _clear_of_drawer_wall(ctx, pos, 0.0, est)
+        if not moves:
+            np.testing.assert_allclose(out, pos)
+            continue
+        assert out[1] > pos[1] and out[0] == pos[0]  # toward the middle, across only
+        assert out[1] - pos[1] <= (g.opening - g.width) / 2  # the item stays between the fingers
+        reach = abs(out[1] - y_mid) + g.opening / 2 + FINGER_M
+        before = abs(across) + g.opening / 2 + FINGER_M
+        assert reach < before and (reach <= cab.interior[2] - WALL_CLEAR_M + 1e-9 or out[1] - pos[1] > 0.003)

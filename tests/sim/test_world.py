@@ -74,7 +74,9 @@ def test_hidden_mouse_lies_in_its_drawer_and_moves_with_it():
         assert gt.inside("mouse", drawer)
         x0 = gt.pose("mouse")[0][0]
         _pull(w, drawer, 15.0, 480)
-        assert gt.drawer_opening(drawer) == pytest.approx(0.18, abs=0.005)  # stops at its limit
+        assert gt.drawer_opening(drawer) == pytest.approx(
+            w.drawer_cabinet[drawer].travel, abs=0.005
+        )  # its stop
         assert gt.pose("mouse")[0][0] < x0 - 0.15  # the mouse came out with the drawer
         assert gt.inside("mouse", drawer)
         others = [d for d in w.drawer_links if d != drawer]

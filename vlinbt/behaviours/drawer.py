@@ -20,6 +20,7 @@ __all__ = ["PullDrawer", "CheckDrawer", "Inspect", "PULL_ACCEL_M_S2", "SHUT_M"]
 PULL_ACCEL_M_S2 = 1.5
 CLOSE_OVERSHOOT_M = 0.005  # a push with no distance goes this much past the opening perception sees
 FIT_SLACK_M = 0.006  # a pull for an item leaves this much more than it needs (the hand sets it down +-3 mm)
+TRAVEL_SPARE_M = 0.005  # a pull stops this short of the drawer's stop (a stall there would read as stuck)
 SHUT_M = 0.02  # a push that stalls with the drawer seen open less than this has shut it (CheckDrawer's test)
 
 
@@ -68,11 +69,15 @@ class PullDrawer(GoalLeaf):
         cab = self.ctx.perception.furniture.cabinet_of(self.drawer)
         self.axis = cab.pull_axis
         self.best, self.best_t = 0.0, self.now()
+        seen = self.ctx.perception.drawer(self.drawer)
+        now_open = float(seen.opening) if seen is not None and seen.opening is not None else None
         if self.given is None:  # push it shut by as much as it is seen open
-            seen = self.ctx.perception.drawer(self.drawer)
-            self.distance = CLOSE_OVERSHOOT_M + (seen.opening if seen is not None else cab.travel)
-        if self.sign > 0 and self.fit_for:
-            self.distance = max(self.distance, self._opening_needed(cab))
+            self.distance = CLOSE_OVERSHOOT_M + (cab.travel if now_open is None else now_open)
+        if self.sign > 0:
+            if self.fit_for:
+                self.distance = max(self.distance, self._opening_needed(cab) - (now_open or 0.0))
+            # never into the stop: pulled again from part-open, a drawer runs out of travel
+            self.distance = min(self.distance, cab.travel - TRAVEL_SPARE_M - (now_open or 0.0))
         self.feedback_message = f"{self.arm}: pulling {self.drawer}"
 
     def plan_successors(self, steps: list) -> None:
@@ -83,7 +88,8 @@ class PullDrawer(GoalLeaf):
     def _opening_needed(self, cab) -> float:
         """How far to pull so the longest perceived item of ``fit_for`` lies flat in the drawer's part out of
         the cabinet, its long side along the drawer (targets.DRAWER_END_CLEAR_M at each end, FIT_SLACK_M
-        more), with the pull's own 1 cm short-fall; never past the cabinet's travel. Only as far as needed:
+        more), with the pull's own 1 cm short-fall (the opening wanted, not the pull from where the drawer
+        is: ``initialise`` subtracts that and stops short of the travel). Only as far as needed:
         a drawer pulled out all the way puts its pull tab over the desk in front of it."""
         from vlinbt.behaviours.targets import DRAWER_END_CLEAR_M
 
@@ -95,7 +101,7 @@ class PullDrawer(GoalLeaf):
         if not lengths:
             return 0.0
         need = cab.interior[0] + max(lengths) + 2 * DRAWER_END_CLEAR_M + FIT_SLACK_M + 0.01
-        return min(need, cab.travel - 0.005)
+        return need
 
     def update(self) -> Status:
         ctx, arm = self.ctx, self.arm

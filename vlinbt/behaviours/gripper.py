@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from py_trees.common import Status
 
@@ -10,7 +12,10 @@ from vlinbt.behaviours.context import FailureReason, Grip
 from vlinbt.behaviours.registry import register
 from vlinbt.geometry import quat_rotate, yaw_of_quat
 
-__all__ = ["Gripper", "CheckGrasp"]
+__all__ = ["Gripper", "CheckGrasp", "NEIGHBOUR_M"]
+
+NEIGHBOUR_M = 0.12  # Gripper(fit=...): an object whose centre is this close to the item's stands beside it
+FINGER_M = 0.012  # a finger's thickness, outside the opening
 
 
 @register("Gripper")
@@ -18,7 +23,12 @@ class Gripper(VlinbtBehaviour):
     """Open or close one gripper to ``width`` m and wait until the fingers stop moving.
 
     Closing on an object stops the fingers early: that is still SUCCESS (CheckGrasp judges the grasp).
-    With ``release`` the arm's grip record is cleared when the fingers have opened.
+    With ``release`` the arm's grip record is cleared when the fingers have opened. With ``fit`` (an item
+    about to be grasped) the fingers open no wider than perception's grasp opening for it (its width and
+    the grasp clearance) when another perceived object stands beside it, within ``NEIGHBOUR_M`` and up
+    off its support, or when the item lies in a drawer so near its wall that an open finger would come down
+    on the wall: fully open, a finger would come down on the neighbour (two items side by side in a
+    drawer).
     """
 
     def __init__(
@@ -29,12 +39,45 @@ class Gripper(VlinbtBehaviour):
         release: bool = False,
         min_time_s: float = 0.25,
         timeout_s: float = 1.5,
+        fit: str | None = None,
     ):
         super().__init__(name)
         self.arm, self.width, self.release = arm, width, release
         self.min_time_s, self.timeout_s = min_time_s, timeout_s
+        self.fit, self.base_width = fit, width
+
+    def _fitted_width(self) -> float:
+        p = self.ctx.perception
+        est = p.estimate(self.fit) if self.fit else None
+        if est is None or est.grasp is None:
+            return self.base_width
+        pos, size = np.asarray(est.position, float), np.asarray(est.size, float)
+        narrow = min(self.base_width, float(est.grasp.opening))
+        furniture = getattr(p, "furniture", None)
+        inside = getattr(est, "inside", None)
+        if furniture is not None and inside and furniture.is_drawer(inside):
+            # in a drawer, an open finger must not come down on the drawer's wall beside the item
+            cab = furniture.cabinet_of(inside)
+            across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
+            spread = abs(math.cos(yaw_of_quat(est.grasp.quat) - cab.yaw))  # hand y across the drawer
+            if abs(across) + (self.base_width / 2 + FINGER_M) * spread > cab.interior[2]:
+                return narrow
+        bottom = pos[2] - size[2] / 2
+        held = {g.item for g in self.ctx.grips.values()}
+        for name in p.names:
+            if name == self.fit or name in held:
+                continue
+            other = p.estimate(name)
+            if other is None:
+                continue
+            q, qs = np.asarray(other.position, float), np.asarray(other.size, float)
+            beside = np.hypot(q[0] - pos[0], q[1] - pos[1]) < NEIGHBOUR_M
+            if beside and q[2] + qs[2] / 2 > bottom + 0.005:  # not what it lies on
+                return narrow
+        return self.base_width
 
     def initialise(self) -> None:
+        self.width = self._fitted_width() if self.fit else self.base_width
         self.ctx.robots.set_gripper(self.arm, self.width)
         self.t0 = self.now()
         self.last = self.ctx.robots.finger_width(self.arm)

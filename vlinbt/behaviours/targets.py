@@ -58,6 +58,7 @@ GRASP_END_M = 0.03
 GRASP_HAND_HALF_M = (0.03, 0.105)
 TAB_BAR_HALF_M = (0.007, 0.03)
 TAB_CLEAR_M = 0.008
+WALL_CLEAR_M = 0.002  # a finger next to a drawer's wall stays this far off its inside
 TAB_TOP_Z_M = 0.105  # the bar's top over the desk: a grasp well above it meets no tab
 
 
@@ -107,6 +108,7 @@ class TargetSpec:
                 return None
             yaw = nearest_equivalent_yaw(yaw_of_quat(est.grasp.quat), ref_yaw)
             pos = _clear_of_pull_tabs(ctx, np.asarray(est.grasp.position, float), yaw, est.size)
+            pos = _clear_of_drawer_wall(ctx, pos, yaw, est)
             return pos + self.offset, top_down_quat(yaw)
         if self.kind == "handle":
             d = p.drawer(self.subject)
@@ -251,6 +253,34 @@ def _clear_of_pull_tabs(ctx: RunContext, pos: np.ndarray, yaw: float, size) -> n
             if not any(_hand_meets_tab(cand, yaw, b, cab) for b, cab in bars):
                 return cand
     return pos
+
+
+def _clear_of_drawer_wall(ctx: RunContext, pos: np.ndarray, yaw: float, est) -> np.ndarray:
+    """A grasp on an item lying in a drawer near its wall, moved across (the hand's y) toward the drawer's
+    middle until the fingers, opened as ``Gripper(fit=...)`` opens them there (perception's grasp opening),
+    clear the wall by WALL_CLEAR_M, by at most what the opening leaves beside the item (less 1 mm): a
+    finger coming down on the wall's top holds the hand up."""
+    furniture = getattr(ctx.perception, "furniture", None)
+    inside = getattr(est, "inside", None)
+    if furniture is None or not inside or not furniture.is_drawer(inside) or est.grasp is None:
+        return pos
+    from vlinbt.behaviours.gripper import FINGER_M
+
+    cab = furniture.cabinet_of(inside)
+    across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
+    spread = abs(math.cos(yaw - cab.yaw))
+    opening = float(est.grasp.opening)
+    over = abs(across) + (opening / 2 + FINGER_M) * spread - (cab.interior[2] - WALL_CLEAR_M)
+    room = max(0.0, (opening - float(est.grasp.width)) / 2 - 0.001)
+    if over <= 0 or spread < 1e-3:
+        return pos
+    shift = min(over / spread, room)
+    hand_y = np.array([-math.sin(yaw), math.cos(yaw)])
+    inward = -math.copysign(1.0, across) * cab.from_axes(0.0, 1.0)  # toward the drawer's middle
+    sign = 1.0 if float(np.dot(hand_y, inward)) >= 0 else -1.0
+    out = pos.copy()
+    out[:2] += sign * shift * hand_y
+    return out
 
 
 def _along_open_drawer(cab, opening: float, centre: np.ndarray, length: float) -> np.ndarray:

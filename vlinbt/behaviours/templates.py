@@ -75,7 +75,7 @@ def pick(
         "descend_lead": DESCEND_LEAD_M,
     }
     return [
-        Step("Gripper", {"arm": arm, "width": OPEN}),
+        Step("Gripper", {"arm": arm, "width": OPEN, "fit": item}),
         Step(
             "Reach",
             {"arm": arm, "target": {"grasp": item, "offset": [0.0, 0.0, approach_m]}, "tolerance": 0.02},
