@@ -6,13 +6,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from conftest import office_scene
+
 from vlinbt.vlin.arm_assignment import assign_nearer_arms, plan_reach_cost
 from vlinbt.vlin.loop import plan_instruction
 from vlinbt.vlin.pddl_reader import read_domain, read_problem
 from vlinbt.vlin.rule_based import RuleInterpreter
 from vlinbt.vlin.scene import SceneObject
-
-from conftest import office_scene
 
 DOMAIN = Path(__file__).resolve().parents[2] / "vlinbt" / "domains" / "office.pddl"
 BASES = {"left": (0.0, 0.35), "right": (0.0, -0.35)}
