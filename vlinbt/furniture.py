@@ -37,10 +37,10 @@ DEFAULT_DRAWERS = ("drawer_left", "drawer_middle", "drawer_right")  # the office
 BAY_WIDTH_M = 0.20  # one drawer's share of the cabinet's width
 MIN_BAY_WIDTH_M = 0.16  # narrower, a drawer's inside (bay less 3.5 cm) would not take a mouse across
 DEPTH_M, HEIGHT_M, PANEL_M = 0.25, 0.15, 0.01  # carcass outer depth and height, panel thickness
-# how far a drawer slides out (full-extension slides: 1 cm of its 22 cm floor stays in the carcass). OpenDrawer
-# pulls 17 cm, farther for a long item the plan puts in (PullDrawer): pulled out 21 cm, the 20 cm of floor out
-# of the cabinet take an 18 cm remote lying along the drawer, lowered in from straight above; at 17 cm its
-# ends land on the drawer's front or under the cabinet's top
+# how far a drawer slides out (full-extension slides: 1 cm of its 22 cm floor stays in the carcass).
+# OpenDrawer pulls 17 cm, farther for a long item the plan puts in (PullDrawer): pulled out 21 cm, the
+# 20 cm of floor out of the cabinet take an 18 cm remote lying along the drawer, lowered in from straight
+# above; at 17 cm its ends land on the drawer's front or under the cabinet's top
 TRAVEL_M = 0.22
 FRONT_CLEAR_M = 0.06  # the pull tabs stick out in front of the fronts: nothing may stand this close
 _RUNNING_CLEARANCE = 0.012  # drawer to carcass, across

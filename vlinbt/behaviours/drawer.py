@@ -32,12 +32,16 @@ class PullDrawer(GoalLeaf):
     The motion planner is sent to a carrot ``lead`` m ahead of the hand on the pull line, so it tracks a
     straight line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full
     speed, what lies in the drawer would slide toward its back. Pulling, it slows down as fast toward the
-    end, so the drawer, let go, stops near ``distance`` rather than coasting on toward its stop. A negative ``distance`` pushes the drawer
-    shut; ``distance=None`` pushes it by as much as perception sees it open (CLOSE_OVERSHOOT_M more). Told
-    by the builder which items later steps put into the drawer (``plan_successors``), a pull
-    opens it farther when the longest of them would not lie flat in ``distance`` (an 18 cm remote needs
-    20 cm of a 17 cm drawer's floor out of the cabinet). A push that stalls with the drawer seen shut (open less than ``SHUT_M``) succeeds: the drawer was
-    open less than the push. FAILURE when the hand stops making progress (the drawer is stuck) or the handle slips, and after
+    end, so the drawer, let go, stops near ``distance`` rather than coasting on toward its stop, and it
+    never pulls into the stop (from part-open, ``distance`` is cut to the travel left). Told by the
+    builder which items later steps put into the drawer (``plan_successors``), a pull opens it farther
+    when the longest of them would not lie flat in ``distance`` (an 18 cm remote needs 20 cm of the
+    drawer's floor out of the cabinet, a 17 cm pull leaves 16).
+
+    A negative ``distance`` pushes the drawer shut; ``distance=None`` pushes it by as much as perception
+    sees it open (CLOSE_OVERSHOOT_M more). A push that stalls with the drawer seen shut (open less than
+    ``SHUT_M``) succeeds: the drawer was open less than the push. FAILURE when the hand stops making
+    progress (the drawer is stuck) or the handle slips, and after
     ``timeout_s``. Its ``goal`` is the hand's pose when the pull started (the pull line's origin).
     """
 

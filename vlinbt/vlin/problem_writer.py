@@ -3,10 +3,11 @@
 Shared by the rule-based interpreter (which adds a goal) and the LLM prompt (which shows the facts).
 Hidden items (not visible, place unknown) get belief facts: (maybe-in ?i ?d) for every closed drawer
 not in ``scene.checked_empty``. An open drawer gets none: perception sees into it, so an item not seen
-there is not there. An item lost after every closed drawer was checked (it went missing since, say slipping
-from a hand) gets them all back: the checks were of a search before it moved, so the search re-opens over
-every closed drawer; with none closed it gets no place at all, and the planner's failure names it. A visible item with no estimated support is taken to be on the desk. Reach entries
-naming places the scene does not hold are left out.
+there is not there. An item lost after every closed drawer was checked (it went missing since, say
+slipping from a hand) gets them all back: the checks were of a search before it moved, so the search
+re-opens over every closed drawer; with none closed it gets no place at all, and the planner's failure
+names it. A visible item with no estimated support is taken to be on the desk. Reach entries naming
+places the scene does not hold are left out.
 """
 
 from __future__ import annotations
