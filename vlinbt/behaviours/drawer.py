@@ -3,8 +3,6 @@ is open, ``Inspect`` looks into an open one for an item."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from py_trees.common import Status
 
@@ -31,12 +29,11 @@ class PullDrawer(GoalLeaf):
 
     The motion planner is sent to a carrot ``lead`` m ahead of the hand on the pull line, so it tracks a
     straight line, and the hand speeds up at no more than ``PULL_ACCEL_M_S2``: pulled at once to full
-    speed, what lies in the drawer would slide toward its back. Pulling, it slows down as fast toward the
-    end, so the drawer, let go, stops near ``distance`` rather than coasting on toward its stop, and it
-    never pulls into the stop (from part-open, ``distance`` is cut to the travel left). Told by the
-    builder which items later steps put into the drawer (``plan_successors``), a pull opens it farther
-    when the longest of them would not lie flat in ``distance`` (an 18 cm remote needs 20 cm of the
-    drawer's floor out of the cabinet, a 17 cm pull leaves 16).
+    speed, what lies in the drawer would slide toward its back. A pull never runs into the stop (from
+    part-open, ``distance`` is cut to the travel left); let go, the drawer coasts on a centimetre or two.
+    Told by the builder which items later steps put into the drawer (``plan_successors``), a pull opens it
+    farther when the longest of them would not lie flat in ``distance`` (an 18 cm remote needs 20 cm of
+    the drawer's floor out of the cabinet, a 17 cm pull leaves 16).
 
     A negative ``distance`` pushes the drawer shut; ``distance=None`` pushes it by as much as perception
     sees it open (CLOSE_OVERSHOOT_M more). A push that stalls with the drawer seen shut (open less than
@@ -137,10 +134,9 @@ class PullDrawer(GoalLeaf):
                 FailureReason.MOTION_TIMEOUT, f"{arm}: pulling {self.drawer} timed out", place=self.drawer
             )
         carrot = self.origin + self.sign * min(progress + self.lead, self.distance) * self.axis
-        speed = PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
-        if self.sign > 0:  # and slows down as fast toward the end: let go, the drawer coasts on a little
-            speed = min(speed, max(0.03, math.sqrt(2 * PULL_ACCEL_M_S2 * max(0.0, self.distance - progress))))
-        step_toward(ctx, arm, (carrot, self.start.ee_quat), max_speed=speed)
+        step_toward(
+            ctx, arm, (carrot, self.start.ee_quat), max_speed=PULL_ACCEL_M_S2 * (self.now() - self.t0 + 0.05)
+        )
         self.feedback_message = f"{arm}: pulling {self.drawer}, {progress * 100:.0f} cm"
         return Status.RUNNING
 
