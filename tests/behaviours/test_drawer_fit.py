@@ -197,3 +197,26 @@ def test_a_grasp_beside_a_drawer_wall_moves_toward_the_middle_within_the_opening
         reach = abs(out[1] - y_mid) + g.opening / 2 + FINGER_M
         before = abs(across) + g.opening / 2 + FINGER_M
         assert reach < before and (reach <= cab.interior[2] - WALL_CLEAR_M + 1e-9 or out[1] - pos[1] > 0.003)
+
+
+def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
+    opening = 0.21
+    ctx, cab = _ctx(opening, MOUSE, item="mouse", item_xy=(0.30, -0.16))
+    ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
+    start = SimpleNamespace(ee_pos=np.array([0.30, -0.16, 0.02]), ee_quat=top_down_quat(0.0))
+    bar = cab.handle_position("drawer_right", opening)
+    assert 0.30 + MOUSE[0] / 2 > bar[0] - 0.007  # its far end lies under the bar
+    goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
+    assert goal[2] == pytest.approx(0.17)
+    assert goal[0] + MOUSE[0] / 2 < bar[0] - 0.007  # drawn toward the robots until clear
+    assert goal[1] == pytest.approx(-0.16)
+    leaf = Reach("lift", "right", parse_target({"lift": 0.15}, "test"), slide_first=True)
+    leaf.start = start
+    first, _ = leaf._slide(start.ee_pos, (goal, top_down_quat(0.0)))
+    assert first[2] <= 0.02 + 0.008 + 1e-9 and first[0] == pytest.approx(goal[0])  # across first
+    # nothing over it (the drawer at 17 cm): straight up, as before
+    ctx, _ = _ctx(0.17, MOUSE, item="mouse", item_xy=(0.25, -0.16))
+    ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
+    start = SimpleNamespace(ee_pos=np.array([0.25, -0.16, 0.02]), ee_quat=top_down_quat(0.0))
+    goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
+    np.testing.assert_allclose(goal, [0.25, -0.16, 0.17])

@@ -20,6 +20,8 @@ __all__ = ["Reach", "APPROACH_FLOOR_M_S"]
 
 APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
 CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
+SLIDE_LIFT_M = 0.008  # slide_first: the hand rises at most this much while it slides across
+SLIDE_DONE_M = 0.004  # and slides until this close to the goal's x, y, then rises
 
 
 def _within(pos, goal, xy: float, z: float) -> bool:
@@ -56,6 +58,10 @@ class Reach(GoalLeaf):
     the goal's height (the carrot over the hand), then crosses: a held item is not dragged diagonally up
     into what stands between (a drawer's front, on the way into it).
 
+    With ``slide_first`` a goal off to the side of where the hand started (a lift that first draws the held
+    item out from under a drawer's pull tab: ``targets``) is reached across first, the hand no more than
+    SLIDE_LIFT_M above its start, then up.
+
     With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
     for (a residual actor's straight step is normalised: it keeps the joint limit, ~35 cm/s at the hand,
     until it is at its goal): within ``approach_zone`` m of the goal its speed is capped at
@@ -82,6 +88,7 @@ class Reach(GoalLeaf):
         approach_speed: float | None = None,
         approach_zone: float = 0.03,
         climb_first: bool = False,
+        slide_first: bool = False,
     ):
         super().__init__(name)
         self.arm = arm
@@ -107,7 +114,7 @@ class Reach(GoalLeaf):
         if approach_speed is not None and (approach_speed <= 0 or approach_zone <= 0):
             raise ValueError(f"{name}: approach_speed and approach_zone must be > 0")
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
-        self.climb_first = climb_first
+        self.climb_first, self.slide_first = climb_first, slide_first
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -212,11 +219,24 @@ class Reach(GoalLeaf):
                 distance_m=float(dp),
             )
         carrot = self.descend_lead is not None and ctx.motion.closed_loop
-        self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal, dp)
+        step_goal = self._carrot(state.ee_pos, self.goal) if carrot else self.goal
+        if self.slide_first:
+            step_goal = self._slide(state.ee_pos, step_goal)
+        self._step_toward(step_goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
+
+    def _slide(self, ee, goal: Pose) -> Pose:
+        """``slide_first``: while the hand is off the goal horizontally (and the goal is off the start), the
+        goal's x, y at no more than SLIDE_LIFT_M over the start."""
+        gx, gy, gz = floats(goal[0])[:3]
+        sx, sy, sz = floats(self.start.ee_pos)[:3]
+        ex, ey, _ = floats(ee)[:3]
+        if math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+            return goal
+        return np.array([gx, gy, min(gz, sz + SLIDE_LIFT_M)]), goal[1]
 
     def _carrot(self, ee, goal: Pose) -> Pose:
         """The point the policy is sent to on a descent from above (see ``descend_lead``)."""

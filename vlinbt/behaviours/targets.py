@@ -60,6 +60,7 @@ TAB_BAR_HALF_M = (0.007, 0.03)
 TAB_CLEAR_M = 0.008
 WALL_CLEAR_M = 0.002  # a finger next to a drawer's wall stays this far off its inside
 TAB_TOP_Z_M = 0.105  # the bar's top over the desk: a grasp well above it meets no tab
+TAB_BOTTOM_Z_M = 0.075  # the bar's underside: an item held with its bottom above it passes over
 
 
 def _wrap(a: float) -> float:
@@ -119,7 +120,8 @@ class TargetSpec:
         if self.kind in ("place_on", "put_in"):
             return self._release_pose(ctx, arm, start, ref_yaw)
         if self.kind == "lift":
-            return start.ee_pos + np.array([0.0, 0.0, float(self.subject)]), start.ee_quat.copy()
+            shift = _out_from_under_tabs(ctx, arm, start) if float(self.subject) > 0 else np.zeros(3)
+            return start.ee_pos + shift + np.array([0.0, 0.0, float(self.subject)]), start.ee_quat.copy()
         if self.kind == "out_of":
             return self._out_of_drawer(ctx, arm, start)
         if self.kind == "park":
@@ -253,6 +255,40 @@ def _clear_of_pull_tabs(ctx: RunContext, pos: np.ndarray, yaw: float, size) -> n
             if not any(_hand_meets_tab(cand, yaw, b, cab) for b, cab in bars):
                 return cand
     return pos
+
+
+def _out_from_under_tabs(ctx: RunContext, arm: str, start: ArmState) -> np.ndarray:
+    """How far (world, m) a lift moves the hand toward the robots, along a cabinet's pull axis, so that the
+    held item's footprint comes out from under the cross bar of a perceived drawer's pull tab (by
+    TAB_CLEAR_M): lifted straight up, an item partly under the bar of a drawer pulled far out meets it and
+    turns in the hand. Zero when nothing is held low enough to meet a bar, or no bar is over the item."""
+    grip = ctx.grips.get(arm)
+    p = ctx.perception
+    furniture = getattr(p, "furniture", None)
+    est = p.estimate(grip.item) if grip is not None else None
+    if furniture is None or est is None or start.ee_pos[2] - grip.height_in_hand > TAB_BOTTOM_Z_M:
+        return np.zeros(3)
+    hx, hy = quat_rotate(start.ee_quat, [1.0, 0.0, 0.0]), quat_rotate(start.ee_quat, [0.0, 1.0, 0.0])
+    centre = start.ee_pos + grip.offset_in_hand[0] * hx + grip.offset_in_hand[1] * hy
+    yaw = yaw_of_quat(start.ee_quat) + grip.yaw_in_hand
+    best = np.zeros(3)
+    for name in furniture.drawers:
+        d = p.drawer(name)
+        if d is None or d.handle_position is None:
+            continue
+        cab = furniture.cabinet_of(name)
+        along, across = cab.axes(centre[:2])
+        bar_along, bar_across = cab.axes(np.asarray(d.handle_position, float)[:2])
+        rel = yaw - cab.yaw  # the item's half extents along and across the cabinet's axes
+        half_a = abs(est.size[0] / 2 * math.cos(rel)) + abs(est.size[1] / 2 * math.sin(rel))
+        half_c = abs(est.size[0] / 2 * math.sin(rel)) + abs(est.size[1] / 2 * math.cos(rel))
+        if abs(across - bar_across) > half_c + TAB_BAR_HALF_M[1] + TAB_CLEAR_M:
+            continue
+        # the item's far end (into the cabinet, +along) must end TAB_CLEAR_M short of the bar's near face
+        need = along + half_a - (bar_along - TAB_BAR_HALF_M[0] - TAB_CLEAR_M)
+        if need > 0 and along < bar_along and need > float(np.linalg.norm(best)):
+            best = need * cab.pull_axis
+    return best
 
 
 def _clear_of_drawer_wall(ctx: RunContext, pos: np.ndarray, yaw: float, est) -> np.ndarray:

@@ -57,7 +57,8 @@ def pick(
     the drawer (the item may lie partly under the cabinet's top), then up the rest of the way."""
     lift = {"arm": arm, "tolerance": 0.03, "holding": item}
     if drawer is None:
-        lifts = [Step("Reach", {**lift, "target": {"lift": lift_m}}, "lift")]
+        # an item partly under a drawer's pull tab is drawn out from under it before it rises (targets)
+        lifts = [Step("Reach", {**lift, "target": {"lift": lift_m}, "slide_first": True}, "lift")]
     else:
         # tight tolerances: these moves are a few centimetres, and stopping short is what hits the top
         tight = {**lift, "tolerance": 0.006}
