@@ -18,6 +18,7 @@ from vlinbt.behaviours.targets import (
     DRAWER_CARRY_CLEAR_M,
     DRAWER_END_CLEAR_M,
     GRASP_END_M,
+    TAB_CLEAR_M,
     _hand_meets_tab,
     parse_target,
 )
@@ -208,8 +209,17 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     assert 0.30 + MOUSE[0] / 2 > bar[0] - 0.007  # its far end lies under the bar
     goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
     assert goal[2] == pytest.approx(0.17)
-    assert goal[0] + MOUSE[0] / 2 < bar[0] - 0.007  # drawn toward the robots until clear
-    assert goal[1] == pytest.approx(-0.16)
+    # out the shorter way: sideways off the bar (4.2 cm along, 2.7 cm across), the footprint then clear
+    assert goal[0] == pytest.approx(0.30) and goal[1] > -0.16
+    assert goal[1] - MOUSE[1] / 2 >= bar[1] + 0.03 + TAB_CLEAR_M - 1e-9
+    ] + 0.03
+    # an item lying across, its side deep under the bar: drawn toward the robots instead
+    ctx, cab = _ctx(opening, MOUSE, item="mouse", item_xy=(0.30, -0.20))
+    ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
+    start = SimpleNamespace(ee_pos=np.array([0.30, -0.20, 0.02]), ee_quat=top_down_quat(0.0))
+    goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
+    assert goal[1] == pytest.approx(-0.20)
+    assert goal[0] + MOUSE[0] / 2 <= bar[0] - 0.007 - TAB_CLEAR_M + 1e-9
     leaf = Reach("lift", "right", parse_target({"lift": 0.15}, "test"), slide_first=True)
     leaf.start = start
     first, _ = leaf._slide(start.ee_pos, (goal, top_down_quat(0.0)))

@@ -115,6 +115,7 @@ class Reach(GoalLeaf):
             raise ValueError(f"{name}: approach_speed and approach_zone must be > 0")
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
         self.climb_first, self.slide_first = climb_first, slide_first
+        self._slid = False
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -126,6 +127,7 @@ class Reach(GoalLeaf):
         self.goal = self.target.resolve(self.ctx, self.arm, self.start)
         self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
+        self._slid = False
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
 
     def concerns(self) -> dict[str, str | None]:
@@ -234,7 +236,8 @@ class Reach(GoalLeaf):
         gx, gy, gz = floats(goal[0])[:3]
         sx, sy, sz = floats(self.start.ee_pos)[:3]
         ex, ey, _ = floats(ee)[:3]
-        if math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+        if self._slid or math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+            self._slid = True  # across once: rising, the hand may drift off the goal's x, y again
             return goal
         return np.array([gx, gy, min(gz, sz + SLIDE_LIFT_M)]), goal[1]
 

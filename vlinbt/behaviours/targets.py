@@ -258,9 +258,9 @@ def _clear_of_pull_tabs(ctx: RunContext, pos: np.ndarray, yaw: float, size) -> n
 
 
 def _out_from_under_tabs(ctx: RunContext, arm: str, start: ArmState) -> np.ndarray:
-    """How far (world, m) a lift moves the hand toward the robots, along a cabinet's pull axis, so that the
-    held item's footprint comes out from under the cross bar of a perceived drawer's pull tab (by
-    TAB_CLEAR_M): lifted straight up, an item partly under the bar of a drawer pulled far out meets it and
+    """How far (world, m) a lift moves the hand first, toward the robots along a cabinet's pull axis or
+    sideways, whichever is shorter, so that the held item's footprint comes out from under the cross bar
+    of a perceived drawer's pull tab (by TAB_CLEAR_M): lifted straight up, an item partly under the bar of a drawer pulled far out meets it and
     turns in the hand. Zero when nothing is held low enough to meet a bar, or no bar is over the item."""
     grip = ctx.grips.get(arm)
     p = ctx.perception
@@ -282,12 +282,21 @@ def _out_from_under_tabs(ctx: RunContext, arm: str, start: ArmState) -> np.ndarr
         rel = yaw - cab.yaw  # the item's half extents along and across the cabinet's axes
         half_a = abs(est.size[0] / 2 * math.cos(rel)) + abs(est.size[1] / 2 * math.sin(rel))
         half_c = abs(est.size[0] / 2 * math.sin(rel)) + abs(est.size[1] / 2 * math.cos(rel))
-        if abs(across - bar_across) > half_c + TAB_BAR_HALF_M[1] + TAB_CLEAR_M:
+        side = half_c + TAB_BAR_HALF_M[1] + TAB_CLEAR_M - abs(across - bar_across)
+        if side <= 0 or along >= bar_along:
             continue
-        # the item's far end (into the cabinet, +along) must end TAB_CLEAR_M short of the bar's near face
+        # out toward the robots until the item's far end is TAB_CLEAR_M short of the bar's near face, or
+        # sideways off the bar, whichever is the shorter way out
         need = along + half_a - (bar_along - TAB_BAR_HALF_M[0] - TAB_CLEAR_M)
-        if need > 0 and along < bar_along and need > float(np.linalg.norm(best)):
-            best = need * cab.pull_axis
+        if need <= 0:
+            continue
+        if side < need:
+            away = math.copysign(1.0, across - bar_across) if across != bar_across else 1.0
+            move = np.array([*(side * away * cab.from_axes(0.0, 1.0)), 0.0])
+        else:
+            move = need * cab.pull_axis
+        if float(np.linalg.norm(move)) > float(np.linalg.norm(best)):
+            best = move
     return best
 
 
