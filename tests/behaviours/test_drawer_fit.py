@@ -212,7 +212,6 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     # out the shorter way: sideways off the bar (4.2 cm along, 2.7 cm across), the footprint then clear
     assert goal[0] == pytest.approx(0.30) and goal[1] > -0.16
     assert goal[1] - MOUSE[1] / 2 >= bar[1] + 0.03 + TAB_CLEAR_M - 1e-9
-    ] + 0.03
     # an item lying across, its side deep under the bar: drawn toward the robots instead
     ctx, cab = _ctx(opening, MOUSE, item="mouse", item_xy=(0.30, -0.20))
     ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
