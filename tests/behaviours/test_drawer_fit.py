@@ -99,7 +99,10 @@ def test_the_approach_over_a_drawer_carries_the_item_above_the_drawer_front():
 def _pull(opening_items, ctx):
     leaf = PullDrawer("pull", "right", "drawer_right", 0.17)
     leaf.ctx = ctx
-    leaf.plan_successors([("put-in", ["right", *opening_items, "drawer_right"])])
+    step = ("put-in", ["right", *opening_items, "drawer_right"])
+    pre = {("holding", ("right", *opening_items)), ("open", ("drawer_right",))}
+    add = {("in", (*opening_items, "drawer_right")), ("hand-empty", ("right",))}
+    leaf.plan_successors([(step, pre, add)])
     return leaf._opening_needed(ctx.perception.furniture.cabinet_of("drawer_right"))
 
 
@@ -113,6 +116,15 @@ def test_a_drawer_is_pulled_as_far_as_the_item_put_into_it_needs():
     ctx, _ = _ctx(0.0, MOUSE, item="mouse")
     assert _pull(["mouse"], ctx) < 0.17  # a mouse fits the usual 17 cm pull: no wider
     assert _pull(["nothing_seen"], ctx) == 0.0
+    # looking into the drawer for what may be there is no reason to pull it wide
+    ctx, _ = _ctx(0.0, REMOTE)
+    leaf = PullDrawer("pull", "right", "drawer_right", 0.17)
+    leaf.ctx = ctx
+    look = ("inspect", ["drawer_right", "remote"])
+    leaf.plan_successors(
+        [(look, {("maybe-in", ("remote", "drawer_right"))}, {("in", ("remote", "drawer_right"))})]
+    )
+    assert leaf.fit_for == []
 
 
 def test_a_grasp_under_a_wide_open_drawers_tab_moves_along_the_item():

@@ -82,9 +82,15 @@ class PullDrawer(GoalLeaf):
         self.feedback_message = f"{self.arm}: pulling {self.drawer}"
 
     def plan_successors(self, steps: list) -> None:
-        """The plan steps that need this pull (the builder's causal links): the objects they name are what
-        may go into the drawer, and the pull opens it far enough for the longest of them."""
-        self.fit_for = sorted({a for _, args in steps for a in args if a != self.drawer})
+        """The plan steps that need this pull (the builder's causal links), each ``(step, preconditions,
+        adds)`` grounded: an object a step puts into the drawer (an added atom names it with the drawer,
+        no precondition does: a put-in, not a look for what may be there) is what the pull opens the
+        drawer far enough for."""
+        fit = set()
+        for _, pre, add in steps:
+            had = {a for _, args in pre if self.drawer in args for a in args}
+            fit |= {a for _, args in add if self.drawer in args for a in args if a not in had}
+        self.fit_for = sorted(fit - {self.drawer})
 
     def _opening_needed(self, cab) -> float:
         """How far to pull so the longest perceived item of ``fit_for`` lies flat in the drawer's part out of

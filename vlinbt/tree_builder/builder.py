@@ -38,7 +38,13 @@ from vlinbt.behaviours.targets import parse_target
 from vlinbt.behaviours.templates import Step
 from vlinbt.config_files import PACKAGE_DIR, parse_yaml, read_text_confined
 from vlinbt.errors import ConfigError
-from vlinbt.tree_builder.partial_order import AwaitSteps, PlanStep, SharedSpaces, chain_steps
+from vlinbt.tree_builder.partial_order import (
+    AwaitSteps,
+    PlanStep,
+    SharedSpaces,
+    chain_steps,
+    grounded_step,
+)
 from vlinbt.vlin.pddl_reader import Domain
 
 __all__ = ["Bindings", "PlanStep", "load_bindings", "compile_plan", "step_label"]
@@ -281,15 +287,19 @@ def _action_subtree(
     return py_trees.composites.Sequence(step_label(step), memory=True, children=children)
 
 
-def _tell_successors(plan: list[PlanStep], built: list[py_trees.behaviour.Behaviour], split) -> None:
+def _tell_successors(
+    plan: list[PlanStep], built: list[py_trees.behaviour.Behaviour], split, domain: Domain
+) -> None:
     """Each leaf with a ``plan_successors(steps)`` method is told the later plan steps that need what its
-    step makes true (the causal links, not the order of an arm or a shared space): OpenDrawer's pull opens
-    the drawer as far as the items later put into it need."""
-    after: dict[int, list[PlanStep]] = {i: [] for i in range(len(plan))}
+    step makes true (the causal links, not the order of an arm or a shared space), each as ``(step,
+    preconditions, add effects)`` grounded: OpenDrawer's pull opens the drawer as far as the items later
+    put into it need."""
+    after: dict[int, list] = {i: [] for i in range(len(plan))}
     for i, deps in split.all_deps.items():
         for d in deps:
             if not d.why.startswith(("arm ", "space ", "sequential")):
-                after[d.before].append(plan[i])
+                pre, add, _, _, _ = grounded_step(domain, plan[i])
+                after[d.before].append((plan[i], pre, add))
     for j, subtree in enumerate(built):
         for node in subtree.iterate():
             hook = getattr(node, "plan_successors", None)
@@ -337,7 +347,7 @@ def compile_plan(
     if domain is None:
         return py_trees.composites.Sequence(name, memory=True, children=built)
     split = chain_steps(plan, domain, shared, order)
-    _tell_successors(plan, built, split)
+    _tell_successors(plan, built, split, domain)
     if len(split.chains) == 1:
         return py_trees.composites.Sequence(name, memory=True, children=built)
     chains = []

@@ -31,7 +31,16 @@ from py_trees.common import Status
 
 from vlinbt.vlin.pddl_reader import Domain
 
-__all__ = ["AwaitSteps", "Dependency", "PlanStep", "SharedSpaces", "StepChains", "ORDERS", "chain_steps"]
+__all__ = [
+    "AwaitSteps",
+    "Dependency",
+    "PlanStep",
+    "SharedSpaces",
+    "StepChains",
+    "ORDERS",
+    "chain_steps",
+    "grounded_step",
+]
 
 ORDERS = ("partial", "sequential")
 PlanStep = tuple[str, list[str]]  # (action name, its arguments), as Fast Downward planned it
@@ -83,6 +92,12 @@ class StepChains:
     chains: dict[str, list[int]]
     deps: dict[int, list[Dependency]]
     all_deps: dict[int, list[Dependency]]
+
+
+def grounded_step(domain: Domain, step: PlanStep):
+    """A plan step's grounded (preconditions, adds, deletes) as sets of ``(predicate, args)``, and its arm
+    and place arguments."""
+    return _grounded(domain, step)
 
 
 def _grounded(domain: Domain, step: PlanStep):
