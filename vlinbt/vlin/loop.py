@@ -160,17 +160,22 @@ def _planner_fault(domain: Domain, prob, status: str, message: str) -> Fault:
                 f"; the reachability analysis stopped at its budget ({reach.bindings:,} action bindings), "
                 "so no hint on which goal atom is out of reach"
             )
-        elif reach.missing and _unplaced(prob, reach.missing):
-            lost = _unplaced(prob, reach.missing)
-            hint = (
-                f"; {', '.join(lost)} {'is' if len(lost) == 1 else 'are'} nowhere known: not seen, not held, "
-                "and no closed drawer is left to search (every drawer is open and seen without it)"
-            )
         elif reach.missing:
             hint = (
                 f"; even ignoring delete effects no action sequence makes {' '.join(reach.missing)} true "
                 f"(check the :init facts that action needs, e.g. can-reach, open/closed, maybe-in)"
             )
+            lost = _unplaced(prob, reach.missing)
+            if lost:
+                closed = any(lit.atom[0] == "closed" for lit in prob.init)
+                hint += (
+                    f"; {', '.join(lost)} {'is' if len(lost) == 1 else 'are'} nowhere known: not seen, not held"
+                    + (
+                        ", and no closed drawer is left to search (every drawer is open and seen without it)"
+                        if not closed
+                        else ", with no drawer it may be in (no maybe-in fact)"
+                    )
+                )
         else:
             hint = (
                 "; every goal atom is reachable on its own, so the goals conflict or need an arm that is busy"
