@@ -47,6 +47,7 @@ def _ctx(opening: float, item_size, item="remote", item_xy=(0.28, -0.13)):
     cab = office_cabinet()
     drawers = {d: _drawer(cab, d, opening if d == "drawer_right" else 0.0) for d in cab.drawers}
     est = SimpleNamespace(
+        inside=None,
         size=np.array(item_size),
         position=np.array([item_xy[0], item_xy[1], item_size[2] / 2]),
         grasp=top_down_grasp(np.array([item_xy[0], item_xy[1], item_size[2] / 2]), 0.0, item_size),
@@ -164,15 +165,17 @@ def _gripper_ctx(neighbour_xy):
 
     def est(xy, size):
         pos = np.array([xy[0], xy[1], 0.02 + size[2] / 2])
-        return SimpleNamespace(position=pos, size=np.array(size), grasp=grasp(pos, 0.0, size))
+        return SimpleNamespace(position=pos, size=np.array(size), grasp=grasp(pos, 0.0, size), inside=None)
 
     ests = {"mouse": est((0.52, 0.035), MOUSE), "remote": est(neighbour_xy, REMOTE)}
     ests["drawer_floor_pad"] = SimpleNamespace(  # what the mouse lies on does not count
-        position=np.array([0.52, 0.035, 0.01]), size=np.array([0.2, 0.2, 0.02]), grasp=None
+        position=np.array([0.52, 0.035, 0.01]), size=np.array([0.2, 0.2, 0.02]), grasp=None, inside=None
     )
     sent = {}
     robots = SimpleNamespace(set_gripper=lambda arm, w: sent.update(width=w), finger_width=lambda arm: 0.08)
-    perception = SimpleNamespace(names=list(ests), estimate=ests.get)
+    perception = SimpleNamespace(
+        names=list(ests), estimate=ests.get, furniture=Furniture((office_cabinet(),))
+    )
     return SimpleNamespace(perception=perception, robots=robots, grips={}, clock=lambda: 0.0), sent
 
 
@@ -191,8 +194,7 @@ def test_the_fingers_open_only_as_wide_as_the_item_when_another_lies_beside_it()
 
 
 def test_a_grasp_beside_a_drawer_wall_moves_toward_the_middle_within_the_opening():
-    from vlinbt.behaviours.gripper import FINGER_M
-    from vlinbt.behaviours.targets import WALL_CLEAR_M, _clear_of_drawer_wall
+    from vlinbt.behaviours.targets import FINGER_M, WALL_CLEAR_M, _clear_of_drawer_wall
 
     cab = office_cabinet()
     ctx = SimpleNamespace(perception=SimpleNamespace(furniture=Furniture((cab,))))

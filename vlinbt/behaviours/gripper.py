@@ -10,12 +10,12 @@ from py_trees.common import Status
 from vlinbt.behaviours.base import VlinbtBehaviour
 from vlinbt.behaviours.context import FailureReason, Grip
 from vlinbt.behaviours.registry import register
+from vlinbt.behaviours.targets import FINGER_M
 from vlinbt.geometry import quat_rotate, yaw_of_quat
 
 __all__ = ["Gripper", "CheckGrasp", "NEIGHBOUR_M"]
 
 NEIGHBOUR_M = 0.12  # Gripper(fit=...): an object whose centre is this close to the item's stands beside it
-FINGER_M = 0.012  # a finger's thickness, outside the opening
 
 
 @register("Gripper")
@@ -53,8 +53,8 @@ class Gripper(VlinbtBehaviour):
             return self.base_width
         pos, size = np.asarray(est.position, float), np.asarray(est.size, float)
         narrow = min(self.base_width, float(est.grasp.opening))
-        furniture = getattr(p, "furniture", None)
-        inside = getattr(est, "inside", None)
+        furniture = p.furniture
+        inside = est.inside
         if furniture is not None and inside and furniture.is_drawer(inside):
             # in a drawer, an open finger must not come down on the drawer's wall beside the item
             cab = furniture.cabinet_of(inside)

@@ -58,6 +58,7 @@ GRASP_END_M = 0.03
 GRASP_HAND_HALF_M = (0.03, 0.105)
 TAB_BAR_HALF_M = (0.007, 0.03)
 TAB_CLEAR_M = 0.008
+FINGER_M = 0.012  # a finger's thickness, outside the gripper's opening
 WALL_CLEAR_M = 0.002  # a finger next to a drawer's wall stays this far off its inside
 TAB_TOP_Z_M = 0.105  # the bar's top over the desk: a grasp well above it meets no tab
 TAB_BOTTOM_Z_M = 0.075  # the bar's underside: an item held with its bottom above it passes over
@@ -237,7 +238,7 @@ def _clear_of_pull_tabs(ctx: RunContext, pos: np.ndarray, yaw: float, size) -> n
     it clears them already, or when no shift within the item does. A drawer pulled far out puts its tab
     over the desk in front of the cabinet, where a hand coming down on an item would meet it."""
     p = ctx.perception
-    furniture = getattr(p, "furniture", None)
+    furniture = p.furniture
     if furniture is None or pos[2] > TAB_TOP_Z_M + 0.06:
         return pos
     bars = []
@@ -264,7 +265,7 @@ def _out_from_under_tabs(ctx: RunContext, arm: str, start: ArmState) -> np.ndarr
     turns in the hand. Zero when nothing is held low enough to meet a bar, or no bar is over the item."""
     grip = ctx.grips.get(arm)
     p = ctx.perception
-    furniture = getattr(p, "furniture", None)
+    furniture = p.furniture
     est = p.estimate(grip.item) if grip is not None else None
     if furniture is None or est is None or start.ee_pos[2] - grip.height_in_hand > TAB_BOTTOM_Z_M:
         return np.zeros(3)
@@ -305,12 +306,10 @@ def _clear_of_drawer_wall(ctx: RunContext, pos: np.ndarray, yaw: float, est) -> 
     middle until the fingers, opened as ``Gripper(fit=...)`` opens them there (perception's grasp opening),
     clear the wall by WALL_CLEAR_M, by at most what the opening leaves beside the item (less 1 mm): a
     finger coming down on the wall's top holds the hand up."""
-    furniture = getattr(ctx.perception, "furniture", None)
-    inside = getattr(est, "inside", None)
+    furniture = ctx.perception.furniture
+    inside = est.inside
     if furniture is None or not inside or not furniture.is_drawer(inside) or est.grasp is None:
         return pos
-    from vlinbt.behaviours.gripper import FINGER_M
-
     cab = furniture.cabinet_of(inside)
     across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
     spread = abs(math.cos(yaw - cab.yaw))
