@@ -19,6 +19,9 @@ from vlinbt.sim.panda import REACH_M
 __all__ = ["Reach", "APPROACH_FLOOR_M_S"]
 
 APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
+CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
+SLIDE_LIFT_M = 0.008  # slide_first: the hand rises at most this much while it slides across
+SLIDE_DONE_M = 0.004  # and slides until this close to the goal's x, y, then rises
 
 
 def _within(pos, goal, xy: float, z: float) -> bool:
@@ -51,6 +54,14 @@ class Reach(GoalLeaf):
     motion planner gets the carrot: one that plans a path once per goal (``closed_loop = False``: the
     open-loop baselines) is given the goal itself.
 
+    With ``climb_first`` as well, a hand below the goal and off it horizontally first rises straight up to
+    the goal's height (the carrot over the hand), then crosses: a held item is not dragged diagonally up
+    into what stands between (a drawer's front, on the way into it).
+
+    With ``slide_first`` a goal off to the side of where the hand started (a lift that first draws the held
+    item out from under a drawer's pull tab: ``targets``) is reached across first, the hand no more than
+    SLIDE_LIFT_M above its start, then up.
+
     With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
     for (a residual actor's straight step is normalised: it keeps the joint limit, ~35 cm/s at the hand,
     until it is at its goal): within ``approach_zone`` m of the goal its speed is capped at
@@ -76,6 +87,8 @@ class Reach(GoalLeaf):
         descend_align: float = 0.01,
         approach_speed: float | None = None,
         approach_zone: float = 0.03,
+        climb_first: bool = False,
+        slide_first: bool = False,
     ):
         super().__init__(name)
         self.arm = arm
@@ -101,6 +114,8 @@ class Reach(GoalLeaf):
         if approach_speed is not None and (approach_speed <= 0 or approach_zone <= 0):
             raise ValueError(f"{name}: approach_speed and approach_zone must be > 0")
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
+        self.climb_first, self.slide_first = climb_first, slide_first
+        self._slid = False
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -112,6 +127,7 @@ class Reach(GoalLeaf):
         self.goal = self.target.resolve(self.ctx, self.arm, self.start)
         self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
+        self._slid = False
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
 
     def concerns(self) -> dict[str, str | None]:
@@ -205,19 +221,35 @@ class Reach(GoalLeaf):
                 distance_m=float(dp),
             )
         carrot = self.descend_lead is not None and ctx.motion.closed_loop
-        self._step_toward(self._carrot(state.ee_pos, self.goal) if carrot else self.goal, dp)
+        step_goal = self._carrot(state.ee_pos, self.goal) if carrot else self.goal
+        if self.slide_first:
+            step_goal = self._slide(state.ee_pos, step_goal)
+        self._step_toward(step_goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
 
+    def _slide(self, ee, goal: Pose) -> Pose:
+        """``slide_first``: while the hand is off the goal horizontally (and the goal is off the start), the
+        goal's x, y at no more than SLIDE_LIFT_M over the start."""
+        gx, gy, gz = floats(goal[0])[:3]
+        sx, sy, sz = floats(self.start.ee_pos)[:3]
+        ex, ey, _ = floats(ee)[:3]
+        if self._slid or math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+            self._slid = True  # across once: rising, the hand may drift off the goal's x, y again
+            return goal
+        return np.array([gx, gy, min(gz, sz + SLIDE_LIFT_M)]), goal[1]
+
     def _carrot(self, ee, goal: Pose) -> Pose:
         """The point the policy is sent to on a descent from above (see ``descend_lead``)."""
         gx, gy, gz = floats(goal[0])[:3]
         ex, ey, z = floats(ee)[:3]
+        off = math.hypot(ex - gx, ey - gy)
+        if self.climb_first and z < gz - CLIMB_SLACK_M and off > 2 * self.descend_align:
+            return np.array([ex, ey, gz]), goal[1]
         if z <= gz:
             return goal
-        off = math.hypot(ex - gx, ey - gy)
         share = min(1.0, max(0.0, 2.0 - off / self.descend_align))  # 1 within align, 0 beyond twice it
         cz = max(gz, z - share * self.descend_lead)
         return (goal[0] if cz <= gz else np.array([gx, gy, cz])), goal[1]
