@@ -151,7 +151,7 @@ def test_the_line_planner_reaches_easy_targets_with_bounded_steps(office):
     """``--motion line`` (the analytic prior, no network) drives real PyBullet arms to easy dual-arm
     targets through the MotionPlanner port, never stepping a joint more than MAX_DELTA_Q."""
     from vlinbt.motion import make_motion_planner
-    from vlinbt.policy.inference import LinePolicy
+    from vlinbt.policy.line_policy import LinePolicy
 
     planner = make_motion_planner("line", None)
     assert isinstance(planner, LinePolicy) and isinstance(planner, MotionPlanner)

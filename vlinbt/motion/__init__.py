@@ -44,13 +44,13 @@ def _learned(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
 
 
 def _line(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
-    from vlinbt.policy.inference import LinePolicy
+    from vlinbt.policy.line_policy import LinePolicy
 
     return LinePolicy()
 
 
 def _coordinated(robots: RobotIO, checkpoint: str | None = None) -> MotionPlanner:
-    from vlinbt.policy.inference import LinePolicy
+    from vlinbt.policy.line_policy import LinePolicy
 
     return LinePolicy(coordinate=True)
 
