@@ -30,11 +30,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_llm_arguments(ap)
     ap.add_argument(
         "--motion",
-        default=DEFAULT_MOTION,
-        help=f"motion planner (vlinbt.motion): {DEFAULT_MOTION} (default: the analytic prior), rl (the prior plus "
-        "the learned residual), ik, waypoints, rrt, or one a scenario plugin registers",
+        default=None,
+        help=f"motion planner (vlinbt.motion): {DEFAULT_MOTION} (default: the analytic prior; rl when --checkpoint "
+        "is given), coordinated, rl (the prior plus the learned residual), ik, waypoints, rrt, or one a scenario "
+        "plugin registers",
     )
-    ap.add_argument("--checkpoint", help="policy checkpoint (default: the shipped one)")
+    ap.add_argument(
+        "--checkpoint",
+        help="policy checkpoint of --motion rl (default: the shipped one); implies --motion rl",
+    )
     ap.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock and report overruns")
     ap.add_argument("--rrd", type=Path, help="save the Rerun recording here")
@@ -141,6 +145,23 @@ class _Run:
         return ("wrote " + " and ".join(done)) if done else "no report or recording was written"
 
 
+# the built-in planners that read no checkpoint: a --checkpoint beside one of them would be ignored
+_NO_CHECKPOINT = frozenset({"line", "coordinated", "ik", "waypoints", "rrt"})
+
+
+def _motion(motion: str | None, checkpoint: str | None) -> str:
+    """The run's motion planner: --motion, else rl when a checkpoint is given, else the default."""
+    if motion is None:
+        return "rl" if checkpoint else DEFAULT_MOTION
+    if checkpoint and motion in _NO_CHECKPOINT:
+        from vlinbt.errors import ConfigError
+
+        raise ConfigError(
+            f"--checkpoint {checkpoint}: --motion {motion} reads no checkpoint (it is for --motion rl)"
+        )
+    return motion
+
+
 def main(argv: list[str] | None = None) -> int:
     import signal
 
@@ -196,12 +217,13 @@ def _main(argv: list[str] | None, run: _Run) -> int:
                 raise ConfigError(f"--report and --rrd name the same file {args.report}")
             run.locks.append(OutputLock("--report", args.report).acquire())
         run.rrd, run.report = (rrd if telemetry else None), args.report
+        motion = _motion(args.motion, args.checkpoint)
         opts = RunOptions(
             seed=args.seed,
             instruction=args.instruction,
             llm=args.llm,
             llm_options=llm_options(args),
-            motion=args.motion,
+            motion=motion,
             checkpoint=args.checkpoint,
             rrd=rrd,
             spawn=args.spawn,

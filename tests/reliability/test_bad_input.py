@@ -279,6 +279,13 @@ def test_run_cli_with_a_missing_checkpoint_names_the_path(tmp_path):
     assert_clean_failure(p, (2,), str(missing), "checkpoint not found")
 
 
+def test_a_checkpoint_beside_a_planner_that_reads_none_is_refused(tmp_path):
+    ckpt = tmp_path / "actor.pt"
+    ckpt.write_bytes(b"")
+    p = run_cli("vlinbt.run", "--scenario", "find_mouse", "--motion", "line", "--checkpoint", str(ckpt))
+    assert_clean_failure(p, (2,), str(ckpt), "--motion line reads no checkpoint")
+
+
 def test_truncated_and_mismatched_checkpoints_are_checkpoint_errors_naming_the_path(tmp_path):
     import torch
 

@@ -172,7 +172,7 @@ class Perception:
                     points.append(d.interior_center)
         if not points:
             return False
-        eye, rot = self.cameras.pose(camera)
+        eye, rot = self.cameras.camera_pose(camera)
         return in_view(self.cameras.spec(camera), eye, rot, points, cfg.wrist_view_m)
 
     def estimate(self, name: str) -> ObjectEstimate | None:

@@ -382,8 +382,8 @@ class Cameras:
             for n, c in self._w._cameras.items()
         }
 
-    def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
-        """Where camera ``name`` is now: position and rotation (columns = camera axes, OpenCV) in the world."""
+    def camera_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """Where camera ``name`` is now (its calibration, what its frames carry; no object's pose): position and rotation (columns = camera axes, OpenCV) in the world."""
         return self._w._cameras[name].pose()
 
     def render(self, name: str, with_segmentation: bool = False) -> CameraFrame:
