@@ -114,7 +114,8 @@ def test_planner_call_past_its_time_limit_is_a_timeout_not_a_hang(problem):
     import time
 
     t = time.perf_counter()
-    res = FastDownward(time_limit_s=0.05).solve(DOMAIN.read_text(), problem)
+    # 5 ms: the warm planner solves this problem in about 30-60 ms on a quiet machine (50 ms was not enough)
+    res = FastDownward(time_limit_s=0.005).solve(DOMAIN.read_text(), problem)
     assert res.status == "timeout" and time.perf_counter() - t < 5
 
 
