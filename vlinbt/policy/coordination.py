@@ -13,10 +13,17 @@ picks who moves this step:
    its goal (it leaves the shared space sooner), or the only one whose going keeps the gap;
 3. else the arm whose look-ahead gap is the smaller backs off one step along its line, and the other holds.
 
-An arm without a target (``None``) is an obstacle where it stands. This is prioritised planning in its
-simplest form (velocity tuning along fixed paths), not a joint-space search: two arms whose goals each lie
-on the other's line still wait for each other until one target moves, and a task then ends overtime rather
-than in contact.
+With a line checker the collision meshes decide what the capsules flag (the capsules are fatter than the
+meshes; alone they hold arms that would have passed, which cost the static split more than it gained). An
+arm moving into a still one (its goal refined toward a moving target, which the tracker does not check again)
+holds, and an arm that waited ``resolve_after`` steps or resumes has its goal solved afresh. An arm without a
+target is an obstacle where it stands. Measured on the first 300 tasks (``evaluate --baseline coordinated``
+against ``--baseline goal``, 2026-12-25): static 99.33% / 0.33% against 99.0% / 1.0%, dynamic 92.33% / 7.33%
+against 91.0% / 9.0%: most of the line prior's arm-arm contacts on the dynamic split remain.
+
+This is prioritised planning in its simplest form (velocity tuning along fixed paths), not a joint-space
+search: two arms whose goals each lie on the other's line still wait for each other until one target moves
+or a fresh goal goes round, and a task may then end overtime rather than in contact.
 """
 
 from __future__ import annotations
@@ -76,16 +83,15 @@ class Coordinator:
         """Arm steps held or backed off so far (a counter for reports and benchmarks)."""
         self.waited: np.ndarray | None = None
         """(E, 2) steps each arm has waited in a row."""
+        self._resume: np.ndarray | None = None  # (E, 2) arms that were waiting before the last step
 
-    def _ahead(self, q: np.ndarray, goal: np.ndarray, sign: float) -> np.ndarray:
-        """(E, H, 7) joints along the line from q toward goal (sign +1) or away from it (-1), one
-        step of at most MAX_DELTA_Q per control step, stopping at the goal."""
-        h = self.cfg.horizon
+    def _ahead(self, q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """(E, H, 7) joints along the line from q toward goal, one step of at most MAX_DELTA_Q per
+        control step, stopping at the goal."""
         d = goal - q
         n = np.maximum(np.abs(d).max(axis=-1, keepdims=True) / MAX_DELTA_Q, 1e-9)  # steps to the goal
-        k = np.arange(1, h + 1, dtype=float)[None, :, None]
-        frac = np.minimum(k / n[:, None], 1.0) if sign > 0 else -k / n[:, None]
-        return np.clip(q[:, None] + frac * d[:, None], JOINT_LOWER, JOINT_UPPER)
+        k = np.arange(1, self.cfg.horizon + 1, dtype=float)[None, :, None]
+        return np.clip(q[:, None] + np.minimum(k / n[:, None], 1.0) * d[:, None], JOINT_LOWER, JOINT_UPPER)
 
     def step(
         self,
@@ -107,7 +113,7 @@ class Coordinator:
         wants = np.abs(dq).max(axis=-1) > 0
         self._resume = self.waited > 0  # set again below for the arms that still wait
         h = self.cfg.horizon
-        go = [self._ahead(q[:, a], goal[:, a], +1.0) for a in range(2)]  # (E, H, 7)
+        go = [self._ahead(q[:, a], goal[:, a]) for a in range(2)]  # (E, H, 7)
         still = [np.repeat(q[:, a, None], h, axis=1) for a in range(2)]
         ba, bb = base[:, 0, None], base[:, 1, None]
         out = dq.copy()
@@ -150,13 +156,10 @@ class Coordinator:
             # Back off the arm with the smaller look-ahead gap (it is the one moving into the other).
             back = np.where(gap_0[neither] < gap_1[neither], 0, 1)
             back = np.where(active[r, back], back, 1 - back)
-            stay = 1 - back
-            rows = np.arange(r.size)
             rev = -scale_step(goal[r, back] - q[r, back])
-            out[r, stay] = 0.0
+            out[r, 1 - back] = 0.0
             out[r, back] = rev * active[r, back][:, None]
             self.holds += 2 * int(neither.sum())
-            del rows
         moving = np.abs(out).max(axis=-1) > 0
         self.waited = np.where(wants & ~moving, self.waited + 1, 0)
         return out
@@ -192,7 +195,8 @@ class Coordinator:
         if self.waited is None:
             return np.zeros((0, 2), dtype=bool)
         out = self.waited >= self.cfg.resolve_after
-        out |= getattr(self, "_resume", np.zeros_like(out)) & (self.waited == 0)
+        if self._resume is not None and self._resume.shape == out.shape:
+            out |= self._resume & (self.waited == 0)
         self.waited[self.waited >= self.cfg.resolve_after] = 0
         self._resume = np.zeros_like(out)
         return out
