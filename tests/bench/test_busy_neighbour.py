@@ -48,8 +48,11 @@ def test_bench_all_reports_quiet_and_busy_latency():
         },
         "busy_blas_pool": {"inference_ms_per_arm_step": 8.0, "goal_tracker_ms_per_tick": 0.3},
         "blas_pool_threads": 2,
+        "line_quiet": {"inference_ms_per_arm_step": 0.11, "inference_ms_per_arm_step_median": 0.1},
+        "line_busy": {"inference_ms_per_arm_step": 0.13, "inference_ms_per_arm_step_median": 0.12},
     }
     out = {"generated_utc": "now", "results": {"policy": {"sac_actor": {}, "latency": lat}}, "errors": {}}
     text = bench_all.render_markdown(out)
     assert "0.410 ms / 0.470 ms (0.400 / 0.450 ms; 8.00 ms)" in text and "2-thread BLAS pool" in text
     assert "0.050 ms / 0.060 ms; 12.0 ms" in text
+    assert "default motion (`line`" in text and "0.110 ms / 0.130 ms (0.100 / 0.120 ms)" in text

@@ -123,6 +123,14 @@ def render_markdown(out: dict) -> str:
                 f"({_fmt(q.get(med), '', 1, 3)} / {_fmt(b.get(med), ' ms', 1, 3)}; {_fmt(pool[key], ' ms', 1, 2)}) "
                 "| ≤ 0.5 ms busy | `python -m vlinbt.bench policy --busy-neighbour` |"
             )
+            if "line_quiet" in lat:
+                lq, lb = lat["line_quiet"], lat["line_busy"]
+                lines.append(
+                    "| the default motion (`line`: goal tracker, no network) per arm step: quiet / busy neighbour, "
+                    f"mean (median) | {_fmt(lq[key], ' ms', 1, 3)} / {_fmt(lb[key], ' ms', 1, 3)} "
+                    f"({_fmt(lq.get(med), '', 1, 3)} / {_fmt(lb.get(med), ' ms', 1, 3)}) | ≤ 0.5 ms busy | "
+                    "`python -m vlinbt.bench policy --busy-neighbour` |"
+                )
             lines.append(
                 "| goal tracker per tick (both arms): quiet / busy neighbour; a new goal | "
                 f"{_fmt(q['goal_tracker_ms_per_tick'], ' ms', 1, 3)} / {_fmt(b['goal_tracker_ms_per_tick'], ' ms', 1, 3)}; "

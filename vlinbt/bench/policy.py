@@ -18,6 +18,7 @@ from threadpoolctl import threadpool_limits
 from vlinbt.bench.neighbour import busy_neighbour
 from vlinbt.policy.evaluate import ActorController, ExpertController, LocalController, run_tasks, split_tasks
 from vlinbt.policy.inference import resolve_checkpoint, time_policy_steps
+from vlinbt.policy.line_policy import LinePolicy
 from vlinbt.policy.model import load_actor
 from vlinbt.policy.threads import blas_limit
 
@@ -57,6 +58,9 @@ def run(args: argparse.Namespace) -> dict:
             pool = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
             with blas_limit(False), threadpool_limits(pool, user_api="blas"):
                 out["latency"]["busy_blas_pool"] = time_policy_steps(str(path), tasks, args.steps)
+            # the default motion (``--motion line``): the goal tracker alone, no network
+            out["latency"]["line_busy"] = time_policy_steps(None, tasks, args.steps, policy=LinePolicy())
+        out["latency"]["line_quiet"] = time_policy_steps(None, tasks, args.steps, policy=LinePolicy())
         out["latency"]["blas_pool_threads"] = pool
         out["latency"]["neighbour_core"] = core
     for name in [b for b in args.baselines.split(",") if b]:

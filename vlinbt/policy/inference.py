@@ -321,8 +321,11 @@ class ReachPolicy:
         return live, obs
 
 
-def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[str, float]:
-    """``ReachPolicy.act`` driven for ``steps`` control steps on the first task's arms in PyBullet.
+def time_policy_steps(
+    checkpoint: str | None, tasks, steps: int = 300, policy: ReachPolicy | None = None
+) -> dict[str, float]:
+    """``ReachPolicy.act`` driven for ``steps`` control steps on the first task's arms in PyBullet
+    (``policy``: this planner instead of the checkpoint's, e.g. a ``LinePolicy``, the default motion).
 
     One call before the timing builds what is built once (the line checker's collision world), then
     the history is reset, so the first timed step chooses the goals from scratch as a new Reach does.
@@ -334,12 +337,14 @@ def time_policy_steps(checkpoint: str | None, tasks, steps: int = 300) -> dict[s
     ``goal_tracker_ms_first_tick`` (that first call, which chose the goals).
     """
     import pybullet as p
-    import torch
 
     from vlinbt.sim.panda import load_panda, read_arm_state, reset_arm
 
-    torch.set_num_threads(1)
-    policy = ReachPolicy.load(checkpoint)
+    if policy is None:
+        import torch
+
+        torch.set_num_threads(1)
+        policy = ReachPolicy.load(checkpoint)
     goal_s: list[float] = []
     if policy.goals is not None:
         update = policy.goals.update
