@@ -1,6 +1,6 @@
 """Faults in the world: each fault case run end to end, with the report and the recording written.
 
-``python -m vlinbt.bench faults [--runs N] [--faults a,b] [--motion rl|ik] [--workers 2] [--ray [ADDRESS]]
+``python -m vlinbt.bench faults [--runs N] [--faults a,b] [--motion line|rl|ik] [--workers 2] [--ray [ADDRESS]]
 [--json PATH]``:
 per fault case, success rate, replans, retargets and sim time, and whether every run ended well: it
 succeeded, or failed with a reason within its time limit, without a traceback, with both files written.
