@@ -22,7 +22,11 @@ TARGET_RATIO = 0.75
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=3, help="seeds 0..N-1, each run in both orders")
     parser.add_argument("--scenario", default="two_goals")
-    parser.add_argument("--motion-override", default=None, help="use this planner instead of the default reach planner (e.g. rl, ik)")
+    parser.add_argument(
+        "--motion-override",
+        default=None,
+        help="use this planner instead of the default reach planner (e.g. rl, ik)",
+    )
 
 
 def _one(scenario: str, seed: int, order: str, motion: str | None) -> dict[str, Any]:

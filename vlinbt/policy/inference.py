@@ -275,15 +275,7 @@ class ReachPolicy:
         nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
-            for i in live:
-                if n == 2:
-                    nearest.append(1 - i)
-                    continue
-                d = [
-                    np.linalg.norm(arms[j].base_pos - arms[i].base_pos) if j != i else np.inf
-                    for j in range(n)
-                ]
-                nearest.append(int(np.argmin(d)))
+            nearest = nearest_arms(arms, live)
             other = np.stack([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
         goal = ahead = own_ahead = None
@@ -319,6 +311,20 @@ class ReachPolicy:
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
         return live, obs
+
+
+def nearest_arms(arms: Sequence[ArmState], live: list[int]) -> list[int]:
+    """Per live arm the other arm it keeps clear of: for two arms the other one, else the nearest base."""
+    if len(arms) == 2:
+        return [1 - i for i in live]
+    out = []
+    for i in live:
+        d = [
+            np.linalg.norm(arms[j].base_pos - arms[i].base_pos) if j != i else np.inf
+            for j in range(len(arms))
+        ]
+        out.append(int(np.argmin(d)))
+    return out
 
 
 def time_policy_steps(

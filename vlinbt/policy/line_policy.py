@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from vlinbt.policy.features import FRAME_DIM, to_base
-from vlinbt.policy.inference import ReachPolicy
+from vlinbt.policy.inference import ReachPolicy, nearest_arms
 from vlinbt.policy.joint_paths import scale_step
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
@@ -54,7 +54,7 @@ class LinePolicy(ReachPolicy):
         q = np.stack([np.asarray(arms[i].q, float) for i in live])
         t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
         t_rot = np.stack([self._target_rot(i, targets[i][1]) for i in live])
-        nearest = [1 - i if n == 2 else self._nearest_arm(arms, i) for i in live] if n > 1 else []
+        nearest = nearest_arms(arms, live) if n > 1 else []
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
         rows = np.array(live)
         self.goals.reset(rows[np.array(fresh)])
@@ -74,13 +74,6 @@ class LinePolicy(ReachPolicy):
         if self.coordinator is not None and n == 2:
             out = self._coordinated(arms, live, g, out)
         return out
-
-    def _nearest_arm(self, arms: Sequence[ArmState], i: int) -> int:
-        d = [
-            np.linalg.norm(arms[j].base_pos - arms[i].base_pos) if j != i else np.inf
-            for j in range(len(arms))
-        ]
-        return int(np.argmin(d))
 
     def _coordinated(self, arms, live: list[int], g: np.ndarray, out: list[np.ndarray]) -> list[np.ndarray]:
         """The two arms' steps through the coordinator (an arm not in this call moves on its kept goal
