@@ -185,3 +185,28 @@ def test_a_residual_actor_needs_the_goal_block():
 
     with pytest.raises(ValueError, match="IK goal block"):
         Actor(NetConfig(frame_dim=OBS.goal_step.start, residual=True))
+
+
+@pytest.mark.parametrize("start_log_std, direction", [(-3.0, 1), (0.5, -1)])
+def test_a_tuned_temperature_moves_toward_the_target_entropy(start_log_std, direction):
+    """Entropy below the target (a narrow actor) raises alpha; above it (a wide one) lowers it."""
+    cfg = SACConfig(q_weight=1.0, alpha=0.01, target_entropy=-3.5, alpha_lr=1e-2, init_log_std=start_log_std)
+    sac = SAC(NetConfig(embed=32, hidden=32), cfg)
+    assert float(sac.actor.body[-1].bias[7:].mean()) == pytest.approx(start_log_std)
+    for _ in range(20):
+        out = sac.update(_batch())
+    assert direction * (out["alpha"] - 0.01) > 0
+    assert {"alpha", "entropy"} <= set(out)
+
+
+def test_the_tuned_temperature_round_trips_with_the_run_state():
+    cfg = SACConfig(q_weight=1.0, alpha=0.01, target_entropy=-3.5, alpha_lr=1e-2)
+    sac = SAC(NetConfig(embed=32, hidden=32), cfg)
+    for _ in range(5):
+        sac.update(_batch())
+    again = SAC(NetConfig(embed=32, hidden=32), cfg)
+    again.load_state_dict(sac.state_dict())
+    assert again.alpha == pytest.approx(sac.alpha) and again.alpha != pytest.approx(0.01)
+    fixed = SAC(NetConfig(embed=32, hidden=32), SACConfig(alpha=0.002))
+    fixed.update(_batch())
+    assert fixed.alpha == pytest.approx(0.002)  # no target: the temperature stays put

@@ -73,7 +73,14 @@ class SACConfig:
     actor_lr: float = 3e-4
     critic_lr: float = 3e-4
     alpha: float = 0.001
-    """Fixed entropy temperature (Ha et al. use 0.001)."""
+    """Entropy temperature (Ha et al. use 0.001); the fixed value, or the start when ``target_entropy``
+    is set."""
+    target_entropy: float | None = None
+    """Tune the temperature (standard SAC: minimise -log(alpha) x (log pi + target)) so the policy's
+    entropy stays near this many nats per arm action; None keeps ``alpha`` fixed."""
+    alpha_lr: float = 3e-4
+    init_log_std: float = -3.0
+    """The actor's starting exploration, log std of the pre-tanh Gaussian (the bias of its std rows)."""
     bc_weight: float = 1.0
     """Weight of the MSE between the actor's mean and the expert label."""
     q_weight: float = 0.0
@@ -163,10 +170,21 @@ class SAC:
     def __init__(self, net: NetConfig, cfg: SACConfig) -> None:
         self.net, self.cfg = net, cfg
         self.actor = Actor(net)
+        with torch.no_grad():
+            self.actor.body[-1].bias[net.act_dim :].fill_(cfg.init_log_std)
         self.critic = Critic(net)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.log_alpha = torch.tensor(float(np.log(cfg.alpha)), requires_grad=cfg.target_entropy is not None)
+        self.alpha_opt = (
+            torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr) if cfg.target_entropy is not None else None
+        )
+
+    @property
+    def alpha(self) -> float:
+        """The entropy temperature now (``cfg.alpha`` unless it is tuned)."""
+        return float(self.log_alpha.detach().exp())
 
     def update(
         self,
@@ -185,7 +203,7 @@ class SAC:
             with torch.no_grad():
                 a2, logp2, _ = self.actor.sample(batch["next_obs"])
                 t1, t2 = self.critic_target(batch["next_obs"], a2)
-                y = batch["rew"] + c.gamma * (1 - batch["done"]) * (torch.min(t1, t2) - c.alpha * logp2)
+                y = batch["rew"] + c.gamma * (1 - batch["done"]) * (torch.min(t1, t2) - self.alpha * logp2)
             q1, q2 = self.critic(batch["obs"], batch["act"])
             lc = ((q1 - y) ** 2).mean() + ((q2 - y) ** 2).mean()
             self.critic_opt.zero_grad()
@@ -217,7 +235,7 @@ class SAC:
         if qw > 0:
             q1, q2 = self.critic(batch["obs"], a)
             q = torch.min(q1, q2)
-            obj = (c.alpha * logp - q).mean()
+            obj = (self.alpha * logp - q).mean()
             if c.q_normalise:
                 obj = obj / q.abs().mean().detach().clamp(min=1e-3)
             loss = loss + qw * obj
@@ -226,6 +244,13 @@ class SAC:
             self.actor_opt.zero_grad()
             loss.backward()
             self.actor_opt.step()
+        if self.alpha_opt is not None:
+            la = -(self.log_alpha * (logp.detach() + c.target_entropy)).mean()
+            self.alpha_opt.zero_grad()
+            la.backward()
+            self.alpha_opt.step()
+            out["alpha"] = self.alpha
+            out["entropy"] = float(-logp.detach().mean())
         out["loss/bc"] = float(bc.detach())
         out["loss/actor"] = float(loss.detach())
         return out
@@ -234,6 +259,10 @@ class SAC:
         """Move the networks (and so the optimisers' future state) to ``device``."""
         for m in (self.actor, self.critic, self.critic_target):
             m.to(device)
+        if self.log_alpha.device != torch.device(device):
+            self.log_alpha = self.log_alpha.detach().to(device).requires_grad_(self.alpha_opt is not None)
+            if self.alpha_opt is not None:
+                self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr)
         return self
 
     def state_dict(self) -> dict:
@@ -243,6 +272,8 @@ class SAC:
             "critic_target": self.critic_target.state_dict(),
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
+            "log_alpha": float(self.log_alpha.detach()),
+            "alpha_opt": self.alpha_opt.state_dict() if self.alpha_opt is not None else None,
         }
 
     def load_state_dict(self, sd: dict) -> None:
@@ -256,6 +287,11 @@ class SAC:
         if not widened:
             self.actor_opt.load_state_dict(sd["actor_opt"])
             self.critic_opt.load_state_dict(sd["critic_opt"])
+        if "log_alpha" in sd:  # runs saved before the temperature was tuned keep cfg.alpha
+            with torch.no_grad():
+                self.log_alpha.fill_(sd["log_alpha"])
+            if self.alpha_opt is not None and sd.get("alpha_opt") is not None:
+                self.alpha_opt.load_state_dict(sd["alpha_opt"])
 
 
 def widen_inputs(state: dict, frame_dim: int) -> bool:
