@@ -280,7 +280,9 @@ def train(
         losses.clear()
         with csv_path.open("a", newline="") as f:
             csv.writer(f).writerow(row)
-        tuned = "".join(f" {k}={mean[k]:.4g}" for k in ("alpha", "entropy") if k in mean)  # a tuned temperature
+        tuned = "".join(
+            f" {k}={mean[k]:.4g}" for k in ("alpha", "entropy") if k in mean
+        )  # a tuned temperature
         print(" ".join(f"{h}={v}" for h, v in zip(HEADER, row)) + tuned, flush=True)
         score = ((d["success_rate"] + (y["success_rate"] if y else d["success_rate"])) / 2, s["success_rate"])
         meta = {"minutes": minutes(), "updates": updates, "samples": env_steps, "val_dual": d,
