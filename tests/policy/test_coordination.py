@@ -79,6 +79,28 @@ def test_an_arm_that_waited_too_long_is_flagged_for_a_fresh_goal():
     assert not c.stuck().any(), "a flagged wait starts again from zero"
 
 
+
+def test_the_meshes_see_an_arm_reach_into_a_still_one():
+    """The line checker walks its first arm's line: with the still arm first, the mover's line was checked
+    where it stands only, and the look-ahead let it run into the still arm."""
+    from vlinbt.policy.collision_checks import LineChecker
+
+    checker = LineChecker()
+    try:
+        base = _bases(1.2)
+        q = np.stack([Q_HOME, Q_HOME])
+        reach = _reach_out(Q_HOME)
+        reach[1], reach[3] = 1.3, -0.3  # far out over the still arm's base
+        assert checker.hits(base[1], q[1], reach, (base[0], q[0], q[0])), "the scene must make them meet"
+        assert not checker.hits(base[0], q[0], q[0], (base[1], q[1], reach)), "the checker's order matters"
+        c = Coordinator(checker=checker)
+        assert c._meets(base, q, q[0], reach)
+        assert c._meets(base, q, reach, q[1]) == checker.hits(base[0], q[0], reach, (base[1], q[1], q[1]))
+        assert not c._meets(base, q, q[0], Q_HOME)
+    finally:
+        checker.close()
+
+
 # Of the first 300 dynamic tasks, the line prior ends in a collision on 27 (mesh checks, 64 envs; found with
 # ``run_tasks(..., outcomes=...)`` on 2026-12-25): 1, 18, 22, 38, 46, 60, 72, 79, 80, 91, 99, 123, 127, 128, 134,
 # 136, 139, 150, 155, 181, 215, 233, 235, 242, 246, 259, 285. The coordinated line avoids the contact on these

@@ -185,7 +185,13 @@ class Coordinator:
                     self.holds += 1
 
     def _meets(self, base: np.ndarray, q: np.ndarray, end0: np.ndarray, end1: np.ndarray) -> bool:
-        """Whether the meshes of arm 0 moving q[0] -> end0 and arm 1 moving q[1] -> end1 together touch."""
+        """Whether the meshes of arm 0 moving q[0] -> end0 and arm 1 moving q[1] -> end1 together touch.
+
+        The checker walks its first arm's line and takes the other as far along as the same number of
+        control steps goes, so the arm with the longer line goes first: the other's line is then walked
+        whole (with a still first arm, the other's would be checked where it stands only)."""
+        if np.abs(end1 - q[1]).max() > np.abs(end0 - q[0]).max():
+            return bool(self.checker.hits(base[1], q[1], end1, (base[0], q[0], end0)))
         return bool(self.checker.hits(base[0], q[0], end0, (base[1], q[1], end1)))
 
     def stuck(self) -> np.ndarray:
