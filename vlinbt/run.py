@@ -39,6 +39,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--checkpoint",
         help="policy checkpoint of --motion rl (default: the shipped one); implies --motion rl",
     )
+    ap.add_argument(
+        "--renderer",
+        choices=["auto", "egl", "tiny"],
+        default=None,
+        help="the simulated cameras' renderer: tiny (PyBullet's CPU TinyRenderer, the default), egl (its EGL "
+        "plugin) or auto (egl where it works, else tiny); see vlinbt.sim.renderer",
+    )
     ap.add_argument("--gui", action="store_true", help="open the PyBullet GUI")
     ap.add_argument("--realtime", action="store_true", help="pace to the wall clock and report overruns")
     ap.add_argument("--rrd", type=Path, help="save the Rerun recording here")
@@ -200,6 +207,8 @@ def _main(argv: list[str] | None, run: _Run) -> int:
     progress = _Progress(sys.stdout)
     try:
         sc = load_scenario(args.scenario, seed=args.seed)
+        if args.renderer is not None:
+            sc.world.renderer = args.renderer
         rrd = args.rrd
         telemetry = not args.no_telemetry
         if telemetry and rrd is None and not args.spawn and not args.print_tree:

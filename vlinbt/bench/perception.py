@@ -28,6 +28,7 @@ from vlinbt.perception import Perception, PerceptionConfig
 from vlinbt.perception.detection import SegmentationOracleDetector
 from vlinbt.scenario import load_scenario
 from vlinbt.sim import panda
+from vlinbt.sim.renderer import RENDERERS
 from vlinbt.sim.world import DRAWER_NAMES, CameraFaults, ObjectPlacement, World
 
 __all__ = ["add_arguments", "run", "random_desk_objects", "open_drawer", "hover_arm", "bench_world_config"]
@@ -52,13 +53,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--visible-share", type=float, default=0.5, help="footprint share seen to count as visible"
     )
+    parser.add_argument(
+        "--renderer",
+        default=None,
+        choices=list(RENDERERS),
+        help="the cameras' renderer (vlinbt.sim.renderer; default $VLINBT_RENDERER, else tiny)",
+    )
 
 
-def bench_world_config(objects: list[ObjectPlacement], depth_noise_m: float = 0.0):
+def bench_world_config(
+    objects: list[ObjectPlacement], depth_noise_m: float = 0.0, renderer: str | None = None
+):
     """The dynamic_pick_place office (arms, cameras, cabinet) holding ``objects``, with no disturbances."""
     sc = load_scenario("dynamic_pick_place", seed=0)
     return dataclasses.replace(
-        sc.world, objects=objects, disturbances=[], camera_faults=CameraFaults(depth_noise_m=depth_noise_m)
+        sc.world,
+        objects=objects,
+        disturbances=[],
+        camera_faults=CameraFaults(depth_noise_m=depth_noise_m),
+        renderer=renderer,
     )
 
 
@@ -208,6 +221,7 @@ def run(args: argparse.Namespace) -> dict:
     process_ms, process_overhead_ms, render_ms = [], [], []
     t_start = time.perf_counter()
     n_drawer = 0
+    renderer_used = None
     for i in range(args.placements):
         hidden = None
         classes = dict(DESK_OBJECTS)
@@ -219,7 +233,9 @@ def run(args: argparse.Namespace) -> dict:
             yaw = float(np.pi / 2 + rng.uniform(-0.3, 0.3))
             xy = (0.075 + rng.uniform(-0.012, 0.012), rng.uniform(-0.012, 0.012))
             objects.append(ObjectPlacement("mouse", "mouse", xy, yaw, drawer=hidden))
-        world = World(bench_world_config(objects, args.depth_noise), seed=args.seed + i)
+        world = World(
+            bench_world_config(objects, args.depth_noise, getattr(args, "renderer", None)), seed=args.seed + i
+        )
         try:
             if hidden is not None and n_drawer % 2 == 1:
                 open_drawer(world, hidden, 0.18, riders=("mouse",))
@@ -241,6 +257,7 @@ def run(args: argparse.Namespace) -> dict:
                 detector = SegmentationOracleDetector(
                     config.catalogue, {n: world.bodies[n] for n in config.objects}, config.objects
                 )
+            renderer_used = world.renderer
             per = Perception(world.cameras, config, detector=detector)
             per.update(world.sim_time)
             for t in per.timings:
@@ -257,6 +274,7 @@ def run(args: argparse.Namespace) -> dict:
 
     return {
         "placements": args.placements,
+        "renderer": renderer_used,
         "detector": args.detector,
         "depth_noise_m": args.depth_noise,
         "arm_clutter": args.arm_clutter,

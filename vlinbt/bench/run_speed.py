@@ -8,7 +8,9 @@ the process's CPU time over the run, the figure to compare on a machine other pr
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
 moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for because they would
 have shown it nothing it lacked (``skipped``, with ``--wrist-on-demand``: ``PerceptionConfig.wrist_on_demand``), and the wall
-milliseconds perception spent rendering and processing frames.
+milliseconds perception spent rendering and processing frames. ``--renderers tiny,egl`` runs each run with
+each renderer in turn in the same process (``by_renderer`` sums them), so the two are timed under the same
+load.
 """
 
 from __future__ import annotations
@@ -20,8 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from vlinbt.errors import ConfigError
+from vlinbt.sim.renderer import RENDERERS
 
-__all__ = ["add_arguments", "run", "parse_runs"]
+__all__ = ["add_arguments", "run", "parse_runs", "parse_renderers"]
 
 DEFAULT_RUNS = "find_mouse:1,dynamic_pick_place:0"
 
@@ -39,6 +42,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--motion", default="line", help="motion planner of every run (default line; rl imports torch)"
     )
+    parser.add_argument(
+        "--renderers",
+        default=None,
+        help="comma-separated camera renderers (vlinbt.sim.renderer: tiny, egl, auto), each run once with each "
+        "in turn, in this one process (default: the worlds' default)",
+    )
+
+
+def parse_renderers(text: str | None) -> list[str | None]:
+    """``"tiny,egl"`` -> ["tiny", "egl"]; None -> [None] (the worlds' default)."""
+    if not text:
+        return [None]
+    out = [t.strip() for t in text.split(",") if t.strip()]
+    for r in out:
+        if r not in RENDERERS:
+            raise ConfigError(f"--renderers: unknown renderer {r!r} (expected {', '.join(RENDERERS)})")
+    return out
 
 
 def parse_runs(text: str) -> list[tuple[str, int]]:
@@ -53,7 +73,12 @@ def parse_runs(text: str) -> list[tuple[str, int]]:
 
 
 def _one(
-    name: str, seed: int, rrd: Path | None, motion: str = "line", wrist_on_demand: bool = False
+    name: str,
+    seed: int,
+    rrd: Path | None,
+    motion: str = "line",
+    wrist_on_demand: bool = False,
+    renderer: str | None = None,
 ) -> dict[str, Any]:
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.perception import Perception, PerceptionConfig
@@ -68,6 +93,7 @@ def _one(
         return seen["perception"]
 
     sc = load_scenario(name, seed=seed)
+    sc.world.renderer = renderer
     opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion)
     t0, c0 = time.perf_counter(), time.process_time()
     rep = Executor(sc, opt).run()
@@ -84,10 +110,12 @@ def _one(
     return {
         "scenario": name,
         "seed": seed,
+        "renderer": seen["cameras"].renderer,
         "success": bool(rep.success),
         "final_pos_error_mm": None
         if rep.final_pos_error_m is None
         else round(1e3 * rep.final_pos_error_m, 2),
+        "ticks": rep.ticks,
         "sim_s": round(float(rep.sim_time_s), 2),
         "wall_s": round(wall, 2),
         "real_time_factor": round(float(rep.sim_time_s) / wall, 3) if wall > 0 else None,
@@ -102,12 +130,24 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.motion == "rl":
         import vlinbt.policy.inference  # noqa: F401  (torch: a one-off start-up no run is charged for)
 
+    renderers = parse_renderers(getattr(args, "renderers", None))
     rows = []
     with tempfile.TemporaryDirectory(prefix="vlinbt_run_speed_") as tmp:
         for name, seed in runs:
-            rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}.rrd"
-            rows.append(_one(name, seed, rrd, args.motion, getattr(args, "wrist_on_demand", False)))
+            for renderer in renderers:
+                rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}_{renderer}.rrd"
+                rows.append(
+                    _one(name, seed, rrd, args.motion, getattr(args, "wrist_on_demand", False), renderer)
+                )
+    by_renderer = {
+        r: {
+            "wall_s": round(sum(x["wall_s"] for x in rows if x["renderer"] == r), 2),
+            "cpu_s": round(sum(x["cpu_s"] for x in rows if x["renderer"] == r), 2),
+        }
+        for r in dict.fromkeys(x["renderer"] for x in rows)
+    }
     return {
+        "by_renderer": by_renderer,
         "telemetry": not args.no_telemetry,
         "motion": args.motion,
         "wrist_on_demand": getattr(args, "wrist_on_demand", False),

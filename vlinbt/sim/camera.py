@@ -2,7 +2,7 @@
 
 Camera frame (OpenCV): x right, y down, z forward. ``pose`` is the camera's pose in the world
 (position, rotation matrix whose columns are the camera axes in world coordinates). Frames come from
-PyBullet's CPU TinyRenderer; depth is converted from the non-linear buffer to metres along the optical axis.
+PyBullet's CPU TinyRenderer or its EGL plugin (``vlinbt.sim.renderer``); depth is converted from the non-linear buffer to metres along the optical axis.
 
 A camera draws again only what can have changed since its last frame. When its own pose changed (a wrist
 camera on a moving arm), or after ``Camera.forget``, it draws the whole frame. Otherwise it compares every
@@ -14,7 +14,9 @@ the frame: the whole frame). Each body with a moved link gets its own rectangle 
 cabinet, an object); neighbouring ones are drawn as one where a second draw's fixed cost
 (``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
 aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
-here: a link cannot change a pixel outside its own outline.
+here: a link cannot change a pixel outside its own outline. The EGL plugin casts shadows, so under it a
+camera hands out its last frame only when nothing at all moved and otherwise draws the whole frame (its
+fixed cost per call, ~15 ms on llvmpipe, would leave a patch no cheaper anyway).
 """
 
 from __future__ import annotations
@@ -206,9 +208,23 @@ class Camera:
     that moved were drawn again (``patch_draws`` of them in all; ``patched_share``: their summed share of a
     frame's pixels), ``reuses`` frames handed out again unchanged."""
 
-    def __init__(self, client: int, spec: CameraSpec, mount_body: int | None = None, mount_link: int = 8):
+    def __init__(
+        self,
+        client: int,
+        spec: CameraSpec,
+        mount_body: int | None = None,
+        mount_link: int = 8,
+        renderer: str = "tiny",
+        patches: bool | None = None,
+    ):
         self.client = client
         self.spec = spec
+        # "tiny" or "egl" (vlinbt.sim.renderer: the client must have the plugin loaded for "egl")
+        self.renderer = renderer
+        self._renderer_flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+        # whether to draw only the rectangles around what moved (default: with the TinyRenderer only, whose
+        # cost is per pixel; the EGL plugin's is ~15 ms a call whatever its size, so a patch saves nothing)
+        self.draw_patches = renderer != "egl" if patches is None else patches
         self.K = intrinsics_matrix(spec.width, spec.height, spec.fov_deg)
         self._mount_body = mount_body
         self._mount_link = mount_link
@@ -295,6 +311,8 @@ class Camera:
         ):
             return None
         moved = np.abs(poses - last.poses).max(axis=1) > STILL_TOL
+        if self.renderer == "egl" and moved.any():
+            return None  # the plugin casts shadows: a link out of view can still change the picture
         # each moved link's box where it was drawn and where it is now, one rectangle per body
         body = np.array([b for b, _ in keys])[moved]
         pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
@@ -315,6 +333,8 @@ class Camera:
             u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
             if u1 > u0 and v1 > v0:
                 rects.append((u0, v0, u1, v1))
+        if rects and not self.draw_patches:
+            return None
         rects = _merge_rects(rects, PATCH_DRAW_PIXELS)
         if sum(_area(r) for r in rects) > PATCH_MAX_SHARE * s.width * s.height:
             return None
@@ -346,7 +366,7 @@ class Camera:
         w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth_buf, seg = p.getCameraImage(
-            w, h, view, proj, renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=self.client
+            w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
         d = np.asarray(depth_buf, dtype=np.float32).reshape(h, w)
@@ -363,6 +383,7 @@ class Cameras:
     def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
         self.names = list(world._cameras)
+        self.renderer: str = world.renderer  # "tiny" or "egl" (vlinbt.sim.renderer)
 
     def spec(self, name: str) -> CameraSpec:
         return self._w._cameras[name].spec

@@ -112,6 +112,10 @@ class WorldConfig:
     # Joint targets set once per control period are interpolated over its physics steps (see
     # World._apply_commands); 0 leaves each command as a step.
     control_hz: int = 30
+    # the cameras' renderer (vlinbt.sim.renderer: auto, egl, tiny); None: $VLINBT_RENDERER, else tiny
+    renderer: str | None = None
+    # cameras draw again only around what moved (None: with the TinyRenderer, not with EGL; vlinbt.sim.camera)
+    camera_patches: bool | None = None
 
     @property
     def furniture(self) -> Furniture:

@@ -31,6 +31,9 @@ from vlinbt.sim.office import (
     load_cabinet,
     spawn_object,
 )
+from vlinbt.sim.renderer import attach as attach_renderer
+from vlinbt.sim.renderer import detach as detach_renderer
+from vlinbt.sim.renderer import resolve as resolve_renderer
 from vlinbt.sim.robots import Contact, Robots
 
 __all__ = [
@@ -51,12 +54,23 @@ __all__ = [
 class World:
     """Owns the PyBullet client, the bodies by name and sim time."""
 
-    def __init__(self, config: WorldConfig, seed: int = 0, gui: bool = False):
+    def __init__(self, config: WorldConfig, seed: int = 0, gui: bool = False, renderer: str | None = None):
         self.config = config
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        # the cameras' renderer (vlinbt.sim.renderer): the argument, else the config's, else the default
+        self.renderer = "tiny" if gui else resolve_renderer(renderer or config.renderer)
         self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self._plugin: int | None = None
+        try:
+            self._build(config, gui)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, config: WorldConfig, gui: bool) -> None:
         c = self.client
+        self._plugin = attach_renderer(c, self.renderer)  # before any body: the plugin sees only later ones
         p.resetSimulation(physicsClientId=c)
         p.setGravity(0, 0, -9.81, physicsClientId=c)
         p.setTimeStep(1.0 / config.physics_hz, physicsClientId=c)
@@ -100,7 +114,9 @@ class World:
         self._cameras: dict[str, Camera] = {}
         for spec in config.cameras:
             mount = self.bodies[spec.mount] if spec.mount else None
-            self._cameras[spec.name] = Camera(c, spec, mount, panda.HAND_LINK)
+            self._cameras[spec.name] = Camera(
+                c, spec, mount, panda.HAND_LINK, self.renderer, config.camera_patches
+            )
         self.robots = Robots(self)
         self.cameras = Cameras(self)
         self._apply_commands()
@@ -295,5 +311,10 @@ class World:
         return GroundTruth(self)
 
     def close(self) -> None:
-        if p.isConnected(self.client):
-            p.disconnect(self.client)
+        """Unload the renderer plugin and disconnect (again: nothing)."""
+        try:
+            detach_renderer(self.client, self._plugin)
+        finally:
+            self._plugin = None
+            if p.isConnected(self.client):
+                p.disconnect(self.client)
