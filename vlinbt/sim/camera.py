@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
+from vlinbt.sim.renderer import quiet_stdout
+
 __all__ = [
     "CameraSpec",
     "CameraFrame",
@@ -49,6 +51,9 @@ PATCH_MAX_SHARE = 0.6
 # what one more draw costs beside its pixels, in pixels (TinyRenderer: ~1.7 ms a call, ~0.4 us a pixel):
 # two rectangles are drawn as the one around both when that adds fewer pixels than this
 PATCH_DRAW_PIXELS = 4000
+# (u, v) pixels by which the EGL plugin's frustum is moved so that its frames line up with the TinyRenderer's
+# (measured: the overhead camera's segmentation then agrees in every pixel, not 98.8%)
+EGL_PIXEL_SHIFT = (-0.5, 0.5)
 
 
 def _area(r: tuple[int, int, int, int]) -> int:
@@ -347,27 +352,34 @@ class Camera:
         target = eye + rot[:, 2]
         up = -rot[:, 1]
         view = p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=self.client)
-        if rect is None:
-            u0, v0, u1, v1 = 0, 0, s.width, s.height
+        u0, v0, u1, v1 = (0, 0, s.width, s.height) if rect is None else rect
+        # the EGL plugin's pixels sit half a pixel off the TinyRenderer's (and K's): its frustum is moved back
+        du, dv = EGL_PIXEL_SHIFT if self.renderer == "egl" else (0.0, 0.0)
+        if rect is None and du == dv == 0.0:
             proj = self._proj
         else:
-            u0, v0, u1, v1 = rect
             top = s.near * self._half_h
             right = s.near * self._half_w
             proj = p.computeProjectionMatrix(
-                -right + 2 * right * u0 / s.width,
-                -right + 2 * right * u1 / s.width,
-                top - 2 * top * v1 / s.height,
-                top - 2 * top * v0 / s.height,
+                -right + 2 * right * (u0 + du) / s.width,
+                -right + 2 * right * (u1 + du) / s.width,
+                top - 2 * top * (v1 + dv) / s.height,
+                top - 2 * top * (v0 + dv) / s.height,
                 s.near,
                 s.far,
                 physicsClientId=self.client,
             )
         w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
-        _, _, rgba, depth_buf, seg = p.getCameraImage(
-            w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
-        )
+        if self.renderer == "egl":
+            with quiet_stdout():  # the plugin prints a line a frame
+                _, _, rgba, depth_buf, seg = p.getCameraImage(
+                    w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+                )
+        else:
+            _, _, rgba, depth_buf, seg = p.getCameraImage(
+                w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+            )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
         d = np.asarray(depth_buf, dtype=np.float32).reshape(h, w)
         depth = (s.far * s.near / (s.far - (s.far - s.near) * d)).astype(np.float32)

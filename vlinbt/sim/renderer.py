@@ -25,7 +25,16 @@ import pybullet as p
 
 from vlinbt.errors import ConfigError
 
-__all__ = ["RENDERERS", "DEFAULT_RENDERER", "RENDERER_ENV", "egl_works", "resolve", "attach", "detach"]
+__all__ = [
+    "RENDERERS",
+    "DEFAULT_RENDERER",
+    "RENDERER_ENV",
+    "egl_works",
+    "resolve",
+    "attach",
+    "detach",
+    "quiet_stdout",
+]
 
 RENDERERS = ("auto", "egl", "tiny")
 DEFAULT_RENDERER = "tiny"
@@ -39,10 +48,14 @@ _probe: tuple[bool, str] | None = None  # (works, why) of this process's test fr
 _said = False
 
 
+_libc = None
+
+
 @contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Send what the plugin prints with C's printf (its GL vendor, "Destroy EGL OpenGL window") to
-    stderr, so that stdout stays the caller's (a benchmark's JSON)."""
+def quiet_stdout() -> Iterator[None]:
+    """Drop what the plugin prints with C's printf (its GL vendor at load, "ven = ..." at every frame,
+    "Destroy EGL OpenGL window" at unload), so that stdout stays the caller's (a benchmark's JSON)."""
+    global _libc
     try:
         sys.stdout.flush()
         fd = sys.__stdout__.fileno()
@@ -50,12 +63,19 @@ def _quiet_stdout() -> Iterator[None]:
     except (AttributeError, OSError, ValueError):
         yield
         return
+    if _libc is None:
+        import ctypes
+
+        _libc = ctypes.CDLL(None)
+    devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(2, fd)
+        os.dup2(devnull, fd)
         yield
     finally:
+        _libc.fflush(None)  # C's buffered text goes where it was printed to, not to the restored stdout
         os.dup2(saved, fd)
         os.close(saved)
+        os.close(devnull)
 
 
 def _plugin_path() -> str | None:
@@ -71,7 +91,7 @@ def _load(client: int) -> int:
     if path is None:
         return -1
     os.environ.setdefault(LP_THREADS_ENV, DEFAULT_LP_THREADS)
-    with _quiet_stdout():
+    with quiet_stdout():
         return p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client)
 
 
@@ -92,7 +112,7 @@ def _test_frame() -> tuple[bool, str]:
         near, far, w, h = 0.1, 3.0, 64, 48
         view = p.computeViewMatrix([0, 0, 1.05], [0, 0, 0], [1, 0, 0], physicsClientId=c)
         proj = p.computeProjectionMatrixFOV(60, w / h, near, far, physicsClientId=c)
-        with _quiet_stdout():
+        with quiet_stdout():
             _, _, rgba, depth_buf, _ = p.getCameraImage(
                 w,
                 h,
@@ -163,5 +183,5 @@ def detach(client: int, plugin: int | None) -> None:
     """Unload the plugin ``attach`` loaded (nothing for None or a client already gone)."""
     if plugin is None or not p.isConnected(client):
         return
-    with _quiet_stdout():
+    with quiet_stdout():
         p.unloadPlugin(plugin, physicsClientId=client)
