@@ -134,3 +134,16 @@ def test_an_egl_camera_reuses_a_still_frame_and_redraws_whole_when_anything_move
         w.close()
         w.close()  # again: nothing
     assert not p.isConnected(w.client)
+
+
+@pytest.mark.slow
+@needs_egl
+def test_under_egl_both_arms_are_recorded_with_the_render_panda(pair):
+    """The plugin's visual shape data is garbage for the second body of a URDF; the recording's robot
+    model asks the loader instead."""
+    from vlinbt.sim.panda import RENDER_URDF
+    from vlinbt.telemetry.robot_model import _default_urdf
+
+    _, egl = pair
+    for arm in ("left", "right"):
+        assert _default_urdf("panda", egl.client, egl.bodies[arm]) == RENDER_URDF

@@ -90,6 +90,7 @@ def load_panda(
     """
     p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=client)
     flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT if self_collision else 0
+    urdf = Path(pybullet_data.getDataPath()) / URDF if full_visuals else RENDER_URDF
     body = p.loadURDF(
         URDF if full_visuals else str(RENDER_URDF),
         basePosition=list(base_pos),
@@ -99,7 +100,24 @@ def load_panda(
         physicsClientId=client,
     )
     reset_arm(client, body, HOME_Q, FINGER_OPEN)
+    _LOADED[(client, body)] = urdf
     return body
+
+
+# (client, body) -> the URDF load_panda loaded it from (the EGL plugin's visual shape data, which would
+# otherwise say, is garbage for a second body of the same file)
+_LOADED: dict[tuple[int, int], Path] = {}
+
+
+def urdf_of(client: int, body: int) -> Path | None:
+    """The URDF file ``load_panda`` loaded ``body`` of ``client`` from; None for a body it did not load."""
+    return _LOADED.get((client, body))
+
+
+def forget_client(client: int) -> None:
+    """Drop what ``urdf_of`` knows of ``client`` (call when it disconnects: its id may be used again)."""
+    for key in [k for k in _LOADED if k[0] == client]:
+        del _LOADED[key]
 
 
 def couple_fingers(client: int, body: int, max_force: float = 20.0) -> int:

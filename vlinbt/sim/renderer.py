@@ -40,7 +40,7 @@ RENDERERS = ("auto", "egl", "tiny")
 DEFAULT_RENDERER = "tiny"
 # overrides the default renderer of worlds whose config does not name one (benchmarks, tests)
 RENDERER_ENV = "VLINBT_RENDERER"
-# llvmpipe's rasteriser threads (read by Mesa when the plugin creates its context); see bench run-speed
+# llvmpipe's rasteriser threads (read by Mesa when the plugin creates its context)
 LP_THREADS_ENV = "LP_NUM_THREADS"
 DEFAULT_LP_THREADS = "1"
 
@@ -90,9 +90,17 @@ def _load(client: int) -> int:
     path = _plugin_path()
     if path is None:
         return -1
-    os.environ.setdefault(LP_THREADS_ENV, DEFAULT_LP_THREADS)
-    with quiet_stdout():
-        return p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client)
+    # llvmpipe reads its thread count when the plugin makes its context: one thread, unless the user set it
+    # (measured: a frame is no faster on two, and slower with a busy neighbour); not left in the environment
+    own = LP_THREADS_ENV not in os.environ
+    if own:
+        os.environ[LP_THREADS_ENV] = DEFAULT_LP_THREADS
+    try:
+        with quiet_stdout():
+            return p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client)
+    finally:
+        if own:
+            os.environ.pop(LP_THREADS_ENV, None)
 
 
 def _test_frame() -> tuple[bool, str]:

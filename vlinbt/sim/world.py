@@ -316,5 +316,6 @@ class World:
             detach_renderer(self.client, self._plugin)
         finally:
             self._plugin = None
+            panda.forget_client(self.client)
             if p.isConnected(self.client):
                 p.disconnect(self.client)

@@ -301,10 +301,17 @@ def _default_urdf(robot_name: str, client: int, body: int) -> Path:
         raise ConfigError(
             f"telemetry.robot: body is robot {robot_name!r}; pass urdf=PATH (only the Panda is known by default)"
         )
-    from vlinbt.sim.panda import RENDER_URDF
+    from vlinbt.sim.panda import RENDER_URDF, urdf_of
 
+    loaded = urdf_of(client, body)
+    if loaded is not None:
+        return loaded
     own = RENDER_URDF.parent.resolve()
-    meshes = [Path(v[4].decode()) for v in p.getVisualShapeData(body, physicsClientId=client) if v[4]]
+    meshes = [
+        Path(v[4].decode(errors="replace"))
+        for v in p.getVisualShapeData(body, physicsClientId=client)
+        if v[4]
+    ]
     if meshes and all(m.resolve().is_relative_to(own) for m in meshes):
         return RENDER_URDF
     return Path(pybullet_data.getDataPath()) / "franka_panda" / "panda.urdf"
