@@ -102,6 +102,31 @@ def _level(level: str) -> str:
     return up
 
 
+def _skip_pyarrow_pandas_probe() -> None:
+    """Spare the run pyarrow's import of pandas (0.7 s of a run's start-up, more than anything else it
+    imports). pyarrow's first ``pa.array`` of a Python list (Rerun makes one for every string component)
+    asks whether the list is a pandas object by importing pandas once. Answered here with pandas hidden,
+    pyarrow notes "no pandas" for those checks only: what needs pandas (``to_pandas``) imports it again.
+    Nothing is done when pandas is already imported (the check is then free)."""
+    import sys
+
+    if "pandas" in sys.modules:
+        return
+    import pyarrow as pa
+
+    class _NoPandas:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name == "pandas":
+                raise ModuleNotFoundError("pandas is hidden from pyarrow's probe", name=name)
+
+    sys.meta_path.insert(0, _NoPandas)
+    try:
+        pa.array(["probe"])
+    finally:
+        sys.meta_path.remove(_NoPandas)
+
+
 class Telemetry:
     """Logs a vlinbt run to a Rerun recording (file and/or live viewer) without touching the tree's leaves.
 
@@ -158,6 +183,7 @@ class Telemetry:
             flush_every = 15 if spawn else FILE_FLUSH_EVERY
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
+        _skip_pyarrow_pandas_probe()
         # A stream object of our own, not the global one: several Telemetry objects can coexist.
         rec = rr.RecordingStream(app_id)
         # what set_time reads and writes every tick, first: neighbours in the instance's values
