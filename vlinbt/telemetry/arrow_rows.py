@@ -80,8 +80,10 @@ def row_chunks(
     if not np.isnan(seconds).any():
         fields.append(_SIM)
         arrays.append(flat_array(np.round(seconds * 1e9), np.int64, _SIM.type))
-    offsets = flat_array(np.arange(n + 1), np.int32)
-    sparse: dict[int, tuple[pa.Array, pa.Array]] = {}  # per mask object: its offsets and nulls
+    # Lists built from their buffers: ``ListArray.from_arrays`` with a mask imports pyarrow.compute (0.2 s
+    # of a run's first flush) to invert it, and validates every array it makes.
+    offsets = pa.py_buffer(np.arange(n + 1, dtype=np.int32))
+    sparse: dict[int, tuple[pa.Buffer, pa.Buffer, int]] = {}  # per mask object: validity, offsets, nulls
     for f, values, *present in columns:
         fields.append(f)
         if present:
@@ -90,10 +92,15 @@ def row_chunks(
                 valid = np.asarray(present[0], dtype=bool)
                 at = np.zeros(n + 1, dtype=np.int32)
                 np.cumsum(valid, out=at[1:])
-                sparse[key] = (flat_array(at, np.int32), pa.array(~valid))
-            starts, nulls = sparse[key]
-            arrays.append(pa.ListArray.from_arrays(starts, values, type=f.type, mask=nulls))
+                bits = pa.py_buffer(np.packbits(valid, bitorder="little"))
+                sparse[key] = (bits, pa.py_buffer(at), n - int(at[-1]))
+            bits, starts, nulls = sparse[key]
+            if len(values) != int(np.frombuffer(starts, dtype=np.int32)[-1]):
+                raise ValueError(f"row_chunks: {f.name} has {len(values)} values for its present rows")
+            arrays.append(pa.Array.from_buffers(f.type, n, [bits, starts], nulls, children=[values]))
         else:
-            arrays.append(pa.ListArray.from_arrays(offsets, values, type=f.type))
+            if len(values) != n:
+                raise ValueError(f"row_chunks: {f.name} has {len(values)} values for {n} rows")
+            arrays.append(pa.Array.from_buffers(f.type, n, [None, offsets], 0, children=[values]))
     batch = pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
     return Chunk.from_record_batch(batch)
