@@ -13,7 +13,9 @@ With telemetry on, each timed window is one flush period of a file recording (``
 or ``--ticks`` when that is longer) and ends with the batched send: every tick pays its share of the
 sends as in a recorded run, the fixed cost of a send (about a millisecond, cold) spread over the ticks
 between two of them. The per-tick figures of both variants are comparable; ``ticks_with_telemetry``
-in the JSON says how long a window with telemetry was.
+in the JSON says how long a window with telemetry was. The ``*_cpu`` figures are the same windows timed by
+the thread's CPU clock: on a machine other processes load, they leave out the time the bench waited for a
+core (not what Rerun's own threads do with a send).
 
 vlinbt ticks its tree with ``ControlTree`` (``vlinbt.tree_builder.tree``), py_trees' ``BehaviourTree``
 without the walk over every node for visitors that are not there. On the find_mouse tree that walk is most
@@ -115,14 +117,20 @@ def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviou
     return py_trees.behaviours.Running(name=node.name)
 
 
-def _time_ticks(tick, n: int, then=None) -> float:
-    """Microseconds per call of ``tick`` over ``n`` calls, ``then()`` (once, after them) included."""
+def _time_ticks(tick, n: int, then=None, cpu: list[float] | None = None) -> float:
+    """Microseconds per call of ``tick`` over ``n`` calls, ``then()`` (once, after them) included; the
+    thread's CPU microseconds per call are appended to ``cpu`` (what a busy machine's preemption leaves
+    out)."""
+    c = time.thread_time()
     t = time.perf_counter()
     for _ in range(n):
         tick()
     if then is not None:
         then()
-    return (time.perf_counter() - t) / n * 1e6
+    wall = (time.perf_counter() - t) / n * 1e6
+    if cpu is not None:
+        cpu.append((time.thread_time() - c) / n * 1e6)
+    return wall
 
 
 def _guarded_reach_running(root: py_trees.behaviour.Behaviour) -> str | None:
@@ -172,7 +180,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
             pass
 
     variants = ("bare", "bare_root", "off", "on", "off_live", "on_live")
-    results: dict[str, list[float]] = {k: [] for k in variants}
+    results: dict[str, list[float]] = {k: [] for k in variants + ("bare_cpu", "off_cpu", "on_cpu")}
     live, frozen = ctx.robots, _RobotIO(ctx.robots)
     with tempfile.TemporaryDirectory() as tmp:
         # the bench sends the batch at the end of each window itself: the off windows between them
@@ -192,18 +200,20 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
             vlinbt_tick()
         real.post_tick_handlers.clear()
         for _ in range(args.repeats):
-            results["bare"].append(_time_ticks(bare.tick, args.ticks))
+            results["bare"].append(_time_ticks(bare.tick, args.ticks, cpu=results["bare_cpu"]))
             results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks))
             for io, suffix in ((frozen, ""), (live, "_live")):
                 ctx.robots = io
                 ex.telemetry, observers[:] = telemetry_off, []
-                results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks))
+                cpu = results["off_cpu"] if not suffix else None
+                results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks, cpu=cpu))
                 ex.telemetry, observers[:] = telemetry_on, [recording]
                 telemetry_on.attach(real)
                 # the window's batched rows are sent inside the timed region: every tick pays its share
                 # of the sends, at a file recording's flush period
                 send = functools.partial(telemetry_on.flush, wait=False)
-                results["on" + suffix].append(_time_ticks(vlinbt_tick, window, send))
+                cpu = results["on_cpu"] if not suffix else None
+                results["on" + suffix].append(_time_ticks(vlinbt_tick, window, send, cpu))
                 real.post_tick_handlers.clear()
         ctx.robots = live
         telemetry_on.close()
@@ -287,6 +297,11 @@ def run(args: argparse.Namespace) -> dict:
             "with_robot_io_telemetry_us": round(med["on_live"], 2),
             "ratio_with_robot_io": round(med["off_live"] / bare_us, 3),
             "telemetry_overhead_with_robot_io": round(med["on_live"] / med["off_live"] - 1.0, 3),
+            # the same from the thread's CPU time (preemption by other processes left out)
+            "vlinbt_cpu_us": round(med["off_cpu"], 2),
+            "vlinbt_telemetry_cpu_us": round(med["on_cpu"], 2),
+            "ratio_cpu": round(med["off_cpu"] / med["bare_cpu"], 3),
+            "telemetry_overhead_cpu": round(med["on_cpu"] / med["off_cpu"] - 1.0, 3),
         }
     # the headline is the costlier of the two places a tick can be
     worst = max(cursors.values(), key=lambda c: c["vlinbt_telemetry_us"])
