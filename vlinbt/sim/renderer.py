@@ -1,16 +1,22 @@
 """Which renderer draws the simulated cameras: PyBullet's EGL plugin or its CPU TinyRenderer.
 
-``tiny`` is PyBullet's built-in software rasteriser, always there. ``egl`` is the ``eglRenderer`` plugin
-PyBullet ships: OpenGL through EGL, which on a machine without a GPU is Mesa's llvmpipe (software GL, a
-few times faster than the TinyRenderer per frame). ``auto`` is ``egl`` when the plugin loads and draws a
-correct test frame (a box of known colour at a known depth, in a throwaway client, once per process), else
-``tiny``; it says which on stderr once.
+``tiny`` is PyBullet's built-in software rasteriser, always there, and the default. ``egl`` is the
+``eglRenderer`` plugin PyBullet ships: OpenGL through EGL, which on a machine without a GPU is Mesa's
+llvmpipe (software GL). ``auto`` is ``egl`` when the plugin loads and draws a correct test frame (a box of
+known colour at a known depth, in a throwaway client, once per process), else ``tiny``; it says which on
+stderr once.
 
 The plugin works per physics client and only sees bodies created after it was loaded, so a world loads it
 right after connecting (``attach``) and unloads it before disconnecting (``detach``). Once loaded, every
-``getCameraImage`` of that client goes through it, whatever ``renderer=`` asks for. It draws no
-segmentation mask: a frame that needs one is drawn with the TinyRenderer of a second client
-(``vlinbt.sim.camera``) or, simpler, a world that needs masks is built with ``tiny``.
+``getCameraImage`` of that client goes through it, whatever ``renderer=`` asks for. Its frames, moved by
+half a pixel (``vlinbt.sim.camera.EGL_PIXEL_SHIFT``), have the TinyRenderer's geometry: the same
+segmentation and depth to a fraction of a millimetre; its shading differs (its own lights, shadows,
+highlights; getCameraImage's light coefficients do not reach it).
+
+Why tiny stays the default (measured on the 2-core llvmpipe machine): a whole 320x240 frame costs about the
+same CPU either way (~25 ms), but a plugin call costs ~15 ms whatever its size, so the cameras' redraw of
+only the pixels around what moved (``vlinbt.sim.camera``), which is most frames, pays only with the
+TinyRenderer; and the plugin's shadows would make such patches wrong anyway.
 """
 
 from __future__ import annotations
