@@ -58,3 +58,30 @@ def test_the_line_planner_runs_without_torch():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["LinePolicy", "False"]
+
+
+def test_renderers_are_parsed_and_an_unknown_one_is_refused_by_name():
+    assert run_speed.parse_renderers(None) == [None]
+    assert run_speed.parse_renderers("tiny, egl") == ["tiny", "egl"]
+    with pytest.raises(ConfigError, match="--renderers: unknown renderer 'gl'"):
+        run_speed.parse_renderers("tiny,gl")
+
+
+@pytest.mark.slow
+def test_a_run_under_each_renderer_reaches_the_same_result():
+    from vlinbt.sim.renderer import egl_works
+
+    works, why = egl_works()
+    if not works:
+        pytest.skip(f"no EGL renderer here: {why}")
+    out = run_speed.run(
+        argparse.Namespace(
+            runs="dynamic_pick_place:0", no_telemetry=True, motion="line", renderers="tiny,egl"
+        )
+    )
+    tiny, egl = out["runs"]
+    assert (tiny["renderer"], egl["renderer"]) == ("tiny", "egl")
+    assert set(out["by_renderer"]) == {"tiny", "egl"}
+    assert tiny["success"] and egl["success"]
+    assert abs(tiny["ticks"] - egl["ticks"]) <= 3
+    assert egl["cameras"]["overhead"]["patched"] == 0  # the plugin draws whole frames
