@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
-from vlinbt.sim.renderer import quiet_stdout
+from vlinbt.sim.renderer import quiet_output
 
 __all__ = [
     "CameraSpec",
@@ -372,7 +372,7 @@ class Camera:
         w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
         if self.renderer == "egl":
-            with quiet_stdout():  # the plugin prints a line a frame
+            with quiet_output():  # the plugin prints a line a frame
                 _, _, rgba, depth_buf, seg = p.getCameraImage(
                     w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
                 )

@@ -39,7 +39,7 @@ __all__ = [
     "resolve",
     "attach",
     "detach",
-    "quiet_stdout",
+    "quiet_output",
 ]
 
 RENDERERS = ("auto", "egl", "tiny")
@@ -58,14 +58,16 @@ _libc = None
 
 
 @contextmanager
-def quiet_stdout() -> Iterator[None]:
-    """Drop what the plugin prints with C's printf (its GL vendor at load, "ven = ..." at every frame,
-    "Destroy EGL OpenGL window" at unload), so that stdout stays the caller's (a benchmark's JSON)."""
+def quiet_output() -> Iterator[None]:
+    """Drop what the plugin prints with C's printf (its GL vendor and "EGL device choice" at load,
+    "ven = ..." at every frame, "Destroy EGL OpenGL window" at unload), so that stdout stays the caller's
+    (a benchmark's JSON) and stderr the run's own messages."""
     global _libc
     try:
         sys.stdout.flush()
-        fd = sys.__stdout__.fileno()
-        saved = os.dup(fd)
+        sys.stderr.flush()
+        fds = (sys.__stdout__.fileno(), sys.__stderr__.fileno())
+        saved = [os.dup(fd) for fd in fds]
     except (AttributeError, OSError, ValueError):
         yield
         return
@@ -75,12 +77,14 @@ def quiet_stdout() -> Iterator[None]:
         _libc = ctypes.CDLL(None)
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, fd)
+        for fd in fds:
+            os.dup2(devnull, fd)
         yield
     finally:
-        _libc.fflush(None)  # C's buffered text goes where it was printed to, not to the restored stdout
-        os.dup2(saved, fd)
-        os.close(saved)
+        _libc.fflush(None)  # C's buffered text goes where it was printed to, not to the restored streams
+        for fd, old in zip(fds, saved):
+            os.dup2(old, fd)
+            os.close(old)
         os.close(devnull)
 
 
@@ -102,7 +106,7 @@ def _load(client: int) -> int:
     if own:
         os.environ[LP_THREADS_ENV] = DEFAULT_LP_THREADS
     try:
-        with quiet_stdout():
+        with quiet_output():
             return p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client)
     finally:
         if own:
@@ -126,7 +130,7 @@ def _test_frame() -> tuple[bool, str]:
         near, far, w, h = 0.1, 3.0, 64, 48
         view = p.computeViewMatrix([0, 0, 1.05], [0, 0, 0], [1, 0, 0], physicsClientId=c)
         proj = p.computeProjectionMatrixFOV(60, w / h, near, far, physicsClientId=c)
-        with quiet_stdout():
+        with quiet_output():
             _, _, rgba, depth_buf, _ = p.getCameraImage(
                 w,
                 h,
@@ -197,5 +201,5 @@ def detach(client: int, plugin: int | None) -> None:
     """Unload the plugin ``attach`` loaded (nothing for None or a client already gone)."""
     if plugin is None or not p.isConnected(client):
         return
-    with quiet_stdout():
+    with quiet_output():
         p.unloadPlugin(plugin, physicsClientId=client)
