@@ -147,3 +147,16 @@ def test_under_egl_both_arms_are_recorded_with_the_render_panda(pair):
     _, egl = pair
     for arm in ("left", "right"):
         assert _default_urdf("panda", egl.client, egl.bodies[arm]) == RENDER_URDF
+
+
+def test_the_cli_refuses_an_unknown_renderer_with_exit_2():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "vlinbt.run", "--scenario", "find_mouse", "--renderer", "opengl"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2
+    assert "--renderer" in out.stderr and "opengl" in out.stderr
