@@ -2,7 +2,8 @@
 
 Camera frame (OpenCV): x right, y down, z forward. ``pose`` is the camera's pose in the world
 (position, rotation matrix whose columns are the camera axes in world coordinates). Frames come from
-PyBullet's CPU TinyRenderer or its EGL plugin (``vlinbt.sim.renderer``); depth is converted from the non-linear buffer to metres along the optical axis.
+PyBullet's CPU TinyRenderer or its EGL plugin (``vlinbt.sim.renderer``); depth is converted from the
+non-linear buffer to metres along the optical axis.
 
 A camera draws again only what can have changed since its last frame. When its own pose changed (a wrist
 camera on a moving arm), or after ``Camera.forget``, it draws the whole frame. Otherwise it compares every
@@ -15,8 +16,8 @@ cabinet, an object); neighbouring ones are drawn as one where a second draw's fi
 (``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
 aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
 here: a link cannot change a pixel outside its own outline. The EGL plugin casts shadows, so under it a
-camera hands out its last frame only when nothing at all moved and otherwise draws the whole frame (its
-fixed cost per call, ~15 ms on llvmpipe, would leave a patch no cheaper anyway).
+camera hands out its last frame only when nothing at all moved and otherwise draws the whole frame (on
+llvmpipe a call costs ~15 ms whatever its size against ~22 ms for a whole frame: a patch would save little).
 """
 
 from __future__ import annotations
@@ -227,9 +228,9 @@ class Camera:
         # "tiny" or "egl" (vlinbt.sim.renderer: the client must have the plugin loaded for "egl")
         self.renderer = renderer
         self._renderer_flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
-        # whether to draw only the rectangles around what moved (default: with the TinyRenderer only, whose
-        # cost is per pixel; the EGL plugin's is ~15 ms a call whatever its size, so a patch saves nothing)
-        self.draw_patches = renderer != "egl" if patches is None else patches
+        # whether to draw only the rectangles around what moved (the TinyRenderer's cost is per pixel); never
+        # under EGL, whose shadows reach outside a link's outline (see the module docstring)
+        self.draw_patches = renderer != "egl" and (patches is None or patches)
         self.K = intrinsics_matrix(spec.width, spec.height, spec.fov_deg)
         self._mount_body = mount_body
         self._mount_link = mount_link

@@ -114,7 +114,8 @@ class WorldConfig:
     control_hz: int = 30
     # the cameras' renderer (vlinbt.sim.renderer: auto, egl, tiny); None: $VLINBT_RENDERER, else tiny
     renderer: str | None = None
-    # cameras draw again only around what moved (None: with the TinyRenderer, not with EGL; vlinbt.sim.camera)
+    # cameras draw again only around what moved (None or True: with the TinyRenderer; never with EGL;
+    # False: whole frames; vlinbt.sim.camera)
     camera_patches: bool | None = None
 
     @property
