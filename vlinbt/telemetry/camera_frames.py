@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 import rerun as rr
 
@@ -20,9 +21,10 @@ from vlinbt.telemetry.blueprint import WORLD
 from vlinbt.telemetry.stream_clock import StreamClock
 from vlinbt.telemetry.tree_view import sanitise
 
-__all__ = ["CameraFrames", "FrameChange", "depth_millimetres", "FRAME_MODES"]
+__all__ = ["CameraFrames", "FrameChange", "depth_millimetres", "jpeg_image", "FRAME_MODES", "JPEG_QUALITY"]
 
 FRAME_MODES = ("changed", "all")
+JPEG_QUALITY = 80
 
 
 def depth_millimetres(depth: np.ndarray) -> np.ndarray:
@@ -31,6 +33,15 @@ def depth_millimetres(depth: np.ndarray) -> np.ndarray:
     d = np.asarray(depth, dtype=np.float32)
     mm = np.rint(np.nan_to_num(d, nan=0.0, posinf=0.0, neginf=0.0) * 1000.0)
     return np.clip(mm, 0, 65535).astype(np.uint16)
+
+
+def jpeg_image(rgb: np.ndarray, quality: int = JPEG_QUALITY) -> rr.EncodedImage:
+    """An (H, W, 3) uint8 RGB image as a JPEG ``EncodedImage``, encoded by OpenCV (libjpeg-turbo: about
+    half the CPU time of ``rr.Image(rgb).compress``, which goes through Pillow)."""
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, quality])
+    if not ok:  # not expected for uint8 RGB; Rerun's own encoder then
+        return rr.Image(rgb).compress(jpeg_quality=quality)
+    return rr.EncodedImage(contents=data.tobytes(), media_type="image/jpeg")
 
 
 class FrameChange:
@@ -46,13 +57,13 @@ class FrameChange:
         self.step, self.depth_mm, self.rgb_levels, self.keep_s = step, depth_mm, rgb_levels, keep_s
         self._last: dict[str, tuple[np.ndarray, np.ndarray | None, float | None]] = {}
 
-    def changed(
-        self, camera: str, rgb: np.ndarray, depth_mm: np.ndarray | None, sim_time: float | None
-    ) -> bool:
-        """True when this frame should be kept (and it becomes the camera's last kept frame)."""
+    def changed(self, camera: str, rgb: np.ndarray, depth: np.ndarray | None, sim_time: float | None) -> bool:
+        """True when this frame (``depth`` in metres) should be kept (and it becomes the camera's last kept
+        frame)."""
         s = self.step
         small_rgb = rgb[::s, ::s].astype(np.int16)
-        small_depth = None if depth_mm is None else depth_mm[::s, ::s].astype(np.int32)
+        # the compared pixels' millimetres only: the whole frame's are worked out only for a kept frame
+        small_depth = None if depth is None else depth_millimetres(depth[::s, ::s]).astype(np.int32)
         last = self._last.get(camera)
         if last is not None and last[0].shape == small_rgb.shape:
             l_rgb, l_depth, l_time = last
@@ -110,9 +121,8 @@ class CameraFrames:
                     image_plane_distance=0.15,
                 ),
             )
-        depth_mm = None if depth is None else depth_millimetres(depth)
-        if self._frame_change is not None and not self._frame_change.changed(base, rgb, depth_mm, clock.sim):
+        if self._frame_change is not None and not self._frame_change.changed(base, rgb, depth, clock.sim):
             return
-        clock.stream().log(f"{base}/rgb", rr.Image(rgb).compress(jpeg_quality=80))
-        if depth_mm is not None:
-            clock.stream().log(f"{base}/depth", rr.DepthImage(depth_mm, meter=1000.0))
+        clock.stream().log(f"{base}/rgb", jpeg_image(rgb))
+        if depth is not None:
+            clock.stream().log(f"{base}/depth", rr.DepthImage(depth_millimetres(depth), meter=1000.0))

@@ -1,6 +1,7 @@
 """A recording run does not import pandas (pyarrow would, 0.7 s of start-up, to ask whether a list is a
 pandas object) nor pyarrow.compute (0.2 s; it inverted a mask); what does need pandas still gets it. The
-lists ``row_chunks`` builds from buffers are the ones ``ListArray.from_arrays`` builds."""
+lists ``row_chunks`` builds from buffers are the ones ``ListArray.from_arrays`` builds; a camera frame's JPEG
+(OpenCV's encoder, cheaper than Rerun's through Pillow) decodes to the frame."""
 
 from __future__ import annotations
 
@@ -53,3 +54,21 @@ def test_row_chunks_lists_are_the_ones_from_arrays_builds():
     got_sparse = batch.column(next(i for i, c in enumerate(names) if c.endswith("y")))
     assert got_dense.equals(want_dense)
     assert got_sparse.equals(want_sparse) and got_sparse.null_count == n - int(present.sum())
+
+
+def test_a_jpeg_frame_decodes_to_the_frame_it_was_made_from():
+    import cv2
+    import numpy as np
+
+    from vlinbt.telemetry.camera_frames import jpeg_image
+
+    yy, xx = np.mgrid[0:240, 0:320]
+    rgb = np.stack([xx * 255 // 320, yy * 255 // 240, np.full_like(xx, 90)], axis=2).astype(np.uint8)
+    rgb[100:140, 150:200] = (20, 60, 200)  # a blue box on the gradient
+    enc = jpeg_image(rgb)
+    assert enc.media_type.as_arrow_array().to_pylist() == ["image/jpeg"]
+    blob = np.asarray(enc.blob.as_arrow_array().to_pylist()[0], dtype=np.uint8)
+    back = cv2.cvtColor(cv2.imdecode(blob, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+    assert back.shape == rgb.shape
+    assert np.abs(back.astype(int) - rgb).mean() < 3
+    assert np.abs(back[110:130, 160:190].astype(int) - (20, 60, 200)).max() < 25  # colours keep their channel
