@@ -2,7 +2,8 @@
 
 Camera frame (OpenCV): x right, y down, z forward. ``pose`` is the camera's pose in the world
 (position, rotation matrix whose columns are the camera axes in world coordinates). Frames come from
-PyBullet's CPU TinyRenderer; depth is converted from the non-linear buffer to metres along the optical axis.
+PyBullet's CPU TinyRenderer or its EGL plugin (``vlinbt.sim.renderer``); depth is converted from the
+non-linear buffer to metres along the optical axis.
 
 A camera draws again only what can have changed since its last frame. When its own pose changed (a wrist
 camera on a moving arm), or after ``Camera.forget``, it draws the whole frame. Otherwise it compares every
@@ -14,7 +15,9 @@ the frame: the whole frame). Each body with a moved link gets its own rectangle 
 cabinet, an object); neighbouring ones are drawn as one where a second draw's fixed cost
 (``PATCH_DRAW_PIXELS``) outweighs the pixels between them. This is what drawing the whole frame would give, pixels at triangle edges
 aside (the rasteriser's rounding differs in a handful of them), because the TinyRenderer casts no shadows
-here: a link cannot change a pixel outside its own outline.
+here: a link cannot change a pixel outside its own outline. The EGL plugin casts shadows, so under it a
+camera hands out its last frame only when nothing at all moved and otherwise draws the whole frame (on
+llvmpipe a call costs ~15 ms whatever its size against ~22 ms for a whole frame: a patch would save little).
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
+
+from vlinbt.sim.renderer import quiet_output
 
 __all__ = [
     "CameraSpec",
@@ -47,6 +52,9 @@ PATCH_MAX_SHARE = 0.6
 # what one more draw costs beside its pixels, in pixels (TinyRenderer: ~1.7 ms a call, ~0.4 us a pixel):
 # two rectangles are drawn as the one around both when that adds fewer pixels than this
 PATCH_DRAW_PIXELS = 4000
+# (u, v) pixels by which the EGL plugin's frustum is moved so that its frames line up with the TinyRenderer's
+# (measured: the overhead camera's segmentation then agrees in every pixel, not 98.8%)
+EGL_PIXEL_SHIFT = (-0.5, 0.5)
 
 
 def _area(r: tuple[int, int, int, int]) -> int:
@@ -206,9 +214,23 @@ class Camera:
     that moved were drawn again (``patch_draws`` of them in all; ``patched_share``: their summed share of a
     frame's pixels), ``reuses`` frames handed out again unchanged."""
 
-    def __init__(self, client: int, spec: CameraSpec, mount_body: int | None = None, mount_link: int = 8):
+    def __init__(
+        self,
+        client: int,
+        spec: CameraSpec,
+        mount_body: int | None = None,
+        mount_link: int = 8,
+        renderer: str = "tiny",
+        patches: bool | None = None,
+    ):
         self.client = client
         self.spec = spec
+        # "tiny" or "egl" (vlinbt.sim.renderer: the client must have the plugin loaded for "egl")
+        self.renderer = renderer
+        self._renderer_flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
+        # whether to draw only the rectangles around what moved (the TinyRenderer's cost is per pixel); never
+        # under EGL, whose shadows reach outside a link's outline (see the module docstring)
+        self.draw_patches = renderer != "egl" and (patches is None or patches)
         self.K = intrinsics_matrix(spec.width, spec.height, spec.fov_deg)
         self._mount_body = mount_body
         self._mount_link = mount_link
@@ -295,6 +317,8 @@ class Camera:
         ):
             return None
         moved = np.abs(poses - last.poses).max(axis=1) > STILL_TOL
+        if self.renderer == "egl" and moved.any():
+            return None  # the plugin casts shadows: a link out of view can still change the picture
         # each moved link's box where it was drawn and where it is now, one rectangle per body
         body = np.array([b for b, _ in keys])[moved]
         pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
@@ -315,6 +339,8 @@ class Camera:
             u1, v1 = min(s.width, int(np.ceil(hi[0])) + 2), min(s.height, int(np.ceil(hi[1])) + 2)
             if u1 > u0 and v1 > v0:
                 rects.append((u0, v0, u1, v1))
+        if rects and not self.draw_patches:
+            return None
         rects = _merge_rects(rects, PATCH_DRAW_PIXELS)
         if sum(_area(r) for r in rects) > PATCH_MAX_SHARE * s.width * s.height:
             return None
@@ -327,27 +353,34 @@ class Camera:
         target = eye + rot[:, 2]
         up = -rot[:, 1]
         view = p.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=self.client)
-        if rect is None:
-            u0, v0, u1, v1 = 0, 0, s.width, s.height
+        u0, v0, u1, v1 = (0, 0, s.width, s.height) if rect is None else rect
+        # the EGL plugin's pixels sit half a pixel off the TinyRenderer's (and K's): its frustum is moved back
+        du, dv = EGL_PIXEL_SHIFT if self.renderer == "egl" else (0.0, 0.0)
+        if rect is None and du == dv == 0.0:
             proj = self._proj
         else:
-            u0, v0, u1, v1 = rect
             top = s.near * self._half_h
             right = s.near * self._half_w
             proj = p.computeProjectionMatrix(
-                -right + 2 * right * u0 / s.width,
-                -right + 2 * right * u1 / s.width,
-                top - 2 * top * v1 / s.height,
-                top - 2 * top * v0 / s.height,
+                -right + 2 * right * (u0 + du) / s.width,
+                -right + 2 * right * (u1 + du) / s.width,
+                top - 2 * top * (v1 + dv) / s.height,
+                top - 2 * top * (v0 + dv) / s.height,
                 s.near,
                 s.far,
                 physicsClientId=self.client,
             )
         w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
-        _, _, rgba, depth_buf, seg = p.getCameraImage(
-            w, h, view, proj, renderer=p.ER_TINY_RENDERER, flags=flags, physicsClientId=self.client
-        )
+        if self.renderer == "egl":
+            with quiet_output():  # the plugin prints a line a frame
+                _, _, rgba, depth_buf, seg = p.getCameraImage(
+                    w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+                )
+        else:
+            _, _, rgba, depth_buf, seg = p.getCameraImage(
+                w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+            )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
         d = np.asarray(depth_buf, dtype=np.float32).reshape(h, w)
         depth = (s.far * s.near / (s.far - (s.far - s.near) * d)).astype(np.float32)
@@ -363,6 +396,7 @@ class Cameras:
     def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
         self.names = list(world._cameras)
+        self.renderer: str = world.renderer  # "tiny" or "egl" (vlinbt.sim.renderer)
 
     def spec(self, name: str) -> CameraSpec:
         return self._w._cameras[name].spec
