@@ -79,7 +79,6 @@ def test_an_arm_that_waited_too_long_is_flagged_for_a_fresh_goal():
     assert not c.stuck().any(), "a flagged wait starts again from zero"
 
 
-
 def test_the_meshes_see_an_arm_reach_into_a_still_one():
     """The line checker walks its first arm's line: with the still arm first, the mover's line was checked
     where it stands only, and the look-ahead let it run into the still arm."""
