@@ -194,7 +194,8 @@ def test_the_fingers_open_only_as_wide_as_the_item_when_another_lies_beside_it()
 
 
 def test_a_grasp_beside_a_drawer_wall_moves_toward_the_middle_within_the_opening():
-    from vlinbt.behaviours.targets import FINGER_M, WALL_CLEAR_M, _clear_of_drawer_wall
+    from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, WALL_INSET_M, finger_outer_m
+    from vlinbt.behaviours.targets import WALL_CLEAR_M, _clear_of_drawer_wall
 
     cab = office_cabinet()
     ctx = SimpleNamespace(perception=SimpleNamespace(furniture=Furniture((cab,))))
@@ -207,11 +208,18 @@ def test_a_grasp_beside_a_drawer_wall_moves_toward_the_middle_within_the_opening
         if not moves:
             np.testing.assert_allclose(out, pos)
             continue
+        opening = min(g.opening, g.width + DRAWER_FIT_CLEARANCE_M)  # as Gripper(fit=...) opens in a drawer
         assert out[1] > pos[1] and out[0] == pos[0]  # toward the middle, across only
-        assert out[1] - pos[1] <= (g.opening - g.width) / 2  # the item stays between the fingers
-        reach = abs(out[1] - y_mid) + g.opening / 2 + FINGER_M
-        before = abs(across) + g.opening / 2 + FINGER_M
-        assert reach < before and (reach <= cab.interior[2] - WALL_CLEAR_M + 1e-9 or out[1] - pos[1] > 0.003)
+        assert out[1] - pos[1] <= (opening - g.width) / 2  # the item stays between the fingers
+        finger = finger_outer_m(
+            cab.floor_z + DRAWER_WALL_TOP_M - g.position[2]
+        )  # the taper at the wall's top
+        reach = abs(out[1] - y_mid) + opening / 2 + finger
+        before = abs(across) + opening / 2 + finger
+        wall = cab.interior[2] - WALL_INSET_M - WALL_CLEAR_M
+        assert reach < before and (
+            reach <= wall + 1e-9 or out[1] - pos[1] >= (opening - g.width) / 2 - 0.0011
+        )
 
 
 def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():

@@ -1,7 +1,7 @@
 """py_trees leaves and guards for vlinbt, and the public registry for custom leaves.
 
 One module per concept: ``base`` (VlinbtBehaviour, GoalLeaf), ``motion_step`` (one motion-planner action),
-``reach`` (Reach), ``gripper`` (Gripper, CheckGrasp), ``drawer`` (PullDrawer, CheckDrawer, Inspect),
+``reach`` (Reach), ``room`` (MakeRoom, the fingers' room in a drawer), ``gripper`` (Gripper, CheckGrasp), ``drawer`` (PullDrawer, CheckDrawer, Inspect),
 ``wait`` (Wait), ``guards`` (TargetGuard), ``targets`` (TargetSpec), ``templates`` (Pick, Place, PutIn,
 OpenDrawer, CloseDrawer and their Step), ``context`` (RunContext), ``registry`` (register, lookup).
 """
@@ -14,6 +14,7 @@ from vlinbt.behaviours.gripper import CheckGrasp, Gripper
 from vlinbt.behaviours.guards import TargetGuard
 from vlinbt.behaviours.reach import Reach
 from vlinbt.behaviours.registry import available, lookup, register
+from vlinbt.behaviours.room import MakeRoom
 from vlinbt.behaviours.targets import TargetSpec, parse_target
 from vlinbt.behaviours.templates import Step
 from vlinbt.behaviours.wait import Wait
@@ -27,6 +28,7 @@ __all__ = [
     "Grip",
     "Gripper",
     "Inspect",
+    "MakeRoom",
     "PullDrawer",
     "Reach",
     "RunContext",

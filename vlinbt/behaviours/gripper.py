@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from py_trees.common import Status
 
 from vlinbt.behaviours.base import VlinbtBehaviour
 from vlinbt.behaviours.context import FailureReason, Grip
 from vlinbt.behaviours.registry import register
-from vlinbt.behaviours.targets import FINGER_M
+from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M
 from vlinbt.geometry import quat_rotate, yaw_of_quat
 
 __all__ = ["Gripper", "CheckGrasp", "NEIGHBOUR_M"]
@@ -26,9 +24,9 @@ class Gripper(VlinbtBehaviour):
     With ``release`` the arm's grip record is cleared when the fingers have opened. With ``fit`` (an item
     about to be grasped) the fingers open no wider than perception's grasp opening for it (its width and
     the grasp clearance) when another perceived object stands beside it, within ``NEIGHBOUR_M`` and up
-    off its support, or when the item lies in a drawer so near its wall that an open finger would come down
-    on the wall: fully open, a finger would come down on the neighbour (two items side by side in a
-    drawer).
+    off its support: fully open, a finger would come down on the neighbour. In a drawer they open only
+    DRAWER_FIT_CLEARANCE_M wider than the item: the tapered fingers need all the room there is between it
+    and the drawer's walls or the item beside it (``behaviours.room``).
     """
 
     def __init__(
@@ -56,12 +54,9 @@ class Gripper(VlinbtBehaviour):
         furniture = p.furniture
         inside = est.inside
         if furniture is not None and inside and furniture.is_drawer(inside):
-            # in a drawer, an open finger must not come down on the drawer's wall beside the item
-            cab = furniture.cabinet_of(inside)
-            across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
-            spread = abs(math.cos(yaw_of_quat(est.grasp.quat) - cab.yaw))  # hand y across the drawer
-            if abs(across) + (self.base_width / 2 + FINGER_M) * spread > cab.interior[2]:
-                return narrow
+            # in a drawer the fingers open just wider than the item: the walls, 4.4 cm high, and what lies
+            # beside it leave little room for the tapered fingers (behaviours.room)
+            return min(narrow, float(est.grasp.width) + DRAWER_FIT_CLEARANCE_M)
         bottom = pos[2] - size[2] / 2
         held = {g.item for g in self.ctx.grips.values()}
         for name in p.names:

@@ -58,7 +58,6 @@ GRASP_END_M = 0.03
 GRASP_HAND_HALF_M = (0.03, 0.105)
 TAB_BAR_HALF_M = (0.007, 0.03)
 TAB_CLEAR_M = 0.008
-FINGER_M = 0.012  # a finger's thickness, outside the gripper's opening
 WALL_CLEAR_M = 0.002  # a finger next to a drawer's wall stays this far off its inside
 TAB_TOP_Z_M = 0.105  # the bar's top over the desk: a grasp well above it meets no tab
 TAB_BOTTOM_Z_M = 0.075  # the bar's underside: an item held with its bottom above it passes over
@@ -303,18 +302,24 @@ def _out_from_under_tabs(ctx: RunContext, arm: str, start: ArmState) -> np.ndarr
 
 def _clear_of_drawer_wall(ctx: RunContext, pos: np.ndarray, yaw: float, est) -> np.ndarray:
     """A grasp on an item lying in a drawer near its wall, moved across (the hand's y) toward the drawer's
-    middle until the fingers, opened as ``Gripper(fit=...)`` opens them there (perception's grasp opening),
-    clear the wall by WALL_CLEAR_M, by at most what the opening leaves beside the item (less 1 mm): a
+    middle until the fingers, opened as ``Gripper(fit=...)`` opens them there, clear the wall by
+    WALL_CLEAR_M at its top (the finger's taper there: ``behaviours.room``), by at most what the opening leaves beside the item (less 1 mm): a
     finger coming down on the wall's top holds the hand up."""
     furniture = ctx.perception.furniture
     inside = est.inside
     if furniture is None or not inside or not furniture.is_drawer(inside) or est.grasp is None:
         return pos
+    from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, WALL_INSET_M, finger_outer_m
+
     cab = furniture.cabinet_of(inside)
     across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
     spread = abs(math.cos(yaw - cab.yaw))
-    opening = float(est.grasp.opening)
-    over = abs(across) + (opening / 2 + FINGER_M) * spread - (cab.interior[2] - WALL_CLEAR_M)
+    opening = min(float(est.grasp.opening), float(est.grasp.width) + DRAWER_FIT_CLEARANCE_M)
+    finger = finger_outer_m(
+        cab.floor_z + DRAWER_WALL_TOP_M - float(est.grasp.position[2])
+    )  # at the wall's top
+    wall = cab.interior[2] - WALL_INSET_M
+    over = abs(across) + (opening / 2 + finger) * spread - (wall - WALL_CLEAR_M)
     room = max(0.0, (opening - float(est.grasp.width)) / 2 - 0.001)
     if over <= 0 or spread < 1e-3:
         return pos

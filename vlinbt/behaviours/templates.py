@@ -22,6 +22,8 @@ SET_DOWN_ZONE_M = 0.03
 # an item picked from a drawer first rises this far: its bottom clears the drawer's 4.4 cm walls, its top
 # stays below the cabinet's top (14 cm over the desk) for a mouse or a remote lying on the drawer's floor
 DRAWER_WALL_CLEAR_M = 0.055
+# over an item in a drawer the hand lines up this closely before it comes down (Reach's descend_align: half)
+DRAWER_ABOVE_TOL_M = 0.006
 
 
 @dataclass(frozen=True)
@@ -53,8 +55,10 @@ def pick(
 ) -> list[Step]:
     """Open, reach above the item, descend to its grasp, close, check the grasp, lift holding it.
 
-    From a ``drawer``, the lift is in three moves: up until the item clears the drawer's walls, out along
-    the drawer (the item may lie partly under the cabinet's top), then up the rest of the way."""
+    From a ``drawer``, the item is first given room for the fingers (``MakeRoom``: slid across when it lies
+    too near a wall or the item beside it) and the hand comes down only once lined up over it; the lift is
+    in three moves: up until the item clears the drawer's walls, out along the drawer (the item may lie
+    partly under the cabinet's top), then up the rest of the way."""
     lift = {"arm": arm, "tolerance": 0.03, "holding": item}
     if drawer is None:
         # an item partly under a drawer's pull tab is drawn out from under it before it rises (targets)
@@ -75,13 +79,18 @@ def pick(
         # straight down from above: a diagonal descent into an open drawer pushes it shut
         "descend_lead": DESCEND_LEAD_M,
     }
+    above = {"arm": arm, "target": {"grasp": item, "offset": [0.0, 0.0, approach_m]}, "tolerance": 0.02}
+    room = []
+    if drawer is not None:
+        # beside a drawer's wall or another item a finger has millimetres to spare: slide the item clear
+        # first (behaviours.room), come down only once over the grasp (no diagonal into the drawer)
+        room = [Step("MakeRoom", {"arm": arm, "item": item, "drawer": drawer}, f"room beside {item}")]
+        above["tolerance"] = DRAWER_ABOVE_TOL_M
+        at_grasp["descend_align"] = DRAWER_ABOVE_TOL_M / 2
     return [
+        *room,
         Step("Gripper", {"arm": arm, "width": OPEN, "fit": item}),
-        Step(
-            "Reach",
-            {"arm": arm, "target": {"grasp": item, "offset": [0.0, 0.0, approach_m]}, "tolerance": 0.02},
-            "above item",
-        ),
+        Step("Reach", above, "above item"),
         Step("Reach", at_grasp, "at grasp"),
         Step("Gripper", {"arm": arm, "width": 0.0}, "close on item"),
         Step("CheckGrasp", {"arm": arm, "item": item}),
