@@ -13,7 +13,7 @@ import pytest
 
 from vlinbt.behaviours.context import Grip
 from vlinbt.behaviours.drawer import PullDrawer
-from vlinbt.behaviours.reach import Reach
+from vlinbt.behaviours.reach import SLIDE_RISE_LEAD_M, Reach
 from vlinbt.behaviours.targets import (
     DRAWER_CARRY_CLEAR_M,
     DRAWER_END_CLEAR_M,
@@ -245,6 +245,9 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     leaf.start = start
     first, _ = leaf._slide(start.ee_pos, (goal, top_down_quat(0.0)))
     assert first[2] <= 0.02 + 0.008 + 1e-9 and first[0] == pytest.approx(goal[0])  # across first
+    # then up, led a few centimetres at a time straight over the goal (not swung back under the bar)
+    up, _ = leaf._slide(np.array([goal[0], goal[1], 0.03]), (goal, top_down_quat(0.0)))
+    np.testing.assert_allclose(up, [goal[0], goal[1], 0.03 + SLIDE_RISE_LEAD_M])
     # nothing over it (the drawer at 17 cm): straight up, as before
     ctx, _ = _ctx(0.17, MOUSE, item="mouse", item_xy=(0.25, -0.16))
     ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}

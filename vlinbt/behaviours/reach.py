@@ -21,7 +21,8 @@ __all__ = ["Reach", "APPROACH_FLOOR_M_S"]
 APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (it would never arrive)
 CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
 SLIDE_LIFT_M = 0.008  # slide_first: the hand rises at most this much while it slides across
-SLIDE_DONE_M = 0.004  # and slides until this close to the goal's x, y, then rises
+SLIDE_DONE_M = 0.002  # and slides until this close to the goal's x, y, then rises
+SLIDE_RISE_LEAD_M = 0.03  # rising after the slide, the hand is led up this far over itself at a time
 
 
 def _within(pos, goal, xy: float, z: float) -> bool:
@@ -60,7 +61,7 @@ class Reach(GoalLeaf):
 
     With ``slide_first`` a goal off to the side of where the hand started (a lift that first draws the held
     item out from under a drawer's pull tab: ``targets``) is reached across first, the hand no more than
-    SLIDE_LIFT_M above its start, then up.
+    SLIDE_LIFT_M above its start, then up, led SLIDE_RISE_LEAD_M at a time straight over the goal's x, y.
 
     With ``approach_speed`` (m/s) the hand slows down as it closes in, whatever the motion planner asks
     for (a residual actor's straight step is normalised: it keeps the joint limit, ~35 cm/s at the hand,
@@ -237,8 +238,11 @@ class Reach(GoalLeaf):
         sx, sy, sz = floats(self.start.ee_pos)[:3]
         ex, ey, _ = floats(ee)[:3]
         if self._slid or math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
-            self._slid = True  # across once: rising, the hand may drift off the goal's x, y again
-            return goal
+            self._slid = True  # across once: then up, a carrot SLIDE_RISE_LEAD_M over the hand at the
+            # goal's x, y (sent straight to a goal 15 cm up, the joint line swings the hand back across
+            # by a centimetre, and the item into the pull tab it was drawn out from under)
+            ez = floats(ee)[2]
+            return np.array([gx, gy, min(gz, max(ez, sz) + SLIDE_RISE_LEAD_M)]), goal[1]
         return np.array([gx, gy, min(gz, sz + SLIDE_LIFT_M)]), goal[1]
 
     def _carrot(self, ee, goal: Pose) -> Pose:
