@@ -246,6 +246,7 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     first, _ = leaf._slide(start.ee_pos, (goal, top_down_quat(0.0)))
     assert first[2] <= 0.02 + 0.008 + 1e-9 and first[0] == pytest.approx(goal[0])  # across first
     # then up, led a few centimetres at a time straight over the goal (not swung back under the bar)
+    leaf.ctx = SimpleNamespace(motion=SimpleNamespace(closed_loop=True))
     up, _ = leaf._slide(np.array([goal[0], goal[1], 0.03]), (goal, top_down_quat(0.0)))
     np.testing.assert_allclose(up, [goal[0], goal[1], 0.03 + SLIDE_RISE_LEAD_M])
     # nothing over it (the drawer at 17 cm): straight up, as before

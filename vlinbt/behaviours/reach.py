@@ -237,10 +237,14 @@ class Reach(GoalLeaf):
         gx, gy, gz = floats(goal[0])[:3]
         sx, sy, sz = floats(self.start.ee_pos)[:3]
         ex, ey, _ = floats(ee)[:3]
-        if self._slid or math.hypot(gx - sx, gy - sy) < 1e-3 or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+        if math.hypot(gx - sx, gy - sy) < 1e-3:
+            return goal  # nothing to slide out from under: straight up
+        if self._slid or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
             self._slid = True  # across once: then up, a carrot SLIDE_RISE_LEAD_M over the hand at the
             # goal's x, y (sent straight to a goal 15 cm up, the joint line swings the hand back across
             # by a centimetre, and the item into the pull tab it was drawn out from under)
+            if not self.ctx.motion.closed_loop:
+                return goal  # a planner that plans once per goal gets the goal itself (as with descend_lead)
             ez = floats(ee)[2]
             return np.array([gx, gy, min(gz, max(ez, sz) + SLIDE_RISE_LEAD_M)]), goal[1]
         return np.array([gx, gy, min(gz, sz + SLIDE_LIFT_M)]), goal[1]
