@@ -109,3 +109,20 @@ def test_an_item_not_seen_in_the_drawer_gets_no_slide():
     ests["mouse"].inside = None
     assert side_room(perception, "drawer_middle", "mouse") is None
     assert room_moves(perception, "drawer_middle", "mouse") == []
+
+
+def test_in_a_drawer_the_fingers_open_just_wider_than_the_item():
+    from vlinbt.behaviours.gripper import Gripper
+    from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M
+
+    perception, ests = _perception({"mouse": (0.0, MOUSE)})
+    sent = {}
+    robots = SimpleNamespace(set_gripper=lambda arm, w: sent.update(width=w), finger_width=lambda arm: 0.08)
+    leaf = Gripper("open", "left", 0.08, fit="mouse")
+    leaf.ctx = SimpleNamespace(perception=perception, robots=robots, grips={}, clock=lambda: 0.0)
+    leaf.initialise()
+    assert sent["width"] == pytest.approx(MOUSE[1] + DRAWER_FIT_CLEARANCE_M)
+    assert sent["width"] < ests["mouse"].grasp.opening  # narrower than on the desk
+    ests["mouse"].inside = None  # the same mouse alone on the desk: fully open
+    leaf.initialise()
+    assert sent["width"] == pytest.approx(0.08)
