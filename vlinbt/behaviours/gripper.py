@@ -7,8 +7,8 @@ from py_trees.common import Status
 
 from vlinbt.behaviours.base import VlinbtBehaviour
 from vlinbt.behaviours.context import FailureReason, Grip
+from vlinbt.behaviours.finger import DRAWER_FIT_CLEARANCE_M
 from vlinbt.behaviours.registry import register
-from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M
 from vlinbt.geometry import quat_rotate, yaw_of_quat
 
 __all__ = ["Gripper", "CheckGrasp", "NEIGHBOUR_M"]

@@ -21,6 +21,15 @@ from py_trees.common import Status
 
 from vlinbt.behaviours.base import GoalLeaf
 from vlinbt.behaviours.context import FailureReason
+from vlinbt.behaviours.finger import (
+    DRAWER_FIT_CLEARANCE_M,
+    DRAWER_WALL_TOP_M,
+    FINGER_PAD_HALF_M,
+    FINGER_TAPER_M,
+    FINGERTIP_BELOW_M,
+    WALL_INSET_M,
+    finger_outer_m,
+)
 from vlinbt.behaviours.motion_step import step_toward
 from vlinbt.behaviours.registry import register
 from vlinbt.geometry import top_down_quat
@@ -36,46 +45,12 @@ __all__ = [
     "MakeRoom",
 ]
 
-# The Panda finger's outer face beyond the half opening (m), by height over the grasp frame (m), measured on
-# the stock collision mesh (a thin plate moved across the open and the closed hand, pybullet closest points):
-# 14.5 mm near the tip, 18 mm at the grasp frame, 24.5 mm 2 cm above it, 27.5 mm from 4 cm up.
-FINGER_TAPER_M = (
-    (-0.009, 0.0145),
-    (-0.004, 0.0165),
-    (0.001, 0.018),
-    (0.006, 0.020),
-    (0.011, 0.0215),
-    (0.016, 0.023),
-    (0.021, 0.0245),
-    (0.026, 0.026),
-    (0.031, 0.0265),
-    (0.036, 0.027),
-    (0.041, 0.0275),
-)
-FINGERTIP_BELOW_M = 0.011  # the fingertips reach this far below the grasp frame
-FINGER_PAD_HALF_M = 0.007  # a finger's half width along the hand's x
-# a drawer's walls: their top this far over the drawer's floor (cabinet.floor_z); their inside this much
-# nearer the middle than the furniture model's interior half width (the sim's walls are 6 mm thick inside
-# a 4 mm margin: vlinbt/sim/assets/make_cabinet.py)
-DRAWER_WALL_TOP_M = 0.044
-WALL_INSET_M = 0.002
-# in a drawer the fingers open only this much wider than the item (Gripper(fit=...)): 3 mm a side
-DRAWER_FIT_CLEARANCE_M = 0.006
 ROOM_MARGIN_M = 0.003  # a finger stays this far off what stands beside the item (hand and estimate errors)
 SLIDE_EXTRA_M = 0.002  # a slide goes this much past what is needed (the item lags the fingers a little)
 PRESS_M = 0.004  # the fingertips are sent this far below the item's top while they drag it
 SLIDE_SPEED_M_S = 0.04
 HOVER_M = 0.03  # the closed hand comes down on the item from this far over its top (or the walls' top)
 SLIDE_MAX_M = 0.04  # never slide an item farther than this in one go
-
-
-def finger_outer_m(dz: float) -> float:
-    """The finger's outer face beyond the half opening (m) at ``dz`` m over the grasp frame (FINGER_TAPER_M);
-    0 below the fingertips."""
-    if dz < -FINGERTIP_BELOW_M:
-        return 0.0
-    zs, ts = zip(*FINGER_TAPER_M, strict=True)
-    return float(np.interp(dz, zs, ts))
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from vlinbt.behaviours.context import RunContext
+from vlinbt.behaviours.finger import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, WALL_INSET_M, finger_outer_m
 from vlinbt.errors import ConfigError
 from vlinbt.furniture import DeskRegion
 from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
@@ -309,8 +310,6 @@ def _clear_of_drawer_wall(ctx: RunContext, pos: np.ndarray, yaw: float, est) -> 
     inside = est.inside
     if furniture is None or not inside or not furniture.is_drawer(inside) or est.grasp is None:
         return pos
-    from vlinbt.behaviours.room import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, WALL_INSET_M, finger_outer_m
-
     cab = furniture.cabinet_of(inside)
     across = cab.axes(pos[:2])[1] - cab.bay_across(inside)
     spread = abs(math.cos(yaw - cab.yaw))

@@ -16,7 +16,7 @@ import numpy as np
 import pyarrow as pa
 from rerun.chunk import Chunk
 
-__all__ = ["component_field", "flat_array", "row_chunks"]
+__all__ = ["component_field", "flat_array", "row_chunks", "skip_pyarrow_pandas_probe"]
 
 _TICK = pa.field(
     "tick", pa.int64(), nullable=False, metadata={b"rerun:kind": b"index", b"rerun:index_name": b"tick"}
@@ -104,3 +104,27 @@ def row_chunks(
             arrays.append(pa.Array.from_buffers(f.type, n, [None, offsets], 0, children=[values]))
     batch = pa.RecordBatch.from_arrays(arrays, schema=pa.schema(fields))
     return Chunk.from_record_batch(batch)
+
+
+def skip_pyarrow_pandas_probe() -> None:
+    """Spare the run pyarrow's import of pandas (0.7 s of a run's start-up, more than anything else it
+    imports). pyarrow's first ``pa.array`` of a Python list (Rerun makes one for every string component)
+    asks whether the list is a pandas object by importing pandas once. Answered here with pandas hidden,
+    pyarrow notes "no pandas" for those checks only: what needs pandas (``to_pandas``) imports it again.
+    Nothing is done when pandas is already imported (the check is then free)."""
+    import sys
+
+    if "pandas" in sys.modules:
+        return
+
+    class _NoPandas:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name == "pandas":
+                raise ModuleNotFoundError("pandas is hidden from pyarrow's probe", name=name)
+
+    sys.meta_path.insert(0, _NoPandas)
+    try:
+        pa.array(["probe"])
+    finally:
+        sys.meta_path.remove(_NoPandas)

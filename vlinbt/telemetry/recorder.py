@@ -14,11 +14,11 @@ Cost is kept to what changed, and a tick does as little as it can: one ``rr.log`
 microseconds, a 40-node tree ticks in some tens, and every telemetry call in a tick is paid cold (the
 tick before pushed telemetry's code and data out of the CPU caches). ``set_time`` stores the time and
 sends the batches when a flush period has passed; events, documents, targets (on change) and lanes
-are logged as they come. A control loop hands its per-tick signals over through a ``TickTrace``
-(``tick_trace``), whose series are derived when the batches are sent.
+are logged as they come. A control loop hands its per-tick signals over through a ``TickTrace``, whose
+series are derived when the batches are sent.
 
-``Telemetry(enabled=False)`` creates no stream; every method returns at once. ``close()`` flushes and finishes the
-file; idempotent, it also runs at interpreter exit, so a run that raises leaves a readable ``.rrd``.
+``Telemetry(enabled=False)`` creates no stream; every method returns at once. ``close()`` flushes and finishes
+the file (idempotent; also at interpreter exit, so a run that raises leaves a readable ``.rrd``).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ import rerun as rr
 from vlinbt.errors import ConfigError, ResourceError
 from vlinbt.geometry import floats
 from vlinbt.outputs import redact, unique_suffix
+from vlinbt.telemetry.arrow_rows import skip_pyarrow_pandas_probe
 from vlinbt.telemetry.batches import Batches
 from vlinbt.telemetry.blueprint import DOCUMENTS, EVENTS, WORLD, default_blueprint
 from vlinbt.telemetry.camera_frames import FRAME_MODES, CameraFrames
@@ -95,36 +96,10 @@ def _room_for(path: Path) -> int | None:
 
 
 def _level(level: str) -> str:
-    up = level.upper()
-    up = _LEVEL_ALIASES.get(up, up)
+    up = _LEVEL_ALIASES.get(level.upper(), level.upper())
     if up not in LEVELS:
         raise ConfigError(f"telemetry.event: level {level!r} is not one of {', '.join(LEVELS)}")
     return up
-
-
-def _skip_pyarrow_pandas_probe() -> None:
-    """Spare the run pyarrow's import of pandas (0.7 s of a run's start-up, more than anything else it
-    imports). pyarrow's first ``pa.array`` of a Python list (Rerun makes one for every string component)
-    asks whether the list is a pandas object by importing pandas once. Answered here with pandas hidden,
-    pyarrow notes "no pandas" for those checks only: what needs pandas (``to_pandas``) imports it again.
-    Nothing is done when pandas is already imported (the check is then free)."""
-    import sys
-
-    if "pandas" in sys.modules:
-        return
-    import pyarrow as pa
-
-    class _NoPandas:
-        @staticmethod
-        def find_spec(name, path=None, target=None):
-            if name == "pandas":
-                raise ModuleNotFoundError("pandas is hidden from pyarrow's probe", name=name)
-
-    sys.meta_path.insert(0, _NoPandas)
-    try:
-        pa.array(["probe"])
-    finally:
-        sys.meta_path.remove(_NoPandas)
 
 
 class Telemetry:
@@ -179,11 +154,10 @@ class Telemetry:
             return
         if rrd_path is None and not spawn:
             raise ConfigError("Telemetry: give rrd_path=PATH or spawn=True (or enabled=False to log nothing)")
-        if flush_every is None:
-            flush_every = 15 if spawn else FILE_FLUSH_EVERY
+        flush_every = flush_every if flush_every is not None else (15 if spawn else FILE_FLUSH_EVERY)
         if min(flush_every, feedback_every, graph_every) < 1:
             raise ConfigError("Telemetry: flush_every, feedback_every and graph_every must be >= 1 ticks")
-        _skip_pyarrow_pandas_probe()
+        skip_pyarrow_pandas_probe()
         # A stream object of our own, not the global one: several Telemetry objects can coexist.
         rec = rr.RecordingStream(app_id)
         # what set_time reads and writes every tick, first: neighbours in the instance's values
