@@ -146,7 +146,7 @@ def _actor():
     return ReachPolicy.load(None).actor
 
 
-@pytest.mark.parametrize("b", [1, 2, 128])
+@pytest.mark.parametrize("b", [1, 2, 3, 4, 128])
 def test_numpy_actor_matches_the_frozen_reference(b):
     actor = _actor()
     fast = NumpyActor(actor)
@@ -155,6 +155,24 @@ def test_numpy_actor_matches_the_frozen_reference(b):
         obs = rng.normal(0, 0.5, (b, 2, actor.cfg.frame_dim)).astype(np.float32)
         obs[:, :, ref.OBS.goal_step] = rng.uniform(-1, 1, (b, 2, 7))  # goal_prior's atanh domain
         assert np.abs(fast.mean_action(obs).astype(float) - ref.ref_mean_action(actor, obs)).max() <= TOL
+
+
+@pytest.mark.parametrize("b", [1, 2, 3])
+def test_numpy_actor_on_kept_input_products_matches_the_frozen_reference(b):
+    """A frame's input product computed with other frames (``ReachPolicy`` keeps last tick's current
+    frame's) gives the reference's actions."""
+    actor = _actor()
+    fast = NumpyActor(actor)
+    rng = np.random.default_rng(10 + b)
+    frames = rng.normal(0, 0.5, (b + 3, actor.cfg.frame_dim)).astype(np.float32)
+    frames[:, ref.OBS.goal_step] = rng.uniform(-1, 1, (b + 3, 7))
+    gates = fast.input_gates(frames)  # odd and even counts, each frame paired with another
+    prev, cur = rng.permutation(b + 3)[:b], rng.permutation(b + 3)[:b]
+    obs = np.stack([frames[prev], frames[cur]], axis=1)
+    kept = np.stack([gates[prev], gates[cur]], axis=1)
+    want = ref.ref_mean_action(actor, obs)
+    np.testing.assert_array_equal(fast.mean_action(obs, kept), want)  # to the bit
+    np.testing.assert_array_equal(fast.mean_action(obs), want)
 
 
 @pytest.mark.slow

@@ -79,6 +79,15 @@ class NumpyActor:
 
     For a batch of one or two arms, torch's per-call overhead dominates; the same arithmetic in numpy
     runs several times faster and is bit-for-bit deterministic on one thread.
+
+    The products run as OpenBLAS runs them fastest for the batch at hand while giving the numbers of
+    the plain ``x @ W`` rows (the reference the tests hold the actor to): for two or three rows,
+    ``W.T @ x.T`` (the transposed weights, kept contiguous) is ~30% cheaper and, on this BLAS, the same
+    to the bit. Which batch sizes take it is checked once per size against ``x @ W`` on random inputs
+    (``_transposed_ok``), so a BLAS that sums differently keeps the plain products. The input product
+    of a frame depends on that frame alone: ``input_gates`` computes it two frames at a time (the
+    reference's grouping, one arm's two frames), and ``mean_action`` takes the previous frames'
+    products when the caller kept them (``ReachPolicy`` does: last tick's current frame).
     """
 
     def __init__(self, actor: Actor) -> None:
@@ -93,26 +102,92 @@ class NumpyActor:
         self.act_dim = actor.cfg.act_dim
         self.frame_dim = actor.cfg.frame_dim
         self.residual = actor.cfg.residual
+        # the same weights transposed (contiguous) and the biases as columns, for the column layout
+        self._w_ih_t, self._w_hh_t = self.w_ih.T.copy(), self.w_hh.T.copy()
+        self._b_col = self.b[:, None].copy()
+        self._layers_t = [(w.T.copy(), bias[:, None].copy()) for w, bias in self.layers]
+        self._ok: dict[int, bool] = {}
+
+    def _transposed_ok(self, rows: int) -> bool:
+        """Whether ``W.T @ x.T`` gives ``x @ W``'s numbers to the bit for ``rows`` rows, for every weight
+        matrix (checked once per row count, on random inputs)."""
+        ok = self._ok.get(rows)
+        if ok is None:
+            rng = np.random.default_rng(rows)
+            ok = True
+            for w, wt in [(self.w_ih, self._w_ih_t), (self.w_hh, self._w_hh_t)] + [
+                (w, wt) for (w, _), (wt, _) in zip(self.layers, self._layers_t)
+            ]:
+                for _ in range(3):
+                    x = rng.normal(0.0, 1.0, (rows, w.shape[0])).astype(np.float32)
+                    ok = ok and np.array_equal(x @ w, (wt @ x.T).T)
+            self._ok[rows] = ok
+        return ok
+
+    def input_gates(self, frames: np.ndarray) -> np.ndarray:
+        """frames (n, >= frame_dim) float32 -> (n, 4H) ``frames @ W_ih + b``, as the reference computes
+        it: in products of two frames (a lone last frame is paired with itself)."""
+        x = np.ascontiguousarray(frames[:, : self.frame_dim])
+        n = x.shape[0]
+        if n % 2:
+            x = np.concatenate([x, x[-1:]])
+        out = np.empty((x.shape[0], self.b.shape[0]), np.float32)
+        cols = self._transposed_ok(2)
+        for p in range(0, x.shape[0], 2):
+            if cols:
+                out[p : p + 2] = (self._w_ih_t @ x[p : p + 2].T + self._b_col).T
+            else:
+                out[p : p + 2] = x[p : p + 2] @ self.w_ih + self.b
+        return out[:n]
 
     @one_blas_thread
-    def mean_action(self, obs: np.ndarray) -> np.ndarray:
-        """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
+    def mean_action(self, obs: np.ndarray, gates: np.ndarray | None = None) -> np.ndarray:
+        """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1].
+
+        ``gates`` (B, T, 4H): ``input_gates`` of obs's frames when the caller has them (else computed)."""
         b, t, _ = obs.shape
+        if gates is None:
+            gates = self.input_gates(obs.reshape(b * t, -1)).reshape(b, t, -1)
+        if self._transposed_ok(b):
+            x = self._lstm_columns(gates)
+            for j, (w, bias) in enumerate(self._layers_t):
+                x = w @ x + bias
+                if j < 2:
+                    np.maximum(x, 0, out=x)
+            mu = x[: self.act_dim].T
+        else:
+            x = self._lstm_rows(gates)
+            for j, (w, bias) in enumerate(self.layers):
+                x = x @ w + bias
+                if j < 2:
+                    np.maximum(x, 0, out=x)
+            mu = x[:, : self.act_dim]
+        return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
+
+    def _lstm_rows(self, xs: np.ndarray) -> np.ndarray:
+        """The LSTM's last hidden state (B, H) from the input gates (B, T, 4H), a row per arm."""
         h = c = None  # zero state: the first step skips h @ W_hh and f * c, which add exact zeros
-        xs = obs[..., : self.frame_dim] @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
         hd = self.hidden  # gate slices, not np.split: the same views at a fraction of the call cost
-        for k in range(t):
+        for k in range(xs.shape[1]):
             g = xs[:, k] if h is None else xs[:, k] + h @ self.w_hh
             i, f, gg, o = g[:, :hd], g[:, hd : 2 * hd], g[:, 2 * hd : 3 * hd], g[:, 3 * hd :]
             c = _sigmoid(i) * np.tanh(gg) if c is None else _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
             h = _sigmoid(o) * np.tanh(c)
-        x = h
-        for j, (w, bias) in enumerate(self.layers):
-            x = x @ w + bias
-            if j < 2:
-                np.maximum(x, 0, out=x)
-        mu = x[:, : self.act_dim]
-        return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
+        return h
+
+    def _lstm_columns(self, xs: np.ndarray) -> np.ndarray:
+        """``_lstm_rows`` in the column layout (H, B): every gate block a contiguous slice, every product
+        ``W.T @ h``; the same arithmetic element by element."""
+        h = c = None
+        hd = self.hidden
+        for k in range(xs.shape[1]):
+            g = xs[:, k].T if h is None else xs[:, k].T + self._w_hh_t @ h
+            g = np.ascontiguousarray(g)
+            s = _sigmoid(g)  # i, f and o (and g's block, unused: one call instead of three)
+            gg = np.tanh(g[2 * hd : 3 * hd])
+            c = s[:hd] * gg if c is None else s[hd : 2 * hd] * c + s[:hd] * gg
+            h = s[3 * hd :] * np.tanh(c)
+        return h
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -141,6 +216,8 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
+        # arm index -> (its last current frame, the actor's input product of it): ``_input_gates``
+        self._gates: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -171,9 +248,11 @@ class ReachPolicy:
             self._base.clear()
             self._trot.clear()
             self._stacked = None
+            self._gates.clear()
         else:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
+            self._gates.pop(arm, None)
         if self.goals is not None:
             self.goals.reset(arm)
 
@@ -250,11 +329,33 @@ class ReachPolicy:
         live, obs = self.observe(arms, targets)
         if not live:
             return out
-        a = self.fast.mean_action(obs).astype(float) * MAX_DELTA_Q
+        a = self.fast.mean_action(obs, self._input_gates(live, obs)).astype(float) * MAX_DELTA_Q
         a = np.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
         for j, i in enumerate(live):
             out[i] = a[j]
         return out
+
+    def _input_gates(self, live: list[int], obs: np.ndarray) -> np.ndarray:
+        """The actor's input products of obs (k, 2, FRAME_DIM): the previous frame's from the last call
+        when it was that call's current frame (the same numbers: a frame's product depends on it alone),
+        the rest computed; this call's current frames' are kept for the next."""
+        k = len(live)
+        gates = np.empty((k, 2, self.fast.b.shape[0]), np.float32)
+        gates[:, 1] = self.fast.input_gates(obs[:, 1])
+        todo = []
+        for j, i in enumerate(live):
+            kept = self._gates.get(i)
+            if np.array_equal(obs[j, 0], obs[j, 1]):
+                gates[j, 0] = gates[j, 1]  # a fresh history repeats the current frame
+            elif kept is not None and np.array_equal(kept[0], obs[j, 0]):
+                gates[j, 0] = kept[1]
+            else:
+                todo.append(j)
+        if todo:
+            gates[todo, 0] = self.fast.input_gates(obs[todo, 0])
+        for j, i in enumerate(live):
+            self._gates[i] = (obs[j, 1].copy(), gates[j, 1])
+        return gates
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
