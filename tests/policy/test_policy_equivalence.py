@@ -80,8 +80,10 @@ def _random_inputs(rng, b, other: bool, goal: bool, ahead: bool, own: bool, abse
 
 
 def _assert_same_frames(args):
+    """``arm_frames`` on ``args`` against the reference; a 13th argument (the Jacobian a caller computed
+    with its lookahead, ``own_kinematics``) goes to ``arm_frames`` alone: the reference computes its own."""
     new = arm_frames(*args)
-    old = ref.ref_arm_frames(*args)
+    old = ref.ref_arm_frames(*args[:12])
     assert new.dtype == np.float32 and new.shape == old.shape
     assert np.isfinite(new).all()
     # float64 to float32 once: the shipped frames are the reference's, cast
@@ -216,7 +218,7 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
 
     def checked(*args):
         _assert_same_frames(args)
-        frames.append(ref.ref_arm_frames(*args).astype(np.float32))
+        frames.append(ref.ref_arm_frames(*args[:12]).astype(np.float32))
         return arm_frames(*args)
 
     monkeypatch.setattr(inference, "arm_frames", checked)

@@ -29,7 +29,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.capsules import CapsuleChecker, CapsuleLineChecker
 from vlinbt.policy.collision_checks import CollisionWorld, shared_line_checker
 from vlinbt.policy.dataset import TEST_SPLIT_PATH, Tasks, load_tasks
-from vlinbt.policy.features import HISTORY, OBS_SHAPE, ahead_in_both_frames, arm_frames
+from vlinbt.policy.features import HISTORY, OBS_SHAPE, arm_frames, own_kinematics
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.target_motion import MAX_MOVES, scheduled_poses
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, MAX_DELTA_Q
@@ -242,10 +242,10 @@ class VecReach:
             return GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
 
         goal = self.goals.update(rows, q, p_t, r_t, scene)
-        ahead = own = None
+        ahead = None
         base_pos, base_rot = self.base_pos[idx].reshape(-1, 3), self.base_rot[idx].reshape(-1, 3, 3)
+        jac, own, fut = own_kinematics(q, goal, base_rot, base_pos)
         if n > 1:
-            own, fut = ahead_in_both_frames(q, goal, base_rot, base_pos)
             ahead = fut.reshape((e, n) + fut.shape[1:])[:, order].reshape(fut.shape)
         f = arm_frames(
             base_pos,
@@ -260,6 +260,7 @@ class VecReach:
             (goal, self.goals.ok[rows]),
             ahead,
             own,
+            jac,
         )
         return f.reshape(e, n, -1)
 

@@ -59,6 +59,7 @@ __all__ = [
     "OBS_SHAPE",
     "links_ahead",
     "ahead_in_both_frames",
+    "own_kinematics",
     "arm_frames",
     "to_base",
 ]
@@ -178,6 +179,22 @@ def ahead_in_both_frames(
     return own, world.reshape(own.shape)
 
 
+def own_kinematics(
+    q: np.ndarray, goal_q: np.ndarray, base_rot: np.ndarray, base_pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(jacobian (B, 6, 7) at q in the base frame, ``ahead_in_both_frames``' two arrays): what
+    ``arm_frames`` needs of an arm's own kinematics, from one forward-kinematics chain over q and the
+    lookahead configurations where both take the same path (each row's numbers are its own call's)."""
+    m, b = _N_LOOK, q.shape[0]
+    if not kin.same_chain_path(b, m * b):
+        return (kin.jacobian(q)[0],) + ahead_in_both_frames(q, goal_q, base_rot, base_pos)
+    frames = kin._chain(np.concatenate([q, _ahead_q(q, goal_q).reshape(-1, 7)]), None)
+    jac = kin.jacobian_of_chain(frames[:b])[0]
+    own = kin.links_of_chain(frames[b:])[2].reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
+    world = own.reshape(b, -1, 3) @ base_rot.transpose(0, 2, 1) + base_pos[:, None]
+    return jac, own, world.reshape(own.shape)
+
+
 def _goal_block(
     out: np.ndarray,
     q: np.ndarray,
@@ -246,6 +263,7 @@ def arm_frames(
     goal: tuple[np.ndarray, np.ndarray] | None = None,
     other_ahead: np.ndarray | None = None,
     own_ahead: np.ndarray | None = None,
+    jac: np.ndarray | None = None,
 ) -> np.ndarray:
     """One observation frame per row (B, FRAME_DIM) float32; every pose input is world-frame.
 
@@ -256,7 +274,8 @@ def arm_frames(
     (B, m, 9, 3) the other arm's ``links_ahead`` in the world frame, or None (arm alone; NaN rows also
     count as absent), own_ahead (B, m, 9, 3) this arm's ``links_ahead`` toward the goal in its base
     frame, or None (computed here; ``ahead_in_both_frames`` gives it with the world-frame copy the other
-    arm reads, from one FK).
+    arm reads, from one FK), jac (B, 6, 7) the base-frame Jacobian at q, or None (computed here;
+    ``own_kinematics`` gives it with both lookaheads from one FK chain).
 
     Small batches (a control tick: B = 2) are dominated by numpy's per-call cost, so every world point
     goes to the base frame in one product and every block is written into one preallocated frame.
@@ -285,7 +304,8 @@ def arm_frames(
     t_rb = rt @ t_rot
     ep, er = kin.pose_error(ee_b, ee_rb, t_b, t_rb)
     err = np.concatenate([ep, er], axis=1)
-    jac, _, _ = kin.jacobian(q)  # base frame, from the joints alone
+    if jac is None:
+        jac = kin.jacobian(q)[0]  # base frame, from the joints alone
     jt = jac.transpose(0, 2, 1)
     dls = (jt @ np.linalg.solve(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
     o = OBS

@@ -20,7 +20,7 @@ import numpy as np
 from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
-from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
+from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
@@ -379,7 +379,7 @@ class ReachPolicy:
             nearest = nearest_arms(arms, live)
             other = np.stack([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
-        goal = ahead = own_ahead = None
+        goal = ahead = own_ahead = jac = None
         if self.goals is not None:
             rows = np.array(live)
             self.goals.reset(rows[np.array(fresh)])
@@ -392,8 +392,8 @@ class ReachPolicy:
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
+            jac, own_ahead, fut = own_kinematics(q, g, base_rot, base_pos)
             if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
-                own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
                 ahead = np.stack(
                     [
@@ -402,7 +402,7 @@ class ReachPolicy:
                     ]
                 )
         cur = arm_frames(
-            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead
+            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
         )
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):

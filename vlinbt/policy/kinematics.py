@@ -86,20 +86,26 @@ def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
 _JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
 
 
-_RV_I, _RV_J = np.array([2, 0, 1]), np.array([1, 2, 0])  # _rotvec's antisymmetric entries
+_RV_A, _RV_B = np.array([7, 2, 3]), np.array([5, 6, 1])  # _rotvec's antisymmetric entries, flat (r21 ...)
 _ENTRYWISE_FROM = 96  # rows from which the entry-by-entry chain beats stacked 4x4 products
+
+
+_EYE4 = np.broadcast_to(np.eye(4), (_ENTRYWISE_FROM, 4, 4))
+_RZ = np.zeros((_ENTRYWISE_FROM, 7, 4, 4))  # Rz(q) with the joint entries still to fill
+_RZ[..., 2, 2] = _RZ[..., 3, 3] = 1.0
 
 
 def _chain_stacked(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     """``_chain`` by stacked 4x4 products: cheapest for a few rows (a policy step, an IK refinement)."""
     b = q.shape[0]
     c, s = np.cos(q), np.sin(q)
-    rz = np.zeros((b, 7, 4, 4))
+    rz = _RZ[:b].copy() if b <= len(_RZ) else np.broadcast_to(_RZ[0], (b, 7, 4, 4)).copy()
     rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
-    rz[..., 2, 2] = rz[..., 3, 3] = 1.0
     local = _T_JOINT[None] @ rz  # (B, 7, 4, 4)
     frames = np.empty_like(local)
-    t = np.broadcast_to(np.eye(4), (b, 4, 4)) if base is None else base
+    t = base
+    if t is None:  # the identity, as a read-only broadcast (the same product, without building it)
+        t = _EYE4[:b] if b <= len(_EYE4) else np.broadcast_to(np.eye(4), (b, 4, 4))
     for i in range(7):
         t = t @ local[:, i]
         frames[:, i] = t
@@ -151,7 +157,17 @@ def fk(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.nd
 
 def fk_links(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp position (B, 3), grasp rotation (B, 3, 3) and LINK_POINTS positions (B, 9, 3)."""
-    frames = _chain(q, base)
+    return links_of_chain(_chain(q, base))
+
+
+def same_chain_path(*rows: int) -> bool:
+    """Whether chains of these row counts all take the same path (stacked or entry by entry), so that
+    one ``_chain`` over their concatenated rows gives each row the numbers its own call would."""
+    return len({r < _ENTRYWISE_FROM for r in rows}) == 1
+
+
+def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``fk_links`` from ``_chain``'s frames (B, 7, 4, 4)."""
     last = frames[:, 6]
     flange = last @ _T_FLANGE
     hand = last @ _T_HAND
@@ -164,13 +180,17 @@ def fk_links(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray,
 
 def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Geometric Jacobian (B, 6, 7) of the grasp frame (linear rows first) plus its position and rotation."""
-    frames = _chain(q, base)
+    return jacobian_of_chain(_chain(q, base))
+
+
+def jacobian_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``jacobian`` from ``_chain``'s frames (B, 7, 4, 4)."""
     grasp = frames[:, 6] @ _T_GRASP
     p = grasp[:, :3, 3]
     # joint axes z (each joint turns about its link frame's z) and origins o, coordinate first (3, B, 7)
     z = frames[:, :, :3, 2].transpose(2, 0, 1)
     r = p.T[:, :, None] - frames[:, :, :3, 3].transpose(2, 0, 1)
-    jac = np.empty((q.shape[0], 6, 7))
+    jac = np.empty((frames.shape[0], 6, 7))
     # z x (p - o), entry by entry as np.cross computes it (the same numbers at a fraction of its cost)
     jac[:, 0] = z[1] * r[2] - z[2] * r[1]
     jac[:, 1] = z[2] * r[0] - z[0] * r[2]
@@ -181,16 +201,17 @@ def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray,
 
 def _rotvec(r: np.ndarray) -> np.ndarray:
     """Axis-angle vectors (B, 3) of rotation matrices (B, 3, 3)."""
-    cos = np.clip((r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
+    r9 = r.reshape(-1, 9)  # flat entries: cheaper to index
+    cos = np.clip((r9[:, 0] + r9[:, 4] + r9[:, 8] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
     ang = np.arccos(cos)
-    v = r[:, _RV_I, _RV_J] - r[:, _RV_J, _RV_I]  # (r21 - r12, r02 - r20, r10 - r01)
+    v = r9[:, _RV_A] - r9[:, _RV_B]  # (r21 - r12, r02 - r20, r10 - r01)
     sin = np.sin(ang)
     small = sin < 1e-6
     scale = np.where(small, 0.5, ang / (2 * np.where(small, 1.0, sin)))
     out = v * scale[:, None]
     # Near pi the antisymmetric part vanishes; recover the axis from the symmetric part.
     near_pi = small & (cos < 0)
-    if np.any(near_pi):
+    if near_pi.any():
         rr = r[near_pi]
         axis = np.sqrt(np.clip((np.diagonal(rr, axis1=1, axis2=2) + 1) / 2, 0, 1))
         sign = np.sign(
