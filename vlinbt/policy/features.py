@@ -215,7 +215,7 @@ def _goal_block(
     d = g - q
     s = OBS.goal_step.start
     out[:, s : s + 7] = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
-    out[:, s + 7 : s + 14] = np.clip(d / _GOAL_FAR, -1.0, 1.0)
+    out[:, s + 7 : s + 14] = kin.clip(d / _GOAL_FAR, -1.0, 1.0)
     out[:, s + 14] = ok
     if own_ahead is None:
         own_ahead = links_ahead(q, g)
@@ -307,7 +307,7 @@ def arm_frames(
     if jac is None:
         jac = kin.jacobian(q)[0]  # base frame, from the joints alone
     jt = jac.transpose(0, 2, 1)
-    dls = (jt @ np.linalg.solve(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
+    dls = (jt @ kin.solve_spd(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
     o = OBS
     out[:, 0:3] = world_z
     out[:, 3:4] = height
@@ -319,12 +319,12 @@ def arm_frames(
     out[:, 23:26] = t_rb[:, :, 0]
     out[:, 26:29] = t_rb[:, :, 1]
     out[:, o.error] = err * 10.0
-    out[:, o.error_fine] = np.clip(err * 100.0, -1.0, 1.0)
+    out[:, o.error_fine] = kin.clip(err * 100.0, -1.0, 1.0)
     out[:, o.links] = links_b.reshape(b, 27)
     out[:, o.links_to_target] = (links_b - t_b[:, None]).reshape(b, 27)
     dl = o.dls.start
     out[:, dl : dl + 7] = dls / np.maximum(np.abs(dls).max(axis=1, keepdims=True), 1e-6)
-    out[:, dl + 7 : dl + 14] = np.clip(dls * 10.0, -1.0, 1.0)
+    out[:, dl + 7 : dl + 14] = kin.clip(dls * 10.0, -1.0, 1.0)
     ol, px = o.other_links.start, o.proximity.start
     ob_or_none = ahead_b = None
     rows = np.arange(b)
@@ -335,17 +335,21 @@ def arm_frames(
     else:
         ob = allb[:, 9:18]
         present = ~absent
-        out[:, ol : ol + 27] = np.where(present[:, None], ob.reshape(b, 27), 0.0)
+        some_absent = absent.any()  # else every np.where below would return its first choice
+        out[:, ol : ol + 27] = (
+            np.where(present[:, None], ob.reshape(b, 27), 0.0) if some_absent else ob.reshape(b, 27)
+        )
         out[:, ol + 27] = present
-        if absent.any():
+        if some_absent:
             ob = np.where(present[:, None, None], ob, 0.0)
-        ob_or_none = np.where(present[:, None, None], ob, _FAR)
+        ob_or_none = np.where(present[:, None, None], ob, _FAR) if some_absent else ob
         dist = pair_dist2(ob, links_b).reshape(b, -1)  # (B, 9 own x 9 other)
         np.sqrt(dist, out=dist)
         k = np.argmin(dist, axis=1)
-        out[:, px] = np.where(present, np.minimum(dist[rows, k], 1.0), 1.0)
+        near = np.minimum(dist[rows, k], 1.0)
+        out[:, px] = np.where(present, near, 1.0) if some_absent else near
         near_v = ob[rows, k % 9] - links_b[rows, k // 9]  # the closest pair's vector, own to other
-        out[:, px + 1 : px + 4] = np.where(present[:, None], near_v, 0.0)
+        out[:, px + 1 : px + 4] = np.where(present[:, None], near_v, 0.0) if some_absent else near_v
         if other_ahead is not None:
             ahead_b = allb[:, 18:].reshape(other_ahead.shape)
             gone = nan | absent

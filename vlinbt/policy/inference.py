@@ -22,6 +22,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
+from vlinbt.policy.kinematics import quat_matrices
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
@@ -297,8 +298,8 @@ class ReachPolicy:
         last = self._last_target.get(i)
         if last is None:
             return True
-        if np.array_equal(pos, last[0]) and np.array_equal(rot, last[1]):
-            return False  # the very target of the last fresh start (most ticks)
+        if pos.tobytes() == last[0].tobytes() and rot.tobytes() == last[1].tobytes():
+            return False  # the very target of the last fresh start (most ticks; else measured below)
         dp = float(np.linalg.norm(pos - last[0]))
         cos = np.clip((np.trace(rot @ last[1].T) - 1) / 2, -1, 1)
         return dp > _RETARGET_POS or float(np.arccos(cos)) > _RETARGET_ROT
@@ -366,18 +367,19 @@ class ReachPolicy:
             return live, np.zeros((0,) + OBS_SHAPE, np.float32)
         k = len(live)
         base_rot, base_pos = self._bases(arms, live)
-        q = np.stack([arms[i].q for i in live])
-        ee_pos = np.stack([arms[i].ee_pos for i in live])
-        ee_rot = kin.quat_to_matrix(np.stack([arms[i].ee_quat for i in live]))
-        links = np.stack([arms[i].link_positions for i in live])
-        t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
-        t_rot = np.stack([self._target_rot(i, targets[i][1]) for i in live])
+        # np.array of a list: np.stack's result at a fraction of its call cost
+        q = np.array([arms[i].q for i in live])
+        ee_pos = np.array([arms[i].ee_pos for i in live])
+        ee_rot = quat_matrices(np.array([arms[i].ee_quat for i in live], float))
+        links = np.array([arms[i].link_positions for i in live])
+        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
+        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
         other = None
         nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
             nearest = nearest_arms(arms, live)
-            other = np.stack([arms[j].link_positions for j in nearest])
+            other = np.array([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
         goal = ahead = own_ahead = jac = None
         if self.goals is not None:

@@ -23,6 +23,7 @@ __all__ = [
     "pose_error",
     "matrix_to_quat",
     "quat_to_matrix",
+    "quat_matrices",
     "base_matrix",
 ]
 
@@ -62,6 +63,26 @@ _T_HAND = _T_FLANGE @ _origin(*_HAND)
 _T_GRASP = _T_HAND @ _origin(*_GRASP)
 
 
+# quat_matrices: the 3x3 entries (flat) as 2 * (first product +- second product), 1 - that on the diagonal
+_QM_A = (np.array([1, 0, 0, 0, 0, 1, 0, 1, 0]), np.array([1, 1, 2, 1, 0, 2, 2, 2, 0]))
+_QM_B = (np.array([2, 2, 1, 2, 2, 0, 1, 0, 1]), np.array([2, 3, 3, 3, 2, 3, 3, 3, 1]))
+_QM_SIGN = np.array([1.0, -1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
+_QM_DIAG, _QM_OFF = np.array([0, 4, 8]), np.array([1, 2, 3, 5, 6, 7])
+
+
+def quat_matrices(q: np.ndarray) -> np.ndarray:
+    """``quat_to_matrix`` of xyzw quaternions q (B, 4) float, the same numbers in a few whole-batch
+    operations (it writes the nine entries one by one: most of its cost at a control tick's B = 2).
+
+    Each entry is ``quat_to_matrix``'s expression: a - b is a + (-b) in IEEE arithmetic, and the
+    doubling and the sign flips are exact."""
+    t = 2 * (q[:, _QM_A[0]] * q[:, _QM_A[1]] + _QM_SIGN * (q[:, _QM_B[0]] * q[:, _QM_B[1]]))
+    m = np.empty((q.shape[0], 9))
+    m[:, _QM_OFF] = t[:, _QM_OFF]
+    m[:, _QM_DIAG] = 1 - t[:, _QM_DIAG]
+    return m.reshape(-1, 3, 3)
+
+
 def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
     """(..., 4, 4) homogeneous transforms from base positions (..., 3) and xyzw quaternions (..., 4)."""
     base_pos = np.asarray(base_pos, dtype=float)
@@ -84,6 +105,26 @@ def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
 
 
 _JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
+
+
+def clip(x: np.ndarray, lo, hi) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` for lo <= hi (the same numbers: each is x, lo or hi) without its wrapper's
+    per-call cost, which at a control tick's two rows is most of the call."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+try:  # np.linalg.solve's own kernel, without the wrapper's checks (a few microseconds a call)
+    from numpy.linalg._umath_linalg import solve as _solve_kernel
+except ImportError:  # pragma: no cover - another numpy layout
+    _solve_kernel = None
+
+
+def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for stacks of float64 a (..., n, n) that are never singular (damped
+    J J^T + lambda^2 I) and b (..., n, k): the same LAPACK kernel and numbers."""
+    if _solve_kernel is None:
+        return np.linalg.solve(a, b)
+    return _solve_kernel(a, b, signature="dd->d")
 
 
 _RV_A, _RV_B = np.array([7, 2, 3]), np.array([5, 6, 1])  # _rotvec's antisymmetric entries, flat (r21 ...)
@@ -202,7 +243,7 @@ def jacobian_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
 def _rotvec(r: np.ndarray) -> np.ndarray:
     """Axis-angle vectors (B, 3) of rotation matrices (B, 3, 3)."""
     r9 = r.reshape(-1, 9)  # flat entries: cheaper to index
-    cos = np.clip((r9[:, 0] + r9[:, 4] + r9[:, 8] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
+    cos = clip((r9[:, 0] + r9[:, 4] + r9[:, 8] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
     ang = np.arccos(cos)
     v = r9[:, _RV_A] - r9[:, _RV_B]  # (r21 - r12, r02 - r20, r10 - r01)
     sin = np.sin(ang)
@@ -264,7 +305,7 @@ def solve_ik(
         ep, er = pose_error(p, r, p_t, r_t)
         e = np.concatenate([ep, er], axis=1)
         jjt = jac @ jac.transpose(0, 2, 1) + eye6
-        x = np.linalg.solve(jjt, e[..., None])[..., 0]
+        x = solve_spd(jjt, e[..., None])[..., 0]
         dq = (jac.transpose(0, 2, 1) @ x[..., None])[..., 0]
         if null_gain > 0:
             # Null-space projector of the damped pseudo-inverse keeps the secondary pull off the pose.
@@ -272,7 +313,7 @@ def solve_ik(
             dq += ((eye7 - jpinv @ jac) @ (null_gain * (rest - q))[..., None])[..., 0]
         n = np.abs(dq).max(axis=1, keepdims=True)
         dq *= np.minimum(1.0, step / np.maximum(n, 1e-12))
-        q = np.clip(q + dq, JOINT_LOWER, JOINT_UPPER)
+        q = clip(q + dq, JOINT_LOWER, JOINT_UPPER)
     p, r = fk(q)
     ep, er = pose_error(p, r, p_t, r_t)
     return q, np.linalg.norm(ep, axis=1), np.linalg.norm(er, axis=1)
