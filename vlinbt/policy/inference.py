@@ -217,8 +217,8 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
-        # arm index -> (its last current frame, the actor's input product of it): ``_input_gates``
-        self._gates: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        # arm index -> (its last current frame's bytes, the actor's input product of it): ``_input_gates``
+        self._gates: dict[int, tuple[bytes, np.ndarray]] = {}
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -344,18 +344,20 @@ class ReachPolicy:
         gates = np.empty((k, 2, self.fast.b.shape[0]), np.float32)
         gates[:, 1] = self.fast.input_gates(obs[:, 1])
         todo = []
+        cur = [obs[j, 1].tobytes() for j in range(k)]  # the same bytes: the same product
         for j, i in enumerate(live):
             kept = self._gates.get(i)
-            if np.array_equal(obs[j, 0], obs[j, 1]):
+            prev = obs[j, 0].tobytes()
+            if prev == cur[j]:
                 gates[j, 0] = gates[j, 1]  # a fresh history repeats the current frame
-            elif kept is not None and np.array_equal(kept[0], obs[j, 0]):
+            elif kept is not None and kept[0] == prev:
                 gates[j, 0] = kept[1]
             else:
                 todo.append(j)
         if todo:
             gates[todo, 0] = self.fast.input_gates(obs[todo, 0])
         for j, i in enumerate(live):
-            self._gates[i] = (obs[j, 1].copy(), gates[j, 1])
+            self._gates[i] = (cur[j], gates[j, 1])
         return gates
 
     @one_blas_thread
@@ -397,12 +399,15 @@ class ReachPolicy:
             jac, own_ahead, fut = own_kinematics(q, g, base_rot, base_pos)
             if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
                 # An other arm with a target moves along its line; one without holds still.
-                ahead = np.stack(
-                    [
-                        fut[live.index(j)] if j in live else np.repeat(other[jj][None], len(fut[0]), 0)
-                        for jj, j in enumerate(nearest)
-                    ]
-                )
+                if all(j in live for j in nearest):  # the common case: one gather
+                    ahead = fut[[live.index(j) for j in nearest]]
+                else:
+                    ahead = np.stack(
+                        [
+                            fut[live.index(j)] if j in live else np.repeat(other[jj][None], len(fut[0]), 0)
+                            for jj, j in enumerate(nearest)
+                        ]
+                    )
         cur = arm_frames(
             base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
         )
