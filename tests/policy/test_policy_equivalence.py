@@ -299,3 +299,37 @@ def test_pair_distances_sum_the_squares_as_the_numpy_calls_they_replace(shape):
     np.testing.assert_array_equal(
         pair_dist2(other, own, EINSUM_ORDER), np.einsum("...k,...k->...", diff, diff)
     )
+
+
+def test_small_batch_quaternion_matrices_are_quat_to_matrix_byte_for_byte():
+    """``ReachPolicy.observe`` turns the hand quaternions into matrices on Python floats; the bytes
+    (signed zeros included) are ``quat_to_matrix``'s."""
+    from vlinbt.geometry import quat_to_matrix
+
+    rng = np.random.default_rng(7)
+    for b in (1, 2, 3):
+        for _ in range(300):
+            q = rng.normal(size=(b, 4))
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            if rng.uniform() < 0.3:
+                q[:, rng.integers(4)] = 0.0  # exact zeros: the signs of zero products
+            assert kin.quat_matrices_small(list(q)).tobytes() == quat_to_matrix(q).tobytes()
+
+
+def test_hand_links_and_chain_helpers_match_the_frozen_reference():
+    """``links_of_chain`` (the hand's origin read off the flange's product) and ``own_kinematics``
+    (one chain for the Jacobian and the lookahead) against the reference's separate calls, to the bit."""
+    from vlinbt.policy.features import own_kinematics
+
+    rng = np.random.default_rng(8)
+    for b in (1, 2, 3, 40, 96, 130):
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+        g = np.clip(q + rng.normal(0, 0.8, q.shape), JOINT_LOWER, JOINT_UPPER)
+        base = _base(rng, b)
+        for mine, old in zip(kin.fk_links(q, base), ref.fk_links(q, base)):
+            np.testing.assert_array_equal(mine, old)
+        jac, own, world = own_kinematics(q, g, base[:, :3, :3], base[:, :3, 3])
+        np.testing.assert_array_equal(jac, ref.jacobian(q)[0])
+        want_own, want_world = ref.ref_ahead_in_both_frames(q, g, base[:, :3, :3], base[:, :3, 3])
+        np.testing.assert_array_equal(own, want_own)
+        np.testing.assert_array_equal(world, want_world)

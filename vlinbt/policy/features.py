@@ -226,11 +226,20 @@ def _goal_block(
         np.einsum("bkj,bj->bk", links[:, 1:], np.tile(world_z, (m, 1))).min(axis=1).reshape(m, b)
         + height[:, 0]
     )
+    both = None
     if other_b is None:
         clear[:, :, 1] = 1.0
     else:
-        near = np.sqrt(pair_dist2(other_b[:, None], own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        # the other arm now and along its line against this arm's lookahead, in one distance block
+        # (b, m, 9 own, 9 now + 9 ahead): each entry the same arithmetic as on its own
+        others = np.broadcast_to(other_b[:, None], own_ahead.shape)
+        if other_ahead_b is not None:
+            others = np.concatenate([others, other_ahead_b], axis=2)
+        d2 = pair_dist2(others, own_ahead, EINSUM_ORDER)
+        near = np.sqrt(d2[..., :9].min(axis=(2, 3)))
         clear[:, :, 1] = np.minimum(near, 1.0).T
+        if other_ahead_b is not None:
+            both = np.sqrt(d2[..., 9:].min(axis=(2, 3)))
     sd = links[:, _PAIR_UPPER] - links[:, _PAIR_HAND]
     clear[:, :, 2] = np.sqrt(np.einsum("bik,bik->bi", sd, sd).min(axis=1)).reshape(m, b)
     c = OBS.clearance_ahead.start
@@ -239,7 +248,8 @@ def _goal_block(
     if other_ahead_b is None:
         out[:, a] = 1.0
     else:
-        both = np.sqrt(pair_dist2(other_ahead_b, own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        if both is None:  # alone now (other_b None) but given a line: as before, on its own
+            both = np.sqrt(pair_dist2(other_ahead_b, own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
         out[:, a] = np.minimum(both, 1.0)
 
 

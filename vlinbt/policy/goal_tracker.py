@@ -161,6 +161,9 @@ class GoalTracker:
         has = self.has[rows]
         key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
         same = self._exact[rows] & has & (key == self._still[rows]).all(axis=1) & ~held
+        if same.all():  # most ticks: every goal was exact for this very target (has, _exact stand)
+            self.ok[rows], self._still[rows] = True, key
+            return goal
         # a row on its way to a via point goes there; the target of last tick, for which the goal
         # was exact, needs no work
         ok = held | same

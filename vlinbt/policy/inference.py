@@ -22,7 +22,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
-from vlinbt.policy.kinematics import quat_matrices
+from vlinbt.policy.kinematics import quat_matrices_small
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
@@ -372,7 +372,7 @@ class ReachPolicy:
         # np.array of a list: np.stack's result at a fraction of its call cost
         q = np.array([arms[i].q for i in live])
         ee_pos = np.array([arms[i].ee_pos for i in live])
-        ee_rot = quat_matrices(np.array([arms[i].ee_quat for i in live], float))
+        ee_rot = quat_matrices_small([arms[i].ee_quat for i in live])
         links = np.array([arms[i].link_positions for i in live])
         t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
         t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])

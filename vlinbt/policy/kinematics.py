@@ -23,7 +23,7 @@ __all__ = [
     "pose_error",
     "matrix_to_quat",
     "quat_to_matrix",
-    "quat_matrices",
+    "quat_matrices_small",
     "base_matrix",
 ]
 
@@ -61,26 +61,25 @@ _T_JOINT = np.stack([_origin(*o) for o in _JOINT_ORIGINS])
 _T_FLANGE = _origin(*_FLANGE)
 _T_HAND = _T_FLANGE @ _origin(*_HAND)
 _T_GRASP = _T_HAND @ _origin(*_GRASP)
+if not np.array_equal(_T_HAND[:, 3], _T_FLANGE[:, 3]):  # links_of_chain relies on it
+    raise AssertionError("panda_hand's origin is expected at panda_link8's")
 
 
-# quat_matrices: the 3x3 entries (flat) as 2 * (first product +- second product), 1 - that on the diagonal
-_QM_A = (np.array([1, 0, 0, 0, 0, 1, 0, 1, 0]), np.array([1, 1, 2, 1, 0, 2, 2, 2, 0]))
-_QM_B = (np.array([2, 2, 1, 2, 2, 0, 1, 0, 1]), np.array([2, 3, 3, 3, 2, 3, 3, 3, 1]))
-_QM_SIGN = np.array([1.0, -1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0])
-_QM_DIAG, _QM_OFF = np.array([0, 4, 8]), np.array([1, 2, 3, 5, 6, 7])
-
-
-def quat_matrices(q: np.ndarray) -> np.ndarray:
-    """``quat_to_matrix`` of xyzw quaternions q (B, 4) float, the same numbers in a few whole-batch
-    operations (it writes the nine entries one by one: most of its cost at a control tick's B = 2).
-
-    Each entry is ``quat_to_matrix``'s expression: a - b is a + (-b) in IEEE arithmetic, and the
-    doubling and the sign flips are exact."""
-    t = 2 * (q[:, _QM_A[0]] * q[:, _QM_A[1]] + _QM_SIGN * (q[:, _QM_B[0]] * q[:, _QM_B[1]]))
-    m = np.empty((q.shape[0], 9))
-    m[:, _QM_OFF] = t[:, _QM_OFF]
-    m[:, _QM_DIAG] = 1 - t[:, _QM_DIAG]
-    return m.reshape(-1, 3, 3)
+def quat_matrices_small(quats) -> np.ndarray:
+    """``quat_to_matrix`` of a few xyzw quaternions (a sequence of (4,)), (k, 3, 3): its expressions on
+    Python floats (IEEE doubles, each + - * rounded as numpy rounds it), which for a control tick's
+    two arms cost a fraction of numpy's per-call overhead."""
+    out = []
+    for quat in quats:
+        x, y, z, w = (float(v) for v in quat)
+        out.append(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+    return np.array(out, dtype=float).reshape(-1, 3, 3)
 
 
 def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
@@ -211,10 +210,10 @@ def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     """``fk_links`` from ``_chain``'s frames (B, 7, 4, 4)."""
     last = frames[:, 6]
     flange = last @ _T_FLANGE
-    hand = last @ _T_HAND
     grasp = last @ _T_GRASP
     by_link = {i: frames[:, i, :3, 3] for i in range(7)}
-    by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], hand[:, :3, 3], grasp[:, :3, 3]
+    # the hand's origin is the flange's (its joint only turns it): the same column of the same product
+    by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], flange[:, :3, 3], grasp[:, :3, 3]
     links = np.stack([by_link[i] for i in LINK_POINTS], axis=1)
     return grasp[:, :3, 3], grasp[:, :3, :3], links
 
