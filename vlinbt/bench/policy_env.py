@@ -10,7 +10,8 @@ the mesh narrow phase (``capsule``, what training runs) against the PyBullet mes
 false-free rate (mesh contact the check misses / mesh contacts), false-collision rate (check contact
 the mesh does not have / mesh-free arms) and the share of scenes the broad phase sends to the meshes.
 ``throughput``: env steps/s (one env step = one episode's control step, all its arms) of
-``RolloutCollector`` with the config's env counts and actor, in this process (1) and as a
+``RolloutCollector`` with the config's env counts and actor, in this process (1: also per CPU-second
+of this process, ``env_steps_per_cpu_s``, the figure a busy machine moves least) and as a
 ``LocalCollectorPool`` of 2 processes (fresh collectors: a collector remembers the episode starts of the
 tasks it has met, ``VecReach(start_cache=...)``, so a long-running one is faster than these figures;
 ``starts_reused`` counts the remembered starts of the timed episodes); and the learner's SAC updates/s
@@ -141,9 +142,10 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
             col = RolloutCollector(asdict(cfg), cfg.seed, 0)
             col.collect(warm)
             reused0 = sum(g.env.starts_reused for g in col.groups)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = col.collect(steps)
             dt = time.perf_counter() - t0
+            cpu = time.process_time() - c0
             reused = sum(g.env.starts_reused for g in col.groups) - reused0
             col.close()
             got = int(res["env_steps"])
@@ -158,6 +160,9 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
             res = res_all[0]
         out[f"collectors_{n}"] = {"env_steps": got, "seconds": dt, "env_steps_per_s": got / dt}
         if n == 1:  # episodes started during the timing, and how many of their starts were remembered
+            # and per CPU-second of the collector's process, which other processes on the cores move less
+            out["collectors_1"]["cpu_seconds"] = cpu
+            out["collectors_1"]["env_steps_per_cpu_s"] = got / cpu
             out["collectors_1"]["episodes_started"] = int(len(res["ep_success"]))
             out["collectors_1"]["starts_reused"] = int(reused)
     if n_updates > 0:
