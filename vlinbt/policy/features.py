@@ -253,6 +253,16 @@ def _goal_block(
         out[:, a] = np.minimum(both, 1.0)
 
 
+def _nan_rows(x: np.ndarray) -> np.ndarray | None:
+    """Which rows of x (B, ...) hold a NaN, or None when none does (the common case, from one sum: a
+    NaN anywhere makes it NaN; infinities that cancel only send it to the row check)."""
+    total = x.sum()
+    if total == total:
+        return None
+    rows = np.isnan(x).reshape(x.shape[0], -1).any(axis=1)
+    return rows if rows.any() else None
+
+
 def to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Points x (B, ..., 3) in world -> base frames (rotations r_b (B, 3, 3), origins p_b (B, 3))."""
     shape = x.shape
@@ -298,13 +308,13 @@ def arm_frames(
     # Every world point in the base frame at once: links (0..8), the other arm's links (9..17), the
     # other arm's lookahead points (18..); the grasp and target points by their own (single-row) products.
     pts = [links]
-    absent = None
+    absent = nan = None  # per row: the other arm absent / its line unknown (None: no such row)
     if other_links is not None:
-        absent = np.isnan(other_links).any(axis=(1, 2))
-        pts.append(np.nan_to_num(other_links) if absent.any() else other_links)
+        absent = _nan_rows(other_links)
+        pts.append(other_links if absent is None else np.nan_to_num(other_links))
         if other_ahead is not None:
-            nan = np.isnan(other_ahead).any(axis=(1, 2, 3))
-            pts.append((np.nan_to_num(other_ahead) if nan.any() else other_ahead).reshape(b, -1, 3))
+            nan = _nan_rows(other_ahead)
+            pts.append((other_ahead if nan is None else np.nan_to_num(other_ahead)).reshape(b, -1, 3))
     allb = (np.concatenate(pts, axis=1) if len(pts) > 1 else links) - base_pos[:, None]
     allb = allb @ base_rot
     links_b = allb[:, :9]
@@ -344,8 +354,8 @@ def arm_frames(
         out[:, px + 1 : px + 4] = 0.0
     else:
         ob = allb[:, 9:18]
-        present = ~absent
-        some_absent = absent.any()  # else every np.where below would return its first choice
+        some_absent = absent is not None  # else every np.where below would return its first choice
+        present = np.ones(b, bool) if absent is None else ~absent
         out[:, ol : ol + 27] = (
             np.where(present[:, None], ob.reshape(b, 27), 0.0) if some_absent else ob.reshape(b, 27)
         )
@@ -362,8 +372,8 @@ def arm_frames(
         out[:, px + 1 : px + 4] = np.where(present[:, None], near_v, 0.0) if some_absent else near_v
         if other_ahead is not None:
             ahead_b = allb[:, 18:].reshape(other_ahead.shape)
-            gone = nan | absent
-            if gone.any():
+            if nan is not None or absent is not None:
+                gone = ~present if nan is None else nan | ~present
                 ahead_b = np.where(gone[:, None, None, None], _FAR, ahead_b)
     out[:, px + 4] = links[:, 1:, 2].min(axis=1)  # lowest link above the desk (world z)
     sd = links_b[:, _PAIR_UPPER] - links_b[:, _PAIR_HAND]  # (B, 9 pairs, 3)

@@ -386,7 +386,8 @@ class ReachPolicy:
         goal = ahead = own_ahead = jac = None
         if self.goals is not None:
             rows = np.array(live)
-            self.goals.reset(rows[np.array(fresh)])
+            if any(fresh):
+                self.goals.reset(rows[np.array(fresh)])
             t_b = to_base(base_rot, base_pos, t_pos)
             g = self.goals.update(
                 rows,
