@@ -177,6 +177,19 @@ def test_numpy_actor_on_kept_input_products_matches_the_frozen_reference(b):
     np.testing.assert_array_equal(fast.mean_action(obs), want)
 
 
+def test_numpy_actor_without_the_transposed_products_matches_the_frozen_reference():
+    """Where the transposed products are not the plain ones' numbers (another BLAS), the actor falls
+    back to ``x @ W`` everywhere and still gives the reference's actions."""
+    actor = _actor()
+    fast = NumpyActor(actor)
+    fast._ok = dict.fromkeys(range(1, 9), False)  # as if every row count had failed the check
+    rng = np.random.default_rng(11)
+    for b in (1, 2, 3):
+        obs = rng.normal(0, 0.5, (b, 2, actor.cfg.frame_dim)).astype(np.float32)
+        obs[:, :, ref.OBS.goal_step] = rng.uniform(-1, 1, (b, 2, 7))
+        np.testing.assert_array_equal(fast.mean_action(obs), ref.ref_mean_action(actor, obs))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("n_envs,n_arms", [(1, 2), (64, 2), (8, 1)])
 def test_env_frames_of_real_episodes_match_the_reference(monkeypatch, n_envs, n_arms):
