@@ -331,7 +331,7 @@ class ReachPolicy:
         if not live:
             return out
         a = self.fast.mean_action(obs, self._input_gates(live, obs)).astype(float) * MAX_DELTA_Q
-        a = np.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
+        a = kin.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
         for j, i in enumerate(live):
             out[i] = a[j]
         return out
