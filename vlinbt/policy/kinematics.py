@@ -63,6 +63,7 @@ _T_HAND = _T_FLANGE @ _origin(*_HAND)
 _T_GRASP = _T_HAND @ _origin(*_GRASP)
 if not np.array_equal(_T_HAND[:, 3], _T_FLANGE[:, 3]):  # links_of_chain relies on it
     raise AssertionError("panda_hand's origin is expected at panda_link8's")
+_LINKS_IN_ORDER = tuple(LINK_POINTS) == (1, 2, 3, 4, 5, 6, 7, 8, 11)
 
 
 def quat_matrices_small(quats) -> np.ndarray:
@@ -211,10 +212,16 @@ def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     last = frames[:, 6]
     flange = last @ _T_FLANGE
     grasp = last @ _T_GRASP
-    by_link = {i: frames[:, i, :3, 3] for i in range(7)}
     # the hand's origin is the flange's (its joint only turns it): the same column of the same product
-    by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], flange[:, :3, 3], grasp[:, :3, 3]
-    links = np.stack([by_link[i] for i in LINK_POINTS], axis=1)
+    if _LINKS_IN_ORDER:  # links 1..7, flange, hand, grasp: copied in four blocks
+        links = np.empty((frames.shape[0], 9, 3))
+        links[:, :6] = frames[:, 1:7, :3, 3]
+        links[:, 6] = links[:, 7] = flange[:, :3, 3]
+        links[:, 8] = grasp[:, :3, 3]
+    else:
+        by_link = {i: frames[:, i, :3, 3] for i in range(7)}
+        by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], flange[:, :3, 3], grasp[:, :3, 3]
+        links = np.stack([by_link[i] for i in LINK_POINTS], axis=1)
     return grasp[:, :3, 3], grasp[:, :3, :3], links
 
 
