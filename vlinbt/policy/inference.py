@@ -83,7 +83,7 @@ class NumpyActor:
 
     The products run as OpenBLAS runs them fastest for the batch at hand while giving the numbers of
     the plain ``x @ W`` rows (the reference the tests hold the actor to): for two or three rows,
-    ``W.T @ x.T`` (the transposed weights, kept contiguous) is ~30% cheaper and, on this BLAS, the same
+    ``W.T @ x.T`` (the transposed weights, kept contiguous) is 15-30% cheaper and, on this BLAS, the same
     to the bit. Which batch sizes take it is checked once per size against ``x @ W`` on random inputs
     (``_transposed_ok``), so a BLAS that sums differently keeps the plain products. The input product
     of a frame depends on that frame alone: ``input_gates`` computes it two frames at a time (the
@@ -125,6 +125,7 @@ class NumpyActor:
             self._ok[rows] = ok
         return ok
 
+    @one_blas_thread
     def input_gates(self, frames: np.ndarray) -> np.ndarray:
         """frames (n, >= frame_dim) float32 -> (n, 4H) ``frames @ W_ih + b``, as the reference computes
         it: in products of two frames (a lone last frame is paired with itself)."""
