@@ -175,6 +175,12 @@ def test_numpy_actor_on_kept_input_products_matches_the_frozen_reference(b):
     want = ref.ref_mean_action(actor, obs)
     np.testing.assert_array_equal(fast.mean_action(obs, kept), want)  # to the bit
     np.testing.assert_array_equal(fast.mean_action(obs), want)
+    if fast._transposed_ok(2) and fast._transposed_ok(b):  # the column layout ReachPolicy.act uses
+        cols = fast.input_gate_columns(frames)
+        got = fast.mean_action_columns(
+            obs, [np.stack([cols[:, j] for j in idx], axis=1) for idx in (prev, cur)]
+        )
+        np.testing.assert_array_equal(got, want)
 
 
 def test_numpy_actor_without_the_transposed_products_matches_the_frozen_reference():

@@ -129,18 +129,31 @@ class NumpyActor:
     def input_gates(self, frames: np.ndarray) -> np.ndarray:
         """frames (n, >= frame_dim) float32 -> (n, 4H) ``frames @ W_ih + b``, as the reference computes
         it: in products of two frames (a lone last frame is paired with itself)."""
+        if self._transposed_ok(2):
+            return self.input_gate_columns(frames).T
         x = np.ascontiguousarray(frames[:, : self.frame_dim])
         n = x.shape[0]
         if n % 2:
             x = np.concatenate([x, x[-1:]])
         out = np.empty((x.shape[0], self.b.shape[0]), np.float32)
-        cols = self._transposed_ok(2)
         for p in range(0, x.shape[0], 2):
-            if cols:
-                out[p : p + 2] = (self._w_ih_t @ x[p : p + 2].T + self._b_col).T
-            else:
-                out[p : p + 2] = x[p : p + 2] @ self.w_ih + self.b
+            out[p : p + 2] = x[p : p + 2] @ self.w_ih + self.b
         return out[:n]
+
+    def input_gate_columns(self, frames: np.ndarray) -> np.ndarray:
+        """``input_gates`` as columns (4H, n), by ``W.T @ x.T`` products (only where ``_transposed_ok(2)``)."""
+        x = np.ascontiguousarray(frames[:, : self.frame_dim])
+        n = x.shape[0]
+        if n % 2:
+            x = np.concatenate([x, x[-1:]])
+        if x.shape[0] == 2:  # a control tick's two arms: one product, no copy
+            g = self._w_ih_t @ x.T
+            g += self._b_col
+            return g[:, :n]
+        out = np.empty((self.b.shape[0], x.shape[0]), np.float32)
+        for p in range(0, x.shape[0], 2):
+            out[:, p : p + 2] = self._w_ih_t @ x[p : p + 2].T + self._b_col
+        return out[:, :n]
 
     @one_blas_thread
     def mean_action(self, obs: np.ndarray, gates: np.ndarray | None = None) -> np.ndarray:
@@ -151,19 +164,25 @@ class NumpyActor:
         if gates is None:
             gates = self.input_gates(obs.reshape(b * t, -1)).reshape(b, t, -1)
         if self._transposed_ok(b):
-            x = self._lstm_columns(gates)
-            for j, (w, bias) in enumerate(self._layers_t):
-                x = w @ x + bias
-                if j < 2:
-                    np.maximum(x, 0, out=x)
-            mu = x[: self.act_dim].T
-        else:
-            x = self._lstm_rows(gates)
-            for j, (w, bias) in enumerate(self.layers):
-                x = x @ w + bias
-                if j < 2:
-                    np.maximum(x, 0, out=x)
-            mu = x[:, : self.act_dim]
+            return self.mean_action_columns(obs, [gates[:, k].T for k in range(t)])
+        x = self._lstm_rows(gates)
+        for j, (w, bias) in enumerate(self.layers):
+            x = x @ w + bias
+            if j < 2:
+                np.maximum(x, 0, out=x)
+        mu = x[:, : self.act_dim]
+        return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
+
+    @one_blas_thread
+    def mean_action_columns(self, obs: np.ndarray, gates: Sequence[np.ndarray]) -> np.ndarray:
+        """``mean_action`` from the input gates as columns, one (4H, B) array per frame (the layout
+        ``input_gate_columns`` gives; only where ``_transposed_ok(B)``)."""
+        x = self._lstm_columns(gates)
+        for j, (w, bias) in enumerate(self._layers_t):
+            x = w @ x + bias
+            if j < 2:
+                np.maximum(x, 0, out=x)
+        mu = x[: self.act_dim].T
         return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
 
     def _lstm_rows(self, xs: np.ndarray) -> np.ndarray:
@@ -177,14 +196,13 @@ class NumpyActor:
             h = _sigmoid(o) * np.tanh(c)
         return h
 
-    def _lstm_columns(self, xs: np.ndarray) -> np.ndarray:
-        """``_lstm_rows`` in the column layout (H, B): every gate block a contiguous slice, every product
-        ``W.T @ h``; the same arithmetic element by element."""
+    def _lstm_columns(self, xs: Sequence[np.ndarray]) -> np.ndarray:
+        """``_lstm_rows`` in the column layout (H, B) from one (4H, B) input gate array per frame: every
+        gate block a contiguous slice, every product ``W.T @ h``; the same arithmetic element by element."""
         h = c = None
         hd = self.hidden
-        for k in range(xs.shape[1]):
-            g = xs[:, k].T if h is None else xs[:, k].T + self._w_hh_t @ h
-            g = np.ascontiguousarray(g)
+        for x in xs:
+            g = np.ascontiguousarray(x) if h is None else x + self._w_hh_t @ h
             s = _sigmoid(g)  # i, f and o (and g's block, unused: one call instead of three)
             gg = np.tanh(g[2 * hd : 3 * hd])
             c = s[:hd] * gg if c is None else s[hd : 2 * hd] * c + s[:hd] * gg
@@ -218,7 +236,8 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
-        # arm index -> (its last current frame's bytes, the actor's input product of it): ``_input_gates``
+        # arm index -> (its last current frame's bytes, the actor's input product of it, a (4H,) column):
+        # ``_input_gates``
         self._gates: dict[int, tuple[bytes, np.ndarray]] = {}
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
@@ -331,35 +350,43 @@ class ReachPolicy:
         live, obs = self.observe(arms, targets)
         if not live:
             return out
-        a = self.fast.mean_action(obs, self._input_gates(live, obs)).astype(float) * MAX_DELTA_Q
+        fast = self.fast
+        if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
+            a = fast.mean_action_columns(obs, self._input_gates(live, obs))
+        else:
+            a = fast.mean_action(obs)
+        a = a.astype(float) * MAX_DELTA_Q
         a = kin.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
         for j, i in enumerate(live):
             out[i] = a[j]
         return out
 
-    def _input_gates(self, live: list[int], obs: np.ndarray) -> np.ndarray:
-        """The actor's input products of obs (k, 2, FRAME_DIM): the previous frame's from the last call
-        when it was that call's current frame (the same numbers: a frame's product depends on it alone),
-        the rest computed; this call's current frames' are kept for the next."""
-        k = len(live)
-        gates = np.empty((k, 2, self.fast.b.shape[0]), np.float32)
-        gates[:, 1] = self.fast.input_gates(obs[:, 1])
-        todo = []
-        cur = [obs[j, 1].tobytes() for j in range(k)]  # the same bytes: the same product
+    def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
+        """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
+        (4H, k) array per frame: the previous frame's from the last call when it was that call's current
+        frame (the same numbers: a frame's product depends on it alone), the rest computed; this call's
+        current frames' are kept for the next."""
+        fast = self.fast
+        cur_g = fast.input_gate_columns(obs[:, 1])
+        todo, prev = [], []
+        cur = [obs[j, 1].tobytes() for j in range(len(live))]  # the same bytes: the same product
         for j, i in enumerate(live):
             kept = self._gates.get(i)
-            prev = obs[j, 0].tobytes()
-            if prev == cur[j]:
-                gates[j, 0] = gates[j, 1]  # a fresh history repeats the current frame
-            elif kept is not None and kept[0] == prev:
-                gates[j, 0] = kept[1]
+            before = obs[j, 0].tobytes()
+            if before == cur[j]:
+                prev.append(cur_g[:, j])  # a fresh history repeats the current frame
+            elif kept is not None and kept[0] == before:
+                prev.append(kept[1])
             else:
+                prev.append(None)
                 todo.append(j)
         if todo:
-            gates[todo, 0] = self.fast.input_gates(obs[todo, 0])
+            made = fast.input_gate_columns(obs[todo, 0])
+            for n, j in enumerate(todo):
+                prev[j] = made[:, n]
         for j, i in enumerate(live):
-            self._gates[i] = (cur[j], gates[j, 1])
-        return gates
+            self._gates[i] = (cur[j], cur_g[:, j].copy())
+        return [np.stack(prev, axis=1), cur_g]
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
