@@ -80,8 +80,10 @@ def _random_inputs(rng, b, other: bool, goal: bool, ahead: bool, own: bool, abse
 
 
 def _assert_same_frames(args):
+    """``arm_frames`` on ``args`` against the reference; a 13th argument (the Jacobian a caller computed
+    with its lookahead, ``own_kinematics``) goes to ``arm_frames`` alone: the reference computes its own."""
     new = arm_frames(*args)
-    old = ref.ref_arm_frames(*args)
+    old = ref.ref_arm_frames(*args[:12])
     assert new.dtype == np.float32 and new.shape == old.shape
     assert np.isfinite(new).all()
     # float64 to float32 once: the shipped frames are the reference's, cast
@@ -146,7 +148,7 @@ def _actor():
     return ReachPolicy.load(None).actor
 
 
-@pytest.mark.parametrize("b", [1, 2, 128])
+@pytest.mark.parametrize("b", [1, 2, 3, 4, 128])
 def test_numpy_actor_matches_the_frozen_reference(b):
     actor = _actor()
     fast = NumpyActor(actor)
@@ -155,6 +157,43 @@ def test_numpy_actor_matches_the_frozen_reference(b):
         obs = rng.normal(0, 0.5, (b, 2, actor.cfg.frame_dim)).astype(np.float32)
         obs[:, :, ref.OBS.goal_step] = rng.uniform(-1, 1, (b, 2, 7))  # goal_prior's atanh domain
         assert np.abs(fast.mean_action(obs).astype(float) - ref.ref_mean_action(actor, obs)).max() <= TOL
+
+
+@pytest.mark.parametrize("b", [1, 2, 3])
+def test_numpy_actor_on_kept_input_products_matches_the_frozen_reference(b):
+    """A frame's input product computed with other frames (``ReachPolicy`` keeps last tick's current
+    frame's) gives the reference's actions."""
+    actor = _actor()
+    fast = NumpyActor(actor)
+    rng = np.random.default_rng(10 + b)
+    frames = rng.normal(0, 0.5, (b + 3, actor.cfg.frame_dim)).astype(np.float32)
+    frames[:, ref.OBS.goal_step] = rng.uniform(-1, 1, (b + 3, 7))
+    gates = fast.input_gates(frames)  # odd and even counts, each frame paired with another
+    prev, cur = rng.permutation(b + 3)[:b], rng.permutation(b + 3)[:b]
+    obs = np.stack([frames[prev], frames[cur]], axis=1)
+    kept = np.stack([gates[prev], gates[cur]], axis=1)
+    want = ref.ref_mean_action(actor, obs)
+    np.testing.assert_array_equal(fast.mean_action(obs, kept), want)  # to the bit
+    np.testing.assert_array_equal(fast.mean_action(obs), want)
+    if fast._transposed_ok(2) and fast._transposed_ok(b):  # the column layout ReachPolicy.act uses
+        cols = fast.input_gate_columns(frames)
+        got = fast.mean_action_columns(
+            obs, [np.stack([cols[:, j] for j in idx], axis=1) for idx in (prev, cur)]
+        )
+        np.testing.assert_array_equal(got, want)
+
+
+def test_numpy_actor_without_the_transposed_products_matches_the_frozen_reference():
+    """Where the transposed products are not the plain ones' numbers (another BLAS), the actor falls
+    back to ``x @ W`` everywhere and still gives the reference's actions."""
+    actor = _actor()
+    fast = NumpyActor(actor)
+    fast._ok = dict.fromkeys(range(1, 9), False)  # as if every row count had failed the check
+    rng = np.random.default_rng(11)
+    for b in (1, 2, 3):
+        obs = rng.normal(0, 0.5, (b, 2, actor.cfg.frame_dim)).astype(np.float32)
+        obs[:, :, ref.OBS.goal_step] = rng.uniform(-1, 1, (b, 2, 7))
+        np.testing.assert_array_equal(fast.mean_action(obs), ref.ref_mean_action(actor, obs))
 
 
 @pytest.mark.slow
@@ -198,7 +237,7 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
 
     def checked(*args):
         _assert_same_frames(args)
-        frames.append(ref.ref_arm_frames(*args).astype(np.float32))
+        frames.append(ref.ref_arm_frames(*args[:12]).astype(np.float32))
         return arm_frames(*args)
 
     monkeypatch.setattr(inference, "arm_frames", checked)
@@ -279,3 +318,37 @@ def test_pair_distances_sum_the_squares_as_the_numpy_calls_they_replace(shape):
     np.testing.assert_array_equal(
         pair_dist2(other, own, EINSUM_ORDER), np.einsum("...k,...k->...", diff, diff)
     )
+
+
+def test_small_batch_quaternion_matrices_are_quat_to_matrix_byte_for_byte():
+    """``ReachPolicy.observe`` turns the hand quaternions into matrices on Python floats; the bytes
+    (signed zeros included) are ``quat_to_matrix``'s."""
+    from vlinbt.geometry import quat_to_matrix
+
+    rng = np.random.default_rng(7)
+    for b in (1, 2, 3):
+        for _ in range(300):
+            q = rng.normal(size=(b, 4))
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            if rng.uniform() < 0.3:
+                q[:, rng.integers(4)] = 0.0  # exact zeros: the signs of zero products
+            assert kin.quat_matrices_small(list(q)).tobytes() == quat_to_matrix(q).tobytes()
+
+
+def test_hand_links_and_chain_helpers_match_the_frozen_reference():
+    """``links_of_chain`` (the hand's origin read off the flange's product) and ``own_kinematics``
+    (one chain for the Jacobian and the lookahead) against the reference's separate calls, to the bit."""
+    from vlinbt.policy.features import own_kinematics
+
+    rng = np.random.default_rng(8)
+    for b in (1, 2, 3, 40, 96, 130):
+        q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+        g = np.clip(q + rng.normal(0, 0.8, q.shape), JOINT_LOWER, JOINT_UPPER)
+        base = _base(rng, b)
+        for mine, old in zip(kin.fk_links(q, base), ref.fk_links(q, base)):
+            np.testing.assert_array_equal(mine, old)
+        jac, own, world = own_kinematics(q, g, base[:, :3, :3], base[:, :3, 3])
+        np.testing.assert_array_equal(jac, ref.jacobian(q)[0])
+        want_own, want_world = ref.ref_ahead_in_both_frames(q, g, base[:, :3, :3], base[:, :3, 3])
+        np.testing.assert_array_equal(own, want_own)
+        np.testing.assert_array_equal(world, want_world)

@@ -59,6 +59,7 @@ __all__ = [
     "OBS_SHAPE",
     "links_ahead",
     "ahead_in_both_frames",
+    "own_kinematics",
     "arm_frames",
     "to_base",
 ]
@@ -178,6 +179,22 @@ def ahead_in_both_frames(
     return own, world.reshape(own.shape)
 
 
+def own_kinematics(
+    q: np.ndarray, goal_q: np.ndarray, base_rot: np.ndarray, base_pos: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(jacobian (B, 6, 7) at q in the base frame, ``ahead_in_both_frames``' two arrays): what
+    ``arm_frames`` needs of an arm's own kinematics, from one forward-kinematics chain over q and the
+    lookahead configurations where both take the same path (each row's numbers are its own call's)."""
+    m, b = _N_LOOK, q.shape[0]
+    if not kin.same_chain_path(b, m * b):
+        return (kin.jacobian(q)[0],) + ahead_in_both_frames(q, goal_q, base_rot, base_pos)
+    frames = kin._chain(np.concatenate([q, _ahead_q(q, goal_q).reshape(-1, 7)]), None)
+    jac = kin.jacobian_of_chain(frames[:b])[0]
+    own = kin.links_of_chain(frames[b:])[2].reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
+    world = own.reshape(b, -1, 3) @ base_rot.transpose(0, 2, 1) + base_pos[:, None]
+    return jac, own, world.reshape(own.shape)
+
+
 def _goal_block(
     out: np.ndarray,
     q: np.ndarray,
@@ -198,7 +215,7 @@ def _goal_block(
     d = g - q
     s = OBS.goal_step.start
     out[:, s : s + 7] = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), MAX_DELTA_Q)
-    out[:, s + 7 : s + 14] = np.clip(d / _GOAL_FAR, -1.0, 1.0)
+    out[:, s + 7 : s + 14] = kin.clip(d / _GOAL_FAR, -1.0, 1.0)
     out[:, s + 14] = ok
     if own_ahead is None:
         own_ahead = links_ahead(q, g)
@@ -209,11 +226,20 @@ def _goal_block(
         np.einsum("bkj,bj->bk", links[:, 1:], np.tile(world_z, (m, 1))).min(axis=1).reshape(m, b)
         + height[:, 0]
     )
+    both = None
     if other_b is None:
         clear[:, :, 1] = 1.0
     else:
-        near = np.sqrt(pair_dist2(other_b[:, None], own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        # the other arm now and along its line against this arm's lookahead, in one distance block
+        # (b, m, 9 own, 9 now + 9 ahead): each entry the same arithmetic as on its own
+        others = np.broadcast_to(other_b[:, None], own_ahead.shape)
+        if other_ahead_b is not None:
+            others = np.concatenate([others, other_ahead_b], axis=2)
+        d2 = pair_dist2(others, own_ahead, EINSUM_ORDER)
+        near = np.sqrt(d2[..., :9].min(axis=(2, 3)))
         clear[:, :, 1] = np.minimum(near, 1.0).T
+        if other_ahead_b is not None:
+            both = np.sqrt(d2[..., 9:].min(axis=(2, 3)))
     sd = links[:, _PAIR_UPPER] - links[:, _PAIR_HAND]
     clear[:, :, 2] = np.sqrt(np.einsum("bik,bik->bi", sd, sd).min(axis=1)).reshape(m, b)
     c = OBS.clearance_ahead.start
@@ -222,8 +248,19 @@ def _goal_block(
     if other_ahead_b is None:
         out[:, a] = 1.0
     else:
-        both = np.sqrt(pair_dist2(other_ahead_b, own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
+        if both is None:  # alone now (other_b None) but given a line: as before, on its own
+            both = np.sqrt(pair_dist2(other_ahead_b, own_ahead, EINSUM_ORDER).reshape(b, m, -1).min(axis=2))
         out[:, a] = np.minimum(both, 1.0)
+
+
+def _nan_rows(x: np.ndarray) -> np.ndarray | None:
+    """Which rows of x (B, ...) hold a NaN, or None when none does (the common case, from one sum: a
+    NaN anywhere makes it NaN; infinities that cancel only send it to the row check)."""
+    total = x.sum()
+    if total == total:
+        return None
+    rows = np.isnan(x).reshape(x.shape[0], -1).any(axis=1)
+    return rows if rows.any() else None
 
 
 def to_base(r_b: np.ndarray, p_b: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -246,6 +283,7 @@ def arm_frames(
     goal: tuple[np.ndarray, np.ndarray] | None = None,
     other_ahead: np.ndarray | None = None,
     own_ahead: np.ndarray | None = None,
+    jac: np.ndarray | None = None,
 ) -> np.ndarray:
     """One observation frame per row (B, FRAME_DIM) float32; every pose input is world-frame.
 
@@ -256,7 +294,8 @@ def arm_frames(
     (B, m, 9, 3) the other arm's ``links_ahead`` in the world frame, or None (arm alone; NaN rows also
     count as absent), own_ahead (B, m, 9, 3) this arm's ``links_ahead`` toward the goal in its base
     frame, or None (computed here; ``ahead_in_both_frames`` gives it with the world-frame copy the other
-    arm reads, from one FK).
+    arm reads, from one FK), jac (B, 6, 7) the base-frame Jacobian at q, or None (computed here;
+    ``own_kinematics`` gives it with both lookaheads from one FK chain).
 
     Small batches (a control tick: B = 2) are dominated by numpy's per-call cost, so every world point
     goes to the base frame in one product and every block is written into one preallocated frame.
@@ -269,13 +308,13 @@ def arm_frames(
     # Every world point in the base frame at once: links (0..8), the other arm's links (9..17), the
     # other arm's lookahead points (18..); the grasp and target points by their own (single-row) products.
     pts = [links]
-    absent = None
+    absent = nan = None  # per row: the other arm absent / its line unknown (None: no such row)
     if other_links is not None:
-        absent = np.isnan(other_links).any(axis=(1, 2))
-        pts.append(np.nan_to_num(other_links) if absent.any() else other_links)
+        absent = _nan_rows(other_links)
+        pts.append(other_links if absent is None else np.nan_to_num(other_links))
         if other_ahead is not None:
-            nan = np.isnan(other_ahead).any(axis=(1, 2, 3))
-            pts.append((np.nan_to_num(other_ahead) if nan.any() else other_ahead).reshape(b, -1, 3))
+            nan = _nan_rows(other_ahead)
+            pts.append((other_ahead if nan is None else np.nan_to_num(other_ahead)).reshape(b, -1, 3))
     allb = (np.concatenate(pts, axis=1) if len(pts) > 1 else links) - base_pos[:, None]
     allb = allb @ base_rot
     links_b = allb[:, :9]
@@ -285,9 +324,10 @@ def arm_frames(
     t_rb = rt @ t_rot
     ep, er = kin.pose_error(ee_b, ee_rb, t_b, t_rb)
     err = np.concatenate([ep, er], axis=1)
-    jac, _, _ = kin.jacobian(q)  # base frame, from the joints alone
+    if jac is None:
+        jac = kin.jacobian(q)[0]  # base frame, from the joints alone
     jt = jac.transpose(0, 2, 1)
-    dls = (jt @ np.linalg.solve(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
+    dls = (jt @ kin.solve_spd(jac @ jt + _DLS_EYE, err[..., None]))[..., 0]
     o = OBS
     out[:, 0:3] = world_z
     out[:, 3:4] = height
@@ -299,12 +339,12 @@ def arm_frames(
     out[:, 23:26] = t_rb[:, :, 0]
     out[:, 26:29] = t_rb[:, :, 1]
     out[:, o.error] = err * 10.0
-    out[:, o.error_fine] = np.clip(err * 100.0, -1.0, 1.0)
+    out[:, o.error_fine] = kin.clip(err * 100.0, -1.0, 1.0)
     out[:, o.links] = links_b.reshape(b, 27)
     out[:, o.links_to_target] = (links_b - t_b[:, None]).reshape(b, 27)
     dl = o.dls.start
     out[:, dl : dl + 7] = dls / np.maximum(np.abs(dls).max(axis=1, keepdims=True), 1e-6)
-    out[:, dl + 7 : dl + 14] = np.clip(dls * 10.0, -1.0, 1.0)
+    out[:, dl + 7 : dl + 14] = kin.clip(dls * 10.0, -1.0, 1.0)
     ol, px = o.other_links.start, o.proximity.start
     ob_or_none = ahead_b = None
     rows = np.arange(b)
@@ -314,22 +354,26 @@ def arm_frames(
         out[:, px + 1 : px + 4] = 0.0
     else:
         ob = allb[:, 9:18]
-        present = ~absent
-        out[:, ol : ol + 27] = np.where(present[:, None], ob.reshape(b, 27), 0.0)
+        some_absent = absent is not None  # else every np.where below would return its first choice
+        present = np.ones(b, bool) if absent is None else ~absent
+        out[:, ol : ol + 27] = (
+            np.where(present[:, None], ob.reshape(b, 27), 0.0) if some_absent else ob.reshape(b, 27)
+        )
         out[:, ol + 27] = present
-        if absent.any():
+        if some_absent:
             ob = np.where(present[:, None, None], ob, 0.0)
-        ob_or_none = np.where(present[:, None, None], ob, _FAR)
+        ob_or_none = np.where(present[:, None, None], ob, _FAR) if some_absent else ob
         dist = pair_dist2(ob, links_b).reshape(b, -1)  # (B, 9 own x 9 other)
         np.sqrt(dist, out=dist)
         k = np.argmin(dist, axis=1)
-        out[:, px] = np.where(present, np.minimum(dist[rows, k], 1.0), 1.0)
+        near = np.minimum(dist[rows, k], 1.0)
+        out[:, px] = np.where(present, near, 1.0) if some_absent else near
         near_v = ob[rows, k % 9] - links_b[rows, k // 9]  # the closest pair's vector, own to other
-        out[:, px + 1 : px + 4] = np.where(present[:, None], near_v, 0.0)
+        out[:, px + 1 : px + 4] = np.where(present[:, None], near_v, 0.0) if some_absent else near_v
         if other_ahead is not None:
             ahead_b = allb[:, 18:].reshape(other_ahead.shape)
-            gone = nan | absent
-            if gone.any():
+            if nan is not None or absent is not None:
+                gone = ~present if nan is None else nan | ~present
                 ahead_b = np.where(gone[:, None, None, None], _FAR, ahead_b)
     out[:, px + 4] = links[:, 1:, 2].min(axis=1)  # lowest link above the desk (world z)
     sd = links_b[:, _PAIR_UPPER] - links_b[:, _PAIR_HAND]  # (B, 9 pairs, 3)

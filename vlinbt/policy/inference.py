@@ -20,8 +20,9 @@ import numpy as np
 from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
-from vlinbt.policy.features import OBS, OBS_SHAPE, ahead_in_both_frames, arm_frames, to_base
+from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
+from vlinbt.policy.kinematics import quat_matrices_small
 from vlinbt.policy.threads import one_blas_thread
 from vlinbt.ports import Target
 from vlinbt.sim.panda import MAX_DELTA_Q, ArmState
@@ -79,6 +80,15 @@ class NumpyActor:
 
     For a batch of one or two arms, torch's per-call overhead dominates; the same arithmetic in numpy
     runs several times faster and is bit-for-bit deterministic on one thread.
+
+    The products run as OpenBLAS runs them fastest for the batch at hand while giving the numbers of
+    the plain ``x @ W`` rows (the reference the tests hold the actor to): for two or three rows,
+    ``W.T @ x.T`` (the transposed weights, kept contiguous) is 15-30% cheaper and, on this BLAS, the same
+    to the bit. Which batch sizes take it is checked once per size against ``x @ W`` on random inputs
+    (``_transposed_ok``), so a BLAS that sums differently keeps the plain products. The input product
+    of a frame depends on that frame alone: ``input_gates`` computes it two frames at a time (the
+    reference's grouping, one arm's two frames), and ``mean_action`` takes the previous frames'
+    products when the caller kept them (``ReachPolicy`` does: last tick's current frame).
     """
 
     def __init__(self, actor: Actor) -> None:
@@ -93,26 +103,111 @@ class NumpyActor:
         self.act_dim = actor.cfg.act_dim
         self.frame_dim = actor.cfg.frame_dim
         self.residual = actor.cfg.residual
+        # the same weights transposed (contiguous) and the biases as columns, for the column layout
+        self._w_ih_t, self._w_hh_t = self.w_ih.T.copy(), self.w_hh.T.copy()
+        self._b_col = self.b[:, None].copy()
+        self._layers_t = [(w.T.copy(), bias[:, None].copy()) for w, bias in self.layers]
+        self._ok: dict[int, bool] = {}
+
+    def _transposed_ok(self, rows: int) -> bool:
+        """Whether ``W.T @ x.T`` gives ``x @ W``'s numbers to the bit for ``rows`` rows, for every weight
+        matrix (checked once per row count, on random inputs)."""
+        ok = self._ok.get(rows)
+        if ok is None:
+            rng = np.random.default_rng(rows)
+            ok = True
+            for w, wt in [(self.w_ih, self._w_ih_t), (self.w_hh, self._w_hh_t)] + [
+                (w, wt) for (w, _), (wt, _) in zip(self.layers, self._layers_t)
+            ]:
+                for _ in range(3):
+                    x = rng.normal(0.0, 1.0, (rows, w.shape[0])).astype(np.float32)
+                    ok = ok and np.array_equal(x @ w, (wt @ x.T).T)
+            self._ok[rows] = ok
+        return ok
 
     @one_blas_thread
-    def mean_action(self, obs: np.ndarray) -> np.ndarray:
-        """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1]."""
+    def input_gates(self, frames: np.ndarray) -> np.ndarray:
+        """frames (n, >= frame_dim) float32 -> (n, 4H) ``frames @ W_ih + b``, as the reference computes
+        it: in products of two frames (a lone last frame is paired with itself)."""
+        if self._transposed_ok(2):
+            return self.input_gate_columns(frames).T
+        x = np.ascontiguousarray(frames[:, : self.frame_dim])
+        n = x.shape[0]
+        if n % 2:
+            x = np.concatenate([x, x[-1:]])
+        out = np.empty((x.shape[0], self.b.shape[0]), np.float32)
+        for p in range(0, x.shape[0], 2):
+            out[p : p + 2] = x[p : p + 2] @ self.w_ih + self.b
+        return out[:n]
+
+    def input_gate_columns(self, frames: np.ndarray) -> np.ndarray:
+        """``input_gates`` as columns (4H, n), by ``W.T @ x.T`` products (only where ``_transposed_ok(2)``)."""
+        x = np.ascontiguousarray(frames[:, : self.frame_dim])
+        n = x.shape[0]
+        if n % 2:
+            x = np.concatenate([x, x[-1:]])
+        if x.shape[0] == 2:  # a control tick's two arms: one product, no copy
+            g = self._w_ih_t @ x.T
+            g += self._b_col
+            return g[:, :n]
+        out = np.empty((self.b.shape[0], x.shape[0]), np.float32)
+        for p in range(0, x.shape[0], 2):
+            out[:, p : p + 2] = self._w_ih_t @ x[p : p + 2].T + self._b_col
+        return out[:, :n]
+
+    @one_blas_thread
+    def mean_action(self, obs: np.ndarray, gates: np.ndarray | None = None) -> np.ndarray:
+        """obs (B, T, frame_dim) float32 -> normalised actions (B, act_dim) in [-1, 1].
+
+        ``gates`` (B, T, 4H): ``input_gates`` of obs's frames when the caller has them (else computed)."""
         b, t, _ = obs.shape
-        h = c = None  # zero state: the first step skips h @ W_hh and f * c, which add exact zeros
-        xs = obs[..., : self.frame_dim] @ self.w_ih + self.b  # (B, T, 4H), PyTorch gate order i, f, g, o
-        hd = self.hidden  # gate slices, not np.split: the same views at a fraction of the call cost
-        for k in range(t):
-            g = xs[:, k] if h is None else xs[:, k] + h @ self.w_hh
-            i, f, gg, o = g[:, :hd], g[:, hd : 2 * hd], g[:, 2 * hd : 3 * hd], g[:, 3 * hd :]
-            c = _sigmoid(i) * np.tanh(gg) if c is None else _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
-            h = _sigmoid(o) * np.tanh(c)
-        x = h
+        if gates is None:
+            gates = self.input_gates(obs.reshape(b * t, -1)).reshape(b, t, -1)
+        if self._transposed_ok(b):
+            return self.mean_action_columns(obs, [gates[:, k].T for k in range(t)])
+        x = self._lstm_rows(gates)
         for j, (w, bias) in enumerate(self.layers):
             x = x @ w + bias
             if j < 2:
                 np.maximum(x, 0, out=x)
         mu = x[:, : self.act_dim]
         return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
+
+    @one_blas_thread
+    def mean_action_columns(self, obs: np.ndarray, gates: Sequence[np.ndarray]) -> np.ndarray:
+        """``mean_action`` from the input gates as columns, one (4H, B) array per frame (the layout
+        ``input_gate_columns`` gives; only where ``_transposed_ok(B)``)."""
+        x = self._lstm_columns(gates)
+        for j, (w, bias) in enumerate(self._layers_t):
+            x = w @ x + bias
+            if j < 2:
+                np.maximum(x, 0, out=x)
+        mu = x[: self.act_dim].T
+        return np.tanh(mu + self._goal_prior(obs) if self.residual else mu)
+
+    def _lstm_rows(self, xs: np.ndarray) -> np.ndarray:
+        """The LSTM's last hidden state (B, H) from the input gates (B, T, 4H), a row per arm."""
+        h = c = None  # zero state: the first step skips h @ W_hh and f * c, which add exact zeros
+        hd = self.hidden  # gate slices, not np.split: the same views at a fraction of the call cost
+        for k in range(xs.shape[1]):
+            g = xs[:, k] if h is None else xs[:, k] + h @ self.w_hh
+            i, f, gg, o = g[:, :hd], g[:, hd : 2 * hd], g[:, 2 * hd : 3 * hd], g[:, 3 * hd :]
+            c = _sigmoid(i) * np.tanh(gg) if c is None else _sigmoid(f) * c + _sigmoid(i) * np.tanh(gg)
+            h = _sigmoid(o) * np.tanh(c)
+        return h
+
+    def _lstm_columns(self, xs: Sequence[np.ndarray]) -> np.ndarray:
+        """``_lstm_rows`` in the column layout (H, B) from one (4H, B) input gate array per frame: every
+        gate block a contiguous slice, every product ``W.T @ h``; the same arithmetic element by element."""
+        h = c = None
+        hd = self.hidden
+        for x in xs:
+            g = np.ascontiguousarray(x) if h is None else x + self._w_hh_t @ h
+            s = _sigmoid(g)  # i, f and o (and g's block, unused: one call instead of three)
+            gg = np.tanh(g[2 * hd : 3 * hd])
+            c = s[:hd] * gg if c is None else s[hd : 2 * hd] * c + s[:hd] * gg
+            h = s[3 * hd :] * np.tanh(c)
+        return h
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -141,6 +236,9 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
+        # arm index -> (its last current frame's bytes, the actor's input product of it, a (4H,) column):
+        # ``_input_gates``
+        self._gates: dict[int, tuple[bytes, np.ndarray]] = {}
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -171,9 +269,11 @@ class ReachPolicy:
             self._base.clear()
             self._trot.clear()
             self._stacked = None
+            self._gates.clear()
         else:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
+            self._gates.pop(arm, None)
         if self.goals is not None:
             self.goals.reset(arm)
 
@@ -218,8 +318,8 @@ class ReachPolicy:
         last = self._last_target.get(i)
         if last is None:
             return True
-        if np.array_equal(pos, last[0]) and np.array_equal(rot, last[1]):
-            return False  # the very target of the last fresh start (most ticks)
+        if pos.tobytes() == last[0].tobytes() and rot.tobytes() == last[1].tobytes():
+            return False  # the very target of the last fresh start (most ticks; else measured below)
         dp = float(np.linalg.norm(pos - last[0]))
         cos = np.clip((np.trace(rot @ last[1].T) - 1) / 2, -1, 1)
         return dp > _RETARGET_POS or float(np.arccos(cos)) > _RETARGET_ROT
@@ -250,11 +350,43 @@ class ReachPolicy:
         live, obs = self.observe(arms, targets)
         if not live:
             return out
-        a = self.fast.mean_action(obs).astype(float) * MAX_DELTA_Q
-        a = np.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
+        fast = self.fast
+        if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
+            a = fast.mean_action_columns(obs, self._input_gates(live, obs))
+        else:
+            a = fast.mean_action(obs)
+        a = a.astype(float) * MAX_DELTA_Q
+        a = kin.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
         for j, i in enumerate(live):
             out[i] = a[j]
         return out
+
+    def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
+        """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
+        (4H, k) array per frame: the previous frame's from the last call when it was that call's current
+        frame (the same numbers: a frame's product depends on it alone), the rest computed; this call's
+        current frames' are kept for the next."""
+        fast = self.fast
+        cur_g = fast.input_gate_columns(obs[:, 1])
+        todo, prev = [], []
+        cur = [obs[j, 1].tobytes() for j in range(len(live))]  # the same bytes: the same product
+        for j, i in enumerate(live):
+            kept = self._gates.get(i)
+            before = obs[j, 0].tobytes()
+            if before == cur[j]:
+                prev.append(cur_g[:, j])  # a fresh history repeats the current frame
+            elif kept is not None and kept[0] == before:
+                prev.append(kept[1])
+            else:
+                prev.append(None)
+                todo.append(j)
+        if todo:
+            made = fast.input_gate_columns(obs[todo, 0])
+            for n, j in enumerate(todo):
+                prev[j] = made[:, n]
+        for j, i in enumerate(live):
+            self._gates[i] = (cur[j], cur_g[:, j].copy())
+        return [np.stack(prev, axis=1), cur_g]
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
@@ -265,23 +397,25 @@ class ReachPolicy:
             return live, np.zeros((0,) + OBS_SHAPE, np.float32)
         k = len(live)
         base_rot, base_pos = self._bases(arms, live)
-        q = np.stack([arms[i].q for i in live])
-        ee_pos = np.stack([arms[i].ee_pos for i in live])
-        ee_rot = kin.quat_to_matrix(np.stack([arms[i].ee_quat for i in live]))
-        links = np.stack([arms[i].link_positions for i in live])
-        t_pos = np.stack([np.asarray(targets[i][0], float) for i in live])
-        t_rot = np.stack([self._target_rot(i, targets[i][1]) for i in live])
+        # np.array of a list: np.stack's result at a fraction of its call cost
+        q = np.array([arms[i].q for i in live])
+        ee_pos = np.array([arms[i].ee_pos for i in live])
+        ee_rot = quat_matrices_small([arms[i].ee_quat for i in live])
+        links = np.array([arms[i].link_positions for i in live])
+        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
+        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
         other = None
         nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
             nearest = nearest_arms(arms, live)
-            other = np.stack([arms[j].link_positions for j in nearest])
+            other = np.array([arms[j].link_positions for j in nearest])
         fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
-        goal = ahead = own_ahead = None
+        goal = ahead = own_ahead = jac = None
         if self.goals is not None:
             rows = np.array(live)
-            self.goals.reset(rows[np.array(fresh)])
+            if any(fresh):
+                self.goals.reset(rows[np.array(fresh)])
             t_b = to_base(base_rot, base_pos, t_pos)
             g = self.goals.update(
                 rows,
@@ -291,17 +425,20 @@ class ReachPolicy:
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
+            jac, own_ahead, fut = own_kinematics(q, g, base_rot, base_pos)
             if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
-                own_ahead, fut = ahead_in_both_frames(q, g, base_rot, base_pos)
                 # An other arm with a target moves along its line; one without holds still.
-                ahead = np.stack(
-                    [
-                        fut[live.index(j)] if j in live else np.repeat(other[jj][None], len(fut[0]), 0)
-                        for jj, j in enumerate(nearest)
-                    ]
-                )
+                if all(j in live for j in nearest):  # the common case: one gather
+                    ahead = fut[[live.index(j) for j in nearest]]
+                else:
+                    ahead = np.stack(
+                        [
+                            fut[live.index(j)] if j in live else np.repeat(other[jj][None], len(fut[0]), 0)
+                            for jj, j in enumerate(nearest)
+                        ]
+                    )
         cur = arm_frames(
-            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead
+            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
         )
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):

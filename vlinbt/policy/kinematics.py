@@ -23,6 +23,7 @@ __all__ = [
     "pose_error",
     "matrix_to_quat",
     "quat_to_matrix",
+    "quat_matrices_small",
     "base_matrix",
 ]
 
@@ -60,6 +61,26 @@ _T_JOINT = np.stack([_origin(*o) for o in _JOINT_ORIGINS])
 _T_FLANGE = _origin(*_FLANGE)
 _T_HAND = _T_FLANGE @ _origin(*_HAND)
 _T_GRASP = _T_HAND @ _origin(*_GRASP)
+if not np.array_equal(_T_HAND[:, 3], _T_FLANGE[:, 3]):  # links_of_chain relies on it
+    raise AssertionError("panda_hand's origin is expected at panda_link8's")
+_LINKS_IN_ORDER = tuple(LINK_POINTS) == (1, 2, 3, 4, 5, 6, 7, 8, 11)
+
+
+def quat_matrices_small(quats) -> np.ndarray:
+    """``quat_to_matrix`` of a few xyzw quaternions (a sequence of (4,)), (k, 3, 3): its expressions on
+    Python floats (IEEE doubles, each + - * rounded as numpy rounds it), which for a control tick's
+    two arms cost a fraction of numpy's per-call overhead."""
+    out = []
+    for quat in quats:
+        x, y, z, w = (float(v) for v in quat)
+        out.append(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+    return np.array(out, dtype=float).reshape(-1, 3, 3)
 
 
 def base_matrix(base_pos: np.ndarray, base_quat: np.ndarray) -> np.ndarray:
@@ -86,20 +107,46 @@ def _signed_permutation(r: np.ndarray) -> list[tuple[int, float]]:
 _JOINT_PERM = [_signed_permutation(t[:3, :3]) for t in _T_JOINT]
 
 
-_RV_I, _RV_J = np.array([2, 0, 1]), np.array([1, 2, 0])  # _rotvec's antisymmetric entries
+def clip(x: np.ndarray, lo, hi) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` for lo <= hi (the same numbers: each is x, lo or hi) without its wrapper's
+    per-call cost, which at a control tick's two rows is most of the call."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+try:  # np.linalg.solve's own kernel, without the wrapper's checks (a few microseconds a call)
+    from numpy.linalg._umath_linalg import solve as _solve_kernel
+except ImportError:  # pragma: no cover - another numpy layout
+    _solve_kernel = None
+
+
+def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for stacks of float64 a (..., n, n) that are never singular (damped
+    J J^T + lambda^2 I) and b (..., n, k): the same LAPACK kernel and numbers."""
+    if _solve_kernel is None:
+        return np.linalg.solve(a, b)
+    return _solve_kernel(a, b, signature="dd->d")
+
+
+_RV_A, _RV_B = np.array([7, 2, 3]), np.array([5, 6, 1])  # _rotvec's antisymmetric entries, flat (r21 ...)
 _ENTRYWISE_FROM = 96  # rows from which the entry-by-entry chain beats stacked 4x4 products
+
+
+_EYE4 = np.broadcast_to(np.eye(4), (_ENTRYWISE_FROM, 4, 4))
+_RZ = np.zeros((_ENTRYWISE_FROM, 7, 4, 4))  # Rz(q) with the joint entries still to fill
+_RZ[..., 2, 2] = _RZ[..., 3, 3] = 1.0
 
 
 def _chain_stacked(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     """``_chain`` by stacked 4x4 products: cheapest for a few rows (a policy step, an IK refinement)."""
     b = q.shape[0]
     c, s = np.cos(q), np.sin(q)
-    rz = np.zeros((b, 7, 4, 4))
+    rz = _RZ[:b].copy() if b <= len(_RZ) else np.broadcast_to(_RZ[0], (b, 7, 4, 4)).copy()
     rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
-    rz[..., 2, 2] = rz[..., 3, 3] = 1.0
     local = _T_JOINT[None] @ rz  # (B, 7, 4, 4)
     frames = np.empty_like(local)
-    t = np.broadcast_to(np.eye(4), (b, 4, 4)) if base is None else base
+    t = base
+    if t is None:  # the identity, as a read-only broadcast (the same product, without building it)
+        t = _EYE4[:b] if b <= len(_EYE4) else np.broadcast_to(np.eye(4), (b, 4, 4))
     for i in range(7):
         t = t @ local[:, i]
         frames[:, i] = t
@@ -151,26 +198,46 @@ def fk(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.nd
 
 def fk_links(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp position (B, 3), grasp rotation (B, 3, 3) and LINK_POINTS positions (B, 9, 3)."""
-    frames = _chain(q, base)
+    return links_of_chain(_chain(q, base))
+
+
+def same_chain_path(*rows: int) -> bool:
+    """Whether chains of these row counts all take the same path (stacked or entry by entry), so that
+    one ``_chain`` over their concatenated rows gives each row the numbers its own call would."""
+    return len({r < _ENTRYWISE_FROM for r in rows}) == 1
+
+
+def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``fk_links`` from ``_chain``'s frames (B, 7, 4, 4)."""
     last = frames[:, 6]
     flange = last @ _T_FLANGE
-    hand = last @ _T_HAND
     grasp = last @ _T_GRASP
-    by_link = {i: frames[:, i, :3, 3] for i in range(7)}
-    by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], hand[:, :3, 3], grasp[:, :3, 3]
-    links = np.stack([by_link[i] for i in LINK_POINTS], axis=1)
+    # the hand's origin is the flange's (its joint only turns it): the same column of the same product
+    if _LINKS_IN_ORDER:  # links 1..7, flange, hand, grasp: copied in four blocks
+        links = np.empty((frames.shape[0], 9, 3))
+        links[:, :6] = frames[:, 1:7, :3, 3]
+        links[:, 6] = links[:, 7] = flange[:, :3, 3]
+        links[:, 8] = grasp[:, :3, 3]
+    else:
+        by_link = {i: frames[:, i, :3, 3] for i in range(7)}
+        by_link[7], by_link[8], by_link[11] = flange[:, :3, 3], flange[:, :3, 3], grasp[:, :3, 3]
+        links = np.stack([by_link[i] for i in LINK_POINTS], axis=1)
     return grasp[:, :3, 3], grasp[:, :3, :3], links
 
 
 def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Geometric Jacobian (B, 6, 7) of the grasp frame (linear rows first) plus its position and rotation."""
-    frames = _chain(q, base)
+    return jacobian_of_chain(_chain(q, base))
+
+
+def jacobian_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``jacobian`` from ``_chain``'s frames (B, 7, 4, 4)."""
     grasp = frames[:, 6] @ _T_GRASP
     p = grasp[:, :3, 3]
     # joint axes z (each joint turns about its link frame's z) and origins o, coordinate first (3, B, 7)
     z = frames[:, :, :3, 2].transpose(2, 0, 1)
     r = p.T[:, :, None] - frames[:, :, :3, 3].transpose(2, 0, 1)
-    jac = np.empty((q.shape[0], 6, 7))
+    jac = np.empty((frames.shape[0], 6, 7))
     # z x (p - o), entry by entry as np.cross computes it (the same numbers at a fraction of its cost)
     jac[:, 0] = z[1] * r[2] - z[2] * r[1]
     jac[:, 1] = z[2] * r[0] - z[0] * r[2]
@@ -181,16 +248,17 @@ def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray,
 
 def _rotvec(r: np.ndarray) -> np.ndarray:
     """Axis-angle vectors (B, 3) of rotation matrices (B, 3, 3)."""
-    cos = np.clip((r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
+    r9 = r.reshape(-1, 9)  # flat entries: cheaper to index
+    cos = clip((r9[:, 0] + r9[:, 4] + r9[:, 8] - 1) / 2, -1.0, 1.0)  # the trace, summed in order
     ang = np.arccos(cos)
-    v = r[:, _RV_I, _RV_J] - r[:, _RV_J, _RV_I]  # (r21 - r12, r02 - r20, r10 - r01)
+    v = r9[:, _RV_A] - r9[:, _RV_B]  # (r21 - r12, r02 - r20, r10 - r01)
     sin = np.sin(ang)
     small = sin < 1e-6
     scale = np.where(small, 0.5, ang / (2 * np.where(small, 1.0, sin)))
     out = v * scale[:, None]
     # Near pi the antisymmetric part vanishes; recover the axis from the symmetric part.
     near_pi = small & (cos < 0)
-    if np.any(near_pi):
+    if near_pi.any():
         rr = r[near_pi]
         axis = np.sqrt(np.clip((np.diagonal(rr, axis1=1, axis2=2) + 1) / 2, 0, 1))
         sign = np.sign(
@@ -243,7 +311,7 @@ def solve_ik(
         ep, er = pose_error(p, r, p_t, r_t)
         e = np.concatenate([ep, er], axis=1)
         jjt = jac @ jac.transpose(0, 2, 1) + eye6
-        x = np.linalg.solve(jjt, e[..., None])[..., 0]
+        x = solve_spd(jjt, e[..., None])[..., 0]
         dq = (jac.transpose(0, 2, 1) @ x[..., None])[..., 0]
         if null_gain > 0:
             # Null-space projector of the damped pseudo-inverse keeps the secondary pull off the pose.
@@ -251,7 +319,7 @@ def solve_ik(
             dq += ((eye7 - jpinv @ jac) @ (null_gain * (rest - q))[..., None])[..., 0]
         n = np.abs(dq).max(axis=1, keepdims=True)
         dq *= np.minimum(1.0, step / np.maximum(n, 1e-12))
-        q = np.clip(q + dq, JOINT_LOWER, JOINT_UPPER)
+        q = clip(q + dq, JOINT_LOWER, JOINT_UPPER)
     p, r = fk(q)
     ep, er = pose_error(p, r, p_t, r_t)
     return q, np.linalg.norm(ep, axis=1), np.linalg.norm(er, axis=1)
