@@ -51,6 +51,9 @@ class RunContext:
     failure: Failure | None = None
     events: Callable[[str, str, str], None] = lambda kind, text, level="INFO": None
     park_poses: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    desk_spots: dict[str, np.ndarray] = field(default_factory=dict)
+    """Where on the desk each carried item is being set down (``place_on`` the desk): the spot its arm
+    chose first, kept while it is carried and avoided by the other arms' choices."""
 
     @property
     def arm_names(self) -> list[str]:

@@ -189,7 +189,11 @@ class TargetSpec:
         elif self.kind == "place_on" and (self.subject == DESK or region is not None):
             # the desk is no perceived object: set the item down between the arms, where either can pick
             # it up (a handover), clear of what perception sees on the desk; in a region, in its rectangle
-            centre, top, yaw_t = _free_desk_spot(ctx, region), 0.0, ref_yaw
+            centre, top, yaw_t = (
+                _free_desk_spot(ctx, region, grip.item if grip is not None else None),
+                0.0,
+                ref_yaw,
+            )
         else:
             est = p.estimate(self.subject)
             if est is None:
@@ -344,10 +348,14 @@ def _along_open_drawer(cab, opening: float, centre: np.ndarray, length: float) -
     return np.array([*cab.from_axes(along, across), centre[2]])
 
 
-def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None) -> np.ndarray:
+def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None, item: str | None = None) -> np.ndarray:
     """A point on the desk midway between the arms' bases, HANDOVER_X in front of them (in a ``region``:
     its centre), moved along the desk's x (then y) until no perceived object is within HANDOVER_CLEAR_M of
-    it (in a region, only to spots inside it)."""
+    it (in a region, only to spots inside it), nor the spot another arm is carrying its item to.
+
+    ``item``: what this arm carries there. Its spot is kept in ``ctx.desk_spots`` while it is carried and
+    reused as long as nothing perceived comes near it, so two arms setting items down at once each keep
+    their own spot (first come, first kept) and do not trade spots from tick to tick."""
     if region is not None:
         x0, mid_y = region.xy
     else:
@@ -363,6 +371,23 @@ def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None) -> np.nda
         pose = perception.pose(name)
         if pose is not None:
             seen.append(np.asarray(pose[0][:2], float))
+    for other in [k for k in ctx.desk_spots if k not in held]:
+        del ctx.desk_spots[other]  # set down (or dropped): its spot is perceived, or free again
+    kept = ctx.desk_spots.get(item) if item is not None else None
+    if kept is not None and all(np.hypot(*(kept[:2] - q)) >= HANDOVER_CLEAR_M for q in seen):
+        return kept.copy()
+    seen += [s[:2] for k, s in ctx.desk_spots.items() if k != item]
+    spot = _desk_spot_clear_of(seen, x0, mid_y, region)
+    if item is not None:
+        ctx.desk_spots[item] = spot.copy()
+    return spot
+
+
+def _desk_spot_clear_of(
+    seen: list[np.ndarray], x0: float, mid_y: float, region: DeskRegion | None
+) -> np.ndarray:
+    """The first of the candidate spots around (x0, mid_y) at least HANDOVER_CLEAR_M from every point of
+    ``seen`` (and inside ``region``), as (x, y, 0)."""
     for dx, dy in (
         (0, 0),
         (-0.08, 0),
