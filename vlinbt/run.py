@@ -14,13 +14,16 @@ from pathlib import Path
 
 from vlinbt.cli import add_llm_arguments, llm_options
 from vlinbt.errors import ResourceError, VlinbtError
-from vlinbt.motion import DEFAULT_MOTION
 from vlinbt.outputs import printable, redact
 
 __all__ = ["main", "build_parser"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # imported here, not at the top: the motion package pulls in the simulator and OpenCV, and a Ctrl-C
+    # while they load must reach main()'s handler (exit 130, no traceback)
+    from vlinbt.motion import DEFAULT_MOTION
+
     ap = argparse.ArgumentParser(prog="python -m vlinbt.run", description=__doc__.splitlines()[0])
     ap.add_argument(
         "--scenario", required=True, help="scenario name (vlinbt/scenarios/NAME.yaml) or path to a .yaml"
@@ -158,6 +161,8 @@ _NO_CHECKPOINT = frozenset({"line", "coordinated", "ik", "waypoints", "rrt"})
 
 def _motion(motion: str | None, checkpoint: str | None) -> str:
     """The run's motion planner: --motion, else rl when a checkpoint is given, else the default."""
+    from vlinbt.motion import DEFAULT_MOTION
+
     if motion is None:
         return "rl" if checkpoint else DEFAULT_MOTION
     if checkpoint and motion in _NO_CHECKPOINT:
