@@ -100,8 +100,9 @@ def test_vla_only_escalates_perceived_moves_and_waits_for_the_language_model(ben
     assert vla["motion"] == "waypoints" and vla["llm_latency_s"] == 2.0
     assert vla["replans"] >= 1 and "target-moved" in vla["replan_reasons"]
     assert vla["sim_time_s"] >= 2.0 * vla["replans"]
-    # the first plan and each replan wait 2 s, each rounded up to a whole control tick
-    calls = 1 + vla["replans"]
+    # the first plan and each replan wait 2 s, each rounded up to a whole control tick; an escalation past
+    # the replan limit ends the run without a call
+    calls = 1 + vla["replans"] - (vla["failure"] or "").startswith("gave up after")
     assert calls * 2.0 <= vla["llm_wait_s"] <= calls * (2.0 + 1 / 30) + 1e-9
     assert rl["llm_wait_s"] == 0.0
     if vla["success"]:

@@ -7,8 +7,8 @@ import pybullet as p
 import pytest
 from threadpoolctl import ThreadpoolController, threadpool_limits
 
-from vlinbt.policy import inference
 from vlinbt.policy import kinematics as kin
+from vlinbt.policy import numpy_actor
 from vlinbt.policy.inference import ReachPolicy
 from vlinbt.policy.threads import blas_limit, one_blas_thread
 from vlinbt.sim.panda import HOME_Q, load_panda, read_arm_state
@@ -66,7 +66,7 @@ def test_policy_step_and_goal_tracker_run_with_one_blas_thread(
     two_threads, policy, arms_and_targets, monkeypatch
 ):
     states, targets = arms_and_targets
-    in_actor = _spy(monkeypatch, inference, "_sigmoid")  # inside NumpyActor.mean_action
+    in_actor = _spy(monkeypatch, numpy_actor, "_sigmoid")  # inside NumpyActor.mean_action
     in_tracker = _spy(monkeypatch, policy.goals, "_advance")  # inside GoalTracker.update
     policy.reset()
     policy.act(states, targets)
@@ -80,7 +80,7 @@ def test_each_entry_point_limits_on_its_own(two_threads, policy, arms_and_target
     kin.solve_ik(np.zeros((1, 3)) + 0.4, np.eye(3)[None], HOME_Q[None], iters=2)
     assert seen == [1, 1] and blas_threads() == 2
     obs = np.zeros((2, 2, policy.fast.frame_dim), np.float32)
-    actor = _spy(monkeypatch, inference, "_sigmoid")
+    actor = _spy(monkeypatch, numpy_actor, "_sigmoid")
     policy.fast.mean_action(obs)
     assert actor and set(actor) == {1} and blas_threads() == 2
 

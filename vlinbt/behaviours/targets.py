@@ -374,7 +374,11 @@ def _free_desk_spot(ctx: RunContext, region: DeskRegion | None = None, item: str
     for other in [k for k in ctx.desk_spots if k not in held]:
         del ctx.desk_spots[other]  # set down (or dropped): its spot is perceived, or free again
     kept = ctx.desk_spots.get(item) if item is not None else None
-    if kept is not None and all(np.hypot(*(kept[:2] - q)) >= HANDOVER_CLEAR_M for q in seen):
+    if (
+        kept is not None
+        and (region is None or region.contains(kept[:2]))  # a new plan may ask for another region
+        and all(np.hypot(*(kept[:2] - q)) >= HANDOVER_CLEAR_M for q in seen)
+    ):
         return kept.copy()
     seen += [s[:2] for k, s in ctx.desk_spots.items() if k != item]
     spot = _desk_spot_clear_of(seen, x0, mid_y, region)
