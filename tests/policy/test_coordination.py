@@ -103,9 +103,8 @@ def test_the_meshes_see_an_arm_reach_into_a_still_one():
 # Of the first 300 dynamic tasks, the line prior ends in a collision on 27 (mesh checks, 64 envs; found with
 # ``run_tasks(..., outcomes=...)`` on 2026-12-25): 1, 18, 22, 38, 46, 60, 72, 79, 80, 91, 99, 123, 127, 128, 134,
 # 136, 139, 150, 155, 181, 215, 233, 235, 242, 246, 259, 285. The coordinated line avoids the contact on these
-# five (and succeeds on four of them) since it was written; since an arm held by the look-ahead is no longer run
-# into (``Coordinator._meets``) it collides on 10 of the 300 (95.33% / 3.33% against the line's 91.0% / 9.0%).
-# A regression test of the mechanism on the tasks where it has always worked.
+# five (and succeeds on four of them); over all 300 it collides on 10 (95.33% / 3.33% against the line's
+# 91.0% / 9.0%). A regression test of the mechanism on these five tasks.
 AVOIDED = [127, 134, 181, 233, 242]
 
 
