@@ -28,7 +28,7 @@ from vlinbt.behaviours.finger import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, 
 from vlinbt.errors import ConfigError
 from vlinbt.furniture import DeskRegion
 from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
-from vlinbt.sim.panda import ArmState
+from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, ArmState
 
 __all__ = ["TargetSpec", "parse_target", "TARGET_KINDS", "Pose"]
 
@@ -69,14 +69,26 @@ def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
-def nearest_equivalent_yaw(yaw: float, reference: float) -> float:
-    """A two-finger grasp is symmetric under a half turn: pick yaw or yaw+pi, whichever is closer."""
-    best = yaw
-    for k in (-2, -1, 1, 2):
-        cand = yaw + k * math.pi
-        if abs(_wrap(cand - reference)) < abs(_wrap(best - reference)):
-            best = cand
-    return _wrap(best)
+WRIST_MARGIN_RAD = 0.3  # the last joint's predicted angle stays this far inside its limits
+
+
+def nearest_equivalent_yaw(yaw: float, reference: float, wrist: float | None = None) -> float:
+    """A two-finger grasp is symmetric under a half turn: pick yaw or yaw+pi, whichever is closer to
+    ``reference`` (the hand's yaw now).
+
+    With ``wrist`` (the arm's last joint angle now), only a yaw the wrist can turn to the short way is
+    taken. For a top-down hand the last joint turns the hand about the downward axis, so a yaw change of
+    d needs about -d of it; past its limits (+-2.97 rad) the arm's IK finds the same hand turned almost a
+    full turn the other way, a long, slow swing (two_goals seed 0: a 90-degree turn became 238 degrees of
+    wrist and 2.8 s of carry). Of the two candidates the nearer one whose predicted wrist angle stays
+    WRIST_MARGIN_RAD inside the limits wins; when neither does, the nearer one."""
+    cands = sorted((_wrap(yaw + k * math.pi) for k in (0, 1)), key=lambda c: abs(_wrap(c - reference)))
+    if wrist is not None:
+        lo, hi = JOINT_LOWER[6] + WRIST_MARGIN_RAD, JOINT_UPPER[6] - WRIST_MARGIN_RAD
+        for cand in cands:
+            if lo <= wrist - _wrap(cand - reference) <= hi:
+                return cand
+    return cands[0]
 
 
 @dataclass
@@ -108,7 +120,7 @@ class TargetSpec:
             est = p.estimate(self.subject)
             if est is None or est.grasp is None:
                 return None
-            yaw = nearest_equivalent_yaw(yaw_of_quat(est.grasp.quat), ref_yaw)
+            yaw = nearest_equivalent_yaw(yaw_of_quat(est.grasp.quat), ref_yaw, start.q[6])
             pos = _clear_of_pull_tabs(ctx, np.asarray(est.grasp.position, float), yaw, est.size)
             pos = _clear_of_drawer_wall(ctx, pos, yaw, est)
             return pos + self.offset, top_down_quat(yaw)
@@ -116,7 +128,7 @@ class TargetSpec:
             d = p.drawer(self.subject)
             if d is None or d.handle_grasp is None:
                 return None
-            yaw = nearest_equivalent_yaw(yaw_of_quat(d.handle_grasp.quat), ref_yaw)
+            yaw = nearest_equivalent_yaw(yaw_of_quat(d.handle_grasp.quat), ref_yaw, start.q[6])
             return np.asarray(d.handle_grasp.position, float) + self.offset, top_down_quat(yaw)
         if self.kind in ("place_on", "put_in"):
             return self._release_pose(ctx, arm, start, ref_yaw)
@@ -179,7 +191,7 @@ class TargetSpec:
                 # the held item's long side along the drawer (along its cabinet's axis): the part of a
                 # drawer out of the cabinet is longer (16-17 cm) than it is wide inside (17 cm minus the hand)
                 yaw_t = nearest_equivalent_yaw(
-                    furniture.cabinet_of(self.subject).yaw - grip.yaw_in_hand, ref_yaw
+                    furniture.cabinet_of(self.subject).yaw - grip.yaw_in_hand, ref_yaw, start.q[6]
                 )
             if offset[2] > DRAWER_APPROACH_M:
                 offset = np.array([offset[0], offset[1], DRAWER_APPROACH_M])
@@ -203,7 +215,7 @@ class TargetSpec:
             yaw_t = ref_yaw
             if self.kind == "put_in" and grip is not None:
                 # align the held item's long side with the box's long side
-                yaw_t = nearest_equivalent_yaw(est.yaw + grip.yaw_in_hand, ref_yaw)
+                yaw_t = nearest_equivalent_yaw(est.yaw + grip.yaw_in_hand, ref_yaw, start.q[6])
         z = top + RELEASE_CLEARANCE_M + height_in_hand
         if self.kind == "put_in" and not into_drawer:
             # into the box, not onto its rim: the item's bottom BOX_DROP_M above the box's bottom (a drop
