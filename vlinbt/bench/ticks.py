@@ -9,13 +9,22 @@ commonest tick of a run; the headline figures are the costlier cursor's. The bas
 structure with every leaf a bare ``py_trees.behaviours.Running`` and every guard a ``PassThrough``, ticked
 by ``py_trees.trees.BehaviourTree.tick`` in the same process.
 
-With telemetry on, each timed window is one flush period of a file recording (``FILE_FLUSH_EVERY`` ticks,
-or ``--ticks`` when that is longer) and ends with the batched send: every tick pays its share of the
-sends as in a recorded run, the fixed cost of a send (about a millisecond, cold) spread over the ticks
-between two of them. The per-tick figures of both variants are comparable; ``ticks_with_telemetry``
-in the JSON says how long a window with telemetry was. The ``*_cpu`` figures are the same windows timed by
-the thread's CPU clock: on a machine other processes load, they leave out the time the bench waited for a
-core (not what Rerun's own threads do with a send).
+The variants are timed in short windows (``--ticks``, 300) taken in turn, ``--repeats`` (30) times, and
+each figure is the median of its windows; the figures are the bench thread's CPU time (``clock`` in the
+JSON), the wall-clock ones under ``wall``. On this 2-core machine, loaded by other processes, a window's
+wall time and even its CPU time vary by half from one window to the next (caches shared with the other
+processes); five long windows, the method before, gave telemetry overheads from +23% to +47% in three
+runs of the same code, many short interleaved ones agree within a few points.
+
+With telemetry on, the batched rows are sent every ``FILE_FLUSH_EVERY`` ticks with telemetry (or
+``--ticks`` when that is longer: ``ticks_with_telemetry``), as a file recording sends them; each send is
+timed and its cost spread over the ticks it sent (``send_us_per_tick``), so every tick pays its share of
+the sends as in a recorded run.
+
+The robot I/O is stubbed in the headline (``_RobotIO``); so are the recording's ground-truth reads (a
+drawer joint read and the objects' poses at a 5 Hz sample, ``_Truth``): simulator reads both, which in a
+run sit among the tick's other PyBullet calls. ``telemetry_overhead_truth_reads`` is the overhead with
+those reads live (the robot I/O still stubbed), and the ``with_robot_io`` figures time both live.
 
 vlinbt ticks its tree with ``ControlTree`` (``vlinbt.tree_builder.tree``), py_trees' ``BehaviourTree``
 without the walk over every node for visitors that are not there. On the find_mouse tree that walk is most
@@ -27,7 +36,6 @@ itself can cost.
 from __future__ import annotations
 
 import argparse
-import functools
 import statistics
 import tempfile
 import time
@@ -40,8 +48,8 @@ __all__ = ["add_arguments", "run", "bare_copy"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--ticks", type=int, default=1000, help="ticks per measurement")
-    parser.add_argument("--repeats", type=int, default=5, help="interleaved measurements of each variant")
+    parser.add_argument("--ticks", type=int, default=300, help="ticks per measurement window")
+    parser.add_argument("--repeats", type=int, default=30, help="interleaved windows of each variant")
     parser.add_argument("--scenario", default="find_mouse")
 
 
@@ -117,20 +125,41 @@ def bare_copy(node: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviou
     return py_trees.behaviours.Running(name=node.name)
 
 
-def _time_ticks(tick, n: int, then=None, cpu: list[float] | None = None) -> float:
-    """Microseconds per call of ``tick`` over ``n`` calls, ``then()`` (once, after them) included; the
-    thread's CPU microseconds per call are appended to ``cpu`` (what a busy machine's preemption leaves
-    out)."""
+def _time_ticks(tick, n: int, cpu: list[float] | None = None) -> float:
+    """Microseconds per call of ``tick`` over ``n`` calls; the thread's CPU microseconds per call are
+    appended to ``cpu`` (what a busy machine's preemption leaves out)."""
     c = time.thread_time()
     t = time.perf_counter()
     for _ in range(n):
         tick()
-    if then is not None:
-        then()
     wall = (time.perf_counter() - t) / n * 1e6
     if cpu is not None:
         cpu.append((time.thread_time() - c) / n * 1e6)
     return wall
+
+
+class _Truth:
+    """The recording's ground-truth reads (each drawer's joint, each object's pose) served from their last
+    reading, as ``_RobotIO`` serves the arms': they are simulator reads, like the robot driver's, and in a
+    run they sit among the tick's other PyBullet calls. Alone in a tick whose robot I/O is stubbed, the one
+    call into PyBullet pays that library's cold start (measured: ~25 us of a sample's ~45 us); the live
+    variants make them as a run does."""
+
+    def __init__(self, recording) -> None:
+        self._recording = recording
+        self._drawers = recording._drawer_openings()
+        self._poses = {n: recording._truth(n) for n in recording.object_names}
+        self._live = (recording._truth, recording._drawer_openings)
+
+    def freeze(self) -> None:
+        rec = self._recording
+        rec._truth = self._poses.__getitem__
+        rec._drawer_openings = lambda: self._drawers
+
+    def thaw(self) -> None:
+        rec = self._recording
+        rec._truth = self._live[0]
+        del rec._drawer_openings  # the method again
 
 
 def _guarded_reach_running(root: py_trees.behaviour.Behaviour) -> str | None:
@@ -150,13 +179,19 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     polls perception (no camera is due: sim time is frozen), and every ``frame_every``-th tick perception's
     revision moves as a processed camera frame would move it, so the guards re-read their targets at the
     camera rate they do in a run.
+
+    Every repeat times each variant for one window of ``args.ticks`` ticks, the variants in turn (forwards,
+    then backwards in the next repeat, so that a drift of the machine's load charges every variant alike).
+    With telemetry on, the batched rows are sent every ``FILE_FLUSH_EVERY`` ticks (or ``args.ticks`` when
+    that is longer), as a file recording sends them; each send is timed and its cost spread over the ticks
+    it sent (``send`` and ``send_cpu``: microseconds per tick).
     """
     from vlinbt.executor.recording import RunRecording
     from vlinbt.telemetry import Telemetry
     from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
 
     frame_every = clock["frame_every"]
-    window = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on: one flush period each
+    period = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on between two sends
     seen: set = set()
     observers: list = []  # the executor's tick observers: none with telemetry off, the recording with it on
 
@@ -179,12 +214,13 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         for _ in bare.root.tick():
             pass
 
-    variants = ("bare", "bare_root", "off", "on", "off_live", "on_live")
-    results: dict[str, list[float]] = {k: [] for k in variants + ("bare_cpu", "off_cpu", "on_cpu")}
+    variants = ("bare", "bare_root", "off", "on", "on_truth", "off_live", "on_live")
+    results: dict[str, list[float]] = {k: [] for k in variants + tuple(v + "_cpu" for v in variants)}
+    sends = {"ticks": 0, "wall": 0.0, "cpu": 0.0, "due": 0}  # sends made: their ticks and seconds
     live, frozen = ctx.robots, _RobotIO(ctx.robots)
     with tempfile.TemporaryDirectory() as tmp:
-        # the bench sends the batch at the end of each window itself: the off windows between them
-        # advance the clock too, which would move the telemetry's own send into the next window
+        # the bench sends the batches itself (see the docstring): the off windows between on windows
+        # advance the clock too, which would move the telemetry's own sends
         telemetry_on = Telemetry(
             "vlinbt-bench", rrd_path=Path(tmp) / "ticks.rrd", cameras=(), flush_every=10**9
         )
@@ -194,29 +230,54 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         recording = RunRecording(
             telemetry_on, world, perception, ctx, perception.names, lambda: (ctx.stats.retargets, 0)
         )
+        truth = _Truth(recording)
         recording.on_tree(real)
         observers[:] = [recording]
         for _ in range(2 * frame_every):
             vlinbt_tick()
+        telemetry_on.flush(wait=False)
         real.post_tick_handlers.clear()
-        for _ in range(args.repeats):
-            results["bare"].append(_time_ticks(bare.tick, args.ticks, cpu=results["bare_cpu"]))
-            results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks))
-            for io, suffix in ((frozen, ""), (live, "_live")):
-                ctx.robots = io
+
+        def timed(name: str) -> None:
+            if name == "bare":
+                results["bare"].append(_time_ticks(bare.tick, args.ticks, results["bare_cpu"]))
+                return
+            if name == "bare_root":
+                results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks, results["bare_root_cpu"]))
+                return
+            ctx.robots = live if name.endswith("_live") else frozen
+            if name.startswith("off"):
                 ex.telemetry, observers[:] = telemetry_off, []
-                cpu = results["off_cpu"] if not suffix else None
-                results["off" + suffix].append(_time_ticks(vlinbt_tick, args.ticks, cpu=cpu))
-                ex.telemetry, observers[:] = telemetry_on, [recording]
-                telemetry_on.attach(real)
-                # the window's batched rows are sent inside the timed region: every tick pays its share
-                # of the sends, at a file recording's flush period
-                send = functools.partial(telemetry_on.flush, wait=False)
-                cpu = results["on_cpu"] if not suffix else None
-                results["on" + suffix].append(_time_ticks(vlinbt_tick, window, send, cpu))
-                real.post_tick_handlers.clear()
+                results[name].append(_time_ticks(vlinbt_tick, args.ticks, results[name + "_cpu"]))
+                return
+            ex.telemetry, observers[:] = telemetry_on, [recording]
+            telemetry_on.attach(real)
+            if name == "on":
+                truth.freeze()
+            results[name].append(_time_ticks(vlinbt_tick, args.ticks, results[name + "_cpu"]))
+            if name == "on":
+                truth.thaw()
+            real.post_tick_handlers.clear()
+            sends["due"] += args.ticks
+            if sends["due"] >= period:  # a file recording's send, after a flush period of ticks
+                c, t = time.thread_time(), time.perf_counter()
+                telemetry_on.flush(wait=False)
+                sends["wall"] += time.perf_counter() - t
+                sends["cpu"] += time.thread_time() - c
+                sends["ticks"] += sends["due"]
+                sends["due"] = 0
+
+        for r in range(args.repeats):
+            for name in variants if r % 2 == 0 else variants[::-1]:
+                timed(name)
         ctx.robots = live
+        if sends["ticks"] == 0:  # fewer ticks with telemetry than a flush period: one send for them all
+            c, t = time.thread_time(), time.perf_counter()
+            telemetry_on.flush(wait=False)
+            sends.update(wall=time.perf_counter() - t, cpu=time.thread_time() - c, ticks=sends["due"])
         telemetry_on.close()
+    results["send"] = [sends["wall"] / sends["ticks"] * 1e6]
+    results["send_cpu"] = [sends["cpu"] / sends["ticks"] * 1e6]
     return results
 
 
@@ -282,26 +343,19 @@ def run(args: argparse.Namespace) -> dict:
         results = _measure(args, ex, world, perception, ctx, real, bare, clock)
         world.close()
         med = {k: statistics.median(v) for k, v in results.items()}
-        bare_us = med["bare"]
+        for clock_kind in ("", "_cpu"):  # each send's share, on the ticks with telemetry
+            for k in ("on", "on_truth", "on_live"):
+                med[k + clock_kind] += med["send" + clock_kind]
+        cpu = {
+            k: med[k + "_cpu"] for k in ("bare", "bare_root", "off", "on", "on_truth", "off_live", "on_live")
+        }
         cursors[cursor] = {
             "leaf": leaf,
-            "bare_py_trees_us": round(bare_us, 2),
-            "vlinbt_us": round(med["off"], 2),
-            "vlinbt_telemetry_us": round(med["on"], 2),
-            "ratio": round(med["off"] / bare_us, 3),
-            "bare_root_tick_us": round(med["bare_root"], 2),
-            "ratio_to_root_tick": round(med["off"] / med["bare_root"], 3),
-            "ratio_telemetry": round(med["on"] / bare_us, 3),
-            "telemetry_overhead": round(med["on"] / med["off"] - 1.0, 3),
-            "with_robot_io_us": round(med["off_live"], 2),
-            "with_robot_io_telemetry_us": round(med["on_live"], 2),
-            "ratio_with_robot_io": round(med["off_live"] / bare_us, 3),
-            "telemetry_overhead_with_robot_io": round(med["on_live"] / med["off_live"] - 1.0, 3),
-            # the same from the thread's CPU time (preemption by other processes left out)
-            "vlinbt_cpu_us": round(med["off_cpu"], 2),
-            "vlinbt_telemetry_cpu_us": round(med["on_cpu"], 2),
-            "ratio_cpu": round(med["off_cpu"] / med["bare_cpu"], 3),
-            "telemetry_overhead_cpu": round(med["on_cpu"] / med["off_cpu"] - 1.0, 3),
+            # thread CPU time: what the bench's own thread spent (a busy machine's preemption left out)
+            **_figures(cpu),
+            "send_us_per_tick": round(med["send_cpu"], 2),
+            # the same windows by the wall clock
+            "wall": _figures({k: med[k] for k in cpu}),
         }
     # the headline is the costlier of the two places a tick can be
     worst = max(cursors.values(), key=lambda c: c["vlinbt_telemetry_us"])
@@ -309,13 +363,35 @@ def run(args: argparse.Namespace) -> dict:
         "scenario": args.scenario,
         "tree_nodes": sum(1 for _ in plan_tree.iterate()),
         "ticks": args.ticks,
-        "ticks_with_telemetry": max(args.ticks, FILE_FLUSH_EVERY),
+        "ticks_with_telemetry": max(args.ticks, FILE_FLUSH_EVERY),  # between two sends
+        "clock": "thread CPU time (wall-clock figures under 'wall')",
         "repeats": args.repeats,
         **{k: v for k, v in worst.items() if k != "leaf"},
         "headline_cursor": worst["leaf"],
         "cursors": cursors,
         "camera_frame_every_ticks": clock["frame_every"],
         "targets": {"ratio_max": 1.5, "vlinbt_us_max": 500.0, "telemetry_overhead_max": 0.2},
+    }
+
+
+def _figures(m: dict[str, float]) -> dict[str, float]:
+    """The reported figures from per-tick medians (microseconds) of the variants."""
+    bare = m["bare"]
+    return {
+        "bare_py_trees_us": round(bare, 2),
+        "vlinbt_us": round(m["off"], 2),
+        "vlinbt_telemetry_us": round(m["on"], 2),
+        "ratio": round(m["off"] / bare, 3),
+        "bare_root_tick_us": round(m["bare_root"], 2),
+        "ratio_to_root_tick": round(m["off"] / m["bare_root"], 3),
+        "ratio_telemetry": round(m["on"] / bare, 3),
+        "telemetry_overhead": round(m["on"] / m["off"] - 1.0, 3),
+        # stubbed robot I/O, the recording's ground-truth reads live
+        "telemetry_overhead_truth_reads": round(m["on_truth"] / m["off"] - 1.0, 3),
+        "with_robot_io_us": round(m["off_live"], 2),
+        "with_robot_io_telemetry_us": round(m["on_live"], 2),
+        "ratio_with_robot_io": round(m["off_live"] / bare, 3),
+        "telemetry_overhead_with_robot_io": round(m["on_live"] / m["off_live"] - 1.0, 3),
     }
 
 

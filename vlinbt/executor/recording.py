@@ -73,6 +73,8 @@ class RunRecording:
         self._drawer_joints = list(joints.items())
         self._drawer_q: list[float] = self._drawer_openings()
         self._log_drawers(bounds)
+        self._arms = tuple(world.arm_names)
+        self._step_tick, self._step_sim = -1, 0.0  # the last on_step's tick and sim time
 
     def on_tree(self, tree: ControlTree) -> None:
         if self._tree is None:
@@ -84,34 +86,44 @@ class RunRecording:
         self._running_revision = None
 
     def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
+        self._step_tick, self._step_sim = tick, sim_time
         tel = self.telemetry
         tel.set_time(tick, sim_time)
-        for f in frames:
-            tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
+        if frames:
+            for f in frames:
+                tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
 
     def on_tick(self, tick: int, tick_start: float) -> None:
         trace = self.trace
-        sim_time = self.world.sim_time
+        # the step's sim time (no physics step comes between a tick's on_step and its on_tick)
+        sim_time = self._step_sim if tick == self._step_tick else self.world.sim_time
         if tick % trace.sample_every == 0:
-            robots = self.ctx.robots
-            reaches = self._running_reaches()
-            retargets, replans = self.counts()
-            trace.sample(
-                tick,
-                sim_time,
-                [robots.state(a) for a in self.world.arm_names],
-                [(node.arm, node.goal) for node in reaches],
-                retargets,
-                replans,
-                robots=True,  # robots drawn at every sample (5 Hz)
-            )
-            self._log_objects(reaches)
-            q = self._drawer_openings()
-            if any(abs(a - b) >= DRAWER_STEP_M for a, b in zip(q, self._drawer_q)):
-                self._drawer_q = q
-                self._log_drawers(self.world.furniture_bounds())
+            self._sample(trace, tick, sim_time)
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
         trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
+
+    def _sample(self, trace, tick: int, sim_time: float) -> None:
+        """The 5 Hz sample: arm states, goals and counters to the trace, objects, the drawers if moved."""
+        robots = self.ctx.robots
+        reaches = self._running_reaches()
+        retargets, replans = self.counts()
+        trace.sample(
+            tick,
+            sim_time,
+            [robots.state(a) for a in self._arms],
+            [(node.arm, node.goal) for node in reaches],
+            retargets,
+            replans,
+            True,  # robots drawn at every sample (5 Hz)
+        )
+        self._log_objects(reaches)
+        if self._drawer_joints:
+            q = self._drawer_openings()
+            for a, b in zip(q, self._drawer_q):
+                if a - b >= DRAWER_STEP_M or b - a >= DRAWER_STEP_M:
+                    self._drawer_q = q
+                    self._log_drawers(self.world.furniture_bounds())
+                    break
 
     def _log_objects(self, reaches: list[GoalLeaf]) -> None:
         """Estimated poses (position, yaw) beside ground truth, and each running goal leaf's goal."""
