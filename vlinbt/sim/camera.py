@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
+from vlinbt.sim.backdrop import Backdrop
+from vlinbt.sim.redraw import VIEW_MARGIN_M, area, box_corners, in_frustum, links, merge_rects
 from vlinbt.sim.renderer import quiet_output
 
 __all__ = [
@@ -42,7 +44,8 @@ __all__ = [
     "PATCH_MAX_SHARE",
 ]
 
-VIEW_MARGIN_M = 0.03  # widens a link's (collision) bounding box to cover its visual shape
+_merge_rects = merge_rects  # the name the redraw tests know
+
 # a pose closer than this (metres, quaternion components) to the one drawn counts as unmoved (10 um: a
 # hundredth of a wrist camera pixel at 10 cm, far less for the overhead camera); bodies
 # at rest creep by ~1e-8 m and arms holding still by ~1e-12 per physics step
@@ -55,31 +58,6 @@ PATCH_DRAW_PIXELS = 4000
 # (u, v) pixels by which the EGL plugin's frustum is moved so that its frames line up with the TinyRenderer's
 # (measured: the overhead camera's segmentation then agrees in every pixel, not 98.8%)
 EGL_PIXEL_SHIFT = (-0.5, 0.5)
-
-
-def _area(r: tuple[int, int, int, int]) -> int:
-    return (r[2] - r[0]) * (r[3] - r[1])
-
-
-def _merge_rects(rects: list[tuple[int, int, int, int]], draw_pixels: int) -> list[tuple[int, int, int, int]]:
-    """Rectangles to draw for ``rects``: the pair whose common rectangle costs least more than the two
-    apart (one draw saved is worth ``draw_pixels``) merged, again and again while that pays."""
-    rects = list(rects)
-    while len(rects) > 1:
-        best, pair = 0, None
-        for i in range(len(rects)):
-            a = rects[i]
-            for j in range(i + 1, len(rects)):
-                b = rects[j]
-                u = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
-                gain = _area(a) + _area(b) + draw_pixels - _area(u)
-                if gain >= best:
-                    best, pair = gain, (i, j, u)
-        if pair is None:
-            break
-        i, j, u = pair
-        rects = [r for k, r in enumerate(rects) if k not in (i, j)] + [u]
-    return rects
 
 
 @dataclass
@@ -147,53 +125,6 @@ def _look_at_rot(eye, target, up) -> np.ndarray:
     return np.column_stack([r, -u, f])
 
 
-def _links(client: int) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray]:
-    """Every body link (base as link -1): the (body, link) keys, world poses (N, 7: position, quaternion)
-    exactly as PyBullet reports them, and PyBullet's bounding boxes (N, 2, 3: low, high corner)."""
-    keys: list[tuple[int, int]] = []
-    poses = []
-    for i in range(p.getNumBodies(physicsClientId=client)):
-        b = p.getBodyUniqueId(i, physicsClientId=client)
-        pos, quat = p.getBasePositionAndOrientation(b, physicsClientId=client)
-        keys.append((b, -1))
-        poses.append(pos + quat)
-        n = p.getNumJoints(b, physicsClientId=client)
-        if n:
-            states = p.getLinkStates(b, list(range(n)), computeForwardKinematics=True, physicsClientId=client)
-            for j, ls in enumerate(states):
-                keys.append((b, j))
-                poses.append(ls[4] + ls[5])
-    boxes = np.array([p.getAABB(b, j, physicsClientId=client) for b, j in keys], dtype=float)
-    return keys, np.array(poses, dtype=float), boxes
-
-
-# the 8 corners of a box as (low, high) picks per axis
-_CORNER_PICK = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
-
-
-def _box_corners(boxes: np.ndarray) -> np.ndarray:
-    """(M, 8, 3) corners of (M, 2, 3) world boxes widened by VIEW_MARGIN_M."""
-    lo = boxes[:, 0] - VIEW_MARGIN_M
-    hi = boxes[:, 1] + VIEW_MARGIN_M
-    return np.where(_CORNER_PICK[None, :, :] == 1, hi[:, None, :], lo[:, None, :])
-
-
-def _in_frustum(pc: np.ndarray, half_w: float, half_h: float, far: float) -> np.ndarray:
-    """Per box, whether its corners ``pc`` (M, 8, 3; camera frame, OpenCV: z forward) may reach into the
-    view frustum; ``half_w``/``half_h`` are tan of the half angles. Conservative: False only when every
-    corner is outside one frustum plane."""
-    x, y, z = pc[..., 0], pc[..., 1], pc[..., 2]
-    outside = (
-        (z <= 0.0).all(axis=1)
-        | (z >= far).all(axis=1)
-        | (x > half_w * z).all(axis=1)
-        | (-x > half_w * z).all(axis=1)
-        | (y > half_h * z).all(axis=1)
-        | (-y > half_h * z).all(axis=1)
-    )
-    return ~outside
-
-
 @dataclass
 class _Picture:
     """A camera's last picture and what it shows: each link at the pose (and box) it was drawn with."""
@@ -222,6 +153,7 @@ class Camera:
         mount_link: int = 8,
         renderer: str = "tiny",
         patches: bool | None = None,
+        backdrop: Backdrop | None = None,
     ):
         self.client = client
         self.spec = spec
@@ -232,6 +164,9 @@ class Camera:
         # under EGL, whose shadows reach outside a link's outline (see the module docstring)
         self.draw_patches = renderer != "egl" and (patches is None or patches)
         self.K = intrinsics_matrix(spec.width, spec.height, spec.fov_deg)
+        # the static bodies drawn once, under frames drawn without them (vlinbt.sim.backdrop): a fixed
+        # camera's, under the TinyRenderer
+        self._backdrop = backdrop if renderer == "tiny" and mount_body is None else None
         self._mount_body = mount_body
         self._mount_link = mount_link
         self._proj = p.computeProjectionMatrixFOV(
@@ -276,7 +211,9 @@ class Camera:
         when nothing in view moved."""
         s = self.spec
         eye, rot = self.pose()
-        keys, poses, boxes = _links(self.client)
+        keys, poses, boxes = links(self.client)
+        if self._backdrop is not None and not self._backdrop.still(keys, poses):
+            self._backdrop = None  # a static body was moved
         last = self._last
         plan = self._dirty(eye, rot, keys, poses, boxes, with_segmentation)
         if plan is None:
@@ -321,8 +258,8 @@ class Camera:
             return None  # the plugin casts shadows: a link out of view can still change the picture
         # each moved link's box where it was drawn and where it is now, one rectangle per body
         body = np.array([b for b, _ in keys])[moved]
-        pc = (_box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
-        seen = _in_frustum(pc, self._half_w, self._half_h, s.far)
+        pc = (box_corners(np.concatenate([last.boxes[moved], boxes[moved]])) - eye) @ rot
+        seen = in_frustum(pc, self._half_w, self._half_h, s.far)
         body = np.concatenate([body, body])[seen]
         pc = pc[seen]
         if len(pc) == 0:
@@ -341,8 +278,8 @@ class Camera:
                 rects.append((u0, v0, u1, v1))
         if rects and not self.draw_patches:
             return None
-        rects = _merge_rects(rects, PATCH_DRAW_PIXELS)
-        if sum(_area(r) for r in rects) > PATCH_MAX_SHARE * s.width * s.height:
+        rects = merge_rects(rects, PATCH_DRAW_PIXELS)
+        if sum(area(r) for r in rects) > PATCH_MAX_SHARE * s.width * s.height:
             return None
         return rects, moved
 
@@ -372,21 +309,36 @@ class Camera:
             )
         w, h = u1 - u0, v1 - v0
         flags = 0 if with_segmentation else p.ER_NO_SEGMENTATION_MASK
+        backdrop = self._backdrop
+        if backdrop is None:
+            rgb, d, segm = self._image(self.client, view, proj, w, h, flags)
+        else:
+            whole = backdrop.picture(
+                (tuple(view), s.width, s.height),
+                lambda client: self._image(client, view, self._proj, s.width, s.height, 0),
+            )
+            with backdrop.hidden():
+                frame = self._image(self.client, view, proj, w, h, flags)
+            rgb, d, segm = backdrop.compose(whole, frame, (u0, v0, u1, v1))
+        depth = (s.far * s.near / (s.far - (s.far - s.near) * d)).astype(np.float32)
+        depth[d >= 1.0] = 0.0
+        return rgb, depth, segm
+
+    def _image(self, client: int, view, proj, w: int, h: int, flags: int):
+        """(rgb, PyBullet's depth buffer, segmentation or None) of a ``w`` x ``h`` draw in ``client``."""
         if self.renderer == "egl":
             with quiet_output():  # the plugin prints a line a frame
                 _, _, rgba, depth_buf, seg = p.getCameraImage(
-                    w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+                    w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=client
                 )
         else:
             _, _, rgba, depth_buf, seg = p.getCameraImage(
-                w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=self.client
+                w, h, view, proj, renderer=self._renderer_flag, flags=flags, physicsClientId=client
             )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3].copy()
         d = np.asarray(depth_buf, dtype=np.float32).reshape(h, w)
-        depth = (s.far * s.near / (s.far - (s.far - s.near) * d)).astype(np.float32)
-        depth[d >= 1.0] = 0.0
-        segm = np.asarray(seg, dtype=np.int32).reshape(h, w) if with_segmentation else None
-        return rgb, depth, segm
+        segm = None if flags & p.ER_NO_SEGMENTATION_MASK else np.asarray(seg, dtype=np.int32).reshape(h, w)
+        return rgb, d, segm
 
 
 class Cameras:

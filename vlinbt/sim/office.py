@@ -117,6 +117,9 @@ class WorldConfig:
     # cameras draw again only around what moved (None or True: with the TinyRenderer; never with EGL;
     # False: whole frames; vlinbt.sim.camera)
     camera_patches: bool | None = None
+    # fixed cameras draw the static bodies (the desk) once and frames without them (TinyRenderer only;
+    # the same pixels, vlinbt.sim.backdrop); False: every frame draws them
+    camera_backdrop: bool = True
 
     @property
     def furniture(self) -> Furniture:

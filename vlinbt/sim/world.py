@@ -17,6 +17,7 @@ import pybullet as p
 from vlinbt.furniture import Cabinet
 from vlinbt.geometry import quat_from_yaw, yaw_of_quat
 from vlinbt.sim import panda
+from vlinbt.sim.backdrop import Backdrop
 from vlinbt.sim.camera import Camera, Cameras
 from vlinbt.sim.ground_truth import GroundTruth
 from vlinbt.sim.objects import create_desk
@@ -112,10 +113,14 @@ class World:
         self._rest_z = {o.name: self.pose(o.name)[0][2] for o in config.objects}
 
         self._cameras: dict[str, Camera] = {}
+        # the desk never moves: a fixed camera draws it once (vlinbt.sim.backdrop)
+        backdrop = None
+        if self.renderer == "tiny" and not gui and config.camera_backdrop:
+            backdrop = Backdrop(c, [(self.bodies["desk"], create_desk)])
         for spec in config.cameras:
             mount = self.bodies[spec.mount] if spec.mount else None
             self._cameras[spec.name] = Camera(
-                c, spec, mount, panda.HAND_LINK, self.renderer, config.camera_patches
+                c, spec, mount, panda.HAND_LINK, self.renderer, config.camera_patches, backdrop
             )
         self.robots = Robots(self)
         self.cameras = Cameras(self)
