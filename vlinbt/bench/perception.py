@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from vlinbt.bench.run_speed import parse_size
 from vlinbt.catalogue import builtin_catalogue
 from vlinbt.furniture import office_cabinet
 from vlinbt.geometry import top_down_quat, yaw_of_quat
@@ -59,10 +60,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=list(RENDERERS),
         help="the cameras' renderer (vlinbt.sim.renderer; default $VLINBT_RENDERER, else tiny)",
     )
+    parser.add_argument(
+        "--wrist-size",
+        default=None,
+        help="WIDTHxHEIGHT of the wrist cameras' frames (WorldConfig.wrist_camera_size; default the scenario's)",
+    )
 
 
 def bench_world_config(
-    objects: list[ObjectPlacement], depth_noise_m: float = 0.0, renderer: str | None = None
+    objects: list[ObjectPlacement],
+    depth_noise_m: float = 0.0,
+    renderer: str | None = None,
+    wrist_size: tuple[int, int] | None = None,
 ):
     """The dynamic_pick_place office (arms, cameras, cabinet) holding ``objects``, with no disturbances."""
     sc = load_scenario("dynamic_pick_place", seed=0)
@@ -72,6 +81,7 @@ def bench_world_config(
         disturbances=[],
         camera_faults=CameraFaults(depth_noise_m=depth_noise_m),
         renderer=renderer,
+        wrist_camera_size=wrist_size,
     )
 
 
@@ -201,6 +211,7 @@ def _score_placement(
 
 def run(args: argparse.Namespace) -> dict:
     cv2.setNumThreads(1)  # the target is per frame on one core
+    wrist_size = parse_size(getattr(args, "wrist_size", None))
     rng = np.random.default_rng(args.seed)
     out = {
         "visible": 0,
@@ -234,7 +245,8 @@ def run(args: argparse.Namespace) -> dict:
             xy = (0.075 + rng.uniform(-0.012, 0.012), rng.uniform(-0.012, 0.012))
             objects.append(ObjectPlacement("mouse", "mouse", xy, yaw, drawer=hidden))
         world = World(
-            bench_world_config(objects, args.depth_noise, getattr(args, "renderer", None)), seed=args.seed + i
+            bench_world_config(objects, args.depth_noise, getattr(args, "renderer", None), wrist_size),
+            seed=args.seed + i,
         )
         try:
             if hidden is not None and n_drawer % 2 == 1:
@@ -275,6 +287,7 @@ def run(args: argparse.Namespace) -> dict:
     return {
         "placements": args.placements,
         "renderer": renderer_used,
+        "wrist_size": None if wrist_size is None else list(wrist_size),
         "detector": args.detector,
         "depth_noise_m": args.depth_noise,
         "arm_clutter": args.arm_clutter,

@@ -24,7 +24,7 @@ from typing import Any
 from vlinbt.errors import ConfigError
 from vlinbt.sim.renderer import RENDERERS
 
-__all__ = ["add_arguments", "run", "parse_runs", "parse_renderers"]
+__all__ = ["add_arguments", "run", "parse_runs", "parse_renderers", "parse_size"]
 
 DEFAULT_RUNS = "find_mouse:1,dynamic_pick_place:0"
 
@@ -38,6 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--wrist-on-demand",
         action="store_true",
         help="wrist cameras render only what perception lacks (PerceptionConfig.wrist_on_demand)",
+    )
+    parser.add_argument(
+        "--wrist-size",
+        default=None,
+        help="WIDTHxHEIGHT of the wrist cameras' frames (WorldConfig.wrist_camera_size; default the scenario's)",
     )
     parser.add_argument(
         "--motion", default="line", help="motion planner of every run (default line; rl imports torch)"
@@ -61,6 +66,16 @@ def parse_renderers(text: str | None) -> list[str | None]:
     return out
 
 
+def parse_size(text: str | None) -> tuple[int, int] | None:
+    """``"160x120"`` -> (160, 120); None -> None."""
+    if not text:
+        return None
+    w, sep, h = text.lower().partition("x")
+    if not sep or not w.isdigit() or not h.isdigit() or int(w) < 8 or int(h) < 8:
+        raise ConfigError(f"--wrist-size: {text!r} is not WIDTHxHEIGHT (for example 160x120)")
+    return int(w), int(h)
+
+
 def parse_runs(text: str) -> list[tuple[str, int]]:
     """``"find_mouse:1,dynamic_pick_place:0"`` -> [("find_mouse", 1), ("dynamic_pick_place", 0)]."""
     out = []
@@ -79,6 +94,7 @@ def _one(
     motion: str = "line",
     wrist_on_demand: bool = False,
     renderer: str | None = None,
+    wrist_size: tuple[int, int] | None = None,
 ) -> dict[str, Any]:
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.perception import Perception, PerceptionConfig
@@ -94,6 +110,7 @@ def _one(
 
     sc = load_scenario(name, seed=seed)
     sc.world.renderer = renderer
+    sc.world.wrist_camera_size = wrist_size
     opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion)
     t0, c0 = time.perf_counter(), time.process_time()
     rep = Executor(sc, opt).run()
@@ -131,13 +148,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         import vlinbt.policy.inference  # noqa: F401  (torch: a one-off start-up no run is charged for)
 
     renderers = parse_renderers(getattr(args, "renderers", None))
+    wrist_size = parse_size(getattr(args, "wrist_size", None))
     rows = []
     with tempfile.TemporaryDirectory(prefix="vlinbt_run_speed_") as tmp:
         for name, seed in runs:
             for renderer in renderers:
                 rrd = None if args.no_telemetry else Path(tmp) / f"{name}_{seed}_{renderer}.rrd"
                 rows.append(
-                    _one(name, seed, rrd, args.motion, getattr(args, "wrist_on_demand", False), renderer)
+                    _one(
+                        name,
+                        seed,
+                        rrd,
+                        args.motion,
+                        getattr(args, "wrist_on_demand", False),
+                        renderer,
+                        wrist_size,
+                    )
                 )
     by_renderer = {
         r: {
@@ -151,6 +177,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "telemetry": not args.no_telemetry,
         "motion": args.motion,
         "wrist_on_demand": getattr(args, "wrist_on_demand", False),
+        "wrist_size": None if wrist_size is None else list(wrist_size),
         "runs": rows,
         "wall_s_total": round(sum(r["wall_s"] for r in rows), 2),
         "sim_s_total": round(sum(r["sim_s"] for r in rows), 2),

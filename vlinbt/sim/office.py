@@ -120,6 +120,9 @@ class WorldConfig:
     # fixed cameras draw the static bodies (the desk) once and frames without them (TinyRenderer only;
     # the same pixels, vlinbt.sim.backdrop); False: every frame draws them
     camera_backdrop: bool = True
+    # (width, height) of every wrist camera's frames in place of its spec's; None: the spec's (320 x 240).
+    # An option to measure (bench run-speed / perception --wrist-size), not the default
+    wrist_camera_size: tuple[int, int] | None = None
 
     @property
     def furniture(self) -> Furniture:

@@ -11,6 +11,8 @@ names its users import from it.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pybullet as p
 
@@ -119,6 +121,9 @@ class World:
             backdrop = Backdrop(c, [(self.bodies["desk"], create_desk)])
         for spec in config.cameras:
             mount = self.bodies[spec.mount] if spec.mount else None
+            if mount is not None and config.wrist_camera_size is not None:
+                width, height = config.wrist_camera_size
+                spec = dataclasses.replace(spec, width=width, height=height)
             self._cameras[spec.name] = Camera(
                 c, spec, mount, panda.HAND_LINK, self.renderer, config.camera_patches, backdrop
             )
