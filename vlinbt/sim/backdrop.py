@@ -92,12 +92,10 @@ class Backdrop:
         rectangle ``rect`` (u0, v0, u1, v1) of ``whole``, with the static bodies where they are nearer."""
         u0, v0, u1, v1 = rect
         b_rgb, b_depth, b_seg = (a[v0:v1, u0:u1] for a in whole)
-        rgb, depth, seg = frame
+        rgb, depth, seg = frame  # fresh arrays of the draw: written in place
         back = b_depth < depth
-        if not back.any():
-            return frame
-        rgb = np.where(back[:, :, None], b_rgb, rgb)
-        depth = np.where(back, b_depth, depth)
+        np.copyto(rgb, b_rgb, where=back[:, :, None])
+        np.copyto(depth, b_depth, where=back)
         if seg is not None:
-            seg = np.where(back, b_seg, seg)
+            np.copyto(seg, b_seg, where=back)
         return rgb, depth, seg
