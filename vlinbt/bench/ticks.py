@@ -21,10 +21,11 @@ With telemetry on, the batched rows are sent every ``FILE_FLUSH_EVERY`` ticks wi
 timed and its cost spread over the ticks it sent (``send_us_per_tick``), so every tick pays its share of
 the sends as in a recorded run.
 
-The robot I/O is stubbed in the headline (``_RobotIO``); so are the recording's ground-truth reads (a
-drawer joint read and the objects' poses at a 5 Hz sample, ``_Truth``): simulator reads both, which in a
-run sit among the tick's other PyBullet calls. ``telemetry_overhead_truth_reads`` is the overhead with
-those reads live (the robot I/O still stubbed), and the ``with_robot_io`` figures time both live.
+The robot I/O is stubbed in the headline (``_RobotIO``); the recording's ground-truth reads (a drawer
+joint read and the objects' poses at a 5 Hz sample) are live in it, being the telemetry's own cost.
+``telemetry_overhead_truth_stubbed`` is the overhead with those reads served from memory (``_Truth``): one
+PyBullet call, alone in a stubbed tick, is ~25 of a sample's ~45 µs, where in a run it sits among the
+tick's other PyBullet calls; the ``with_robot_io`` figures time the robot I/O and those reads live.
 
 vlinbt ticks its tree with ``ControlTree`` (``vlinbt.tree_builder.tree``), py_trees' ``BehaviourTree``
 without the walk over every node for visitors that are not there. On the find_mouse tree that walk is most
@@ -380,14 +381,15 @@ def _figures(m: dict[str, float]) -> dict[str, float]:
     return {
         "bare_py_trees_us": round(bare, 2),
         "vlinbt_us": round(m["off"], 2),
-        "vlinbt_telemetry_us": round(m["on"], 2),
+        # with telemetry: the recording's own ground-truth reads live (its cost), the robot I/O stubbed
+        "vlinbt_telemetry_us": round(m["on_truth"], 2),
         "ratio": round(m["off"] / bare, 3),
         "bare_root_tick_us": round(m["bare_root"], 2),
         "ratio_to_root_tick": round(m["off"] / m["bare_root"], 3),
-        "ratio_telemetry": round(m["on"] / bare, 3),
-        "telemetry_overhead": round(m["on"] / m["off"] - 1.0, 3),
-        # stubbed robot I/O, the recording's ground-truth reads live
-        "telemetry_overhead_truth_reads": round(m["on_truth"] / m["off"] - 1.0, 3),
+        "ratio_telemetry": round(m["on_truth"] / bare, 3),
+        "telemetry_overhead": round(m["on_truth"] / m["off"] - 1.0, 3),
+        # the same with the recording's ground-truth reads served from memory: what the rest costs
+        "telemetry_overhead_truth_stubbed": round(m["on"] / m["off"] - 1.0, 3),
         "with_robot_io_us": round(m["off_live"], 2),
         "with_robot_io_telemetry_us": round(m["on_live"], 2),
         "ratio_with_robot_io": round(m["off_live"] / bare, 3),
