@@ -47,6 +47,20 @@ def test_collect_returns_transitions_and_is_deterministic(tmp_path):
         c.close()
 
 
+def test_a_primed_collector_collects_what_an_unprimed_one_does(tmp_path):
+    """Searching the pool's starts first (in batches) changes nothing but where the starts come from."""
+    cfg = _cfg(tmp_path)
+    primed, plain = RolloutCollector(cfg, 3, 0), RolloutCollector(cfg, 3, 0, prime=False)
+    ra, rb = primed.collect(40), plain.collect(40)
+    for k in TRANSITION_KEYS + EPISODE_KEYS:
+        assert np.array_equal(ra[k], rb[k]), k
+    for g in primed.groups:  # every episode, the first ones included, started from the cache
+        assert len(g.env._starts) == 10 and g.env.starts_reused >= g.env.n_envs
+    assert primed.prime_s > 0.0 and plain.prime_s < primed.prime_s
+    for c in (primed, plain):
+        c.close()
+
+
 def test_reach_config_loads_and_bad_values_name_the_key(tmp_path):
     cfg = load_config("configs/policy/reach.json")
     assert cfg.net.residual and cfg.sac.bc_weight == 0.0 and cfg.collisions == "capsule"

@@ -305,6 +305,38 @@ def test_remembered_episode_starts_are_the_starts_computed_afresh(n_arms):
             e.close()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("n_arms", [2, 1])
+def test_episode_starts_searched_together_are_the_starts_searched_one_by_one(n_arms):
+    """``VecReach.set_tasks`` (one batched branch search, a task twice among them) gives the frames,
+    goals and steps, to the bit, of one ``set_task`` after the other, and remembers the same starts."""
+    tasks = split_tasks("test", 6, n_arms)
+    ks = np.array([0, 1, 2, 3, 1, 4, 5])  # task 1 twice: the second time from the start cache
+    envs = [VecReach(7, n_arms, collisions="capsule", start_cache=c) for c in (100, 100, 0)]
+    ctl = GoalLineController()
+    try:
+        for i, k in enumerate(ks):
+            envs[0].set_task(i, tasks, k)
+        envs[1].set_tasks(np.arange(7), tasks, ks)
+        envs[2].set_tasks(np.arange(7), tasks, ks)
+        assert envs[0].starts_reused == envs[1].starts_reused == 1 and envs[2].starts_reused == 0
+        assert envs[0]._starts.keys() == envs[1]._starts.keys()
+        for a, b in zip(envs[0]._starts.values(), envs[1]._starts.values()):
+            for x, y in zip(a, b):
+                np.testing.assert_array_equal(x, y)
+        for _ in range(6):
+            outs = [e.step(ctl.act(e)) for e in envs]
+            for o in outs[1:]:
+                np.testing.assert_array_equal(outs[0][0], o[0])
+                np.testing.assert_array_equal(outs[0][1], o[1])
+            for e in envs[1:]:
+                for name in ("goal", "ok", "has", "on_via", "final", "_exact", "_still"):
+                    np.testing.assert_array_equal(getattr(envs[0].goals, name), getattr(e.goals, name))
+    finally:
+        for e in envs:
+            e.close()
+
+
 @pytest.mark.parametrize("shape", [(2, 9), (128, 9), (12, 65, 9), (12, 65, 2, 3)])
 def test_pair_distances_sum_the_squares_as_the_numpy_calls_they_replace(shape):
     """``pair_dist2`` reproduces np.linalg.norm's and np.einsum's sums to the bit (the einsum order is

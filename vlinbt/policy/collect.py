@@ -101,7 +101,10 @@ class _Group:
 class RolloutCollector:
     """Steps ``dual_envs`` dual-arm and ``single_envs`` single-arm episodes with the current actor."""
 
-    def __init__(self, config: dict, seed: int, index: int) -> None:
+    def __init__(self, config: dict, seed: int, index: int, prime: bool = True) -> None:
+        """``prime``: search the episode starts of the whole task pool first, in batches (each start's
+        numbers are the ones a lone search gives: ``VecReach.set_tasks``), so that every episode then
+        starts from the start cache; ``prime_s`` is what that took (process CPU seconds)."""
         torch.set_num_threads(1)
         self.cfg = config_from_dict(dict(config), "RolloutCollector config")
         self.seed, self.index = int(seed), int(index)
@@ -123,9 +126,22 @@ class RolloutCollector:
         self.groups = [
             _Group(e, n, self.cfg) for n, e in ((2, self.cfg.dual_envs), (1, self.cfg.single_envs)) if e > 0
         ]
+        c0 = time.process_time()
+        for g in self.groups if prime else ():
+            for tasks in (self._pool(g.n_arms, "static"), self._pool(g.n_arms, "dynamic")):
+                for s in range(0, 0 if tasks is None else len(tasks), g.env.n_envs):
+                    ks = np.arange(s, min(s + g.env.n_envs, len(tasks)))
+                    g.env.set_tasks(np.arange(len(ks)), tasks, ks)
+        self.prime_s = time.process_time() - c0
         for g in self.groups:
+            g.env.starts_reused = 0
             for i in range(g.env.n_envs):
                 self._new_episode(g, i)
+
+    def _pool(self, n_arms: int, kind: str) -> Tasks | None:
+        """The run's static or dynamic tasks with ``n_arms`` arms (None: no dynamic pool)."""
+        return {("static", 2): self.static, ("dynamic", 2): self.dynamic, ("static", 1): self.static1,
+                ("dynamic", 1): self.dynamic1}[(kind, n_arms)]  # fmt: skip
 
     def set_actor(self, state: dict[str, np.ndarray] | None) -> None:
         """Load actor weights (numpy arrays keyed as the Actor's state dict); None: the zero residual."""
@@ -150,9 +166,7 @@ class RolloutCollector:
             pool = self.dynamic if dyn else self.static
             src = ("dynamic" if dyn else "static", int(self.rng.integers(len(pool))))
             g.hard[i] = False
-        tasks = {("static", 2): self.static, ("dynamic", 2): self.dynamic, ("static", 1): self.static1,
-                 ("dynamic", 1): self.dynamic1}[(src[0], n)]  # fmt: skip
-        g.env.set_task(i, tasks, src[1])
+        g.env.set_task(i, self._pool(n, src[0]), src[1])
         g.source[i] = src
         g.min_gap[i] = np.inf
         g.by_expert[i] = g.expert is not None and self.rng.uniform() < self._expert_share()

@@ -133,6 +133,49 @@ class VecReach:
 
     def set_task(self, i: int, tasks: Tasks, k: int) -> None:
         """Start episode ``i`` on task ``k`` of ``tasks`` (which must have ``n_arms`` arms)."""
+        self.set_tasks([i], tasks, [k])
+
+    def set_tasks(self, envs, tasks: Tasks, ks) -> None:
+        """Start episodes ``envs[j]`` (distinct) on tasks ``ks[j]``: what one ``set_task`` after the
+        other gives, to the bit, with the branch searches of the starts not remembered run as one
+        batch (several times cheaper per start than one by one)."""
+        n, todo, again = self.n_arms, {}, []
+        for i, k in zip(envs, ks):
+            i, rows = int(i), np.arange(int(i) * n, (int(i) + 1) * n)
+            key = self._place(i, tasks, int(k))
+            hit = self._starts.get(key) if key is not None else None
+            if hit is not None:
+                self.starts_reused += 1
+                self._restore_start(rows, hit)
+                self.frames[i] = hit[-1][:, None]
+            elif key is not None and key in todo.values():
+                again.append((i, key))  # one after the other, the second would find the first's start
+            else:
+                todo[i] = key
+        idx = np.array(list(todo), dtype=int)
+        if len(idx) > 1:  # every start's search in one call, each with its own call's numbers
+            p_t, r_t = self._targets_in_base(idx)
+            q = self.q[idx].reshape(-1, 7)
+            self.goals.update(self._rows(idx), q, p_t, r_t, self._scene(idx), problem_rows=n)
+        for i, key in todo.items():
+            f = self._frames(np.array([i]), searched=len(idx) > 1)
+            self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
+            if key is not None and len(self._starts) < self.start_cache:
+                g, rows = self.goals, self._rows(np.array([i]))
+                self._starts[key] = tuple(
+                    a[rows].copy() for a in (g.goal, g.ok, g._exact, g._still, g.on_via, g.final)
+                ) + (f[0].copy(),)
+        for i, key in again:
+            hit = self._starts.get(key)
+            if hit is None:  # the cache was full
+                self.frames[i] = self._frames(np.array([i]))[0][:, None]
+            else:
+                self.starts_reused += 1
+                self._restore_start(self._rows(np.array([i])), hit)
+                self.frames[i] = hit[-1][:, None]
+
+    def _place(self, i: int, tasks: Tasks, k: int) -> bytes | None:
+        """Episode ``i``'s arrays set to task ``k`` (no goals yet); its ``start_cache`` key, or None."""
         self.base_pos[i] = tasks.base_pos[k]
         self.base_rot[i] = kin.quat_to_matrix(tasks.base_quat[k])
         self.base_mat[i] = kin.base_matrix(tasks.base_pos[k], tasks.base_quat[k])
@@ -153,26 +196,16 @@ class VecReach:
             self.move_rot[i] = kin.quat_to_matrix(s.move_quat[k].reshape(-1, 4)).reshape(-1, MAX_MOVES, 3, 3)
             self.final_step[i] = max(int(s.move_end[k].max()), 0)
         self.steps[i] = 0
-        rows = np.arange(i * self.n_arms, (i + 1) * self.n_arms)
-        self.goals.reset(rows)
+        self.goals.reset(self._rows(np.array([i])))
         self._kinematics(np.array([i]))
-        key = None
-        if self.start_cache > 0:
-            parts = (tasks.base_pos, tasks.base_quat, tasks.q_start, tasks.target_pos, tasks.target_quat)
-            key = b"".join(np.ascontiguousarray(a[k], dtype=float).tobytes() for a in parts)
-            hit = self._starts.get(key)
-            if hit is not None:
-                self.starts_reused += 1
-                self._restore_start(rows, hit)
-                self.frames[i] = hit[-1][:, None]
-                return
-        f = self._frames(np.array([i]))
-        self.frames[i] = f[0][:, None]  # no past yet: the previous frame repeats the current one
-        if key is not None and len(self._starts) < self.start_cache:
-            g = self.goals
-            self._starts[key] = tuple(
-                a[rows].copy() for a in (g.goal, g.ok, g._exact, g._still, g.on_via, g.final)
-            ) + (f[0].copy(),)
+        if self.start_cache <= 0:
+            return None
+        parts = (tasks.base_pos, tasks.base_quat, tasks.q_start, tasks.target_pos, tasks.target_quat)
+        return b"".join(np.ascontiguousarray(a[k], dtype=float).tobytes() for a in parts)
+
+    def _rows(self, idx: np.ndarray) -> np.ndarray:
+        """The goal tracker's rows (env-major, arm) of episodes idx."""
+        return (idx[:, None] * self.n_arms + np.arange(self.n_arms)[None]).ravel()
 
     def _restore_start(self, rows: np.ndarray, hit: tuple[np.ndarray, ...]) -> None:
         """The goal tracker's rows as the start that made ``hit`` left them."""
@@ -221,27 +254,31 @@ class VecReach:
         self.dist[idx] = np.linalg.norm(ep, axis=1).reshape(e, n)
         self.ang[idx] = np.linalg.norm(er, axis=1).reshape(e, n)
 
-    def _frames(self, idx: np.ndarray) -> np.ndarray:
+    def _order(self) -> np.ndarray:
+        """The arm each arm sees, per arm column: its nearest neighbour (for two arms: the other one)."""
+        n = self.n_arms
+        return np.array([[b for b in range(n) if b != a][0] if n == 2 else (a + 1) % n for a in range(n)])
+
+    def _scene(self, idx: np.ndarray) -> GoalScene:
+        """What the branch choice of episodes idx's arms keeps clear of: the desk, each arm itself and
+        the arm it sees (its partner in the call: same episode, column ``_order``)."""
         e, n = len(idx), self.n_arms
-        if n == 1:
-            other = None
-        else:
-            # Each arm sees its nearest neighbour (for two arms: the other one).
-            order = np.array(
-                [[b for b in range(n) if b != a][0] if n == 2 else (a + 1) % n for a in range(n)]
-            )
-            other = self.links[idx][:, order].reshape(-1, 9, 3)
-        rows = (idx[:, None] * n + np.arange(n)[None]).ravel()
+        partner = (np.arange(e)[:, None] * n + self._order()[None]).ravel() if n > 1 else np.full(e, -1)
+        return GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
+
+    def _frames(self, idx: np.ndarray, searched: bool = False) -> np.ndarray:
+        """Current frames (len(idx), n_arms, FRAME_DIM) of episodes idx, their goals updated first
+        (``searched``: the goals are new and already chosen, ``set_tasks``)."""
+        e, n = len(idx), self.n_arms
+        order = self._order()
+        other = None if n == 1 else self.links[idx][:, order].reshape(-1, 9, 3)
+        rows = self._rows(idx)
         q = self.q[idx].reshape(-1, 7)
-        p_t, r_t = self._targets_in_base(idx)
-
-        # Each arm's branch is chosen clear of the desk, itself and the arm it sees (its partner in
-        # this call: same episode, column ``order``); the scene is built only when a row needs a goal.
-        def scene() -> GoalScene:
-            partner = (np.arange(e)[:, None] * n + order[None]).ravel() if n > 1 else np.full(e, -1)
-            return GoalScene(self.base_mat[idx].reshape(-1, 4, 4), partner)
-
-        goal = self.goals.update(rows, q, p_t, r_t, scene)
+        if searched:
+            goal = self.goals.goal[rows]
+        else:  # the scene is built only when a row needs a goal
+            p_t, r_t = self._targets_in_base(idx)
+            goal = self.goals.update(rows, q, p_t, r_t, lambda: self._scene(idx))
         ahead = None
         base_pos, base_rot = self.base_pos[idx].reshape(-1, 3), self.base_rot[idx].reshape(-1, 3, 3)
         jac, own, fut = own_kinematics(q, goal, base_rot, base_pos)

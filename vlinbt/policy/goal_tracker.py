@@ -150,11 +150,14 @@ class GoalTracker:
         p_t: np.ndarray,
         r_t: np.ndarray,
         scene: GoalScene | Callable[[], GoalScene] | None = None,
+        problem_rows: int | None = None,
     ) -> np.ndarray:
         """Goals (len(rows), 7) of ``rows`` for joints q (len(rows), 7) and base-frame targets.
 
         ``scene`` (or a function making it, called only when some row needs a new goal) turns on the
-        branch choice; None: the nearest branch."""
+        branch choice; None: the nearest branch. ``problem_rows``: a call that batches several
+        independent problems of this many new rows each (an episode's arms, partners of each other):
+        each problem's branch search gives the numbers its own call would."""
         rows = np.asarray(rows)
         held = self._advance(rows, q)
         goal = self.goal[rows]  # fancy indexing: a copy
@@ -187,7 +190,7 @@ class GoalTracker:
                 goal[i], ok[i] = self._solve(q[i], p_t[i], r_t[i])
             else:
                 goal[i], ok[i], via = self._choose(
-                    i, q, p_t, r_t, goal, scene() if callable(scene) else scene
+                    i, q, p_t, r_t, goal, scene() if callable(scene) else scene, problem_rows
                 )
                 for j, v in via.items():  # the via point first, then the branch
                     self.final[rows[j]], goal[j], self.on_via[rows[j]] = goal[j], v, True
@@ -208,12 +211,15 @@ class GoalTracker:
             self.goal[r], self.on_via[r], self._exact[r] = self.final[r], False, False
         return self.on_via[rows].copy()
 
-    def _branches(self, q, p_t, r_t, fixed_seeds: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    def _branches(
+        self, q, p_t, r_t, fixed_seeds: bool = False, problem_rows: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """IK solutions (k, n, 7) from the joints (first) and other seeds, and which converged (k, n).
 
         The other seeds are fresh random ones, or with ``fixed_seeds`` the tracker's own table of
         ``BranchChoice.restarts`` (the same for every row and call: a row's branches depend on its own
-        problem alone, not on which rows are solved with it).
+        problem alone, and on the row count of its call (the kinematics' path), which ``problem_rows``
+        fixes to that of a call of so many rows).
         """
         n = q.shape[0]
         if fixed_seeds:
@@ -228,6 +234,7 @@ class GoalTracker:
             seeds.reshape(-1, 7),
             iters=self.solve_iters,
             null_gain=0.0,
+            path_rows=None if problem_rows is None else k * problem_rows,
         )
         return qs.reshape(k, n, 7), ((ep < self.pos_tol) & (er < self.rot_tol)).reshape(k, n)
 
@@ -242,12 +249,14 @@ class GoalTracker:
         best[~conv.any(axis=0)] = 0
         return qs[best, np.arange(n)], conv[best, np.arange(n)]
 
-    def _choose(self, i, q, p_t, r_t, goal, scene: GoalScene) -> tuple[np.ndarray, np.ndarray, dict]:
+    def _choose(
+        self, i, q, p_t, r_t, goal, scene: GoalScene, problem_rows: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, dict]:
         """Goals and convergence for the call's rows ``i`` by ``BranchChoice`` (``goal``: the call's
         goals so far, whose rows outside ``i`` are kept goals; a row on its way to a via point: the via),
         and the rows that go through a via point first ({call position: via joints})."""
         c = self.choice
-        qs, conv = self._branches(q[i], p_t[i], r_t[i], fixed_seeds=True)
+        qs, conv = self._branches(q[i], p_t[i], r_t[i], fixed_seeds=True, problem_rows=problem_rows)
         k, n = conv.shape
         dq = np.asarray(c.path_steps, float) * MAX_DELTA_Q  # the sampled control steps, in rad
         m = len(dq)

@@ -153,15 +153,17 @@ def _chain_stacked(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     return frames
 
 
-def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
+def _chain(q: np.ndarray, base: np.ndarray | None, path_rows: int | None = None) -> np.ndarray:
     """Frames of panda_link1..7 (B, 7, 4, 4), in the base frame unless ``base`` (B, 4, 4) is given.
 
-    Below ``_ENTRYWISE_FROM`` rows by stacked 4x4 products (``_chain_stacked``); from there each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
+    Below ``_ENTRYWISE_FROM`` rows (``path_rows``: the path a call of that many rows takes, so that a
+    batch of such calls gives each row its own call's numbers) by stacked 4x4 products
+    (``_chain_stacked``); from there each step is R_i = R_{i-1} R_joint Rz(q_i), p_i = p_{i-1} + R_{i-1} t_joint, computed entry by entry
     on (B,) arrays (the joint origins' rotations are signed permutations, ``_JOINT_PERM``): several times
     cheaper than stacked 4x4 products, which numpy loops over matrix by matrix."""
     q = np.asarray(q, dtype=float)
     b = q.shape[0]
-    if b < _ENTRYWISE_FROM:
+    if (b if path_rows is None else path_rows) < _ENTRYWISE_FROM:
         return _chain_stacked(q, base)
     c, s = np.cos(q).T, np.sin(q).T
     frames = np.zeros((7, 4, 4, b))
@@ -190,9 +192,12 @@ def _chain(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     return frames.transpose(3, 0, 1, 2)
 
 
-def fk(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Grasp-frame (link 11) pose for joint rows q (B, 7): positions (B, 3) and rotation matrices (B, 3, 3)."""
-    t = _chain(q, base)[:, 6] @ _T_GRASP
+def fk(
+    q: np.ndarray, base: np.ndarray | None = None, path_rows: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp-frame (link 11) pose for joint rows q (B, 7): positions (B, 3) and rotation matrices (B, 3, 3)
+    (``path_rows``: see ``_chain``)."""
+    t = _chain(q, base, path_rows)[:, 6] @ _T_GRASP
     return t[:, :3, 3], t[:, :3, :3]
 
 
@@ -225,9 +230,12 @@ def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return grasp[:, :3, 3], grasp[:, :3, :3], links
 
 
-def jacobian(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Geometric Jacobian (B, 6, 7) of the grasp frame (linear rows first) plus its position and rotation."""
-    return jacobian_of_chain(_chain(q, base))
+def jacobian(
+    q: np.ndarray, base: np.ndarray | None = None, path_rows: int | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geometric Jacobian (B, 6, 7) of the grasp frame (linear rows first) plus its position and rotation
+    (``path_rows``: see ``_chain``)."""
+    return jacobian_of_chain(_chain(q, base, path_rows))
 
 
 def jacobian_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -296,18 +304,20 @@ def solve_ik(
     rest: np.ndarray | None = None,
     null_gain: float = 0.05,
     step: float = 0.4,
+    path_rows: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Damped-least-squares IK in the base frame, seeded at q0 (B, 7), staying near ``rest`` (default q0).
 
     Returns (q, position error norm, rotation error angle), each per row. Joint limits are enforced by
     clamping each iterate; the null-space pull toward ``rest`` keeps the solution on the branch nearest it.
+    Each row's numbers are those of its own call with ``path_rows`` rows (default: B; see ``_chain``).
     """
     q = np.array(q0, dtype=float)
     rest = q.copy() if rest is None else np.asarray(rest, dtype=float)
     eye6 = np.eye(6) * damping**2
     eye7 = np.eye(7)
     for _ in range(iters):
-        jac, p, r = jacobian(q)
+        jac, p, r = jacobian(q, None, path_rows)
         ep, er = pose_error(p, r, p_t, r_t)
         e = np.concatenate([ep, er], axis=1)
         jjt = jac @ jac.transpose(0, 2, 1) + eye6
@@ -320,6 +330,6 @@ def solve_ik(
         n = np.abs(dq).max(axis=1, keepdims=True)
         dq *= np.minimum(1.0, step / np.maximum(n, 1e-12))
         q = clip(q + dq, JOINT_LOWER, JOINT_UPPER)
-    p, r = fk(q)
+    p, r = fk(q, None, path_rows)
     ep, er = pose_error(p, r, p_t, r_t)
     return q, np.linalg.norm(ep, axis=1), np.linalg.norm(er, axis=1)
