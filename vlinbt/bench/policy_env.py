@@ -12,10 +12,12 @@ the mesh does not have / mesh-free arms) and the share of scenes the broad phase
 ``throughput``: env steps/s (one env step = one episode's control step, all its arms) of
 ``RolloutCollector`` with the config's env counts and actor, in this process (1: also per CPU-second
 of this process, ``env_steps_per_cpu_s``, the figure a busy machine moves least) and as a
-``LocalCollectorPool`` of 2 processes (fresh collectors: a collector remembers the episode starts of the
-tasks it has met, ``VecReach(start_cache=...)``, so a long-running one is faster than these figures;
-``starts_reused`` counts the remembered starts of the timed episodes); and the learner's SAC updates/s
-on the config's network.
+``LocalCollectorPool`` of 2 processes; and the learner's SAC updates/s on the config's network.
+A collector first searches the episode starts of its whole task pool in batches (``prime``; its CPU
+seconds ``prime_cpu_s``, the pool's wall seconds to start ``start_wall_s``), so that every episode then
+starts from its start cache (``starts_reused`` of ``episodes_started``); ``collectors_1_unprimed`` is
+the same timing for a collector that searches each start when an episode first meets it (and remembers
+it), as training did before.
 """
 
 from __future__ import annotations
@@ -137,9 +139,12 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
     out: dict = {"config": config_path, "dual_envs": cfg.dual_envs, "single_envs": cfg.single_envs}
     warm = max(cfg.dual_envs + cfg.single_envs, settle, 1)
     out["settle_steps"] = warm
-    for n in counts:
+    runs = [(n, True) for n in counts] + ([(1, False)] if 1 in counts else [])
+    for n, prime in runs:
+        name = f"collectors_{n}" + ("" if prime else "_unprimed")
         if n == 1:
-            col = RolloutCollector(asdict(cfg), cfg.seed, 0)
+            col = RolloutCollector(asdict(cfg), cfg.seed, 0, prime=prime)
+            prime_cpu = col.prime_s
             col.collect(warm)
             reused0 = sum(g.env.starts_reused for g in col.groups)
             t0, c0 = time.perf_counter(), time.process_time()
@@ -150,7 +155,9 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
             col.close()
             got = int(res["env_steps"])
         else:
+            t0 = time.perf_counter()
             pool = LocalCollectorPool(asdict(cfg), cfg.seed, n)
+            start_wall = time.perf_counter() - t0
             pool.collect(warm)
             t0 = time.perf_counter()
             res_all = pool.collect(steps)
@@ -158,13 +165,16 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
             pool.close()
             got = sum(int(r["env_steps"]) for r in res_all)
             res = res_all[0]
-        out[f"collectors_{n}"] = {"env_steps": got, "seconds": dt, "env_steps_per_s": got / dt}
+        out[name] = {"env_steps": got, "seconds": dt, "env_steps_per_s": got / dt}
         if n == 1:  # episodes started during the timing, and how many of their starts were remembered
             # and per CPU-second of the collector's process, which other processes on the cores move less
-            out["collectors_1"]["cpu_seconds"] = cpu
-            out["collectors_1"]["env_steps_per_cpu_s"] = got / cpu
-            out["collectors_1"]["episodes_started"] = int(len(res["ep_success"]))
-            out["collectors_1"]["starts_reused"] = int(reused)
+            out[name]["cpu_seconds"] = cpu
+            out[name]["env_steps_per_cpu_s"] = got / cpu
+            out[name]["episodes_started"] = int(len(res["ep_success"]))
+            out[name]["starts_reused"] = int(reused)
+            out[name]["prime_cpu_s"] = prime_cpu
+        else:
+            out[name]["start_wall_s"] = start_wall
     if n_updates > 0:
         torch.set_num_threads(1)
         col = RolloutCollector(asdict(replace(cfg, dual_envs=16, single_envs=4)), cfg.seed, 0)

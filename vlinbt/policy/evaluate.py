@@ -168,12 +168,9 @@ def run_tasks(
     e = min(n_envs, n)
     env = VecReach(e, tasks.n_arms, cfg, collisions=collisions)  # mesh: the ground truth
     ctl = make_controller(e, tasks.n_arms)
-    slot_task = np.full(e, -1)
-    nxt = 0
-    for i in range(e):
-        env.set_task(i, tasks, nxt)
-        slot_task[i] = nxt
-        nxt += 1
+    slot_task = np.arange(e)
+    env.set_tasks(slot_task, tasks, slot_task)  # the first starts' branch searches in one batch
+    nxt = e
     ctl.reset(env, np.arange(e))
     succ = np.zeros(n, bool)
     coll = np.zeros(n, bool)
