@@ -41,6 +41,7 @@ TRANSITION_KEYS = ("obs", "next", "act", "expert", "rew", "done")
 and expert (N, 7) normalised actions, rew (N,), done (N,) 1.0 at success or collision)."""
 EPISODE_KEYS = ("ep_success", "ep_collision", "ep_arms", "ep_dynamic", "ep_hard", "ep_steps")
 """One entry per episode that ended during ``collect``."""
+_PRIME_BATCH = 16  # episode starts searched together when priming (more: the IK's arrays outgrow the caches)
 
 
 def _pool_path(cfg: TrainConfig) -> Path:
@@ -129,8 +130,9 @@ class RolloutCollector:
         c0 = time.process_time()
         for g in self.groups if prime else ():
             for tasks in (self._pool(g.n_arms, "static"), self._pool(g.n_arms, "dynamic")):
-                for s in range(0, 0 if tasks is None else len(tasks), g.env.n_envs):
-                    ks = np.arange(s, min(s + g.env.n_envs, len(tasks)))
+                step = min(g.env.n_envs, _PRIME_BATCH)
+                for s in range(0, 0 if tasks is None else len(tasks), step):
+                    ks = np.arange(s, min(s + step, len(tasks)))
                     g.env.set_tasks(np.arange(len(ks)), tasks, ks)
         self.prime_s = time.process_time() - c0
         for g in self.groups:
