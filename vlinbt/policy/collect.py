@@ -11,6 +11,10 @@ to the ``GoalTracker`` goal) with the actor's initial exploration noise. With th
 (``sac.bc_weight`` > 0) every state also carries the collision-aware expert's action, and a share of the
 episodes (``expert_frac_*``) is executed by the expert.
 
+Before its first episode a collector searches the IK goals of every start of its task pool, 16 starts
+to a batch (``prime``; ``VecReach.set_tasks`` gives each start its lone search's numbers), so that
+episodes then start from the env's start cache instead of a branch search each.
+
 The interface is what a pool of collectors (local processes in ``train``, Ray actors elsewhere) calls:
 ``set_actor(state)`` then ``collect(n_steps)``; the same config, seed and index give the same rollouts.
 """

@@ -79,7 +79,7 @@ class VecReach:
 
         ``start_cache``: how many distinct episode starts ``set_task`` remembers (0: none). A start's
         first frame and IK goals are a function of the task alone (its bases, start joints and targets)
-        and cost a branch search (~0.1 s); a collector that draws its episodes from a fixed task pool
+        and cost a branch search (~30 ms for two arms; ``set_tasks`` batches them); a collector that draws its episodes from a fixed task pool
         and replays its hard tasks meets the same starts again and again, and gets them back exactly."""
         if collisions not in ("mesh", "capsule", "capsule_only"):
             raise ValueError(f"collisions: expected 'mesh', 'capsule' or 'capsule_only', got {collisions!r}")
