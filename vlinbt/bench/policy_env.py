@@ -177,7 +177,7 @@ def throughput(config_path: str, steps: int, counts: list[int], n_updates: int, 
             out[name]["start_wall_s"] = start_wall
     if n_updates > 0:
         torch.set_num_threads(1)
-        col = RolloutCollector(asdict(replace(cfg, dual_envs=16, single_envs=4)), cfg.seed, 0)
+        col = RolloutCollector(asdict(replace(cfg, dual_envs=16, single_envs=4)), cfg.seed, 0, prime=False)
         buf = Replay(20_000)
         buf.add(col.collect(600))
         col.close()
