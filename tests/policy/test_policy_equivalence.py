@@ -320,6 +320,8 @@ def test_episode_starts_searched_together_are_the_starts_searched_one_by_one(n_a
         envs[1].set_tasks(np.arange(7), tasks, ks)
         envs[2].set_tasks(np.arange(7), tasks, ks)
         assert envs[0].starts_reused == envs[1].starts_reused == 1 and envs[2].starts_reused == 0
+        with pytest.raises(ValueError, match="distinct envs"):
+            envs[2].set_tasks([0, 0], tasks, [1, 2])
         assert envs[0]._starts.keys() == envs[1]._starts.keys()
         for a, b in zip(envs[0]._starts.values(), envs[1]._starts.values()):
             for x, y in zip(a, b):

@@ -139,10 +139,13 @@ class VecReach:
         """Start episodes ``envs[j]`` (distinct) on tasks ``ks[j]``: what one ``set_task`` after the
         other gives, to the bit, with the branch searches of the starts not remembered run as one
         batch (several times cheaper per start than one by one)."""
+        envs, ks = [int(i) for i in envs], [int(k) for k in ks]
+        if len(set(envs)) != len(envs) or len(envs) != len(ks):
+            raise ValueError(f"set_tasks: expected distinct envs, one task each, got envs {envs}, tasks {ks}")
         n, todo, again = self.n_arms, {}, []
         for i, k in zip(envs, ks):
-            i, rows = int(i), np.arange(int(i) * n, (int(i) + 1) * n)
-            key = self._place(i, tasks, int(k))
+            rows = self._rows(np.array([i]))
+            key = self._place(i, tasks, k)
             hit = self._starts.get(key) if key is not None else None
             if hit is not None:
                 self.starts_reused += 1
