@@ -11,6 +11,10 @@ to the ``GoalTracker`` goal) with the actor's initial exploration noise. With th
 (``sac.bc_weight`` > 0) every state also carries the collision-aware expert's action, and a share of the
 episodes (``expert_frac_*``) is executed by the expert.
 
+Before its first episode a collector searches the IK goals of every start of its task pool, 16 starts
+to a batch (``prime``; ``VecReach.set_tasks`` gives each start its lone search's numbers), so that
+episodes then start from the env's start cache instead of a branch search each.
+
 The interface is what a pool of collectors (local processes in ``train``, Ray actors elsewhere) calls:
 ``set_actor(state)`` then ``collect(n_steps)``; the same config, seed and index give the same rollouts.
 """
@@ -41,6 +45,7 @@ TRANSITION_KEYS = ("obs", "next", "act", "expert", "rew", "done")
 and expert (N, 7) normalised actions, rew (N,), done (N,) 1.0 at success or collision)."""
 EPISODE_KEYS = ("ep_success", "ep_collision", "ep_arms", "ep_dynamic", "ep_hard", "ep_steps")
 """One entry per episode that ended during ``collect``."""
+_PRIME_BATCH = 16  # episode starts searched together when priming (more: the IK's arrays outgrow the caches)
 
 
 def _pool_path(cfg: TrainConfig) -> Path:
@@ -101,7 +106,10 @@ class _Group:
 class RolloutCollector:
     """Steps ``dual_envs`` dual-arm and ``single_envs`` single-arm episodes with the current actor."""
 
-    def __init__(self, config: dict, seed: int, index: int) -> None:
+    def __init__(self, config: dict, seed: int, index: int, prime: bool = True) -> None:
+        """``prime``: search the episode starts of the whole task pool first, in batches (each start's
+        numbers are the ones a lone search gives: ``VecReach.set_tasks``), so that every episode then
+        starts from the start cache; ``prime_s`` is what that took (process CPU seconds)."""
         torch.set_num_threads(1)
         self.cfg = config_from_dict(dict(config), "RolloutCollector config")
         self.seed, self.index = int(seed), int(index)
@@ -123,9 +131,23 @@ class RolloutCollector:
         self.groups = [
             _Group(e, n, self.cfg) for n, e in ((2, self.cfg.dual_envs), (1, self.cfg.single_envs)) if e > 0
         ]
+        c0 = time.process_time()
+        for g in self.groups if prime else ():
+            for tasks in (self._pool(g.n_arms, "static"), self._pool(g.n_arms, "dynamic")):
+                step = min(g.env.n_envs, _PRIME_BATCH)
+                for s in range(0, 0 if tasks is None else len(tasks), step):
+                    ks = np.arange(s, min(s + step, len(tasks)))
+                    g.env.set_tasks(np.arange(len(ks)), tasks, ks)
+        self.prime_s = time.process_time() - c0
         for g in self.groups:
+            g.env.starts_reused = 0
             for i in range(g.env.n_envs):
                 self._new_episode(g, i)
+
+    def _pool(self, n_arms: int, kind: str) -> Tasks | None:
+        """The run's static or dynamic tasks with ``n_arms`` arms (None: no dynamic pool)."""
+        return {("static", 2): self.static, ("dynamic", 2): self.dynamic, ("static", 1): self.static1,
+                ("dynamic", 1): self.dynamic1}[(kind, n_arms)]  # fmt: skip
 
     def set_actor(self, state: dict[str, np.ndarray] | None) -> None:
         """Load actor weights (numpy arrays keyed as the Actor's state dict); None: the zero residual."""
@@ -150,9 +172,7 @@ class RolloutCollector:
             pool = self.dynamic if dyn else self.static
             src = ("dynamic" if dyn else "static", int(self.rng.integers(len(pool))))
             g.hard[i] = False
-        tasks = {("static", 2): self.static, ("dynamic", 2): self.dynamic, ("static", 1): self.static1,
-                 ("dynamic", 1): self.dynamic1}[(src[0], n)]  # fmt: skip
-        g.env.set_task(i, tasks, src[1])
+        g.env.set_task(i, self._pool(n, src[0]), src[1])
         g.source[i] = src
         g.min_gap[i] = np.inf
         g.by_expert[i] = g.expert is not None and self.rng.uniform() < self._expert_share()
