@@ -73,15 +73,10 @@ WRIST_MARGIN_RAD = 0.3  # the last joint's predicted angle stays this far inside
 
 
 def nearest_equivalent_yaw(yaw: float, reference: float, wrist: float | None = None) -> float:
-    """A two-finger grasp is symmetric under a half turn: pick yaw or yaw+pi, whichever is closer to
-    ``reference`` (the hand's yaw now).
-
-    With ``wrist`` (the arm's last joint angle now), only a yaw the wrist can turn to the short way is
-    taken. For a top-down hand the last joint turns the hand about the downward axis, so a yaw change of
-    d needs about -d of it; past its limits (+-2.97 rad) the arm's IK finds the same hand turned almost a
-    full turn the other way, a long, slow swing (two_goals seed 0: a 90-degree turn became 238 degrees of
-    wrist and 2.8 s of carry). Of the two candidates the nearer one whose predicted wrist angle stays
-    WRIST_MARGIN_RAD inside the limits wins; when neither does, the nearer one."""
+    """A two-finger grasp is symmetric under a half turn: yaw or yaw+pi, the nearer to ``reference``
+    (the hand's yaw now) whose turn the ``wrist`` (last joint, now) can make: a top-down hand's yaw turns
+    by minus the last joint's turn, and past its limits the IK turns it almost a full turn the other way
+    (two_goals seed 0: 238 degrees of wrist, 2.8 s of carry). Else, or without ``wrist``, the nearer."""
     cands = sorted((_wrap(yaw + k * math.pi) for k in (0, 1)), key=lambda c: abs(_wrap(c - reference)))
     if wrist is not None:
         lo, hi = JOINT_LOWER[6] + WRIST_MARGIN_RAD, JOINT_UPPER[6] - WRIST_MARGIN_RAD
