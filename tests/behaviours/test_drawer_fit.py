@@ -25,6 +25,7 @@ from vlinbt.behaviours.targets import (
 from vlinbt.furniture import Furniture, office_cabinet
 from vlinbt.geometry import top_down_quat
 from vlinbt.perception.grasp import top_down_grasp
+from vlinbt.sim.panda import HOME_Q
 
 REMOTE = (0.18, 0.048, 0.022)
 MOUSE = (0.10, 0.058, 0.035)
@@ -66,7 +67,9 @@ def _release(ctx, offset=None):
     raw = {"put_in": "drawer_right", "item": "remote"}
     if offset is not None:
         raw["offset"] = offset
-    start = SimpleNamespace(ee_pos=np.array([0.3, -0.2, 0.2]), ee_quat=top_down_quat(0.0))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.3, -0.2, 0.2]), ee_quat=top_down_quat(0.0), q=HOME_Q
+    )  # wrist mid-range
     return parse_target(raw, "test").resolve(ctx, "right", start)
 
 
@@ -132,7 +135,9 @@ def test_a_grasp_under_a_wide_open_drawers_tab_moves_along_the_item():
     opening = 0.21
     ctx, cab = _ctx(opening, REMOTE, item_xy=(0.30, -0.13))
     bar = cab.handle_position("drawer_right", opening)
-    start = SimpleNamespace(ee_pos=np.array([0.3, -0.3, 0.3]), ee_quat=top_down_quat(0.0))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.3, -0.3, 0.3]), ee_quat=top_down_quat(0.0), q=HOME_Q
+    )  # wrist mid-range
     plain = ctx.perception.estimate("remote").grasp.position
     assert _hand_meets_tab(plain, 0.0, bar, cab)  # the centred grasp would come down on the tab
     pos, quat = parse_target({"grasp": "remote"}, "test").resolve(ctx, "right", start)
@@ -226,7 +231,9 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     opening = 0.21
     ctx, cab = _ctx(opening, MOUSE, item="mouse", item_xy=(0.30, -0.16))
     ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
-    start = SimpleNamespace(ee_pos=np.array([0.30, -0.16, 0.02]), ee_quat=top_down_quat(0.0))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.30, -0.16, 0.02]), ee_quat=top_down_quat(0.0), q=HOME_Q
+    )  # wrist mid-range
     bar = cab.handle_position("drawer_right", opening)
     assert 0.30 + MOUSE[0] / 2 > bar[0] - 0.007  # its far end lies under the bar
     goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
@@ -237,7 +244,9 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     # an item lying across, its side deep under the bar: drawn toward the robots instead
     ctx, cab = _ctx(opening, MOUSE, item="mouse", item_xy=(0.30, -0.20))
     ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
-    start = SimpleNamespace(ee_pos=np.array([0.30, -0.20, 0.02]), ee_quat=top_down_quat(0.0))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.30, -0.20, 0.02]), ee_quat=top_down_quat(0.0), q=HOME_Q
+    )  # wrist mid-range
     goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
     assert goal[1] == pytest.approx(-0.20)
     assert goal[0] + MOUSE[0] / 2 <= bar[0] - 0.007 - TAB_CLEAR_M + 1e-9
@@ -252,6 +261,8 @@ def test_an_item_partly_under_a_pull_tab_is_drawn_out_before_it_is_lifted():
     # nothing over it (the drawer at 17 cm): straight up, as before
     ctx, _ = _ctx(0.17, MOUSE, item="mouse", item_xy=(0.25, -0.16))
     ctx.grips = {"right": Grip("mouse", 0.02, 0.0)}
-    start = SimpleNamespace(ee_pos=np.array([0.25, -0.16, 0.02]), ee_quat=top_down_quat(0.0))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.25, -0.16, 0.02]), ee_quat=top_down_quat(0.0), q=HOME_Q
+    )  # wrist mid-range
     goal, _ = parse_target({"lift": 0.15}, "test").resolve(ctx, "right", start)
     np.testing.assert_allclose(goal, [0.25, -0.16, 0.17])

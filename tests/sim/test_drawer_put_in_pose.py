@@ -12,6 +12,7 @@ from vlinbt.behaviours.context import Grip
 from vlinbt.behaviours.targets import DRAWER_DROP_M, parse_target
 from vlinbt.furniture import Furniture, office_cabinet
 from vlinbt.geometry import top_down_quat, yaw_of_quat
+from vlinbt.sim.panda import HOME_Q
 
 HEIGHT_IN_HAND = 0.011
 
@@ -36,7 +37,9 @@ def _context(yaw_in_hand: float):
 
 def _resolve(yaw_in_hand: float, hand_yaw: float):
     ctx, drawer = _context(yaw_in_hand)
-    start = SimpleNamespace(ee_pos=np.array([0.3, -0.2, 0.2]), ee_quat=top_down_quat(hand_yaw))
+    start = SimpleNamespace(
+        ee_pos=np.array([0.3, -0.2, 0.2]), ee_quat=top_down_quat(hand_yaw), q=HOME_Q
+    )  # wrist mid-range
     spec = parse_target({"put_in": "drawer_right", "item": "remote"}, "test")
     return spec.resolve(ctx, "right", start), drawer
 
