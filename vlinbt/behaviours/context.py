@@ -54,6 +54,10 @@ class RunContext:
     desk_spots: dict[str, np.ndarray] = field(default_factory=dict)
     """Where on the desk each carried item is being set down (``place_on`` the desk): the spot its arm
     chose first, kept while it is carried and avoided by the other arms' choices."""
+    headed: dict[str, np.ndarray] = field(default_factory=dict)
+    """Where each arm's hand is headed: the goal position of its latest motion leaf (a reach's goal, a
+    pull's end). With the hand's state it is the arm's planned occupancy, which a waiting arm keeps clear
+    of (``behaviours.clearance``)."""
 
     @property
     def arm_names(self) -> list[str]:

@@ -79,6 +79,8 @@ class PullDrawer(GoalLeaf):
                 self.distance = max(self.distance, self._opening_needed(cab) - (now_open or 0.0))
             # never into the stop: pulled again from part-open, a drawer runs out of travel
             self.distance = min(self.distance, cab.travel - TRAVEL_SPARE_M - (now_open or 0.0))
+        # the pull's end, for the other arms to keep clear of (the hand comes toward them along the axis)
+        self.ctx.headed[self.arm] = self.origin + self.sign * self.distance * self.axis
         self.feedback_message = f"{self.arm}: pulling {self.drawer}"
 
     def plan_successors(self, steps: list) -> None:

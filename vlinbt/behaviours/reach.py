@@ -126,10 +126,16 @@ class Reach(GoalLeaf):
         self.start = self.ctx.robots.state(self.arm)
         self.t0 = self.now()
         self.goal = self.target.resolve(self.ctx, self.arm, self.start)
+        self._headed()
         self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self._slid = False
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
+
+    def _headed(self) -> None:
+        """Say where the hand is headed (``RunContext.headed``), for the other arms to keep clear of."""
+        if self.goal is not None:
+            self.ctx.headed[self.arm] = np.asarray(self.goal[0], float).copy()
 
     def concerns(self) -> dict[str, str | None]:
         """The item and the place this reach is about (what its failures name): the item to grasp, else
@@ -150,6 +156,7 @@ class Reach(GoalLeaf):
         if shift < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
             return False
         self.goal = new
+        self._headed()
         if self.settle_tolerance is None or shift >= self.settle_tolerance:
             # A goal that moved less than the settle tolerance keeps the settle clock: a target that
             # creeps because the held item drags it (a pad pushed along) would otherwise never settle.
@@ -162,6 +169,7 @@ class Reach(GoalLeaf):
         timeout = self.timeout_s or ctx.limits.get("reach_timeout_s", 8.0)
         if self.goal is None:
             self.goal = self.target.resolve(ctx, arm, self.start)
+            self._headed()
             if self.goal is None:
                 if self.now() - self.t0 > ctx.limits.get("target_lost_s", 2.0):
                     return self.failed(

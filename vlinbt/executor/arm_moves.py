@@ -1,5 +1,6 @@
 """The moves the executor makes itself: the prelude that parks every arm out of the shared workspace and
-the overhead view, and the back-off after a collision."""
+the overhead view, the back-off after a collision, and the hand kept clear of the other arms while its
+chain waits for them."""
 
 from __future__ import annotations
 
@@ -9,11 +10,13 @@ import numpy as np
 import py_trees
 
 from vlinbt.behaviours import Reach, TargetSpec
+from vlinbt.behaviours.clearance import KeepClear
 from vlinbt.geometry import top_down_quat
 from vlinbt.ports import RobotIO
 from vlinbt.sim.world import ArmConfig
+from vlinbt.tree_builder import AwaitSteps
 
-__all__ = ["park_poses", "park_all", "back_off"]
+__all__ = ["park_poses", "park_all", "back_off", "keep_clear_while_waiting"]
 
 PARK_FORWARD_M = 0.25  # ahead of the base
 PARK_OUTWARD_M = 0.17  # toward the arm's own side of the desk
@@ -61,3 +64,23 @@ def back_off(robots: RobotIO, step: Callable[[], None], lift_m: float = 0.05, ti
         step()
     for a in arms:
         r.hold(a)
+
+
+def keep_clear_while_waiting(root: py_trees.behaviour.Behaviour) -> py_trees.behaviour.Behaviour:
+    """Each wait of an arm's chain for other chains' steps (``AwaitSteps``) in ``root`` runs beside a
+    ``KeepClear`` of its arm, in a Parallel that ends when the wait does: an arm that waits keeps its hand
+    out of the way of the arms it waits for. Returns ``root`` (changed in place; a bare wait is wrapped
+    and returned)."""
+    waits = [n for n in root.iterate() if isinstance(n, AwaitSteps)]
+    for wait in waits:
+        parent = wait.parent
+        both = py_trees.composites.Parallel(
+            f"{wait.arm} waits clear",
+            policy=py_trees.common.ParallelPolicy.SuccessOnSelected([wait], synchronise=True),
+        )
+        if parent is not None:
+            parent.replace_child(wait, both)
+        both.add_children([wait, KeepClear(f"keep {wait.arm} clear", wait.arm)])
+        if parent is None:
+            return both
+    return root

@@ -24,7 +24,7 @@ from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, ResourceError, VlinbtError
-from vlinbt.executor.arm_moves import back_off, park_all, park_poses
+from vlinbt.executor.arm_moves import back_off, keep_clear_while_waiting, park_all, park_poses
 from vlinbt.executor.escalation import EscalateOnFailure
 from vlinbt.executor.options import RunOptions
 from vlinbt.executor.outcome import evaluate_run, expected_goal, raising_behaviour, result_summary
@@ -432,7 +432,8 @@ class Executor:
         name = f"plan {len(self.report.plans)}"
         # two hands in one drawer or in neighbouring ones of a cabinet would cross: the plan's order decides
         shared = SharedSpaces.rows(c.drawers for c in self.sc.world.furniture.cabinets)
-        return compile_plan(result.plan, self.bindings, self.domain, name, shared, self.opt.order)
+        tree = compile_plan(result.plan, self.bindings, self.domain, name, shared, self.opt.order)
+        return keep_clear_while_waiting(tree)
 
     def compile_first_plan(self) -> py_trees.behaviour.Behaviour:
         """The tree of the first plan, planned from the scenario's initial layout (for --print-tree)."""
