@@ -22,6 +22,9 @@ APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (
 CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
 SLIDE_LIFT_M = 0.008  # slide_first: the hand rises at most this much while it slides across
 SLIDE_DONE_M = 0.002  # and slides until this close to the goal's x, y, then rises
+# or once the slide has stopped closing in for SLIDE_STALL_S: something holds the item back (it drags on
+# the desk), and pressing on across only twists it in the hand and the hand away from the goal
+SLIDE_STALL_S = 0.5
 SLIDE_RISE_LEAD_M = 0.03  # rising after the slide, the hand is led up this far over itself at a time
 
 
@@ -117,6 +120,7 @@ class Reach(GoalLeaf):
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
         self.climb_first, self.slide_first = climb_first, slide_first
         self._slid = False
+        self._slide_best = (float("inf"), 0.0)
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -130,6 +134,7 @@ class Reach(GoalLeaf):
         self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self._slid = False
+        self._slide_best = (float("inf"), self.t0)  # (closest across so far, when)
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
 
     def _headed(self) -> None:
@@ -247,7 +252,11 @@ class Reach(GoalLeaf):
         ex, ey, _ = floats(ee)[:3]
         if math.hypot(gx - sx, gy - sy) < 1e-3:
             return goal  # nothing to slide out from under: straight up
-        if self._slid or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+        off = math.hypot(ex - gx, ey - gy)
+        if off < self._slide_best[0] - 0.001:
+            self._slide_best = (off, self.now())
+        stalled = self.now() - self._slide_best[1] > SLIDE_STALL_S
+        if self._slid or off <= SLIDE_DONE_M or stalled:
             self._slid = True  # across once: then up, a carrot SLIDE_RISE_LEAD_M over the hand at the
             # goal's x, y (sent straight to a goal 15 cm up, the joint line swings the hand back across
             # by a centimetre, and the item into the pull tab it was drawn out from under)

@@ -216,6 +216,7 @@ class MakeRoom(GoalLeaf):
         self.hover_z = max(top, wall_top) + FINGERTIP_BELOW_M + HOVER_M
         self.ctx.robots.set_gripper(self.arm, 0.0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
+        self.ctx.headed[self.arm] = np.array([*self.start_xy, self.hover_z])  # for the other arms
         self._set_phase("above")
         return True
 
