@@ -90,3 +90,24 @@ def test_stow_remote_rises_off_the_pull_tab_without_touching_the_waiting_arm():
     assert rep.collisions == 0, rep.replans
     assert not rep.replans, rep.replans
     assert rep.success and all(g["holds"] for g in rep.goal)
+
+
+def test_a_stalled_slide_out_from_under_a_tab_rises_from_where_it_stopped():
+    """slide_first: a held item dragged on the desk can hold the hand short of the slide's goal; pressing on
+    across twists the item in the hand, so after SLIDE_STALL_S without progress the lift rises from there."""
+    from types import SimpleNamespace
+
+    from vlinbt.behaviours.reach import SLIDE_LIFT_M, SLIDE_STALL_S
+    from vlinbt.geometry import top_down_quat
+
+    leaf = Reach("lift", "left", TargetSpec("lift", 0.15), slide_first=True)
+    leaf.ctx = SimpleNamespace(motion=SimpleNamespace(closed_loop=True))
+    leaf.start = SimpleNamespace(ee_pos=np.array([0.30, 0.15, 0.02]), ee_quat=top_down_quat(0.0))
+    leaf._slide_best = (float("inf"), 0.0)
+    goal = (np.array([0.274, 0.15, 0.17]), top_down_quat(0.0))
+    stuck = np.array([0.28, 0.145, 0.03])  # 8 mm short of the goal's x, y, and staying there
+    for t in np.arange(0.0, SLIDE_STALL_S, 0.1):
+        across, _ = leaf._slide(stuck, goal, float(t))
+        assert across[2] <= 0.02 + SLIDE_LIFT_M + 1e-9  # still sliding
+    up, _ = leaf._slide(stuck, goal, SLIDE_STALL_S + 0.05)
+    assert up[2] > 0.03 + 0.01 and up[0] == pytest.approx(0.274)  # rising, over the goal's x, y

@@ -237,25 +237,28 @@ class Reach(GoalLeaf):
         carrot = self.descend_lead is not None and ctx.motion.closed_loop
         step_goal = self._carrot(state.ee_pos, self.goal) if carrot else self.goal
         if self.slide_first:
-            step_goal = self._slide(state.ee_pos, step_goal)
+            step_goal = self._slide(state.ee_pos, step_goal, self.now())
         self._step_toward(step_goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
 
-    def _slide(self, ee, goal: Pose) -> Pose:
+    def _slide(self, ee, goal: Pose, now: float | None = None) -> Pose:
         """``slide_first``: while the hand is off the goal horizontally (and the goal is off the start), the
-        goal's x, y at no more than SLIDE_LIFT_M over the start."""
+        goal's x, y at no more than SLIDE_LIFT_M over the start; given the time ``now``, a slide stalled for
+        SLIDE_STALL_S ends there."""
         gx, gy, gz = floats(goal[0])[:3]
         sx, sy, sz = floats(self.start.ee_pos)[:3]
         ex, ey, _ = floats(ee)[:3]
         if math.hypot(gx - sx, gy - sy) < 1e-3:
             return goal  # nothing to slide out from under: straight up
         off = math.hypot(ex - gx, ey - gy)
-        if off < self._slide_best[0] - 0.001:
-            self._slide_best = (off, self.now())
-        stalled = self.now() - self._slide_best[1] > SLIDE_STALL_S
+        stalled = False
+        if now is not None:
+            if off < self._slide_best[0] - 0.001:
+                self._slide_best = (off, now)
+            stalled = now - self._slide_best[1] > SLIDE_STALL_S
         if self._slid or off <= SLIDE_DONE_M or stalled:
             self._slid = True  # across once: then up, a carrot SLIDE_RISE_LEAD_M over the hand at the
             # goal's x, y (sent straight to a goal 15 cm up, the joint line swings the hand back across
