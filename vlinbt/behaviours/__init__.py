@@ -2,12 +2,13 @@
 
 One module per concept: ``base`` (VlinbtBehaviour, GoalLeaf), ``motion_step`` (one motion-planner action),
 ``reach`` (Reach), ``room`` (MakeRoom, the fingers' room in a drawer), ``gripper`` (Gripper, CheckGrasp), ``drawer`` (PullDrawer, CheckDrawer, Inspect),
-``wait`` (Wait), ``guards`` (TargetGuard), ``targets`` (TargetSpec), ``templates`` (Pick, Place, PutIn,
+``wait`` (Wait), ``clearance`` (KeepClear, a waiting hand kept out of the other arms' way), ``guards`` (TargetGuard), ``targets`` (TargetSpec), ``templates`` (Pick, Place, PutIn,
 OpenDrawer, CloseDrawer and their Step), ``context`` (RunContext), ``registry`` (register, lookup).
 """
 
 from vlinbt.behaviours import templates  # noqa: F401  (registers Pick, Place, PutIn, OpenDrawer, CloseDrawer)
 from vlinbt.behaviours.base import GoalLeaf, VlinbtBehaviour
+from vlinbt.behaviours.clearance import KeepClear
 from vlinbt.behaviours.context import Failure, FailureReason, Grip, RunContext, RunStats
 from vlinbt.behaviours.drawer import CheckDrawer, Inspect, PullDrawer
 from vlinbt.behaviours.gripper import CheckGrasp, Gripper
@@ -28,6 +29,7 @@ __all__ = [
     "Grip",
     "Gripper",
     "Inspect",
+    "KeepClear",
     "MakeRoom",
     "PullDrawer",
     "Reach",
