@@ -22,6 +22,9 @@ APPROACH_FLOOR_M_S = 0.005  # Reach's approach_speed cap never goes below this (
 CLIMB_SLACK_M = 0.01  # climb_first: a hand this close below the goal's height crosses at once
 SLIDE_LIFT_M = 0.008  # slide_first: the hand rises at most this much while it slides across
 SLIDE_DONE_M = 0.002  # and slides until this close to the goal's x, y, then rises
+# or once the slide has stopped closing in for SLIDE_STALL_S: something holds the item back (it drags on
+# the desk), and pressing on across only twists it in the hand and the hand away from the goal
+SLIDE_STALL_S = 0.5
 SLIDE_RISE_LEAD_M = 0.03  # rising after the slide, the hand is led up this far over itself at a time
 
 
@@ -117,6 +120,7 @@ class Reach(GoalLeaf):
         self.approach_speed, self.approach_zone = approach_speed, approach_zone
         self.climb_first, self.slide_first = climb_first, slide_first
         self._slid = False
+        self._slide_best = (float("inf"), 0.0)
         self._best = (float("inf"), 0.0)  # (closest distance so far, when)
         self.goal: Pose | None = None
         self.first_action_tick: int | None = None
@@ -126,10 +130,17 @@ class Reach(GoalLeaf):
         self.start = self.ctx.robots.state(self.arm)
         self.t0 = self.now()
         self.goal = self.target.resolve(self.ctx, self.arm, self.start)
+        self._headed()
         self._best = (float("inf"), self.t0)
         self.ctx.motion.reset(self.ctx.arm_index(self.arm))
         self._slid = False
+        self._slide_best = (float("inf"), self.t0)  # (closest across so far, when)
         self.feedback_message = f"{self.arm}: {self.target.describe()}"
+
+    def _headed(self) -> None:
+        """Say where the hand is headed (``RunContext.headed``), for the other arms to keep clear of."""
+        if self.goal is not None:
+            self.ctx.headed[self.arm] = np.asarray(self.goal[0], float).copy()
 
     def concerns(self) -> dict[str, str | None]:
         """The item and the place this reach is about (what its failures name): the item to grasp, else
@@ -150,6 +161,7 @@ class Reach(GoalLeaf):
         if shift < min_shift_m and quat_angle_between(new[1], self.goal[1]) < 0.02:
             return False
         self.goal = new
+        self._headed()
         if self.settle_tolerance is None or shift >= self.settle_tolerance:
             # A goal that moved less than the settle tolerance keeps the settle clock: a target that
             # creeps because the held item drags it (a pad pushed along) would otherwise never settle.
@@ -162,6 +174,7 @@ class Reach(GoalLeaf):
         timeout = self.timeout_s or ctx.limits.get("reach_timeout_s", 8.0)
         if self.goal is None:
             self.goal = self.target.resolve(ctx, arm, self.start)
+            self._headed()
             if self.goal is None:
                 if self.now() - self.t0 > ctx.limits.get("target_lost_s", 2.0):
                     return self.failed(
@@ -224,22 +237,29 @@ class Reach(GoalLeaf):
         carrot = self.descend_lead is not None and ctx.motion.closed_loop
         step_goal = self._carrot(state.ee_pos, self.goal) if carrot else self.goal
         if self.slide_first:
-            step_goal = self._slide(state.ee_pos, step_goal)
+            step_goal = self._slide(state.ee_pos, step_goal, self.now())
         self._step_toward(step_goal, dp)
         self.feedback_message = (
             f"{arm}: {self.target.describe()}, {dp * 1000:.0f} mm / {math.degrees(do):.0f} deg to go"
         )
         return Status.RUNNING
 
-    def _slide(self, ee, goal: Pose) -> Pose:
+    def _slide(self, ee, goal: Pose, now: float | None = None) -> Pose:
         """``slide_first``: while the hand is off the goal horizontally (and the goal is off the start), the
-        goal's x, y at no more than SLIDE_LIFT_M over the start."""
+        goal's x, y at no more than SLIDE_LIFT_M over the start; given the time ``now``, a slide stalled for
+        SLIDE_STALL_S ends there."""
         gx, gy, gz = floats(goal[0])[:3]
         sx, sy, sz = floats(self.start.ee_pos)[:3]
         ex, ey, _ = floats(ee)[:3]
         if math.hypot(gx - sx, gy - sy) < 1e-3:
             return goal  # nothing to slide out from under: straight up
-        if self._slid or math.hypot(ex - gx, ey - gy) <= SLIDE_DONE_M:
+        off = math.hypot(ex - gx, ey - gy)
+        stalled = False
+        if now is not None:
+            if off < self._slide_best[0] - 0.001:
+                self._slide_best = (off, now)
+            stalled = now - self._slide_best[1] > SLIDE_STALL_S
+        if self._slid or off <= SLIDE_DONE_M or stalled:
             self._slid = True  # across once: then up, a carrot SLIDE_RISE_LEAD_M over the hand at the
             # goal's x, y (sent straight to a goal 15 cm up, the joint line swings the hand back across
             # by a centimetre, and the item into the pull tab it was drawn out from under)
