@@ -28,7 +28,7 @@ from vlinbt.behaviours.finger import DRAWER_FIT_CLEARANCE_M, DRAWER_WALL_TOP_M, 
 from vlinbt.errors import ConfigError
 from vlinbt.furniture import DeskRegion
 from vlinbt.geometry import quat_rotate, top_down_quat, yaw_of_quat
-from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER, ArmState
+from vlinbt.sim.panda import JOINT_UPPER, ArmState
 
 __all__ = ["TargetSpec", "parse_target", "TARGET_KINDS", "Pose"]
 
@@ -69,21 +69,23 @@ def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
-WRIST_MARGIN_RAD = 0.3  # the last joint's predicted angle stays this far inside its limits
+WRIST_MARGIN_RAD = 0.3  # the last joint's predicted angle stays this far inside its (symmetric) limits
 
 
 def nearest_equivalent_yaw(yaw: float, reference: float, wrist: float | None = None) -> float:
-    """A two-finger grasp is symmetric under a half turn: yaw or yaw+pi, the nearer to ``reference``
-    (the hand's yaw now) whose turn the ``wrist`` (last joint, now) can make: a top-down hand's yaw turns
-    by minus the last joint's turn, and past its limits the IK turns it almost a full turn the other way
-    (two_goals seed 0: 238 degrees of wrist, 2.8 s of carry). Else, or without ``wrist``, the nearer."""
-    cands = sorted((_wrap(yaw + k * math.pi) for k in (0, 1)), key=lambda c: abs(_wrap(c - reference)))
-    if wrist is not None:
-        lo, hi = JOINT_LOWER[6] + WRIST_MARGIN_RAD, JOINT_UPPER[6] - WRIST_MARGIN_RAD
-        for cand in cands:
-            if lo <= wrist - _wrap(cand - reference) <= hi:
-                return cand
-    return cands[0]
+    """A half-turn-symmetric grasp: yaw or yaw+pi, the nearer to ``reference`` (the hand's yaw now) unless its
+    turn takes the ``wrist`` (last joint; a top-down hand turns by minus it) past its limits (tests/behaviours/test_wrist_yaw.py)."""
+    best = yaw  # the nearer in the arithmetic it always had: a last-bit change of a yaw can change a run
+    for k in (-2, -1, 1, 2):
+        cand = yaw + k * math.pi
+        if abs(_wrap(cand - reference)) < abs(_wrap(best - reference)):
+            best = cand
+    nearer, other = _wrap(best), _wrap(best + math.pi)
+    fits = [
+        wrist is None or abs(wrist - _wrap(c - reference)) <= JOINT_UPPER[6] - WRIST_MARGIN_RAD
+        for c in (nearer, other)
+    ]
+    return other if fits == [False, True] else nearer
 
 
 @dataclass
