@@ -59,6 +59,15 @@ class GoalLeaf(VlinbtBehaviour):
     arm: str
     goal: Pose | None = None
 
+    def slipped(self, holding: str | None, finger_width: float, place: str | None = None) -> Status | None:
+        """FAILURE (``grasp-slipped``, the grip forgotten) when the item ``holding`` has left the fingers
+        (closer than EMPTY_GRIP_M), else None."""
+        if not holding or finger_width >= EMPTY_GRIP_M:
+            return None
+        self.ctx.grips.pop(self.arm, None)
+        text = f"{self.arm}: {holding} slipped out of the gripper"
+        return self.failed(FailureReason.GRASP_SLIPPED, text, item=holding, place=place)
+
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and hasattr(self, "ctx"):  # pre-empted: the arm stands still
             self.ctx.robots.hold(self.arm)

@@ -15,7 +15,7 @@ import math
 import numpy as np
 from py_trees.common import Status
 
-from vlinbt.behaviours.base import EMPTY_GRIP_M, GoalLeaf
+from vlinbt.behaviours.base import GoalLeaf
 from vlinbt.behaviours.context import FailureReason, RunContext
 from vlinbt.behaviours.motion_step import step_toward
 from vlinbt.behaviours.registry import register
@@ -99,13 +99,8 @@ class KeepClear(GoalLeaf):
                 f"{arm}: collision while waiting ({', '.join(contacts[:2])})",
                 item=self.holding,
             )
-        if self.holding and state.finger_width < EMPTY_GRIP_M:
-            ctx.grips.pop(arm, None)
-            return self.failed(
-                FailureReason.GRASP_SLIPPED,
-                f"{arm}: {self.holding} slipped out of the gripper",
-                item=self.holding,
-            )
+        if (slip := self.slipped(self.holding, state.finger_width)) is not None:
+            return slip
         if self.goal is None:
             used = float(np.linalg.norm(state.ee_pos[:2] - self.anchor[:2]))
             move = clear_shift(ctx, arm, state.ee_pos, self.clear_m, MAX_SHIFT_M - used)

@@ -8,7 +8,7 @@ import time
 import numpy as np
 from py_trees.common import Status
 
-from vlinbt.behaviours.base import EMPTY_GRIP_M, GoalLeaf
+from vlinbt.behaviours.base import GoalLeaf
 from vlinbt.behaviours.context import FailureReason
 from vlinbt.behaviours.motion_step import step_toward
 from vlinbt.behaviours.registry import register
@@ -195,14 +195,8 @@ class Reach(GoalLeaf):
                     **self.concerns(),
                     distance_m=float(away),
                 )
-        if self.holding and state.finger_width < EMPTY_GRIP_M:
-            ctx.grips.pop(arm, None)
-            return self.failed(
-                FailureReason.GRASP_SLIPPED,
-                f"{arm}: {self.holding} slipped out of the gripper",
-                item=self.holding,
-                place=self.concerns()["place"],
-            )
+        if (slip := self.slipped(self.holding, state.finger_width, self.concerns()["place"])) is not None:
+            return slip
         contacts = ctx.robots.contacts(arm)
         if contacts:
             return self.failed(
