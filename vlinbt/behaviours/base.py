@@ -59,6 +59,15 @@ class GoalLeaf(VlinbtBehaviour):
     arm: str
     goal: Pose | None = None
 
+    def collided(self, doing: str, item: str | None = None, place: str | None = None) -> Status | None:
+        """FAILURE (``collision``, naming the first two contacts) when the arm touches anything outside
+        grasping, else None; ``doing`` ends the sentence "{arm}: collision while ..."."""
+        contacts = self.ctx.robots.contacts(self.arm)
+        if not contacts:
+            return None
+        text = f"{self.arm}: collision {doing} ({', '.join(contacts[:2])})"
+        return self.failed(FailureReason.COLLISION, text, item=item, place=place)
+
     def slipped(self, holding: str | None, finger_width: float, place: str | None = None) -> Status | None:
         """FAILURE (``grasp-slipped``, the grip forgotten) when the item ``holding`` has left the fingers
         (closer than EMPTY_GRIP_M), else None."""

@@ -16,7 +16,7 @@ import numpy as np
 from py_trees.common import Status
 
 from vlinbt.behaviours.base import GoalLeaf
-from vlinbt.behaviours.context import FailureReason, RunContext
+from vlinbt.behaviours.context import RunContext
 from vlinbt.behaviours.motion_step import step_toward
 from vlinbt.behaviours.registry import register
 
@@ -92,13 +92,8 @@ class KeepClear(GoalLeaf):
     def update(self) -> Status:
         ctx, arm = self.ctx, self.arm
         state = ctx.robots.state(arm)
-        contacts = ctx.robots.contacts(arm)
-        if contacts:
-            return self.failed(
-                FailureReason.COLLISION,
-                f"{arm}: collision while waiting ({', '.join(contacts[:2])})",
-                item=self.holding,
-            )
+        if (hit := self.collided("while waiting", item=self.holding)) is not None:
+            return hit
         if (slip := self.slipped(self.holding, state.finger_width)) is not None:
             return slip
         if self.goal is None:

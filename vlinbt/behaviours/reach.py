@@ -197,13 +197,8 @@ class Reach(GoalLeaf):
                 )
         if (slip := self.slipped(self.holding, state.finger_width, self.concerns()["place"])) is not None:
             return slip
-        contacts = ctx.robots.contacts(arm)
-        if contacts:
-            return self.failed(
-                FailureReason.COLLISION,
-                f"{arm}: collision while reaching {self.target.describe()} ({', '.join(contacts[:2])})",
-                **self.concerns(),
-            )
+        if (hit := self.collided(f"while reaching {self.target.describe()}", **self.concerns())) is not None:
+            return hit
         dp, do = _pose_error(state, self.goal)
         if dp <= self.tolerance and do <= self.orient_tolerance:
             ctx.robots.hold(arm)

@@ -243,14 +243,8 @@ class MakeRoom(GoalLeaf):
                 )
                 ctx.robots.hold(arm)
                 return Status.SUCCESS
-        contacts = ctx.robots.contacts(arm)
-        if contacts:
-            return self.failed(
-                FailureReason.COLLISION,
-                f"{arm}: collision making room beside {self.item} ({', '.join(contacts[:2])})",
-                item=self.item,
-                place=self.drawer,
-            )
+        if (hit := self.collided(f"making room beside {self.item}", self.item, self.drawer)) is not None:
+            return hit
         state = ctx.robots.state(arm)
         goal = self._target()
         self.goal = goal, self.quat

@@ -75,7 +75,7 @@ WRIST_MARGIN_RAD = 0.3  # the last joint's predicted angle stays this far inside
 def nearest_equivalent_yaw(yaw: float, reference: float, wrist: float | None = None) -> float:
     """A half-turn-symmetric grasp: yaw or yaw+pi, the nearer to ``reference`` (the hand's yaw now) unless its
     turn takes the ``wrist`` (last joint; a top-down hand turns by minus it) past its limits (tests/behaviours/test_wrist_yaw.py)."""
-    best = yaw  # the nearer in the arithmetic it always had: a last-bit change of a yaw can change a run
+    best = yaw  # the nearer, in exactly this arithmetic: a last-bit change of a yaw can change a run
     for k in (-2, -1, 1, 2):
         cand = yaw + k * math.pi
         if abs(_wrap(cand - reference)) < abs(_wrap(best - reference)):

@@ -13,8 +13,8 @@ The variants are timed in short windows (``--ticks``, 300) taken in turn, ``--re
 each figure is the median of its windows; the figures are the bench thread's CPU time (``clock`` in the
 JSON), the wall-clock ones under ``wall``. On this 2-core machine, loaded by other processes, a window's
 wall time and even its CPU time vary by half from one window to the next (caches shared with the other
-processes); five long windows, the method before, gave telemetry overheads from +23% to +47% in three
-runs of the same code, the short interleaved ones +20% to +29% in six (load average 5 to 10).
+processes), so short windows taken in turn keep both variants under the same conditions; repeated runs
+of the same code still differ by several points.
 
 With telemetry on, the batched rows are sent every ``FILE_FLUSH_EVERY`` ticks with telemetry (or
 ``--ticks`` when that is longer: ``ticks_with_telemetry``), as a file recording sends them; each send is
