@@ -11,8 +11,8 @@ never read it.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
+from time import perf_counter
 
 import pybullet as p
 from py_trees.common import Status
@@ -74,7 +74,9 @@ class RunRecording:
         self._drawer_q: list[float] = self._drawer_openings()
         self._log_drawers(bounds)
         self._arms = tuple(world.arm_names)
-        self._step_tick, self._step_sim = -1, 0.0  # the last on_step's tick and sim time
+        # what on_tick reads, every tick: the clock on_step set (its tick and sim time) and the trace's rows
+        self._clock = self.trace.clock
+        self._rows = self.trace.rows  # emptied in place when the trace flushes
 
     def on_tree(self, tree: ControlTree) -> None:
         if self._tree is None:
@@ -86,7 +88,6 @@ class RunRecording:
         self._running_revision = None
 
     def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
-        self._step_tick, self._step_sim = tick, sim_time
         tel = self.telemetry
         tel.set_time(tick, sim_time)
         if frames:
@@ -94,13 +95,14 @@ class RunRecording:
                 tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
 
     def on_tick(self, tick: int, tick_start: float) -> None:
-        trace = self.trace
-        # the step's sim time (no physics step comes between a tick's on_step and its on_tick)
-        sim_time = self._step_sim if tick == self._step_tick else self.world.sim_time
-        if tick % trace.sample_every == 0:
-            self._sample(trace, tick, sim_time)
+        clock = self._clock
+        # the step's sim time, which on_step set (no physics step comes between a tick's on_step and its
+        # on_tick); the world's once the telemetry is closed (it sets no time then)
+        sim_time = clock.sim if tick == clock.tick else self.world.sim_time
+        if tick % self.trace.sample_every == 0:
+            self._sample(self.trace, tick, sim_time)
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
-        trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
+        self._rows.extend((tick, sim_time, perf_counter() - tick_start))
 
     def _sample(self, trace, tick: int, sim_time: float) -> None:
         """The 5 Hz sample: arm states, goals and counters to the trace, objects, the drawers if moved."""

@@ -125,6 +125,11 @@ class Batches:
         # scalar_columns' blocks: (ticks, sim times (NaN: none), [(name, values)])
         self._scalar_blocks: list[tuple[np.ndarray, np.ndarray, list[tuple[str, np.ndarray]]]] = []
 
+    @property
+    def clock(self) -> StreamClock:
+        """The recording's stream and the current time (``Telemetry.set_time`` sets it)."""
+        return self._clock
+
     # ----------------------------------------------------------------------------------- scalars
 
     def scalars(self, values: Mapping[str, float]) -> None:

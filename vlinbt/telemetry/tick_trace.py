@@ -3,7 +3,7 @@
 A control tick already has what its telemetry shows: when it began and ended, the arm states the leaves
 read (read-only arrays, new each physics step, so they are kept, not copied), each running Reach's goal
 (a tuple the Reach replaces when it retargets) and the run's counters. The trace keeps them as they are
-(one C-array extend a tick; one tuple a sample, every ``sample_every`` ticks) and derives every series
+(one list extend a tick; one tuple a sample, every ``sample_every`` ticks) and derives every series
 when the telemetry sends its batches, with numpy over all queued rows at once, into
 ``Telemetry.batches``:
 
@@ -18,8 +18,9 @@ converted once.
 
 Rates, and why: a tick costs tens of microseconds and every telemetry call in it is paid cold (what the
 tick touched before pushed telemetry's code and data out of the CPU caches), so the per-tick part is
-one C-array extend (``rows``, which the executor extends in line by ``(tick, sim time, seconds the
-tick took)``), and
+one list extend (``rows``, which the executor extends in line by ``(tick, sim time, seconds the
+tick took)``: a list's extend by a tuple copies three references, where an ``array('d')`` parses each
+float), and
 everything else is sampled. The executor samples every ``sample_every`` ticks (6: 5 Hz at 30 Hz
 control): the viewer interpolates nothing, but five frames a second read well. Object poses go through
 ``objects``: estimates at every call, ground truth (a PyBullet read per object, the costliest part of a
@@ -30,7 +31,6 @@ true pose beside the estimate at the sample it moved.
 
 from __future__ import annotations
 
-from array import array
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Protocol
 
@@ -76,7 +76,10 @@ class TickTrace:
         policy_ms: list[float] | None = None,
     ) -> None:
         # What the executor reads every tick, first (neighbours in the instance's values)
-        self.rows = array("d")  # per tick, (tick, sim time, seconds the tick took), flat
+        # per tick, (tick, sim time, seconds the tick took), flat; emptied in place when flushed, so a
+        # caller may keep the list
+        self.rows: list[float] = []
+        self.clock = telemetry.batches.clock  # the tick and sim time set_time gave last
         self.telemetry = telemetry
         self._batches = telemetry.batches
         self.policy_ms: list[float] = [] if policy_ms is None else policy_ms
@@ -155,8 +158,8 @@ class TickTrace:
         one block when every sample is at a tick of the tick rows (the executor's case), the sample
         series then present only at the samples' rows."""
         batches = self._batches
-        rows = np.frombuffer(self.rows, dtype=float).reshape(-1, 3)
-        self.rows = array("d")
+        rows = np.fromiter(self.rows, dtype=float, count=len(self.rows)).reshape(-1, 3)
+        self.rows.clear()
         samples, self._samples = self._samples, []
         tick_rows = rows[:, 0].astype(np.int64)
         series: dict[str, np.ndarray | tuple[np.ndarray, np.ndarray]] = {}
