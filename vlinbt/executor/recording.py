@@ -88,16 +88,22 @@ class RunRecording:
         self._running_revision = None
 
     def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
-        tel = self.telemetry
-        tel.set_time(tick, sim_time)
+        # Telemetry.set_time in line (this runs every tick): the clock's time, and set_time itself only
+        # when the batches are due (it sends them)
+        clock = self._clock
+        clock.tick = tick
+        clock.sim = sim_time
+        if abs(tick - clock.flushed) >= clock.flush_every:
+            self.telemetry.set_time(tick, sim_time)
         if frames:
+            tel = self.telemetry
             for f in frames:
                 tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
 
     def on_tick(self, tick: int, tick_start: float) -> None:
         clock = self._clock
         # the step's sim time, which on_step set (no physics step comes between a tick's on_step and its
-        # on_tick); the world's once the telemetry is closed (it sets no time then)
+        # on_tick)
         sim_time = clock.sim if tick == clock.tick else self.world.sim_time
         if tick % self.trace.sample_every == 0:
             self._sample(self.trace, tick, sim_time)

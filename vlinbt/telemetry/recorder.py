@@ -161,8 +161,7 @@ class Telemetry:
         # A stream object of our own, not the global one: several Telemetry objects can coexist.
         rec = rr.RecordingStream(app_id)
         # what set_time reads and writes every tick, first: neighbours in the instance's values
-        self._clock = StreamClock(rec)
-        self._last_flush_tick, self._flush_every = 0, flush_every
+        self._clock = StreamClock(rec, flush_every)
         structure_every = min(flush_every, 600)
         self._tree_status = TreeStatus(self._clock, feedback_every, graph_every, structure_every, cameras)
         self.batches = Batches(self._clock)
@@ -202,7 +201,7 @@ class Telemetry:
         clock = self._clock
         clock.tick = tick
         clock.sim = sim_time_s
-        if abs(tick - self._last_flush_tick) >= self._flush_every:  # abs: a restarted clock still flushes
+        if abs(tick - clock.flushed) >= clock.flush_every:  # abs: a restarted clock still flushes
             self._send_batches()
 
     def _out_of_room(self) -> bool:
@@ -395,7 +394,7 @@ class Telemetry:
         """Send every queued row: the traces' series first (they queue scalars, robot poses and
         trajectory points), the graph's colours if they changed, then the batches with the feedback
         lines."""
-        self._last_flush_tick = self._clock.tick
+        self._clock.flushed = self._clock.tick
         for trace in self._traces:
             trace.flush()
         status = self._tree_status

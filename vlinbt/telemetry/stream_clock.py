@@ -2,6 +2,9 @@
 
 The executor sets the time once a tick (``Telemetry.set_time``: the tick and the sim time); the parts of
 the recorder (the tree's status, the batches, the facade's events and frames) read it from here. The
+clock also keeps when the batches are due (``flushed``, ``flush_every``), so that a per-tick caller
+holding the clock (``RunRecording``) can set the time itself and call ``set_time`` only when a send is
+due. The
 stream's own timelines are set lazily, by ``stream()``, when something is logged row by row: most ticks
 log nothing directly (batched rows carry their own time columns), and setting the stream's time on
 every tick would cost more than the rest of an idle tick's telemetry.
@@ -18,13 +21,16 @@ __all__ = ["StreamClock", "entity_path"]
 
 class StreamClock:
     """The recording stream ``rec`` and the current ``tick`` (sequence) and ``sim`` time (seconds, or
-    None before the executor gave one)."""
+    None before the executor gave one); the batches are due when ``tick`` is ``flush_every`` or more
+    ticks from ``flushed``, the tick they were last sent at (either way: a restarted clock still sends)."""
 
-    __slots__ = ("tick", "sim", "rec", "_stamped")
+    __slots__ = ("tick", "sim", "flushed", "flush_every", "rec", "_stamped")
 
-    def __init__(self, rec: rr.RecordingStream) -> None:
+    def __init__(self, rec: rr.RecordingStream, flush_every: int) -> None:
         self.tick = 0
         self.sim: float | None = None
+        self.flushed = 0
+        self.flush_every = flush_every
         self.rec = rec
         self._stamped: tuple[int, float | None] | None = None  # the time the stream's timelines are at
 
