@@ -12,6 +12,7 @@ never read it.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from operator import sub
 from time import perf_counter
 
 import pybullet as p
@@ -111,9 +112,16 @@ class RunRecording:
         self._rows.extend((tick, sim_time, perf_counter() - tick_start))
 
     def _sample(self, trace, tick: int, sim_time: float) -> None:
-        """The 5 Hz sample: arm states, goals and counters to the trace, objects, the drawers if moved."""
+        """The 5 Hz sample: arm states, goals and counters to the trace, estimated object poses beside
+        ground truth, each running goal leaf's goal, the drawers if moved. One method, with as few calls
+        as it can: it runs cold (the ticks between pushed its code and data out of the CPU caches)."""
+        # which goal leaves run changes only when the telemetry sees the tree's statuses change
+        revision = self.telemetry.tree_revision
+        if revision != self._running_revision:
+            self._running_revision = revision
+            self._running = [n for n in self._reaches if n.status is _RUNNING]
+        reaches = self._running
         robots = self.ctx.robots
-        reaches = self._running_reaches()
         retargets, replans = self.counts()
         trace.sample(
             tick,
@@ -124,24 +132,22 @@ class RunRecording:
             replans,
             True,  # robots drawn at every sample (5 Hz)
         )
-        self._log_objects(reaches)
+        # the drawers, then the objects: the objects' ground truth, when read, follows the drawers' read
+        # into PyBullet (the first call of a sample pays for bringing the library back into the caches)
         if self._drawer_joints:
             q = self._drawer_openings()
-            for a, b in zip(q, self._drawer_q):
-                if a - b >= DRAWER_STEP_M or b - a >= DRAWER_STEP_M:
-                    self._drawer_q = q
-                    self._log_drawers(self.world.furniture_bounds())
-                    break
-
-    def _log_objects(self, reaches: list[GoalLeaf]) -> None:
-        """Estimated poses (position, yaw) beside ground truth, and each running goal leaf's goal."""
-        est = {}
+            # abs(a - b) is exact: a drawer moved DRAWER_STEP_M or more since the boxes were read
+            if max(map(abs, map(sub, q, self._drawer_q))) >= DRAWER_STEP_M:
+                self._drawer_q = q
+                self._log_drawers(self.world.furniture_bounds())
+        pose = self.perception.pose  # (position, yaw), or None for an object not seen yet
         names = self.object_names
+        est = {}
         for name in names:
-            e = self.perception.pose(name)
+            e = pose(name)
             if e is not None:
                 est[name] = e
-        self.trace.objects(est, self._truth, names)
+        trace.objects(est, self._truth, names)
         # A goal leaf replaces its goal tuple when it retargets: an unchanged one needs no new look.
         logged = self._goals_logged
         for node in reaches:
@@ -168,11 +174,3 @@ class RunRecording:
         if key != self._drawers_logged:
             self._drawers_logged = key
             self.telemetry.boxes("drawers", boxes, DRAWER_COLOR, wireframe=True)  # what lies inside shows
-
-    def _running_reaches(self) -> list[GoalLeaf]:
-        # which goal leaves run changes only when the telemetry sees the tree's statuses change
-        revision = self.telemetry.tree_revision
-        if revision != self._running_revision:
-            self._running_revision = revision
-            self._running = [n for n in self._reaches if n.status is _RUNNING]
-        return self._running
