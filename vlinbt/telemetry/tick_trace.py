@@ -32,6 +32,8 @@ true pose beside the estimate at the sample it moved.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from itertools import compress
+from operator import is_not
 from typing import Any, Protocol
 
 import numpy as np
@@ -168,8 +170,10 @@ class TickTrace:
         if not samples:
             batches.scalar_columns(tick_rows, rows[:, 1], series)
             return
-        ticks = np.fromiter((s[0] for s in samples), dtype=np.int64, count=len(samples))
-        sims = np.fromiter((s[1] for s in samples), dtype=float, count=len(samples))
+        # the samples' fields as columns (one C-level transposition, not a loop a field)
+        columns = list(zip(*samples))
+        ticks = np.array(columns[0], dtype=np.int64)
+        sims = np.array(columns[1], dtype=float)
         at_row = None
         if len(rows) and (np.diff(tick_rows) > 0).all():
             at_row = np.minimum(np.searchsorted(tick_rows, ticks), len(rows) - 1)
@@ -179,7 +183,7 @@ class TickTrace:
             batches.scalar_columns(tick_rows, rows[:, 1], series)
             series = {}
         at_samples = None  # the mask of the samples' rows, one object for every series at all of them
-        for name, (values, at) in self._flush_samples(samples, ticks, sims).items():
+        for name, (values, at) in self._flush_samples(columns, ticks, sims).items():
             if at_row is not None:  # the sample series present at their samples' tick rows only
                 if at is None and at_samples is not None:
                     series[name] = (values, at_samples)
@@ -199,25 +203,27 @@ class TickTrace:
             batches.scalar_columns(ticks, sims, series)
 
     def _flush_samples(
-        self, samples: list[tuple], ticks: np.ndarray, sims: np.ndarray
+        self, columns: list[tuple], ticks: np.ndarray, sims: np.ndarray
     ) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
         """Queue the samples' trajectory points and robot poses; return their scalar series, each as
-        (values, the samples they are at or None for all)."""
-        n = len(samples)
+        (values, the samples they are at or None for all). ``columns``: the samples' fields, a tuple a
+        field (``sample``'s order)."""
+        _, _, states, goals, retargets, replans, calls, robots = columns
+        n = len(ticks)
         series: dict[str, tuple[np.ndarray, np.ndarray | None]] = {
-            "retargets": (np.fromiter((s[4] for s in samples), dtype=float, count=n), None),
-            "replans": (np.fromiter((s[5] for s in samples), dtype=float, count=n), None),
+            "retargets": (np.array(retargets, dtype=float), None),
+            "replans": (np.array(replans, dtype=float), None),
         }
-        states = [s[2] for s in samples]
-        by_arm = [self._distinct(i, [st[i] for st in states]) for i in range(len(self.arms))]
-        for arm, (at, goal_pos) in self._goal_rows([s[3] for s in samples]).items():
+        per_arm = list(zip(*states))  # each arm's state at each sample
+        by_arm = [self._distinct(i, per_arm[i]) for i in range(len(self.arms))]
+        for arm, (at, goal_pos) in self._goal_rows(goals).items():
             before, distinct, owner = by_arm[self._column[arm]]
             known = distinct if before is None else [before, *distinct]  # no -1 owner without one before
             ee = np.array([st.ee_pos for st in known], dtype=float).reshape(-1, 3)
             ee = ee[owner[at] + (before is not None)]
             d = np.sqrt(np.square(ee - _stack(goal_pos)).sum(axis=1))
             series[f"distance_to_goal/{arm}"] = (d, None if len(at) == n else np.asarray(at, dtype=np.int64))
-        latency, at = self._latencies([s[6] for s in samples])
+        latency, at = self._latencies(calls)
         if at:
             series["policy_latency_ms"] = (np.asarray(latency), None if len(at) == n else np.asarray(at))
 
@@ -226,19 +232,25 @@ class TickTrace:
                 points = np.array([st.ee_pos for st in distinct], dtype=float).reshape(-1, 3)
                 first = np.searchsorted(owner, np.arange(len(distinct)))  # the sample each state came at
                 self._batches.trajectory_points(arm, points, ticks[first], sims[first])
-        drawn = [k for k, s in enumerate(samples) if s[7]]
+        drawn = list(compress(range(n), robots))
         for i, arm in enumerate(self.arms):
-            keep, last = [], self._last_drawn[i]
-            for k in drawn:  # a drawn state like the one drawn before adds no row
-                if states[k][i] is not last:
-                    last = states[k][i]
-                    keep.append(k)
+            # a drawn state like the one drawn before adds no row
+            arm_states, last = per_arm[i], self._last_drawn[i]
+            if len(drawn) == n:  # every sample drawn (the executor's case): each against the one before
+                keep = list(compress(range(n), map(is_not, arm_states, (last, *arm_states[:-1]))))
+                last = arm_states[-1]
+            else:
+                keep = []
+                for k in drawn:
+                    if arm_states[k] is not last:
+                        last = arm_states[k]
+                        keep.append(k)
             self._last_drawn[i] = last
             if keep:
-                self._draw(arm, [states[k][i] for k in keep], ticks[keep], sims[keep])
+                self._draw(arm, [arm_states[k] for k in keep], ticks[keep], sims[keep])
         return series
 
-    def _latencies(self, calls_so_far: list[int]) -> tuple[list[float], list[int]]:
+    def _latencies(self, calls_so_far: Sequence[int]) -> tuple[list[float], list[int]]:
         """The mean of the policy calls since the sample before, at the samples that had any."""
         calls, seen = self.policy_ms, self._policy_seen
         values, at = [], []
@@ -267,18 +279,18 @@ class TickTrace:
         )
         self._batches.robot_samples(arm, ticks, sims, joints, bases)
 
-    def _distinct(self, i: int, states: list[Any]) -> tuple[Any, list[Any], np.ndarray]:
+    def _distinct(self, i: int, states: Sequence[Any]) -> tuple[Any, list[Any], np.ndarray]:
         """Arm ``i``'s states without repeats: a sample with the state object of the one before (no
         physics step between them) holds the same values. Returns the last flush's last state, the new
         distinct states, and per sample the index of its state among them (-1: that last state)."""
         prev = self._last_state[i]
-        new = [st is not before for st, before in zip(states, [prev, *states[:-1]])]
+        new = list(map(is_not, states, (prev, *states[:-1])))
         self._last_state[i] = states[-1]
         owner = np.cumsum(new) - 1
-        return prev, [st for st, is_new in zip(states, new) if is_new], owner
+        return prev, list(compress(states, new)), owner
 
     @staticmethod
-    def _goal_rows(goals: list[Sequence]) -> dict[str, tuple[list[int], list]]:
+    def _goal_rows(goals: Sequence[Sequence]) -> dict[str, tuple[list[int], list]]:
         """arm -> the samples where it has a running Reach with a goal, and that goal's position (the
         last such Reach's, where two run)."""
         out: dict[str, tuple[list[int], list]] = {}
