@@ -78,15 +78,34 @@ def test_node_statuses_read_back_per_tick(tmp_path, tree):
     assert row.times["tick"] == 4 and row.times["sim_time"] == pytest.approx(4 / 30.0)
 
 
-@pytest.mark.parametrize("shape", ["reactive, 1-tick moves", "reactive, 4-tick moves", "memory"])
+def _parallel_tree() -> py_trees.behaviour.Behaviour:
+    """Nodes whose status changes while the same nodes tick: a parallel's children finishing at their
+    own pace (and started again), a child whose failure a decorator turns into RUNNING, an inverter."""
+    both = py_trees.composites.Parallel(
+        "both",
+        policy=py_trees.common.ParallelPolicy.SuccessOnAll(synchronise=False),
+        children=[FinishAfter("left", 3), FinishAfter("right", 5)],
+    )
+    retry = py_trees.decorators.FailureIsRunning("keep trying", child=FinishAfter("retry", 2, Status.FAILURE))
+    flip = py_trees.decorators.Inverter("flip", child=FinishAfter("check", 4, Status.FAILURE))
+    ticked = py_trees.composites.Sequence("checked", memory=False, children=[flip, retry])
+    return py_trees.composites.Sequence("mission", memory=False, children=[both, ticked])
+
+
+@pytest.mark.parametrize(
+    "shape", ["reactive, 1-tick moves", "reactive, 4-tick moves", "memory", "parallel, decorators"]
+)
 def test_lanes_from_the_ticked_nodes_hold_every_change_a_full_scan_sees(tmp_path, shape):
     """ControlTree tells telemetry which nodes a tick visited, and telemetry skips reading every node's
-    status when those ended as last time: the lanes must still hold every change, at its tick."""
+    status when those ended as last time (reading only the nodes whose status their parent does not
+    fix): the lanes must still hold every change, at its tick."""
     from vlinbt.telemetry.cost import build_mission_tree
     from vlinbt.tree_builder import ControlTree
 
     if shape == "memory":  # a memory selector resets its failed first choice a tick after it failed
         tree = ControlTree(mission_tree().root)
+    elif shape == "parallel, decorators":
+        tree = ControlTree(_parallel_tree())
     else:  # reactive subtasks (guards re-ticked, selectors pre-empting, leaves stopped) run through twice
         tree = ControlTree(build_mission_tree(subtasks=4, move_ticks=1 if "1-tick" in shape else 4).root)
     view = TreeView.of(tree.root)

@@ -6,7 +6,9 @@ graph (nodes, edges, layout) at the tick its structure appears. Cost is kept to 
 - the handler looks at the nodes the tick visited (``ControlTree.ticked``): when they are the ones of
   the last tick and ended as they did, nothing in the tree changed and the handler is done; otherwise
   (and for a plain ``BehaviourTree``) every node's status is compared, and a lane is logged only when
-  its status changed, with prebuilt ``StateChange`` objects;
+  its status changed, with prebuilt ``StateChange`` objects. How the visited nodes ended is read off
+  the few whose status their parent does not fix (``_decides_own_status``): the root and, most ticks,
+  the running leaf under its guard;
 - the graph re-logs only its colours (and labels) when anything changed, at most every ``graph_every``
   ticks (the lanes are exact per tick; a graph change is shown up to that late, never dropped);
 - feedback messages that change without a status change are looked at every ``feedback_every`` ticks,
@@ -56,6 +58,7 @@ FAILED_AGAIN = "FAILED"  # a lane's second instance: the node failed and was tic
 _FAILED_AGAIN_COLOR = 0xB71C1CFF
 _FEEDBACK_MAX = 32  # characters of a running node's feedback shown under its label
 _STATUS_OF = operator.attrgetter("status")
+_SEQUENCE_TICK, _SEQUENCE_STOP = py_trees.composites.Sequence.tick, py_trees.composites.Sequence.stop
 _GRAPH_COLORS = rr.GraphNodes.descriptor_colors()
 _GRAPH_LABELS = rr.GraphNodes.descriptor_labels()
 _FEEDBACK_TEXT = component_field(TREE_FEEDBACK, rr.TextLog.descriptor_text(), pa.string())
@@ -71,11 +74,14 @@ class _TickWatch:
     it out of the CPU caches).
     """
 
-    __slots__ = ("ticked", "statuses", "countdown", "slow")
+    __slots__ = ("ticked", "witnesses", "statuses", "countdown", "slow")
 
     def __init__(self, slow: Any) -> None:
         self.ticked: list[py_trees.behaviour.Behaviour] | None = None  # the last tick's visited nodes,
-        self.statuses: list[Status] = []  # how they ended
+        # those of them whose status fixes the others' (two: a pair to compare without a list, the same
+        # node twice where there is one; else all of them), and how they ended
+        self.witnesses: tuple[py_trees.behaviour.Behaviour, ...] = ()
+        self.statuses: tuple[Status, ...] = ()
         self.countdown = 0  # ticks with nothing changed until the handler looks at more than that
         self.slow = slow
 
@@ -93,19 +99,43 @@ class _TickWatch:
         if ticked is None:  # a tick the base class made (the tree had visitors)
             self.slow(tree, None, True)
             return
-        now = list(map(_STATUS_OF, ticked))
-        if ticked == self.ticked and now == self.statuses:
-            self.countdown -= 1
-            if self.countdown <= 0:
-                self.slow(tree, None, False)
-            return
-        self.ticked, self.statuses = ticked, now
+        if ticked == self.ticked:
+            witnesses = self.witnesses
+            if len(witnesses) == 2:  # no list made: this runs every tick
+                a, b = witnesses
+                was_a, was_b = self.statuses
+                same = a.status is was_a and b.status is was_b
+            else:
+                same = tuple(map(_STATUS_OF, witnesses)) == self.statuses
+            if same:
+                self.countdown -= 1
+                if self.countdown <= 0:
+                    self.slow(tree, None, False)
+                return
+        self.ticked = ticked
+        witnesses = tuple(n for n in ticked if n is tree.root or not _status_follows_parent(n))
+        if 0 < len(witnesses) <= 2:
+            witnesses = (witnesses[0], witnesses[-1])
+        self.witnesses, self.statuses = witnesses, tuple(map(_STATUS_OF, witnesses))
         self.slow(tree, ticked, True)
 
     def handler(self, tree: py_trees.trees.BehaviourTree) -> Any:
         """The post-tick handler for ``tree``: the short way for a tree that keeps ``ticked``, bound
         once (a ``getattr`` with a default every tick costs a call)."""
         return self.after_control_tick if hasattr(tree, "ticked") else self.after_tick
+
+
+def _status_follows_parent(node: py_trees.behaviour.Behaviour) -> bool:
+    """Whether a visited node's status at the end of a tick is fixed by its parent's and by which nodes
+    the tick visited: true of a child of a py_trees ``Sequence`` (its own ``tick`` and ``stop``). The
+    sequence ticks its children in turn until one does not succeed: one it went past ended SUCCESS, the
+    one it stopped at (or its last) ended with the status the sequence took from it, and when the
+    sequence is stopped INVALID so are they all. So with the same nodes visited as the tick before, the
+    statuses of the nodes this is false of (the root, the children of decorators, selectors and
+    parallels) decide every visited node's (see the module docstring)."""
+    parent = node.parent
+    kind = type(parent)
+    return parent is not None and kind.tick is _SEQUENCE_TICK and kind.stop is _SEQUENCE_STOP
 
 
 class TreeStatus:
