@@ -12,7 +12,6 @@ never read it.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from operator import sub
 from time import perf_counter
 
 import pybullet as p
@@ -136,10 +135,11 @@ class RunRecording:
         # into PyBullet (the first call of a sample pays for bringing the library back into the caches)
         if self._drawer_joints:
             q = self._drawer_openings()
-            # abs(a - b) is exact: a drawer moved DRAWER_STEP_M or more since the boxes were read
-            if max(map(abs, map(sub, q, self._drawer_q))) >= DRAWER_STEP_M:
-                self._drawer_q = q
-                self._log_drawers(self.world.furniture_bounds())
+            for a, b in zip(q, self._drawer_q):
+                if a - b >= DRAWER_STEP_M or b - a >= DRAWER_STEP_M:
+                    self._drawer_q = q
+                    self._log_drawers(self.world.furniture_bounds())
+                    break
         pose = self.perception.pose  # (position, yaw), or None for an object not seen yet
         names = self.object_names
         est = {}

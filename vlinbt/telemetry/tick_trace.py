@@ -127,18 +127,18 @@ class TickTrace:
         due = self._objects_calls % self.truth_every == 0
         self._objects_calls += 1
         at_read = self._truth_at
-        read = list(names) if due else []
+        read = list(names) if due else None  # a list made only for objects to read (a sample runs cold)
         if not due:  # in line, not a call an object: this runs cold at every sample
             step_sq = self.truth_step_m**2
             for name in names:
                 now, then = estimates.get(name), at_read.get(name)
                 if now is None or then is None:
                     if now is not then:  # seen or lost since the truth was read
-                        read.append(name)
+                        read = [name] if read is None else [*read, name]
                 elif now[0] is not then[0]:  # perception replaces an estimate's arrays to change them
                     (x, y, z), (x0, y0, z0) = now[0], then[0]
                     if (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2 > step_sq:
-                        read.append(name)
+                        read = [name] if read is None else [*read, name]
         fresh = None
         if read:
             known = self._truth
