@@ -7,8 +7,8 @@ graph (nodes, edges, layout) at the tick its structure appears. Cost is kept to 
   the last tick and ended as they did, nothing in the tree changed and the handler is done; otherwise
   (and for a plain ``BehaviourTree``) every node's status is compared, and a lane is logged only when
   its status changed, with prebuilt ``StateChange`` objects. How the visited nodes ended is read off
-  the few whose status their parent does not fix (``_decides_own_status``): the root and, most ticks,
-  the running leaf under its guard;
+  the few whose status their parent does not fix (``_status_follows_parent``): the root and, most
+  ticks, the running leaf under its guard;
 - the graph re-logs only its colours (and labels) when anything changed, at most every ``graph_every``
   ticks (the lanes are exact per tick; a graph change is shown up to that late, never dropped);
 - feedback messages that change without a status change are looked at every ``feedback_every`` ticks,
@@ -93,8 +93,8 @@ class _TickWatch:
         """A ``ControlTree``'s handler (it keeps ``ticked``, the nodes this tick visited)."""
         # The same nodes ticked as last time, ending as they did: no node changed (a node that is not
         # ticked changes only when a ticked one stops it, which changes what ticked or how it ended; see
-        # ControlTree). Two C-level list compares, not every node's status: most ticks end here. (ticked
-        # is None before the first tick of a structure.)
+        # ControlTree). One C-level list compare and the witnesses' statuses, not every node's: most
+        # ticks end here. (ticked is None before the first tick of a structure.)
         ticked = tree.ticked
         if ticked is None:  # a tick the base class made (the tree had visitors)
             self.slow(tree, None, True)
