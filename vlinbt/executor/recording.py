@@ -11,8 +11,8 @@ never read it.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
+from time import perf_counter
 
 import pybullet as p
 from py_trees.common import Status
@@ -74,7 +74,9 @@ class RunRecording:
         self._drawer_q: list[float] = self._drawer_openings()
         self._log_drawers(bounds)
         self._arms = tuple(world.arm_names)
-        self._step_tick, self._step_sim = -1, 0.0  # the last on_step's tick and sim time
+        # what on_tick reads, every tick: the clock on_step set (its tick and sim time) and the trace's rows
+        self._clock = self.trace.clock
+        self._rows = self.trace.rows  # emptied in place when the trace flushes
 
     def on_tree(self, tree: ControlTree) -> None:
         if self._tree is None:
@@ -86,26 +88,39 @@ class RunRecording:
         self._running_revision = None
 
     def on_step(self, tick: int, sim_time: float, frames: Sequence[CameraFrame]) -> None:
-        self._step_tick, self._step_sim = tick, sim_time
-        tel = self.telemetry
-        tel.set_time(tick, sim_time)
+        # Telemetry.set_time in line (this runs every tick): the clock's time, and set_time itself only
+        # when the batches are due (it sends them)
+        clock = self._clock
+        clock.tick = tick
+        clock.sim = sim_time
+        if abs(tick - clock.flushed) >= clock.flush_every:
+            self.telemetry.set_time(tick, sim_time)
         if frames:
+            tel = self.telemetry
             for f in frames:
                 tel.camera(f.camera, f.rgb, f.depth, f.K, f.cam_pos, matrix_to_quat(f.cam_rot))
 
     def on_tick(self, tick: int, tick_start: float) -> None:
-        trace = self.trace
-        # the step's sim time (no physics step comes between a tick's on_step and its on_tick)
-        sim_time = self._step_sim if tick == self._step_tick else self.world.sim_time
-        if tick % trace.sample_every == 0:
-            self._sample(trace, tick, sim_time)
+        clock = self._clock
+        # the step's sim time, which on_step set (no physics step comes between a tick's on_step and its
+        # on_tick)
+        sim_time = clock.sim if tick == clock.tick else self.world.sim_time
+        if tick % self.trace.sample_every == 0:
+            self._sample(self.trace, tick, sim_time)
         # last, in line (not a call: this runs every tick): the tick's row, for tick_ms
-        trace.rows.extend((tick, sim_time, time.perf_counter() - tick_start))
+        self._rows.extend((tick, sim_time, perf_counter() - tick_start))
 
     def _sample(self, trace, tick: int, sim_time: float) -> None:
-        """The 5 Hz sample: arm states, goals and counters to the trace, objects, the drawers if moved."""
+        """The 5 Hz sample: arm states, goals and counters to the trace, estimated object poses beside
+        ground truth, each running goal leaf's goal, the drawers if moved. One method, with as few calls
+        as it can: it runs cold (the ticks between pushed its code and data out of the CPU caches)."""
+        # which goal leaves run changes only when the telemetry sees the tree's statuses change
+        revision = self.telemetry.tree_revision
+        if revision != self._running_revision:
+            self._running_revision = revision
+            self._running = [n for n in self._reaches if n.status is _RUNNING]
+        reaches = self._running
         robots = self.ctx.robots
-        reaches = self._running_reaches()
         retargets, replans = self.counts()
         trace.sample(
             tick,
@@ -116,7 +131,8 @@ class RunRecording:
             replans,
             True,  # robots drawn at every sample (5 Hz)
         )
-        self._log_objects(reaches)
+        # the drawers, then the objects: the objects' ground truth, when read, follows the drawers' read
+        # into PyBullet (the first call of a sample pays for bringing the library back into the caches)
         if self._drawer_joints:
             q = self._drawer_openings()
             for a, b in zip(q, self._drawer_q):
@@ -124,16 +140,14 @@ class RunRecording:
                     self._drawer_q = q
                     self._log_drawers(self.world.furniture_bounds())
                     break
-
-    def _log_objects(self, reaches: list[GoalLeaf]) -> None:
-        """Estimated poses (position, yaw) beside ground truth, and each running goal leaf's goal."""
-        est = {}
+        pose = self.perception.pose  # (position, yaw), or None for an object not seen yet
         names = self.object_names
+        est = {}
         for name in names:
-            e = self.perception.pose(name)
+            e = pose(name)
             if e is not None:
                 est[name] = e
-        self.trace.objects(est, self._truth, names)
+        trace.objects(est, self._truth, names)
         # A goal leaf replaces its goal tuple when it retargets: an unchanged one needs no new look.
         logged = self._goals_logged
         for node in reaches:
@@ -160,11 +174,3 @@ class RunRecording:
         if key != self._drawers_logged:
             self._drawers_logged = key
             self.telemetry.boxes("drawers", boxes, DRAWER_COLOR, wireframe=True)  # what lies inside shows
-
-    def _running_reaches(self) -> list[GoalLeaf]:
-        # which goal leaves run changes only when the telemetry sees the tree's statuses change
-        revision = self.telemetry.tree_revision
-        if revision != self._running_revision:
-            self._running_revision = revision
-            self._running = [n for n in self._reaches if n.status is _RUNNING]
-        return self._running
