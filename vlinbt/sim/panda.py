@@ -16,6 +16,7 @@ import pybullet_data
 __all__ = [
     "ARM_JOINTS",
     "FINGER_JOINTS",
+    "STRUCTURAL_SELF_PAIRS",
     "REACH_M",
     "TOP_DOWN_REACH_M",
     "EE_LINK",
@@ -41,6 +42,11 @@ FINGER_JOINTS: tuple[int, ...] = (9, 10)
 REACH_M = 0.80
 TOP_DOWN_REACH_M = 0.60
 HAND_LINK = 8
+# panda_link7 (link 6) and panda_hand (link 8) overlap in pybullet_data's collision meshes in every
+# configuration (500 random configurations: all of them, 2.5 cm deep at HOME_Q; the next pair, link5 and
+# the hand, 13%): the flange between them has no collision shape. Left in, physics resolves that overlap
+# every step as a contact of ~15 kN inside the wrist, and every collision query computes it.
+STRUCTURAL_SELF_PAIRS: tuple[tuple[int, int], ...] = ((6, HAND_LINK),)
 EE_LINK = 11  # panda_grasptarget: between the fingertips
 # Links whose world positions describe the arm's shape for the policy and for collision reasoning.
 LINK_POINTS: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 8, 11)
@@ -99,6 +105,9 @@ def load_panda(
         flags=flags,
         physicsClientId=client,
     )
+    if self_collision:
+        for a, b in STRUCTURAL_SELF_PAIRS:  # not a contact: never computed, never solved
+            p.setCollisionFilterPair(body, body, a, b, 0, physicsClientId=client)
     reset_arm(client, body, HOME_Q, FINGER_OPEN)
     _LOADED[(client, body)] = urdf
     return body
