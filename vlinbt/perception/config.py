@@ -28,14 +28,15 @@ class PerceptionConfig:
     detector:           name in the detector registry (``vlinbt.perception.detection.DETECTORS``).
     camera_rates_hz:    per-camera rate overrides; a camera not named here runs at its spec's rate_hz.
     cameras:            which cameras to use (None: all the world has).
-    wrist_on_demand:    True: a wrist camera (one on an arm) renders a due frame only when it would show
-                        something perception lacks: an estimate (object or drawer handle) no frame confirmed
-                        for ``wrist_unconfirmed_s``, a drawer not seen yet, or an open drawer's floor while an
-                        object is out of sight, within ``wrist_view_m`` in its view. Off by default: close-up
-                        wrist frames also sharpen estimates the fixed cameras confirm (a put-in into a far
-                        cabinet's drawer misses its floor by ~2 cm without them). False: every due frame.
+    wrist_on_demand:    True (the default): a wrist camera (one on an arm) renders a due frame only when it
+                        would show something perception lacks (an estimate no frame confirmed for
+                        ``wrist_unconfirmed_s``, a drawer not seen yet, an open drawer's floor while an object
+                        is out of sight) within ``wrist_view_m``, or something it tracks within
+                        ``wrist_close_m`` (``vlinbt.perception.attention``). False: every due frame.
     wrist_unconfirmed_s: an estimate older than this asks a wrist camera with it in view to look.
-    wrist_view_m:       how far along its axis a wrist camera is asked to look.
+    wrist_view_m:       how far along its axis a wrist camera is asked to look for what perception lacks.
+    wrist_close_m:      how near along its axis anything tracked makes a wrist camera look (a close-up
+                        measures it finer than the fixed cameras do); 0: never for that alone.
     change_threshold_m: an object that moved more than this from its last reported position raises an event.
     change_threshold_yaw_deg: same for a rotation (mod the class symmetry).
     drawer_change_m:    a drawer whose opening changed more than this raises an event.
@@ -55,9 +56,10 @@ class PerceptionConfig:
     detector: str = "colour"
     camera_rates_hz: dict[str, float] = field(default_factory=dict)
     cameras: list[str] | None = None
-    wrist_on_demand: bool = False
+    wrist_on_demand: bool = True
     wrist_unconfirmed_s: float = 0.15
     wrist_view_m: float = 1.0
+    wrist_close_m: float = 0.4
     change_threshold_m: float = 0.01
     change_threshold_yaw_deg: float = 10.0
     drawer_change_m: float = 0.01

@@ -20,6 +20,7 @@ import numpy as np
 
 from vlinbt.furniture import Furniture
 from vlinbt.perception.association import Fragment, assign_fragments
+from vlinbt.perception.attention import worth_a_look
 from vlinbt.perception.config import PerceptionConfig
 from vlinbt.perception.detection import HANDLE_LABEL, Detector, make_detector
 from vlinbt.perception.grasp import drawer_poses, top_down_grasp
@@ -41,7 +42,7 @@ from vlinbt.perception.tracking import (
     ObjectEstimate,
     ObjectTrack,
 )
-from vlinbt.sim.camera import CameraFrame, in_view
+from vlinbt.sim.camera import CameraFrame
 
 __all__ = ["Perception", "FrameTiming"]
 
@@ -130,7 +131,7 @@ class Perception:
             due = self._next_due[name] + period
             # keep a steady cadence; after a gap (or at the start) restart it from now
             self._next_due[name] = due if due > sim_time + 1e-6 else sim_time + period
-            if self.config.wrist_on_demand and name in self._wrist and not self._worth_a_look(name):
+            if self.config.wrist_on_demand and name in self._wrist and not worth_a_look(self, name):
                 self.skipped[name] += 1
                 continue
             t0 = time.perf_counter()
@@ -147,33 +148,9 @@ class Perception:
         self._expire(self.now)
         return frames
 
-    def _worth_a_look(self, camera: str) -> bool:
-        """Whether a wrist camera's frame would show perception something it lacks: an object's or a drawer
-        handle's estimate that no frame has confirmed for ``wrist_unconfirmed_s``, a drawer no frame has
-        shown (its handle where the furniture map has it, closed), or, while some object is not in sight,
-        an open drawer's floor, projecting into the image within ``wrist_view_m`` in front of the camera
-        (at its pose now, before rendering)."""
-        now, cfg = self.now, self.config
-        points = [
-            t.position
-            for t in self.tracks.values()
-            if t.position is not None and now - t.last_seen > cfg.wrist_unconfirmed_s
-        ]
-        searching = any(not t.visible for t in self.tracks.values())
-        for name, track in self.drawer_tracks.items():
-            if track.handle_position is None:  # never seen: where the furniture map has its handle
-                points.append(self._closed_handles[name])
-                continue
-            if now - track.last_seen > cfg.wrist_unconfirmed_s:
-                points.append(track.handle_position)
-            if searching:
-                d = self.drawer(name)
-                if d is not None and d.interior_center is not None:
-                    points.append(d.interior_center)
-        if not points:
-            return False
-        eye, rot = self.cameras.camera_pose(camera)
-        return in_view(self.cameras.spec(camera), eye, rot, points, cfg.wrist_view_m)
+    def closed_handle(self, drawer: str) -> np.ndarray:
+        """Where the furniture map has ``drawer``'s handle with the drawer closed (world frame)."""
+        return self._closed_handles[drawer]
 
     def estimate(self, name: str) -> ObjectEstimate | None:
         """The current estimate of an object, or None if it has never been seen."""
