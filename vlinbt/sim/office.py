@@ -123,6 +123,12 @@ class WorldConfig:
     # (width, height) of every wrist camera's frames in place of its spec's; None: the spec's (320 x 240).
     # An option to measure (bench run-speed / perception --wrist-size), not the default
     wrist_camera_size: tuple[int, int] | None = None
+    # True (what every table was measured with): physics resolves the panda_link7 / panda_hand mesh
+    # overlap (vlinbt.sim.panda.STRUCTURAL_SELF_PAIRS) as a contact every step, ~15 kN inside the wrist.
+    # False filters it as the collision queries do: a physics step ~45% cheaper and a wrist that tracks
+    # its target, but grasps and places come out differently (a mouse lowered onto its pad drags the pad),
+    # so it is an option to measure and retune with, not yet the default.
+    wrist_overlap_contact: bool = True
 
     @property
     def furniture(self) -> Furniture:
@@ -151,9 +157,18 @@ def load_cabinet(client: int, model: Cabinet, config: WorldConfig) -> tuple[int,
     return cab, drawer_links
 
 
-def load_arm(client: int, arm: ArmConfig, full_visuals: bool = False) -> int:
-    """A Panda at its base with grippy fingers coupled to close together."""
-    body = panda.load_panda(client, arm.base, quat_from_yaw(arm.yaw), full_visuals=full_visuals)
+def load_arm(
+    client: int, arm: ArmConfig, full_visuals: bool = False, wrist_overlap_contact: bool = True
+) -> int:
+    """A Panda at its base with grippy fingers coupled to close together (``WorldConfig.wrist_overlap_contact``:
+    whether physics keeps the wrist's structural mesh overlap as a contact)."""
+    body = panda.load_panda(
+        client,
+        arm.base,
+        quat_from_yaw(arm.yaw),
+        full_visuals=full_visuals,
+        filter_structural=not wrist_overlap_contact,
+    )
     for f in panda.FINGER_JOINTS:
         p.changeDynamics(body, f, lateralFriction=1.6, spinningFriction=0.01, physicsClientId=client)
     panda.couple_fingers(client, body)

@@ -39,6 +39,10 @@ from vlinbt.sim.renderer import detach as detach_renderer
 from vlinbt.sim.renderer import resolve as resolve_renderer
 from vlinbt.sim.robots import Contact, Robots
 
+# Normal force from which an arm touching an arm counts as a collision however shallow the contact
+# (two arms driven into each other: 140-195 N at 1e-5 m; grazes in the runs sampled were all arm-furniture).
+ARM_ARM_FORCE_N = 1.0
+
 __all__ = [
     "ArmConfig",
     "ObjectPlacement",
@@ -100,7 +104,9 @@ class World:
 
         self.arm_names = [a.name for a in config.arms]
         for a in config.arms:
-            self._add(a.name, load_arm(c, a, full_visuals=gui))
+            self._add(
+                a.name, load_arm(c, a, full_visuals=gui, wrist_overlap_contact=config.wrist_overlap_contact)
+            )
         self._q_target = {a: panda.HOME_Q.copy() for a in self.arm_names}
         # a command's start (the servo's setpoint when it was given) and how many physics steps it has run
         self._q_from = {a: panda.HOME_Q.copy() for a in self.arm_names}
@@ -299,6 +305,7 @@ class World:
             return list(self._collisions)
         out = []
         objects = {self.bodies[o.name] for o in self.config.objects}
+        arms = {self.bodies[a] for a in self.arm_names}
         for a in self.arm_names:
             body = self.bodies[a]
             for cp in p.getContactPoints(bodyA=body, physicsClientId=self.client):
@@ -309,7 +316,10 @@ class World:
                     continue
                 if other == body and abs(olink - link) <= 2:  # adjacent links (the Panda meshes graze at 6-8)
                     continue
-                if cp[8] > -0.001:  # touching, not penetrating
+                # touching, not penetrating: the meshes graze (a palm on the handle it pulls); but an arm
+                # pressed against an arm (the other, or itself) is a collision at any depth (the solver
+                # holds pressed bodies ~1e-5 m apart)
+                if cp[8] > -0.001 and not (other in arms and cp[9] >= ARM_ARM_FORCE_N):
                     continue
                 if other in objects and link == panda.HAND_LINK:
                     continue
