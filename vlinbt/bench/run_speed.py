@@ -6,8 +6,8 @@ into a temporary folder, deleted afterwards). With ``--motion rl`` the policy's 
 before the first run, so no run pays that one-off start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
 the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
-moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for because they would
-have shown it nothing it lacked (``skipped``, with ``--wrist-on-demand``: ``PerceptionConfig.wrist_on_demand``), and the wall
+moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for (``skipped``: ``PerceptionConfig.wrist_on_demand``,
+the default; ``--every-wrist-frame`` renders them all, as before it was), and the wall
 milliseconds perception spent rendering and processing frames. ``--renderers tiny,egl`` runs each run with
 each renderer in turn in the same process (``by_renderer`` sums them), so the two are timed under the same
 load.
@@ -35,9 +35,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-telemetry", action="store_true", help="record nothing")
     parser.add_argument(
-        "--wrist-on-demand",
+        "--every-wrist-frame",
         action="store_true",
-        help="wrist cameras render only what perception lacks (PerceptionConfig.wrist_on_demand)",
+        help="wrist cameras render every due frame (PerceptionConfig.wrist_on_demand False; default on demand)",
+    )
+    parser.add_argument(
+        "--no-wrist-overlap-contact",
+        action="store_true",
+        help="physics leaves the wrist's structural mesh overlap out (WorldConfig.wrist_overlap_contact False)",
     )
     parser.add_argument(
         "--wrist-size",
@@ -92,9 +97,10 @@ def _one(
     seed: int,
     rrd: Path | None,
     motion: str = "line",
-    wrist_on_demand: bool = False,
+    wrist_on_demand: bool = True,
     renderer: str | None = None,
     wrist_size: tuple[int, int] | None = None,
+    wrist_overlap_contact: bool = True,
 ) -> dict[str, Any]:
     from vlinbt.executor import Executor, RunOptions
     from vlinbt.perception import Perception, PerceptionConfig
@@ -111,6 +117,7 @@ def _one(
     sc = load_scenario(name, seed=seed)
     sc.world.renderer = renderer
     sc.world.wrist_camera_size = wrist_size
+    sc.world.wrist_overlap_contact = wrist_overlap_contact
     opt = RunOptions(seed=seed, rrd=rrd, telemetry=rrd is not None, perception=perception, motion=motion)
     t0, c0 = time.perf_counter(), time.process_time()
     rep = Executor(sc, opt).run()
@@ -160,9 +167,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                         seed,
                         rrd,
                         args.motion,
-                        getattr(args, "wrist_on_demand", False),
+                        not getattr(args, "every_wrist_frame", False),
                         renderer,
                         wrist_size,
+                        not getattr(args, "no_wrist_overlap_contact", False),
                     )
                 )
     by_renderer = {
@@ -176,7 +184,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "by_renderer": by_renderer,
         "telemetry": not args.no_telemetry,
         "motion": args.motion,
-        "wrist_on_demand": getattr(args, "wrist_on_demand", False),
+        "wrist_on_demand": not getattr(args, "every_wrist_frame", False),
+        "wrist_overlap_contact": not getattr(args, "no_wrist_overlap_contact", False),
         "wrist_size": None if wrist_size is None else list(wrist_size),
         "runs": rows,
         "wall_s_total": round(sum(r["wall_s"] for r in rows), 2),
