@@ -160,6 +160,7 @@ def run_one(task: tuple) -> dict[str, Any]:
             sim_time_s=float(rep.sim_time_s),
             wall_time_s=float(rep.wall_time_s),
             collisions=int(rep.collisions),
+            arm_presses=int(rep.arm_presses),
             final_pos_error_m=None if rep.final_pos_error_m is None else float(rep.final_pos_error_m),
             replans=len(rep.replans),
             replan_reasons=[r["reason"] for r in rep.replans],

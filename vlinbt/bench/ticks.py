@@ -187,6 +187,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     that is longer), as a file recording sends them; each send is timed and its cost spread over the ticks
     it sent (``send`` and ``send_cpu``: microseconds per tick).
     """
+    from vlinbt.executor.collisions import count_collisions
     from vlinbt.executor.recording import RunRecording
     from vlinbt.telemetry import Telemetry
     from vlinbt.telemetry.recorder import FILE_FLUSH_EVERY
@@ -194,6 +195,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     frame_every = clock["frame_every"]
     period = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on between two sends
     seen: set = set()
+    truth = world.ground_truth()
     observers: list = []  # the executor's tick observers: none with telemetry off, the recording with it on
 
     def vlinbt_tick() -> None:
@@ -207,7 +209,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         for obs in observers:
             obs.on_step(tick_no, world.sim_time, frames)
         real.tick()
-        ex._count_collisions(ctx, seen)
+        count_collisions(ex.report, ex.telemetry, ctx.robots, truth, seen)
         for obs in observers:
             obs.on_tick(tick_no, t)
 

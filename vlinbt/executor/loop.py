@@ -25,6 +25,7 @@ from vlinbt.behaviours.registry import import_module_leaves
 from vlinbt.config_files import read_text_file
 from vlinbt.errors import ConfigError, ResourceError, VlinbtError
 from vlinbt.executor.arm_moves import back_off, keep_clear_while_waiting, park_all, park_poses
+from vlinbt.executor.collisions import count_collisions
 from vlinbt.executor.escalation import EscalateOnFailure
 from vlinbt.executor.options import RunOptions
 from vlinbt.executor.outcome import evaluate_run, expected_goal, raising_behaviour, result_summary
@@ -312,6 +313,7 @@ class Executor:
         for obs in self._observers:
             obs.on_tree(tree)
         collisions_seen: set[tuple] = set()
+        truth = world.ground_truth()  # for the report's count of arms pressed together only
         overruns = 0
         control_dt = ctx.control_dt
         while True:
@@ -331,7 +333,7 @@ class Executor:
                 for a in world.arm_names:
                     world.robots.hold(a)
                 self._wait(world, perception, delay)
-            self._count_collisions(ctx, collisions_seen)
+            count_collisions(self.report, self.telemetry, ctx.robots, truth, collisions_seen)
             for obs in self._observers:
                 obs.on_tick(self._tick, t_tick)
             if opt.progress is not None and self._tick % PROGRESS_EVERY == 0:
@@ -418,15 +420,6 @@ class Executor:
         for obs in self._observers:
             obs.on_tree(tree)
         return None
-
-    def _count_collisions(self, ctx: RunContext, seen: set[tuple]) -> None:
-        """Contact sensing through the robots' face: each new (arm, link, other) contact counts once."""
-        for c in ctx.robots.collisions():
-            key = (c.arm, c.link, c.other)
-            if key not in seen:
-                seen.add(key)
-                self.report.collisions += 1
-                self.telemetry.event("collision", f"{c.arm} link {c.link} touched {c.other}", "WARN")
 
     def _compile(self, result: PlanResult) -> py_trees.behaviour.Behaviour:
         name = f"plan {len(self.report.plans)}"

@@ -34,6 +34,9 @@ class RunReport:
     retargets: int = 0
     retarget_log: list[dict] = field(default_factory=list)
     collisions: int = 0
+    # of those, two arms pressed together without a contact 1 mm deep (GroundTruth.arm_presses): counted as
+    # collisions here, not sensed by the leaves
+    arm_presses: int = 0
     final_pos_error_m: float | None = None
     failure: str | None = None
     motion: str = DEFAULT_MOTION

@@ -18,6 +18,11 @@ class GroundTruth:
     def __init__(self, world):  # the vlinbt.sim.world.World it is a face of
         self._w = world
 
+    def arm_presses(self) -> list[tuple[str, int, str, int, float]]:
+        """Two arms pressed together, which the robots' contact sensing (1 mm deep or more) misses:
+        (arm, link, other arm, its link, normal force N) after the last physics step (``World.arm_presses``)."""
+        return self._w.arm_presses()
+
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         return self._w.pose(name)
 

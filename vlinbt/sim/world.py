@@ -39,9 +39,11 @@ from vlinbt.sim.renderer import detach as detach_renderer
 from vlinbt.sim.renderer import resolve as resolve_renderer
 from vlinbt.sim.robots import Contact, Robots
 
-# Normal force from which an arm touching an arm counts as a collision however shallow the contact
-# (two arms driven into each other: 140-195 N at 1e-5 m; grazes in the runs sampled were all arm-furniture).
-ARM_ARM_FORCE_N = 1.0
+# Normal force from which two arms touching count as pressed together however shallow the contact: the
+# solver holds bodies driven into each other ~1e-5 m apart, so a depth rule misses them (two_goals seed 0
+# at main 808ccea: the left arm's panda_link6 on the right arm's panda_link5 at up to 621 N for 0.3 s, no
+# contact 1 mm deep; two arms swung into each other: 140-195 N at 1e-5 m).
+ARM_PRESS_N = 1.0
 
 __all__ = [
     "ArmConfig",
@@ -87,6 +89,7 @@ class World:
         self.dt = 1.0 / config.physics_hz
         self.step_count = 0
         self._collisions: list[Contact] = []
+        self._presses: list[tuple[str, int, str, int, float]] = []
         self._collisions_at = -1
         self._states: dict[str, tuple[int, panda.ArmState]] = {}  # arm -> (step_count, state)
         self.bodies: dict[str, int] = {}
@@ -305,27 +308,40 @@ class World:
             return list(self._collisions)
         out = []
         objects = {self.bodies[o.name] for o in self.config.objects}
-        arms = {self.bodies[a] for a in self.arm_names}
-        for a in self.arm_names:
+        arms = {self.bodies[a]: i for i, a in enumerate(self.arm_names)}
+        presses: dict[tuple[str, int, str, int], float] = {}
+        for i, a in enumerate(self.arm_names):
             body = self.bodies[a]
             for cp in p.getContactPoints(bodyA=body, physicsClientId=self.client):
                 link, other, olink = cp[3], cp[2], cp[4]
+                # two arms pressed together, whatever the depth (GroundTruth.arm_presses), from one side
+                if cp[9] >= ARM_PRESS_N and arms.get(other, -1) > i and cp[8] > -0.001:
+                    key = (a, link, self.arm_names[arms[other]], olink)
+                    presses[key] = max(presses.get(key, 0.0), float(cp[9]))
                 if link in panda.FINGER_JOINTS or link == -1:
                     continue
                 if other == body and (olink in panda.FINGER_JOINTS or link in panda.FINGER_JOINTS):
                     continue
                 if other == body and abs(olink - link) <= 2:  # adjacent links (the Panda meshes graze at 6-8)
                     continue
-                # touching, not penetrating: the meshes graze (a palm on the handle it pulls); but an arm
-                # pressed against an arm (the other, or itself) is a collision at any depth (the solver
-                # holds pressed bodies ~1e-5 m apart)
-                if cp[8] > -0.001 and not (other in arms and cp[9] >= ARM_ARM_FORCE_N):
+                if (
+                    cp[8] > -0.001
+                ):  # touching, not penetrating (GroundTruth.arm_presses: arms pressed together)
                     continue
                 if other in objects and link == panda.HAND_LINK:
                     continue
                 out.append(Contact(a, link, self._names.get(other, str(other)), olink))
         self._collisions, self._collisions_at = out, self.step_count
+        self._presses = [(*k, f) for k, f in presses.items()]
         return list(out)
+
+    def arm_presses(self) -> list[tuple[str, int, str, int, float]]:
+        """Two different arms pressed together with ``ARM_PRESS_N`` or more at under 1 mm of depth, which
+        ``collisions`` does not count: (arm, link, other arm, its link, normal force N), each pair once,
+        read with the same contact query (ground truth: see ``GroundTruth.arm_presses``)."""
+        if self._collisions_at != self.step_count:
+            self.collisions()
+        return list(self._presses)
 
     def ground_truth(self) -> GroundTruth:
         return GroundTruth(self)
