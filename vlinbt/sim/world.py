@@ -324,9 +324,8 @@ class World:
                     continue
                 if other == body and abs(olink - link) <= 2:  # adjacent links (the Panda meshes graze at 6-8)
                     continue
-                if (
-                    cp[8] > -0.001
-                ):  # touching, not penetrating (GroundTruth.arm_presses: arms pressed together)
+                # touching, not penetrating (two arms pressed together are counted above, for the report)
+                if cp[8] > -0.001:
                     continue
                 if other in objects and link == panda.HAND_LINK:
                     continue
