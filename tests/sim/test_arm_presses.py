@@ -35,7 +35,9 @@ def test_arms_driven_into_each_other_are_pressed_together_and_counted_once():
             w.step(8)
         presses = w.ground_truth().arm_presses()
         assert w.collisions() == [] and presses, (w.collisions(), presses)
-        assert all(a == "left" and o == "right" and f >= 50 * ARM_PRESS_N for a, _, o, _, f in presses), presses
+        assert all(a == "left" and o == "right" and f >= 50 * ARM_PRESS_N for a, _, o, _, f in presses), (
+            presses
+        )
         report, events, seen = RunReport("dynamic_pick_place", 0, "", False), _Events(), set()
         for _ in range(3):  # the same pressed pairs, tick after tick: counted once
             count_collisions(report, events, w.robots, w.ground_truth(), seen)
