@@ -267,9 +267,11 @@ def _main(argv: list[str] | None, run: _Run) -> int:
         return 1 if isinstance(exc, ResourceError) else 2
     verdict = "SUCCESS" if rep.success else "FAILED"
     err = "n/a" if rep.final_pos_error_m is None else f"{rep.final_pos_error_m * 1000:.1f} mm"
+    pressed = f" ({rep.arm_presses} of two arms pressed together)" if rep.arm_presses else ""
     print(
         f"{verdict}: sim {rep.sim_time_s:.1f} s, wall {rep.wall_time_s:.1f} s, {rep.ticks} ticks, "
-        f"{len(rep.replans)} replans, {rep.retargets} retargets, {rep.collisions} collisions, position error {err}"
+        f"{len(rep.replans)} replans, {rep.retargets} retargets, {rep.collisions} collisions{pressed}, "
+        f"position error {err}"
     )
     for r in rep.replans:
         print(f"  replan at tick {r['tick']}: {r['reason']}: {r['text']}")
