@@ -47,9 +47,9 @@ def test_a_recorded_run_reports_times_and_camera_counts():
         assert w["rendered"] + w["patched"] + w["reused"] + w["skipped"] == pytest.approx(
             5 * row["sim_s"], abs=3
         )
-    # on demand by default: the wrist cameras skip the frames that would show nothing perception needs
-    assert out["wrist_on_demand"] is True and out["wrist_overlap_contact"] is True
-    assert sum(row["cameras"][n]["skipped"] for n in ("wrist_left", "wrist_right")) > 0
+    # by default every due wrist frame is drawn (or copied), none skipped
+    assert out["wrist_on_demand"] is False and out["wrist_overlap_contact"] is True
+    assert all(row["cameras"][n]["skipped"] == 0 for n in ("wrist_left", "wrist_right"))
 
 
 def test_the_line_planner_runs_without_torch():

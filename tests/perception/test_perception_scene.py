@@ -388,7 +388,7 @@ def test_cameras_run_at_their_own_rates(desk):
 def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
     mouse = DESK[0]
     # one overhead frame, then 2 s without; no close-up rule (the next test has it)
-    world, per = make(DESK, camera_rates_hz={"overhead": 0.5}, wrist_close_m=0.0)
+    world, per = make(DESK, camera_rates_hz={"overhead": 0.5}, wrist_on_demand=True, wrist_close_m=0.0)
     try:
         x, y = mouse.xy
         hover_arm(world, "right", (x, y, 0.35), mouse.yaw)  # the right wrist camera looks down at the mouse
@@ -406,7 +406,7 @@ def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
         assert per.estimate("mouse").visible
     finally:
         world.close()
-    world, per = make(DESK, wrist_on_demand=False)  # every due frame
+    world, per = make(DESK)  # the default: every due frame
     try:
         world.step(8)
         assert [f.camera for f in per.update(world.sim_time)] == ["overhead", "wrist_left", "wrist_right"]
@@ -418,9 +418,9 @@ def test_a_wrist_camera_looks_only_where_perception_lacks_a_confirmation():
 @pytest.mark.parametrize("height, looks", [(0.35, True), (0.75, False)])
 def test_a_wrist_camera_close_over_a_confirmed_object_looks_at_it(height, looks):
     mouse = DESK[0]
-    world, per = make(DESK)  # the default: on demand, close-ups within wrist_close_m
+    world, per = make(DESK, wrist_on_demand=True)  # close-ups within wrist_close_m
     try:
-        assert per.config.wrist_on_demand and 0.0 < per.config.wrist_close_m < 0.6
+        assert 0.0 < per.config.wrist_close_m < 0.6
         x, y = mouse.xy
         hover_arm(world, "right", (x, y, height), mouse.yaw)  # the right wrist camera looks down at the mouse
         world.step(8)

@@ -6,8 +6,8 @@ into a temporary folder, deleted afterwards). With ``--motion rl`` the policy's 
 before the first run, so no run pays that one-off start-up. ``real_time_factor`` is sim time over wall time (above 1: faster than real time); ``cpu_s`` is
 the process's CPU time over the run, the figure to compare on a machine other processes load. Per camera the
 JSON gives the frames the renderer drew and those handed out again because nothing in the camera's view had
-moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for (``skipped``: ``PerceptionConfig.wrist_on_demand``,
-the default; ``--every-wrist-frame`` renders them all, as before it was), and the wall
+moved (``vlinbt.sim.camera``), the due wrist-camera frames perception did not ask for (``skipped``, with ``--wrist-on-demand``:
+``PerceptionConfig.wrist_on_demand``), and the wall
 milliseconds perception spent rendering and processing frames. ``--renderers tiny,egl`` runs each run with
 each renderer in turn in the same process (``by_renderer`` sums them), so the two are timed under the same
 load.
@@ -35,9 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-telemetry", action="store_true", help="record nothing")
     parser.add_argument(
-        "--every-wrist-frame",
+        "--wrist-on-demand",
         action="store_true",
-        help="wrist cameras render every due frame (PerceptionConfig.wrist_on_demand False; default on demand)",
+        help="wrist cameras render only what perception lacks or sees close up (PerceptionConfig.wrist_on_demand)",
     )
     parser.add_argument(
         "--no-wrist-overlap-contact",
@@ -97,7 +97,7 @@ def _one(
     seed: int,
     rrd: Path | None,
     motion: str = "line",
-    wrist_on_demand: bool = True,
+    wrist_on_demand: bool = False,
     renderer: str | None = None,
     wrist_size: tuple[int, int] | None = None,
     wrist_overlap_contact: bool = True,
@@ -167,7 +167,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                         seed,
                         rrd,
                         args.motion,
-                        not getattr(args, "every_wrist_frame", False),
+                        getattr(args, "wrist_on_demand", False),
                         renderer,
                         wrist_size,
                         not getattr(args, "no_wrist_overlap_contact", False),
@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "by_renderer": by_renderer,
         "telemetry": not args.no_telemetry,
         "motion": args.motion,
-        "wrist_on_demand": not getattr(args, "every_wrist_frame", False),
+        "wrist_on_demand": getattr(args, "wrist_on_demand", False),
         "wrist_overlap_contact": not getattr(args, "no_wrist_overlap_contact", False),
         "wrist_size": None if wrist_size is None else list(wrist_size),
         "runs": rows,

@@ -28,11 +28,14 @@ class PerceptionConfig:
     detector:           name in the detector registry (``vlinbt.perception.detection.DETECTORS``).
     camera_rates_hz:    per-camera rate overrides; a camera not named here runs at its spec's rate_hz.
     cameras:            which cameras to use (None: all the world has).
-    wrist_on_demand:    True (the default): a wrist camera (one on an arm) renders a due frame only when it
-                        would show something perception lacks (an estimate no frame confirmed for
-                        ``wrist_unconfirmed_s``, a drawer not seen yet, an open drawer's floor while an object
-                        is out of sight) within ``wrist_view_m``, or something it tracks within
-                        ``wrist_close_m`` (``vlinbt.perception.attention``). False: every due frame.
+    wrist_on_demand:    True: a wrist camera (one on an arm) renders a due frame only when it would show
+                        something perception lacks (an estimate no frame confirmed for ``wrist_unconfirmed_s``,
+                        a drawer not seen yet, an open drawer's floor while an object is out of sight) within
+                        ``wrist_view_m``, or something it tracks within ``wrist_close_m``
+                        (``vlinbt.perception.attention``). False (the default): every due frame. On demand a
+                        find_mouse run costs ~15-30% less CPU, but fewer frames change what the arms do: on
+                        the 20-seed drawer table tidy_drawers seed 9 then fails (a put-in timed out) and a
+                        two_goals seed needs 5 replans, so it is an option, not the default.
     wrist_unconfirmed_s: an estimate older than this asks a wrist camera with it in view to look.
     wrist_view_m:       how far along its axis a wrist camera is asked to look for what perception lacks.
     wrist_close_m:      how near along its axis anything tracked makes a wrist camera look (a close-up
@@ -56,7 +59,7 @@ class PerceptionConfig:
     detector: str = "colour"
     camera_rates_hz: dict[str, float] = field(default_factory=dict)
     cameras: list[str] | None = None
-    wrist_on_demand: bool = True
+    wrist_on_demand: bool = False
     wrist_unconfirmed_s: float = 0.15
     wrist_view_m: float = 1.0
     wrist_close_m: float = 0.4
