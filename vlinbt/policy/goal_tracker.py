@@ -134,10 +134,15 @@ class GoalTracker:
         # branch that follows it.
         self.on_via = np.zeros(rows, dtype=bool)
         self.final = np.zeros((rows, 7))
+        # The last call's (rows, p_t, r_t) as bytes when it left every one of its rows exact for that
+        # target and off any via point: the same call again is answered from ``goal`` alone (the checks
+        # below would all pass and change nothing). Any other call or a reset clears it.
+        self._same_call: tuple | None = None
 
     def reset(self, rows: np.ndarray | slice | int | None = None) -> None:
         """Forget the goals of some rows (None: all)."""
         sel = slice(None) if rows is None else rows
+        self._same_call = None
         self.has[sel] = False
         self._exact[sel] = False
         self.on_via[sel] = False
@@ -159,13 +164,19 @@ class GoalTracker:
         independent problems of this many new rows each (an episode's arms, partners of each other):
         each problem's branch search gives the numbers its own call would."""
         rows = np.asarray(rows)
+        p_t, r_t = np.asarray(p_t), np.asarray(r_t)
+        call = (rows.tobytes(), p_t.dtype.str, p_t.tobytes(), r_t.dtype.str, r_t.tobytes())
+        if call == self._same_call:  # most ticks: the last call's very target, every goal exact for it
+            return self.goal[rows]  # fancy indexing: a copy
+        self._same_call = None
         held = self._advance(rows, q)
         goal = self.goal[rows]  # fancy indexing: a copy
         has = self.has[rows]
         key = np.concatenate([p_t, r_t.reshape(-1, 9)], axis=1)
         same = self._exact[rows] & has & (key == self._still[rows]).all(axis=1) & ~held
-        if same.all():  # most ticks: every goal was exact for this very target (has, _exact stand)
+        if same.all():  # every goal was exact for this very target (has, _exact stand)
             self.ok[rows], self._still[rows] = True, key
+            self._remember(call, rows, key)
             return goal
         # a row on its way to a via point goes there; the target of last tick, for which the goal
         # was exact, needs no work
@@ -197,7 +208,16 @@ class GoalTracker:
                     exact_rows[j] = False
         self.goal[rows], self.ok[rows], self.has[rows] = goal, ok, True
         self._exact[rows], self._still[rows] = exact_rows, key
+        if exact_rows.all():
+            self._remember(call, rows, key)
         return goal
+
+    def _remember(self, call: tuple, rows: np.ndarray, key: np.ndarray) -> None:
+        """Keep ``call`` as ``_same_call`` when a repeat of it would take ``update``'s all-exact return
+        with nothing to change: every row has an exact goal (ok), none is on its way to a via point,
+        and the target compares equal to itself (no NaN)."""
+        if self.has[rows].all() and self._exact[rows].all() and not self.on_via[rows].any() and (key == key).all():
+            self._same_call = call
 
     def _advance(self, rows: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Which of ``rows`` keep the goal they hold (bool, len(rows)): those still on the way to their

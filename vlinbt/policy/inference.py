@@ -98,9 +98,10 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
-        # arm index -> (its last current frame's bytes, the actor's input product of it, a (4H,) column):
-        # ``_input_gates``
-        self._gates: dict[int, tuple[bytes, np.ndarray]] = {}
+        # arm index -> (its last current frame's bytes, the actor's input products of that call (4H, k),
+        # its column there): ``_input_gates``; and that call's (live arms, frames' bytes, products)
+        self._gates: dict[int, tuple[bytes, np.ndarray, int]] = {}
+        self._gates_last: tuple[tuple[int, ...], list[bytes], np.ndarray] | None = None
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -136,6 +137,7 @@ class ReachPolicy:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
             self._gates.pop(arm, None)
+        self._gates_last = None
         if self.goals is not None:
             self.goals.reset(arm)
 
@@ -226,29 +228,37 @@ class ReachPolicy:
     def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
         """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
         (4H, k) array per frame: the previous frame's from the last call when it was that call's current
-        frame (the same numbers: a frame's product depends on it alone), the rest computed; this call's
-        current frames' are kept for the next."""
+        frame (the same numbers: a frame's product depends on it alone; most ticks every arm's, and the
+        last call's array serves as it is), the rest computed; this call's current frames' are kept for
+        the next."""
         fast = self.fast
         cur_g = fast.input_gate_columns(obs[:, 1])
-        todo, prev = [], []
-        cur = [obs[j, 1].tobytes() for j in range(len(live))]  # the same bytes: the same product
+        k = len(live)
+        cur = [obs[j, 1].tobytes() for j in range(k)]  # the same bytes: the same product
+        before = [obs[j, 0].tobytes() for j in range(k)]
+        last, key = self._gates_last, tuple(live)
+        if last is not None and last[0] == key and last[1] == before:
+            prev_g = last[2]
+        else:
+            todo, prev = [], []
+            for j, i in enumerate(live):
+                kept = self._gates.get(i)
+                if before[j] == cur[j]:
+                    prev.append(cur_g[:, j])  # a fresh history repeats the current frame
+                elif kept is not None and kept[0] == before[j]:
+                    prev.append(kept[1][:, kept[2]])
+                else:
+                    prev.append(None)
+                    todo.append(j)
+            if todo:
+                made = fast.input_gate_columns(obs[todo, 0])
+                for n, j in enumerate(todo):
+                    prev[j] = made[:, n]
+            prev_g = np.stack(prev, axis=1)
         for j, i in enumerate(live):
-            kept = self._gates.get(i)
-            before = obs[j, 0].tobytes()
-            if before == cur[j]:
-                prev.append(cur_g[:, j])  # a fresh history repeats the current frame
-            elif kept is not None and kept[0] == before:
-                prev.append(kept[1])
-            else:
-                prev.append(None)
-                todo.append(j)
-        if todo:
-            made = fast.input_gate_columns(obs[todo, 0])
-            for n, j in enumerate(todo):
-                prev[j] = made[:, n]
-        for j, i in enumerate(live):
-            self._gates[i] = (cur[j], cur_g[:, j].copy())
-        return [np.stack(prev, axis=1), cur_g]
+            self._gates[i] = (cur[j], cur_g, j)  # nothing writes into cur_g (the actor reads it)
+        self._gates_last = (key, cur, cur_g)
+        return [prev_g, cur_g]
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:

@@ -120,7 +120,8 @@ class NumpyActor:
         ``input_gate_columns`` gives; only where ``_transposed_ok(B)``)."""
         x = self._lstm_columns(gates)
         for j, (w, bias) in enumerate(self._layers_t):
-            x = w @ x + bias
+            x = w @ x
+            x += bias  # w @ x + bias, in place (the same sums)
             if j < 2:
                 np.maximum(x, 0, out=x)
         mu = x[: self.act_dim].T
@@ -143,11 +144,26 @@ class NumpyActor:
         h = c = None
         hd = self.hidden
         for x in xs:
-            g = np.ascontiguousarray(x) if h is None else x + self._w_hh_t @ h
-            s = _sigmoid(g)  # i, f and o (and g's block, unused: one call instead of three)
-            gg = np.tanh(g[2 * hd : 3 * hd])
-            c = s[:hd] * gg if c is None else s[hd : 2 * hd] * c + s[:hd] * gg
-            h = s[3 * hd :] * np.tanh(c)
+            # s: the gates, then in place ``_sigmoid`` of them: i, f and o (and g's block, unused: one
+            # pass instead of three); every in-place step the arithmetic of the expression it replaces
+            if h is None:
+                s = np.multiply(x, 0.5)  # the input products stay as they are (the caller keeps them)
+                gg = np.tanh(x[2 * hd : 3 * hd])
+            else:
+                s = self._w_hh_t @ h
+                s += x  # x + W_hh h
+                gg = np.tanh(s[2 * hd : 3 * hd])
+                s *= 0.5
+            np.tanh(s, out=s)
+            s += 1.0
+            s *= 0.5
+            if c is None:
+                c = s[:hd] * gg
+            else:
+                c = s[hd : 2 * hd] * c
+                c += s[:hd] * gg
+            h = np.tanh(c)
+            h *= s[3 * hd :]
         return h
 
 
