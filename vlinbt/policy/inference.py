@@ -21,6 +21,7 @@ from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
+from vlinbt.policy.frames_small import arm_frames_small
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.kinematics import quat_matrices_small
 from vlinbt.policy.numpy_actor import NumpyActor
@@ -289,11 +290,12 @@ class ReachPolicy:
             if any(fresh):
                 self.goals.reset(rows[np.array(fresh)])
             t_b = to_base(base_rot, base_pos, t_pos)
+            t_rb = base_rot.transpose(0, 2, 1) @ t_rot
             g = self.goals.update(
                 rows,
                 q,
                 t_b,
-                base_rot.transpose(0, 2, 1) @ t_rot,
+                t_rb,
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
@@ -309,9 +311,15 @@ class ReachPolicy:
                             for jj, j in enumerate(nearest)
                         ]
                     )
-        cur = arm_frames(
-            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
-        )
+        cur = None
+        if ahead is not None:  # the deployed case: a tick's few rows from Python floats where they decide
+            cur = arm_frames_small(
+                base_pos, base_rot, q, ee_pos, ee_rot, links, t_b, t_rb, other, goal, ahead, own_ahead, jac
+            )
+        if cur is None:
+            cur = arm_frames(
+                base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
+            )
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):
             if fresh[j]:
