@@ -103,6 +103,8 @@ class ReachPolicy:
         # its column there): ``_input_gates``; and that call's (live arms, frames' bytes, products)
         self._gates: dict[int, tuple[bytes, np.ndarray, int]] = {}
         self._gates_last: tuple[tuple[int, ...], list[bytes], np.ndarray] | None = None
+        # the last observe's (bases' and targets' bytes, its targets in world and base frames): ``_targets``
+        self._tick: tuple[list, tuple] | None = None
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -138,7 +140,7 @@ class ReachPolicy:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
             self._gates.pop(arm, None)
-        self._gates_last = None
+        self._gates_last = self._tick = None
         if self.goals is not None:
             self.goals.reset(arm)
 
@@ -275,22 +277,18 @@ class ReachPolicy:
         ee_pos = np.array([arms[i].ee_pos for i in live])
         ee_rot = quat_matrices_small([arms[i].ee_quat for i in live])
         links = np.array([arms[i].link_positions for i in live])
-        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
-        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
+        tick, (t_pos, t_rot, t_b, t_rb), fresh = self._targets(targets, live, base_rot, base_pos)
         other = None
         nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
             nearest = nearest_arms(arms, live)
             other = np.array([arms[j].link_positions for j in nearest])
-        fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
         goal = ahead = own_ahead = jac = None
         if self.goals is not None:
             rows = np.array(live)
             if any(fresh):
                 self.goals.reset(rows[np.array(fresh)])
-            t_b = to_base(base_rot, base_pos, t_pos)
-            t_rb = base_rot.transpose(0, 2, 1) @ t_rot
             g = self.goals.update(
                 rows,
                 q,
@@ -327,7 +325,27 @@ class ReachPolicy:
                 self._last_target[i] = (t_pos[j].copy(), t_rot[j].copy())
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
+        self._tick = tick
         return live, obs
+
+    def _targets(self, targets: Sequence[Target], live: list[int], base_rot: np.ndarray, base_pos: np.ndarray):
+        """(the memo ``observe`` keeps, (t_pos, t_rot (k, 3, 3), t_b, t_rb: in the base frames), which arms
+        start afresh): the last call's arrays when its bases and targets were these very bytes (then no
+        arm retargets: each kept the history that call gave it), else made anew."""
+        key = [self._stacked[0]] + [
+            (np.asarray(targets[i][0], float).tobytes(), np.asarray(targets[i][1], float).tobytes()) for i in live
+        ]
+        tick = self._tick
+        if tick is not None and tick[0] == key and all(i in self._prev for i in live):
+            return tick, tick[1], [False] * len(live)
+        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
+        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
+        fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
+        t_b = to_base(base_rot, base_pos, t_pos)
+        t_rb = base_rot.transpose(0, 2, 1) @ t_rot
+        for a in (t_pos, t_rot, t_b, t_rb):
+            a.flags.writeable = False  # shared with the next calls
+        return (key, (t_pos, t_rot, t_b, t_rb)), (t_pos, t_rot, t_b, t_rb), fresh
 
 
 def nearest_arms(arms: Sequence[ArmState], live: list[int]) -> list[int]:
