@@ -17,6 +17,7 @@ from vlinbt.policy import kinematics as kin
 from vlinbt.policy.env import VecReach
 from vlinbt.policy.evaluate import GoalLineController, split_tasks
 from vlinbt.policy.features import ahead_in_both_frames, arm_frames, links_ahead
+from vlinbt.policy.frames_small import arm_frames_small
 from vlinbt.policy.goal_tracker import EINSUM_ORDER, pair_dist2
 from vlinbt.policy.inference import NumpyActor, ReachPolicy
 from vlinbt.sim.panda import JOINT_LOWER, JOINT_UPPER
@@ -234,13 +235,26 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
     from vlinbt.sim.panda import MAX_DELTA_Q
 
     frames = []
+    small = []  # frames the Python-float path built (the deployed case), each checked as arm_frames'
+    world_targets = {}  # this step's targets in the world frame (the small path takes them in the base frame)
 
     def checked(*args):
         _assert_same_frames(args)
         frames.append(ref.ref_arm_frames(*args[:12]).astype(np.float32))
         return arm_frames(*args)
 
+    def checked_small(*args):
+        got = arm_frames_small(*args)
+        if got is not None:
+            full = args[:6] + (world_targets["pos"], world_targets["rot"]) + args[8:]
+            _assert_same_frames(full)
+            np.testing.assert_array_equal(got, arm_frames(*full))  # to the bit
+            frames.append(ref.ref_arm_frames(*full[:12]).astype(np.float32))
+            small.append(got)
+        return got
+
     monkeypatch.setattr(inference, "arm_frames", checked)
+    monkeypatch.setattr(inference, "arm_frames_small", checked_small)
     policy = ReachPolicy.load(None)
     tasks = split_tasks("test", 3, n_arms)
     env = VecReach(3, n_arms, collisions="capsule_only")
@@ -262,6 +276,8 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
                     for a in range(n_arms)
                 ]
                 live = [a for a in range(n_arms) if with_target[a]]
+                world_targets["pos"] = np.array([targets[a][0] for a in live])
+                world_targets["rot"] = kin.quat_to_matrix(np.array([targets[a][1] for a in live], float))
                 dq = policy.act(arms, targets)
                 cur = frames[-1]
                 obs = np.stack([np.stack([prev.get(a, cur[j]), cur[j]]) for j, a in enumerate(live)])
@@ -278,6 +294,7 @@ def test_reach_policy_frames_and_actions_of_real_episodes_match_the_reference(
                 env.step(step)
     finally:
         env.close()
+    assert len(small) == (36 if n_arms == 2 else 0)  # two arms: every tick takes the small path
 
 
 @pytest.mark.slow

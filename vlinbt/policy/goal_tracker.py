@@ -216,7 +216,12 @@ class GoalTracker:
         """Keep ``call`` as ``_same_call`` when a repeat of it would take ``update``'s all-exact return
         with nothing to change: every row has an exact goal (ok), none is on its way to a via point,
         and the target compares equal to itself (no NaN)."""
-        if self.has[rows].all() and self._exact[rows].all() and not self.on_via[rows].any() and (key == key).all():
+        if (
+            self.has[rows].all()
+            and self._exact[rows].all()
+            and not self.on_via[rows].any()
+            and (key == key).all()
+        ):
             self._same_call = call
 
     def _advance(self, rows: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -160,8 +160,17 @@ class ReachPolicy:
         kinematics moves it by ~1e-8 m as joint 1 turns), so a key on it would miss the cache every tick
         (and, downstream, the IK goal's same-target shortcut).
         """
-        keys = [(i, self._base_of(arms[i], i, key_only=True)) for i in live]
+        keys = [
+            (
+                i,
+                np.asarray(arms[i].base_quat, float).tobytes()
+                + np.asarray(arms[i].base_pos, float).tobytes(),
+            )
+            for i in live
+        ]  # _base_of's keys
         if self._stacked is None or self._stacked[0] != keys:
+            for i in live:
+                self._base_of(arms[i], i)
             rots = np.stack([self._base[i][1][0] for i in live])
             origins = np.stack([self._base[i][1][1] for i in live])
             rots.flags.writeable = origins.flags.writeable = False  # shared by later calls: read-only
@@ -213,20 +222,21 @@ class ReachPolicy:
     @one_blas_thread
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
-        out = [np.zeros(7) for _ in range(len(arms))]
         live, obs = self.observe(arms, targets)
-        if not live:
-            return out
-        fast = self.fast
-        if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
-            a = fast.mean_action_columns(obs, self._input_gates(live, obs))
-        else:
-            a = fast.mean_action(obs)
-        a = a.astype(float) * MAX_DELTA_Q
-        a = kin.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
-        for j, i in enumerate(live):
-            out[i] = a[j]
-        return out
+        out: list = [None] * len(arms)
+        if live:
+            fast = self.fast
+            if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
+                a = NumpyActor.mean_action_columns.__wrapped__(fast, obs, self._input_gates(live, obs))
+            else:
+                a = fast.mean_action(obs)
+            a = a.astype(float)
+            a *= MAX_DELTA_Q
+            np.maximum(a, -MAX_DELTA_Q, out=a)  # kin.clip, in place
+            np.minimum(a, MAX_DELTA_Q, out=a)
+            for j, i in enumerate(live):
+                out[i] = a[j]
+        return [np.zeros(7) if x is None else x for x in out]
 
     def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
         """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
@@ -300,7 +310,9 @@ class ReachPolicy:
             jac, own_ahead, fut = own_kinematics(q, g, base_rot, base_pos)
             if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
                 # An other arm with a target moves along its line; one without holds still.
-                if all(j in live for j in nearest):  # the common case: one gather
+                if live == [0, 1] and nearest == [1, 0]:  # two arms, both live: each reads the other's
+                    ahead = fut[::-1]
+                elif all(j in live for j in nearest):  # one gather
                     ahead = fut[[live.index(j) for j in nearest]]
                 else:
                     ahead = np.stack(
@@ -328,12 +340,15 @@ class ReachPolicy:
         self._tick = tick
         return live, obs
 
-    def _targets(self, targets: Sequence[Target], live: list[int], base_rot: np.ndarray, base_pos: np.ndarray):
+    def _targets(
+        self, targets: Sequence[Target], live: list[int], base_rot: np.ndarray, base_pos: np.ndarray
+    ):
         """(the memo ``observe`` keeps, (t_pos, t_rot (k, 3, 3), t_b, t_rb: in the base frames), which arms
         start afresh): the last call's arrays when its bases and targets were these very bytes (then no
         arm retargets: each kept the history that call gave it), else made anew."""
         key = [self._stacked[0]] + [
-            (np.asarray(targets[i][0], float).tobytes(), np.asarray(targets[i][1], float).tobytes()) for i in live
+            (np.asarray(targets[i][0], float).tobytes(), np.asarray(targets[i][1], float).tobytes())
+            for i in live
         ]
         tick = self._tick
         if tick is not None and tick[0] == key and all(i in self._prev for i in live):
