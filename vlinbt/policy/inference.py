@@ -100,9 +100,10 @@ class ReachPolicy:
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
         # arm index -> (its last current frame's bytes, the actor's input products of that call (4H, k),
-        # its column there): ``_input_gates``; and that call's (live arms, frames' bytes, products)
+        # its column there): ``_input_gates``; and that call's (live arms, frames' bytes, products, the
+        # LSTM's first step on those frames: ``NumpyActor.mean_action_carried``)
         self._gates: dict[int, tuple[bytes, np.ndarray, int]] = {}
-        self._gates_last: tuple[tuple[int, ...], list[bytes], np.ndarray] | None = None
+        self._gates_last: tuple | None = None
         # the last observe's (bases' and targets' bytes, its targets in world and base frames): ``_targets``
         self._tick: tuple[list, tuple] | None = None
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
@@ -227,7 +228,9 @@ class ReachPolicy:
         if live:
             fast = self.fast
             if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
-                a = NumpyActor.mean_action_columns.__wrapped__(fast, obs, self._input_gates(live, obs))
+                gates = self._input_gates(live, obs)  # (previous, current, the previous' first step)
+                a, carry = NumpyActor.mean_action_carried.__wrapped__(fast, obs, *gates)  # within the limit
+                self._gates_last = self._gates_last[:3] + (carry,)
             else:
                 a = fast.mean_action(obs)
             a = a.astype(float)
@@ -238,20 +241,20 @@ class ReachPolicy:
                 out[i] = a[j]
         return [np.zeros(7) if x is None else x for x in out]
 
-    def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
-        """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
-        (4H, k) array per frame: the previous frame's from the last call when it was that call's current
-        frame (the same numbers: a frame's product depends on it alone; most ticks every arm's, and the
-        last call's array serves as it is), the rest computed; this call's current frames' are kept for
-        the next."""
+    def _input_gates(self, live: list[int], obs: np.ndarray) -> tuple:
+        """(previous, current, first): the actor's input products of obs (k, 2, FRAME_DIM) as columns
+        (``input_gate_columns``), a (4H, k) array per frame: the previous frame's from the last call when
+        it was that call's current frame (the same numbers: a frame's product depends on it alone; most
+        ticks every arm's, and the last call's array serves as it is, with the LSTM's first step on it,
+        ``first``, else None), the rest computed; this call's current frames' are kept for the next."""
         fast = self.fast
         cur_g = fast.input_gate_columns(obs[:, 1])
         k = len(live)
         cur = [obs[j, 1].tobytes() for j in range(k)]  # the same bytes: the same product
         before = [obs[j, 0].tobytes() for j in range(k)]
-        last, key = self._gates_last, tuple(live)
+        last, key, first = self._gates_last, tuple(live), None
         if last is not None and last[0] == key and last[1] == before:
-            prev_g = last[2]
+            prev_g, first = last[2], last[3]
         else:
             todo, prev = [], []
             for j, i in enumerate(live):
@@ -270,8 +273,8 @@ class ReachPolicy:
             prev_g = np.stack(prev, axis=1)
         for j, i in enumerate(live):
             self._gates[i] = (cur[j], cur_g, j)  # nothing writes into cur_g (the actor reads it)
-        self._gates_last = (key, cur, cur_g)
-        return [prev_g, cur_g]
+        self._gates_last = (key, cur, cur_g, None)  # act adds the LSTM's first step on cur (the carry)
+        return prev_g, cur_g, first
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:

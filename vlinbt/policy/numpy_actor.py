@@ -118,7 +118,45 @@ class NumpyActor:
     def mean_action_columns(self, obs: np.ndarray, gates: Sequence[np.ndarray]) -> np.ndarray:
         """``mean_action`` from the input gates as columns, one (4H, B) array per frame (the layout
         ``input_gate_columns`` gives; only where ``_transposed_ok(B)``)."""
-        x = self._lstm_columns(gates)
+        return self._head(self._lstm_columns(gates), obs)
+
+    @one_blas_thread
+    def mean_action_carried(
+        self, obs: np.ndarray, prev_g: np.ndarray, cur_g: np.ndarray, first: tuple | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """``mean_action_columns(obs, [prev_g, cur_g])`` for two frames, and the LSTM's first step (h, c)
+        on the current frames, for the next call (whose previous frames they are): a first step depends on
+        its frame alone, so ``first``, that of the previous frames kept from the call that had them as
+        current frames, stands in for computing it from prev_g. The last step and the next call's first
+        run as one pass over both (same arithmetic element by element as ``_lstm_columns``)."""
+        hd, k = self.hidden, cur_g.shape[1]
+        if first is None:
+            s = np.multiply(prev_g, 0.5)
+            gg = np.tanh(prev_g[2 * hd : 3 * hd])
+            np.tanh(s, out=s)
+            s += 1.0
+            s *= 0.5
+            c1 = s[:hd] * gg
+            h1 = np.tanh(c1)
+            h1 *= s[3 * hd :]
+        else:
+            h1, c1 = first
+        g = np.empty((4 * hd, 2 * k), np.float32)  # columns: the last step, then the next call's first
+        np.add(self._w_hh_t @ h1, cur_g, out=g[:, :k])  # x + W_hh h
+        g[:, k:] = cur_g
+        gg = np.tanh(g[2 * hd : 3 * hd])
+        g *= 0.5
+        np.tanh(g, out=g)
+        g += 1.0
+        g *= 0.5
+        c = g[:hd] * gg
+        c[:, :k] += g[hd : 2 * hd, :k] * c1  # f c + i gg for the last step (i gg alone for a first)
+        h = np.tanh(c)
+        h *= g[3 * hd :]
+        return self._head(np.ascontiguousarray(h[:, :k]), obs), (h[:, k:].copy(), c[:, k:].copy())
+
+    def _head(self, x: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """The MLP on the LSTM's last hidden state as columns (H, B), and tanh of the mean (B, act_dim)."""
         for j, (w, bias) in enumerate(self._layers_t):
             x = w @ x
             x += bias  # w @ x + bias, in place (the same sums)
