@@ -189,8 +189,8 @@ def own_kinematics(
     if not kin.same_chain_path(b, m * b):
         return (kin.jacobian(q)[0],) + ahead_in_both_frames(q, goal_q, base_rot, base_pos)
     frames = kin._chain(np.concatenate([q, _ahead_q(q, goal_q).reshape(-1, 7)]), None)
-    jac = kin.jacobian_of_chain(frames[:b])[0]
-    own = kin.links_of_chain(frames[b:])[2].reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
+    jac, own = kin.jacobian_and_links_of_chain(frames, b)
+    own = own.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
     world = own.reshape(b, -1, 3) @ base_rot.transpose(0, 2, 1) + base_pos[:, None]
     return jac, own, world.reshape(own.shape)
 

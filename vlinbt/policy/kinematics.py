@@ -144,13 +144,31 @@ def _chain_stacked(q: np.ndarray, base: np.ndarray | None) -> np.ndarray:
     rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
     local = _T_JOINT[None] @ rz  # (B, 7, 4, 4)
     frames = np.empty_like(local)
-    t = base
-    if t is None:  # the identity, as a read-only broadcast (the same product, without building it)
+    t, start = base, 0
+    if t is None and _IDENTITY_EXACT:  # the identity's product is the first joint's frame itself
+        frames[:, 0] = local[:, 0]
+        t, start = frames[:, 0], 1
+    elif t is None:  # the identity, as a read-only broadcast (the same product, without building it)
         t = _EYE4[:b] if b <= len(_EYE4) else np.broadcast_to(np.eye(4), (b, 4, 4))
-    for i in range(7):
-        t = t @ local[:, i]
-        frames[:, i] = t
+    for i in range(start, 7):
+        np.matmul(t, local[:, i], out=frames[:, i])  # each frame into its place (the same products)
+        t = frames[:, i]
     return frames
+
+
+def _identity_exact() -> bool:
+    """Whether this BLAS's product of the identity with a first joint frame gives that frame's bytes
+    (zeros' signs too), on a fixed sample of joints with exact zeros of both signs."""
+    q = np.random.default_rng(0).uniform(-3.0, 3.0, (16, 7))
+    q[::3, ::2], q[1::4, 1::3] = 0.0, -0.0
+    c, s = np.cos(q), np.sin(q)
+    rz = _RZ[:16].copy()
+    rz[..., 0, 0], rz[..., 0, 1], rz[..., 1, 0], rz[..., 1, 1] = c, -s, s, c
+    local = _T_JOINT[None] @ rz
+    return (_EYE4[:16] @ local[:, 0]).tobytes() == local[:, 0].tobytes()
+
+
+_IDENTITY_EXACT = _identity_exact()
 
 
 def _chain(q: np.ndarray, base: np.ndarray | None, path_rows: int | None = None) -> np.ndarray:
@@ -212,11 +230,15 @@ def same_chain_path(*rows: int) -> bool:
     return len({r < _ENTRYWISE_FROM for r in rows}) == 1
 
 
-def links_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``fk_links`` from ``_chain``'s frames (B, 7, 4, 4)."""
+def links_of_chain(
+    frames: np.ndarray, grasp: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``fk_links`` from ``_chain``'s frames (B, 7, 4, 4) (``grasp``: their grasp frames, where the
+    caller has them, ``jacobian_and_links_of_chain``)."""
     last = frames[:, 6]
     flange = last @ _T_FLANGE
-    grasp = last @ _T_GRASP
+    if grasp is None:
+        grasp = last @ _T_GRASP
     # the hand's origin is the flange's (its joint only turns it): the same column of the same product
     if _LINKS_IN_ORDER:  # links 1..7, flange, hand, grasp: copied in four blocks
         links = np.empty((frames.shape[0], 9, 3))
@@ -238,9 +260,20 @@ def jacobian(
     return jacobian_of_chain(_chain(q, base, path_rows))
 
 
-def jacobian_of_chain(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``jacobian`` from ``_chain``'s frames (B, 7, 4, 4)."""
+def jacobian_and_links_of_chain(frames: np.ndarray, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """(``jacobian_of_chain(frames[:b])[0]``, ``links_of_chain(frames[b:])[2]``) with one grasp product
+    over all rows (each matrix's product is its own, whatever the batch)."""
     grasp = frames[:, 6] @ _T_GRASP
+    return jacobian_of_chain(frames[:b], grasp[:b])[0], links_of_chain(frames[b:], grasp[b:])[2]
+
+
+def jacobian_of_chain(
+    frames: np.ndarray, grasp: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``jacobian`` from ``_chain``'s frames (B, 7, 4, 4) (``grasp``: their grasp frames, where the
+    caller has them)."""
+    if grasp is None:
+        grasp = frames[:, 6] @ _T_GRASP
     p = grasp[:, :3, 3]
     # joint axes z (each joint turns about its link frame's z) and origins o, coordinate first (3, B, 7)
     z = frames[:, :, :3, 2].transpose(2, 0, 1)
