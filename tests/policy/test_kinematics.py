@@ -42,3 +42,21 @@ def test_pose_error_is_zero_at_the_target_and_signed_toward_it(rng):
     ep, er = kin.pose_error(pos, rot, pos + [0.1, 0, 0], rot)
     np.testing.assert_allclose(ep, np.tile([0.1, 0, 0], (3, 1)), atol=1e-12)
     np.testing.assert_allclose(er, 0.0, atol=1e-6)
+
+
+def test_small_lookahead_rows_are_joint_line_to_the_bit():
+    """``line_rows_small`` (the lookahead line of a tick's few arms from Python floats) gives
+    ``joint_line``'s numbers, a goal at the joints included; a NaN goal is left to numpy."""
+    from vlinbt.policy.goal_tracker import joint_line
+
+    rng = np.random.default_rng(3)
+    dq = [0.15, 0.5, np.inf]
+    for b in (1, 2, 3, 4):
+        for _ in range(50):
+            q = rng.uniform(JOINT_LOWER, JOINT_UPPER, (b, 7))
+            g = np.clip(q + rng.normal(0, 0.6, q.shape), JOINT_LOWER, JOINT_UPPER)
+            g[rng.uniform(size=b) < 0.2] = q[0]  # some goals where the arm is (or another arm's joints)
+            got = np.array(kin.line_rows_small(q, g, dq))
+            assert got.tobytes() == joint_line(q, g, np.array(dq)).reshape(-1, 7).tobytes()
+    g[0, 3] = np.nan
+    assert kin.line_rows_small(q, g, dq) is None

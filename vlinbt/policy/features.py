@@ -149,6 +149,8 @@ _PAIR_UPPER = np.array([u for _ in HAND_POINTS for u in UPPER_POINTS])
 _PAIR_HAND = np.array([h for h in HAND_POINTS for _ in UPPER_POINTS])
 _DLS_EYE = np.eye(6) * _DLS_DAMPING**2
 _N_LOOK = len(_LOOK_DQ)
+_LOOK_DQ_L = _LOOK_DQ.tolist()
+_SMALL = 4  # rows up to which the lookahead line is cheaper from Python floats
 
 
 def _ahead_q(q: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -188,7 +190,13 @@ def own_kinematics(
     m, b = _N_LOOK, q.shape[0]
     if not kin.same_chain_path(b, m * b):
         return (kin.jacobian(q)[0],) + ahead_in_both_frames(q, goal_q, base_rot, base_pos)
-    frames = kin._chain(np.concatenate([q, _ahead_q(q, goal_q).reshape(-1, 7)]), None)
+    rows = kin.line_rows_small(q, goal_q, _LOOK_DQ_L) if b <= _SMALL else None  # a tick's arms
+    qs = (
+        np.concatenate([q, _ahead_q(q, goal_q).reshape(-1, 7)])
+        if rows is None
+        else np.array(q.tolist() + rows)
+    )
+    frames = kin._chain(qs, None)
     jac, own = kin.jacobian_and_links_of_chain(frames, b)
     own = own.reshape(m, b, 9, 3).transpose(1, 0, 2, 3)
     world = own.reshape(b, -1, 3) @ base_rot.transpose(0, 2, 1) + base_pos[:, None]

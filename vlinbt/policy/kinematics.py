@@ -9,6 +9,8 @@ test suite checks this against PyBullet. ``solve_ik`` runs with one BLAS thread 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from vlinbt.geometry import matrix_to_quat, quat_to_matrix
@@ -222,6 +224,24 @@ def fk(
 def fk_links(q: np.ndarray, base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Grasp position (B, 3), grasp rotation (B, 3, 3) and LINK_POINTS positions (B, 9, 3)."""
     return links_of_chain(_chain(q, base))
+
+
+def line_rows_small(q: np.ndarray, g: np.ndarray, dq: list[float]) -> list | None:
+    """``goal_tracker.joint_line(q, g, np.array(dq))`` (K, B, 7) for a few rows as K * B row lists, from
+    Python floats (the same expressions, each + - * / rounded as numpy's float64), or None where a row's
+    step is not finite (numpy decides then)."""
+    out = [[] for _ in dq]
+    for qr, gr in zip(q.tolist(), g.tolist()):
+        d = [b - a for a, b in zip(qr, gr)]
+        if not math.isfinite(sum(d)):
+            return None
+        big = max(map(abs, d))
+        big = big if big > 1e-9 else 1e-9
+        for rows, step in zip(out, dq):
+            f = step / big
+            f = 1.0 if f >= 1.0 else f
+            rows.append([a + x * f for a, x in zip(qr, d)])
+    return [r for rows in out for r in rows]
 
 
 def same_chain_path(*rows: int) -> bool:
