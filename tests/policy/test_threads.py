@@ -66,10 +66,12 @@ def test_policy_step_and_goal_tracker_run_with_one_blas_thread(
     two_threads, policy, arms_and_targets, monkeypatch
 ):
     states, targets = arms_and_targets
-    in_actor = _spy(monkeypatch, numpy_actor, "_sigmoid")  # inside NumpyActor.mean_action
+    # inside the actor's pass (the column layout's sigmoid, or the plain rows' where this BLAS needs them)
+    in_cols, in_rows = (_spy(monkeypatch, numpy_actor, name) for name in ("_sigmoid_into", "_sigmoid"))
     in_tracker = _spy(monkeypatch, policy.goals, "_advance")  # inside GoalTracker.update
     policy.reset()
     policy.act(states, targets)
+    in_actor = in_cols + in_rows
     assert in_actor and set(in_actor) == {1}
     assert in_tracker and set(in_tracker) == {1}
     assert blas_threads() == 2  # the pool is given back
@@ -80,8 +82,9 @@ def test_each_entry_point_limits_on_its_own(two_threads, policy, arms_and_target
     kin.solve_ik(np.zeros((1, 3)) + 0.4, np.eye(3)[None], HOME_Q[None], iters=2)
     assert seen == [1, 1] and blas_threads() == 2
     obs = np.zeros((2, 2, policy.fast.frame_dim), np.float32)
-    actor = _spy(monkeypatch, numpy_actor, "_sigmoid")
+    cols, rows = (_spy(monkeypatch, numpy_actor, name) for name in ("_sigmoid_into", "_sigmoid"))
     policy.fast.mean_action(obs)
+    actor = cols + rows
     assert actor and set(actor) == {1} and blas_threads() == 2
 
 

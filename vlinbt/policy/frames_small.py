@@ -68,11 +68,6 @@ def _python_math_matches() -> bool:
 PYTHON_MATH_MATCHES = _python_math_matches()
 
 
-def _clip1(x: float) -> float:
-    """``kin.clip(x, -1, 1)`` of one float (NaN stays NaN, as numpy's maximum/minimum keep it)."""
-    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
-
-
 def _rotvec_rows(r9: list) -> list | None:
     """``kinematics._rotvec`` of rotation matrices given as flat rows (B lists of 9), or None when one
     is near pi (the symmetric-part recovery, left to numpy)."""
@@ -132,6 +127,8 @@ def arm_frames_small(
     er9, tr9 = ee_rb.reshape(b, 9).tolist(), t_rb.reshape(b, 9).tolist()
     wz, hs = base_rot[:, 2].tolist(), base_pos[:, 2].tolist()  # the desk normal in the base frame, height
     head, errs = [], []
+    # kin.clip(y, -1, 1) of a float: -1.0 if y < -1.0 else (1.0 if y > 1.0 else y) (NaN stays NaN, as
+    # numpy's maximum and minimum keep it), written out where a call would cost more than the comparison
     for j in range(b):
         e, t, r, tr = eb[j], tb[j], er9[j], tr9[j]
         err = [t[0] - e[0], t[1] - e[1], t[2] - e[2]] + rv[j]
@@ -145,7 +142,7 @@ def arm_frames_small(
             + t
             + [tr[0], tr[3], tr[6], tr[1], tr[4], tr[7]]
             + [x * 10.0 for x in err]
-            + [_clip1(x * 100.0) for x in err]
+            + [-1.0 if (y := x * 100.0) < -1.0 else (1.0 if y > 1.0 else y) for x in err]
         )
     jt = jac.transpose(0, 2, 1)
     dls = (jt @ kin.solve_spd(jac @ jt + _DLS_EYE, np.array(errs)[..., None]))[..., 0].tolist()
@@ -181,7 +178,7 @@ def arm_frames_small(
         nd = dist.item(j, kj)
         mid.append(
             [x / big for x in d]
-            + [_clip1(x * 10.0) for x in d]
+            + [-1.0 if (y := x * 10.0) < -1.0 else (1.0 if y > 1.0 else y) for x in d]
             + [1.0 if nd > 1.0 else nd]
             + [allb.item(j, 9 + kt, c) - allb.item(j, ko, c) for c in range(3)]
             + [lowest[j], sdist.item(j, ksj)]
@@ -192,7 +189,9 @@ def arm_frames_small(
             return None
         big = max(map(abs, dg))
         big = big if big > MAX_DELTA_Q else MAX_DELTA_Q
-        row = [x / big for x in dg] + [_clip1(x / _GOAL_FAR) for x in dg] + [float(oks[j])]
+        row = [x / big for x in dg]
+        row += [-1.0 if (y := x / _GOAL_FAR) < -1.0 else (1.0 if y > 1.0 else y) for x in dg]
+        row.append(float(oks[j]))
         for i in range(m):
             nn = near[j][i][0]
             row += [low[i][j], 1.0 if nn > 1.0 else nn, selfd[i][j]]

@@ -131,11 +131,8 @@ class NumpyActor:
         run as one pass over both (same arithmetic element by element as ``_lstm_columns``)."""
         hd, k = self.hidden, cur_g.shape[1]
         if first is None:
-            s = np.multiply(prev_g, 0.5)
             gg = np.tanh(prev_g[2 * hd : 3 * hd])
-            np.tanh(s, out=s)
-            s += 1.0
-            s *= 0.5
+            s = _sigmoid_into(prev_g, np.empty_like(prev_g))
             c1 = s[:hd] * gg
             h1 = np.tanh(c1)
             h1 *= s[3 * hd :]
@@ -145,10 +142,7 @@ class NumpyActor:
         np.add(self._w_hh_t @ h1, cur_g, out=g[:, :k])  # x + W_hh h
         g[:, k:] = cur_g
         gg = np.tanh(g[2 * hd : 3 * hd])
-        g *= 0.5
-        np.tanh(g, out=g)
-        g += 1.0
-        g *= 0.5
+        _sigmoid_into(g, g)
         c = g[:hd] * gg
         c[:, :k] += g[hd : 2 * hd, :k] * c1  # f c + i gg for the last step (i gg alone for a first)
         h = np.tanh(c)
@@ -182,19 +176,15 @@ class NumpyActor:
         h = c = None
         hd = self.hidden
         for x in xs:
-            # s: the gates, then in place ``_sigmoid`` of them: i, f and o (and g's block, unused: one
-            # pass instead of three); every in-place step the arithmetic of the expression it replaces
+            # s: ``_sigmoid`` of the gates: i, f and o (and g's block, unused: one pass instead of three)
             if h is None:
-                s = np.multiply(x, 0.5)  # the input products stay as they are (the caller keeps them)
                 gg = np.tanh(x[2 * hd : 3 * hd])
+                s = _sigmoid_into(x, np.empty_like(x))  # the input products stay (the caller keeps them)
             else:
                 s = self._w_hh_t @ h
                 s += x  # x + W_hh h
                 gg = np.tanh(s[2 * hd : 3 * hd])
-                s *= 0.5
-            np.tanh(s, out=s)
-            s += 1.0
-            s *= 0.5
+                _sigmoid_into(s, s)
             if c is None:
                 c = s[:hd] * gg
             else:
@@ -207,3 +197,12 @@ class NumpyActor:
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (np.tanh(0.5 * x) + 1.0)
+
+
+def _sigmoid_into(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``_sigmoid(x)`` written into ``out`` (which may be x), step by step the same arithmetic."""
+    np.multiply(x, 0.5, out=out)
+    np.tanh(out, out=out)
+    out += 1.0
+    out *= 0.5
+    return out
