@@ -7,8 +7,9 @@ float64 arithmetic does, with the same expressions in the same order, and ``math
 used only where they give numpy's numbers (checked once, ``PYTHON_MATH_MATCHES``). Every product that
 numpy hands to BLAS (frame changes, the solve) stays the numpy call it was, as do the pair distances.
 It covers the deployed case (the other arm present on its line, the IK goal, this arm's lookahead and
-Jacobian given) and answers None where the general path must decide (NaN or infinite values, a
-rotation error near pi), so the caller runs ``arm_frames`` there.
+Jacobian given) and answers None where the general path must decide (a NaN among the points, such as
+an absent arm's, a damped-least-squares or goal step that is not finite, a rotation error near pi), so
+the caller runs ``arm_frames`` there.
 """
 
 from __future__ import annotations
@@ -105,7 +106,8 @@ def arm_frames_small(
     """``arm_frames(base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other_links, goal,
     other_ahead, own_ahead, jac)`` to the bit, from the target already in the base frame (``t_b`` (B, 3)
     = ``to_base(base_rot, base_pos, t_pos)``, ``t_rb`` = ``base_rot^T @ t_rot``), or None where this path
-    does not decide (more than ``SMALL_ROWS`` rows, NaN or infinite inputs, a rotation error near pi)."""
+    does not decide (more than ``SMALL_ROWS`` rows, a NaN among the points, a step that is not finite, a
+    rotation error near pi)."""
     b = q.shape[0]
     if b > SMALL_ROWS or not (PYTHON_MATH_MATCHES and _LAYOUT_OK):
         return None
