@@ -21,6 +21,7 @@ from vlinbt.geometry import quat_to_matrix
 from vlinbt.policy import kinematics as kin
 from vlinbt.policy.collision_checks import shared_line_checker
 from vlinbt.policy.features import OBS, OBS_SHAPE, arm_frames, own_kinematics, to_base
+from vlinbt.policy.frames_small import arm_frames_small
 from vlinbt.policy.goal_tracker import GoalScene, GoalTracker
 from vlinbt.policy.kinematics import quat_matrices_small
 from vlinbt.policy.numpy_actor import NumpyActor
@@ -98,9 +99,13 @@ class ReachPolicy:
         self._base: dict[int, tuple[bytes, tuple[np.ndarray, np.ndarray]]] = {}
         self._trot: dict[int, tuple[bytes, np.ndarray]] = {}  # arm index -> (target quaternion, matrix)
         self._stacked: tuple[list, np.ndarray, np.ndarray] | None = None  # _bases' last answer and its keys
-        # arm index -> (its last current frame's bytes, the actor's input product of it, a (4H,) column):
-        # ``_input_gates``
-        self._gates: dict[int, tuple[bytes, np.ndarray]] = {}
+        # arm index -> (its last current frame's bytes, the actor's input products of that call (4H, k),
+        # its column there): ``_input_gates``; and that call's (live arms, frames' bytes, products, the
+        # LSTM's first step on those frames: ``NumpyActor.mean_action_carried``)
+        self._gates: dict[int, tuple[bytes, np.ndarray, int]] = {}
+        self._gates_last: tuple | None = None
+        # the last observe's (bases' and targets' bytes, its targets in world and base frames): ``_targets``
+        self._tick: tuple[list, tuple] | None = None
         # The IK goal block, only for actors trained with it (it costs an IK refinement per step).
         self.goals = (
             GoalTracker(_MAX_ARMS, checker=shared_line_checker())
@@ -136,6 +141,7 @@ class ReachPolicy:
             self._prev.pop(arm, None)
             self._last_target.pop(arm, None)
             self._gates.pop(arm, None)
+        self._gates_last = self._tick = None
         if self.goals is not None:
             self.goals.reset(arm)
 
@@ -155,8 +161,17 @@ class ReachPolicy:
         kinematics moves it by ~1e-8 m as joint 1 turns), so a key on it would miss the cache every tick
         (and, downstream, the IK goal's same-target shortcut).
         """
-        keys = [(i, self._base_of(arms[i], i, key_only=True)) for i in live]
+        keys = [
+            (
+                i,
+                np.asarray(arms[i].base_quat, float).tobytes()
+                + np.asarray(arms[i].base_pos, float).tobytes(),
+            )
+            for i in live
+        ]  # _base_of's keys
         if self._stacked is None or self._stacked[0] != keys:
+            for i in live:
+                self._base_of(arms[i], i)
             rots = np.stack([self._base[i][1][0] for i in live])
             origins = np.stack([self._base[i][1][1] for i in live])
             rots.flags.writeable = origins.flags.writeable = False  # shared by later calls: read-only
@@ -208,47 +223,58 @@ class ReachPolicy:
     @one_blas_thread
     def act(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> list[np.ndarray]:
         """Per arm a dq (7,) with |dq| <= MAX_DELTA_Q; zeros where the target is None."""
-        out = [np.zeros(7) for _ in range(len(arms))]
         live, obs = self.observe(arms, targets)
-        if not live:
-            return out
-        fast = self.fast
-        if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
-            a = fast.mean_action_columns(obs, self._input_gates(live, obs))
-        else:
-            a = fast.mean_action(obs)
-        a = a.astype(float) * MAX_DELTA_Q
-        a = kin.clip(a, -MAX_DELTA_Q, MAX_DELTA_Q)
-        for j, i in enumerate(live):
-            out[i] = a[j]
-        return out
+        out: list = [None] * len(arms)
+        if live:
+            fast = self.fast
+            if fast._transposed_ok(2) and fast._transposed_ok(len(live)):
+                gates = self._input_gates(live, obs)  # (previous, current, the previous' first step)
+                a, carry = NumpyActor.mean_action_carried.__wrapped__(fast, obs, *gates)  # within the limit
+                self._gates_last = self._gates_last[:3] + (carry,)
+            else:
+                a = fast.mean_action(obs)
+            a = a.astype(float)
+            a *= MAX_DELTA_Q
+            np.maximum(a, -MAX_DELTA_Q, out=a)  # kin.clip, in place
+            np.minimum(a, MAX_DELTA_Q, out=a)
+            for j, i in enumerate(live):
+                out[i] = a[j]
+        return [np.zeros(7) if x is None else x for x in out]
 
-    def _input_gates(self, live: list[int], obs: np.ndarray) -> list[np.ndarray]:
-        """The actor's input products of obs (k, 2, FRAME_DIM) as columns (``input_gate_columns``), one
-        (4H, k) array per frame: the previous frame's from the last call when it was that call's current
-        frame (the same numbers: a frame's product depends on it alone), the rest computed; this call's
-        current frames' are kept for the next."""
+    def _input_gates(self, live: list[int], obs: np.ndarray) -> tuple:
+        """(previous, current, first): the actor's input products of obs (k, 2, FRAME_DIM) as columns
+        (``input_gate_columns``), a (4H, k) array per frame: the previous frame's from the last call when
+        it was that call's current frame (the same numbers: a frame's product depends on it alone; most
+        ticks every arm's, and the last call's array serves as it is, with the LSTM's first step on it,
+        ``first``, else None), the rest computed; this call's current frames' are kept for the next."""
         fast = self.fast
         cur_g = fast.input_gate_columns(obs[:, 1])
-        todo, prev = [], []
-        cur = [obs[j, 1].tobytes() for j in range(len(live))]  # the same bytes: the same product
+        k = len(live)
+        cur = [obs[j, 1].tobytes() for j in range(k)]  # the same bytes: the same product
+        before = [obs[j, 0].tobytes() for j in range(k)]
+        last, key, first = self._gates_last, tuple(live), None
+        if last is not None and last[0] == key and last[1] == before:
+            prev_g, first = last[2], last[3]
+        else:
+            todo, prev = [], []
+            for j, i in enumerate(live):
+                kept = self._gates.get(i)
+                if before[j] == cur[j]:
+                    prev.append(cur_g[:, j])  # a fresh history repeats the current frame
+                elif kept is not None and kept[0] == before[j]:
+                    prev.append(kept[1][:, kept[2]])
+                else:
+                    prev.append(None)
+                    todo.append(j)
+            if todo:
+                made = fast.input_gate_columns(obs[todo, 0])
+                for n, j in enumerate(todo):
+                    prev[j] = made[:, n]
+            prev_g = np.stack(prev, axis=1)
         for j, i in enumerate(live):
-            kept = self._gates.get(i)
-            before = obs[j, 0].tobytes()
-            if before == cur[j]:
-                prev.append(cur_g[:, j])  # a fresh history repeats the current frame
-            elif kept is not None and kept[0] == before:
-                prev.append(kept[1])
-            else:
-                prev.append(None)
-                todo.append(j)
-        if todo:
-            made = fast.input_gate_columns(obs[todo, 0])
-            for n, j in enumerate(todo):
-                prev[j] = made[:, n]
-        for j, i in enumerate(live):
-            self._gates[i] = (cur[j], cur_g[:, j].copy())
-        return [np.stack(prev, axis=1), cur_g]
+            self._gates[i] = (cur[j], cur_g, j)  # nothing writes into cur_g (the actor reads it)
+        self._gates_last = (key, cur, cur_g, None)  # act adds the LSTM's first step on cur (the carry)
+        return prev_g, cur_g, first
 
     @one_blas_thread
     def observe(self, arms: Sequence[ArmState], targets: Sequence[Target]) -> tuple[list[int], np.ndarray]:
@@ -264,33 +290,32 @@ class ReachPolicy:
         ee_pos = np.array([arms[i].ee_pos for i in live])
         ee_rot = quat_matrices_small([arms[i].ee_quat for i in live])
         links = np.array([arms[i].link_positions for i in live])
-        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
-        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
+        tick, (t_pos, t_rot, t_b, t_rb), fresh = self._targets(targets, live, base_rot, base_pos)
         other = None
         nearest = []
         if n > 1:
             # Each arm sees its nearest other arm (for two arms: the other one).
             nearest = nearest_arms(arms, live)
             other = np.array([arms[j].link_positions for j in nearest])
-        fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
         goal = ahead = own_ahead = jac = None
         if self.goals is not None:
             rows = np.array(live)
             if any(fresh):
                 self.goals.reset(rows[np.array(fresh)])
-            t_b = to_base(base_rot, base_pos, t_pos)
             g = self.goals.update(
                 rows,
                 q,
                 t_b,
-                base_rot.transpose(0, 2, 1) @ t_rot,
+                t_rb,
                 lambda: self._scene(arms, live, nearest, base_rot, base_pos),  # built only for a new goal
             )
             goal = (g, self.goals.ok[rows])
             jac, own_ahead, fut = own_kinematics(q, g, base_rot, base_pos)
             if other is not None and OBS.holds(OBS.both_ahead, self.frame_dim):
                 # An other arm with a target moves along its line; one without holds still.
-                if all(j in live for j in nearest):  # the common case: one gather
+                if live == [0, 1] and nearest == [1, 0]:  # two arms, both live: each reads the other's
+                    ahead = fut[::-1]
+                elif all(j in live for j in nearest):  # one gather
                     ahead = fut[[live.index(j) for j in nearest]]
                 else:
                     ahead = np.stack(
@@ -299,9 +324,15 @@ class ReachPolicy:
                             for jj, j in enumerate(nearest)
                         ]
                     )
-        cur = arm_frames(
-            base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
-        )
+        cur = None
+        if ahead is not None:  # the deployed case: a tick's few rows from Python floats where they decide
+            cur = arm_frames_small(
+                base_pos, base_rot, q, ee_pos, ee_rot, links, t_b, t_rb, other, goal, ahead, own_ahead, jac
+            )
+        if cur is None:
+            cur = arm_frames(
+                base_pos, base_rot, q, ee_pos, ee_rot, links, t_pos, t_rot, other, goal, ahead, own_ahead, jac
+            )
         obs = np.empty((k, 2, cur.shape[1]), np.float32)
         for j, i in enumerate(live):
             if fresh[j]:
@@ -309,7 +340,30 @@ class ReachPolicy:
                 self._last_target[i] = (t_pos[j].copy(), t_rot[j].copy())
             obs[j, 0], obs[j, 1] = self._prev[i], cur[j]
             self._prev[i] = cur[j]
+        self._tick = tick
         return live, obs
+
+    def _targets(
+        self, targets: Sequence[Target], live: list[int], base_rot: np.ndarray, base_pos: np.ndarray
+    ):
+        """(the memo ``observe`` keeps, (t_pos, t_rot (k, 3, 3), t_b, t_rb: in the base frames), which arms
+        start afresh): the last call's arrays when its bases and targets were these very bytes (then no
+        arm retargets: each kept the history that call gave it), else made anew."""
+        key = [self._stacked[0]] + [
+            (np.asarray(targets[i][0], float).tobytes(), np.asarray(targets[i][1], float).tobytes())
+            for i in live
+        ]
+        tick = self._tick
+        if tick is not None and tick[0] == key and all(i in self._prev for i in live):
+            return tick, tick[1], [False] * len(live)
+        t_pos = np.array([np.asarray(targets[i][0], float) for i in live])
+        t_rot = np.array([self._target_rot(i, targets[i][1]) for i in live])
+        fresh = [i not in self._prev or self._retargeted(i, t_pos[j], t_rot[j]) for j, i in enumerate(live)]
+        t_b = to_base(base_rot, base_pos, t_pos)
+        t_rb = base_rot.transpose(0, 2, 1) @ t_rot
+        for a in (t_pos, t_rot, t_b, t_rb):
+            a.flags.writeable = False  # shared with the next calls
+        return (key, (t_pos, t_rot, t_b, t_rb)), (t_pos, t_rot, t_b, t_rb), fresh
 
 
 def nearest_arms(arms: Sequence[ArmState], live: list[int]) -> list[int]:

@@ -118,9 +118,42 @@ class NumpyActor:
     def mean_action_columns(self, obs: np.ndarray, gates: Sequence[np.ndarray]) -> np.ndarray:
         """``mean_action`` from the input gates as columns, one (4H, B) array per frame (the layout
         ``input_gate_columns`` gives; only where ``_transposed_ok(B)``)."""
-        x = self._lstm_columns(gates)
+        return self._head(self._lstm_columns(gates), obs)
+
+    @one_blas_thread
+    def mean_action_carried(
+        self, obs: np.ndarray, prev_g: np.ndarray, cur_g: np.ndarray, first: tuple | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """``mean_action_columns(obs, [prev_g, cur_g])`` for two frames, and the LSTM's first step (h, c)
+        on the current frames, for the next call (whose previous frames they are): a first step depends on
+        its frame alone, so ``first``, that of the previous frames kept from the call that had them as
+        current frames, stands in for computing it from prev_g. The last step and the next call's first
+        run as one pass over both (same arithmetic element by element as ``_lstm_columns``)."""
+        hd, k = self.hidden, cur_g.shape[1]
+        if first is None:
+            gg = np.tanh(prev_g[2 * hd : 3 * hd])
+            s = _sigmoid_into(prev_g, np.empty_like(prev_g))
+            c1 = s[:hd] * gg
+            h1 = np.tanh(c1)
+            h1 *= s[3 * hd :]
+        else:
+            h1, c1 = first
+        g = np.empty((4 * hd, 2 * k), np.float32)  # columns: the last step, then the next call's first
+        np.add(self._w_hh_t @ h1, cur_g, out=g[:, :k])  # x + W_hh h
+        g[:, k:] = cur_g
+        gg = np.tanh(g[2 * hd : 3 * hd])
+        _sigmoid_into(g, g)
+        c = g[:hd] * gg
+        c[:, :k] += g[hd : 2 * hd, :k] * c1  # f c + i gg for the last step (i gg alone for a first)
+        h = np.tanh(c)
+        h *= g[3 * hd :]
+        return self._head(np.ascontiguousarray(h[:, :k]), obs), (h[:, k:].copy(), c[:, k:].copy())
+
+    def _head(self, x: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """The MLP on the LSTM's last hidden state as columns (H, B), and tanh of the mean (B, act_dim)."""
         for j, (w, bias) in enumerate(self._layers_t):
-            x = w @ x + bias
+            x = w @ x
+            x += bias  # w @ x + bias, in place (the same sums)
             if j < 2:
                 np.maximum(x, 0, out=x)
         mu = x[: self.act_dim].T
@@ -143,13 +176,33 @@ class NumpyActor:
         h = c = None
         hd = self.hidden
         for x in xs:
-            g = np.ascontiguousarray(x) if h is None else x + self._w_hh_t @ h
-            s = _sigmoid(g)  # i, f and o (and g's block, unused: one call instead of three)
-            gg = np.tanh(g[2 * hd : 3 * hd])
-            c = s[:hd] * gg if c is None else s[hd : 2 * hd] * c + s[:hd] * gg
-            h = s[3 * hd :] * np.tanh(c)
+            # s: ``_sigmoid`` of the gates: i, f and o (and g's block, unused: one pass instead of three)
+            if h is None:
+                gg = np.tanh(x[2 * hd : 3 * hd])
+                s = _sigmoid_into(x, np.empty_like(x))  # the input products stay (the caller keeps them)
+            else:
+                s = self._w_hh_t @ h
+                s += x  # x + W_hh h
+                gg = np.tanh(s[2 * hd : 3 * hd])
+                _sigmoid_into(s, s)
+            if c is None:
+                c = s[:hd] * gg
+            else:
+                c = s[hd : 2 * hd] * c
+                c += s[:hd] * gg
+            h = np.tanh(c)
+            h *= s[3 * hd :]
         return h
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 0.5 * (np.tanh(0.5 * x) + 1.0)
+
+
+def _sigmoid_into(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``_sigmoid(x)`` written into ``out`` (which may be x), step by step the same arithmetic."""
+    np.multiply(x, 0.5, out=out)
+    np.tanh(out, out=out)
+    out += 1.0
+    out *= 0.5
+    return out
