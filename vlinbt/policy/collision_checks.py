@@ -11,13 +11,13 @@ import numpy as np
 import pybullet as p
 
 from vlinbt.policy.kinematics import matrix_to_quat
-from vlinbt.sim.panda import ARM_JOINTS, load_panda
+from vlinbt.sim.panda import ARM_JOINTS, STRUCTURAL_SELF_PAIRS, load_panda
 
 __all__ = ["CollisionWorld", "IGNORED_SELF_PAIRS", "LineChecker", "shared_line_checker"]
 
-# panda_link7 and panda_hand overlap in pybullet_data's meshes in every configuration (the flange between
-# them has no collision shape), so that pair is not a collision.
-IGNORED_SELF_PAIRS = frozenset({(6, 8), (8, 6)})
+# the Panda's structural self-overlap (panda_link7 / panda_hand) is not a collision; load_panda already
+# leaves it out of collision detection, this keeps a body loaded without that filter right too
+IGNORED_SELF_PAIRS = frozenset(STRUCTURAL_SELF_PAIRS) | {(b, a) for a, b in STRUCTURAL_SELF_PAIRS}
 _JOINTS = list(ARM_JOINTS)
 
 
