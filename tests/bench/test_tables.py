@@ -201,3 +201,26 @@ def test_reuse_takes_finished_runs_from_the_records_and_runs_only_the_rest(bench
     bad = tmp_path / "bad.jsonl"
     bad.write_text("not json\n")
     assert bench_main([*args, "--methods", "rl_only", "--reuse", str(bad)]) == 2
+
+
+def test_runs_with_two_arms_pressed_together_are_counted_among_the_collisions():
+    from vlinbt.bench.table_report import _collisions
+
+    def rec(seed, collisions, presses):
+        return {
+            "seed": seed,
+            "success": True,
+            "sim_time_s": 10.0,
+            "wall_time_s": 5.0,
+            "collisions": collisions,
+            "arm_presses": presses,
+            "final_pos_error_m": 0.001,
+            "replans": 0,
+            "retargets": 0,
+            "error": None,
+        }
+
+    entry = aggregate([rec(0, 0, 0), rec(1, 1, 1), rec(2, 2, 0), rec(3, 3, 2)])
+    assert entry["collision_rate"] == 0.75 and entry["arm_press_rate"] == 0.5
+    assert _collisions(entry) == "75% (50% arms pressed)"
+    assert _collisions(aggregate([rec(0, 1, 0)])) == "100%"

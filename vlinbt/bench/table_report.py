@@ -60,6 +60,13 @@ def llm_wait_s(rec: dict[str, Any]) -> float:
     return float(rec.get("llm_latency_s") or 0.0) * len(rec.get("planning_ms") or [])
 
 
+def _collisions(e: dict) -> str:
+    """The collision cell: runs with a collision, and of those with two arms pressed together."""
+    cell = f"{e['collision_rate'] * 100:.0f}%"
+    pressed = e.get("arm_press_rate") or 0.0
+    return cell + (f" ({pressed * 100:.0f}% arms pressed)" if pressed else "")
+
+
 def _pm(mean: float | None, std: float | None, digits: int) -> str:
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
         return "–"
@@ -122,7 +129,7 @@ def render_markdown(result: dict[str, Any], meta: dict[str, Any], png_name: str 
             lines.append(
                 f"| {PAPER_NAMES.get(m, m)} | {e['motion']} | {e['success_rate'] * 100:.0f}% | "
                 f"{_pm(e['time_mean_s'], e['time_std_s'], 1)} | {wait} | "
-                f"{_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {e['collision_rate'] * 100:.0f}% | "
+                f"{_pm(e['wall_time_mean_s'], e['wall_time_std_s'], 1)} | {_collisions(e)} | "
                 f"{_pm(e['pos_error_mean_m'], e['pos_error_std_m'], 3)} | {e['replans_mean']:.1f} | "
                 f"{e['retargets_mean']:.1f} | {e['errors']} | {paper.get('sim') or 'missing'} | "
                 f"{paper.get('collision') or 'missing'} | {paper.get('pos_error') or 'missing'} |"

@@ -6,7 +6,8 @@
 Every method (``vlinbt.bench.methods``) runs every scenario with the same seeds 0..N-1, spread over a
 process pool (one torch thread per worker). A run that raises is recorded as a failure with its error.
 Per scenario and method the JSON holds: success_rate; time_mean_s / time_std_s (sim time of the successful
-runs); wall_time_mean_s / wall_time_std_s (all runs); collision_rate (runs with at least one collision);
+runs); wall_time_mean_s / wall_time_std_s (all runs); collision_rate (runs with at least one collision) and
+arm_press_rate (runs where two arms were pressed together, counted among the collisions);
 pos_error_mean_m / pos_error_std_m (final item-to-place distance of the successful runs); replans_mean;
 retargets_mean; runs; errors; and per_run, the records the figures are computed from. The markdown puts
 the table beside the paper's simulation figures, with a PNG bar chart next to it.
@@ -206,6 +207,8 @@ def aggregate(records: list[dict[str, Any]]) -> dict[str, Any]:
         "wall_time_mean_s": w_mean,
         "wall_time_std_s": w_std,
         "collision_rate": sum(1 for r in reported if r["collisions"] >= 1) / m,
+        # of those, runs where two arms were pressed together (RunReport.arm_presses)
+        "arm_press_rate": sum(1 for r in reported if r.get("arm_presses", 0) >= 1) / m,
         "pos_error_mean_m": e_mean,
         "pos_error_std_m": e_std,
         "replans_mean": sum(r["replans"] for r in reported) / m,
