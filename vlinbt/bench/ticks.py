@@ -195,7 +195,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     frame_every = clock["frame_every"]
     period = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on between two sends
     seen: set = set()
-    truth = world.ground_truth()
+    ground = world.ground_truth()  # the report's count of arms pressed together, as the executor's
     observers: list = []  # the executor's tick observers: none with telemetry off, the recording with it on
 
     def vlinbt_tick() -> None:
@@ -209,7 +209,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         for obs in observers:
             obs.on_step(tick_no, world.sim_time, frames)
         real.tick()
-        count_collisions(ex.report, ex.telemetry, ctx.robots, truth, seen)
+        count_collisions(ex.report, ex.telemetry, ctx.robots, ground, seen)
         for obs in observers:
             obs.on_tick(tick_no, t)
 
