@@ -21,7 +21,8 @@ With telemetry on, the batched rows are sent every ``FILE_FLUSH_EVERY`` ticks wi
 timed and its cost spread over the ticks it sent (``send_us_per_tick``), so every tick pays its share of
 the sends as in a recorded run.
 
-The robot I/O is stubbed in the headline (``_RobotIO``); the recording's ground-truth reads (a drawer
+The robot I/O is stubbed in the headline (``_RobotIO``, with the report's read of arms pressed together,
+``_NoPresses``: the same contact query); the recording's ground-truth reads (a drawer
 joint read and the objects' poses at a 5 Hz sample) are live in it, being the telemetry's own cost.
 ``telemetry_overhead_truth_stubbed`` is the overhead with those reads served from memory (``_Truth``): one
 PyBullet call, alone in a stubbed tick, is ~25 of a sample's ~45 µs, where in a run it sits among the
@@ -104,6 +105,15 @@ class _RobotIO:
         return []
 
     def contacts(self, arm: str) -> list[str]:
+        return []
+
+
+class _NoPresses:
+    """The report's ground-truth read of arms pressed together, stubbed beside ``_RobotIO``: in a run it is
+    the same PyBullet contact query as the robots' contact sensing (``World.arm_presses``), the simulator's
+    time; the live variants read it live."""
+
+    def arm_presses(self) -> list:
         return []
 
 
@@ -195,7 +205,9 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
     frame_every = clock["frame_every"]
     period = max(args.ticks, FILE_FLUSH_EVERY)  # ticks with telemetry on between two sends
     seen: set = set()
-    ground = world.ground_truth()  # the report's count of arms pressed together, as the executor's
+    # the report's count of arms pressed together, as the executor's: live with the live robot I/O
+    ground = [world.ground_truth()]
+    ground_live, ground_frozen = ground[0], _NoPresses()
     observers: list = []  # the executor's tick observers: none with telemetry off, the recording with it on
 
     def vlinbt_tick() -> None:
@@ -209,7 +221,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
         for obs in observers:
             obs.on_step(tick_no, world.sim_time, frames)
         real.tick()
-        count_collisions(ex.report, ex.telemetry, ctx.robots, ground, seen)
+        count_collisions(ex.report, ex.telemetry, ctx.robots, ground[0], seen)
         for obs in observers:
             obs.on_tick(tick_no, t)
 
@@ -249,6 +261,7 @@ def _measure(args, ex, world, perception, ctx, real, bare, clock: dict) -> dict[
                 results["bare_root"].append(_time_ticks(bare_root_tick, args.ticks, results["bare_root_cpu"]))
                 return
             ctx.robots = live if name.endswith("_live") else frozen
+            ground[0] = ground_live if name.endswith("_live") else ground_frozen
             if name.startswith("off"):
                 ex.telemetry, observers[:] = telemetry_off, []
                 results[name].append(_time_ticks(vlinbt_tick, args.ticks, results[name + "_cpu"]))
