@@ -10,9 +10,9 @@ at the camera's pose now and before rendering, it would show
   where the furniture map has it, closed), or, while an object is out of sight, an open drawer's floor;
 - or anything perception tracks (an object, a drawer handle, an open drawer's floor) close up, within
   ``wrist_close_m``: a hand about to grasp, open or place works on the estimates of what is under it, and
-  a close-up frame measures them several times finer than a fixed camera a metre away (without them a
-  place lands 2-3 mm further off on the office scenarios' median, a put-in into a far cabinet's drawer
-  ~2 cm off its floor).
+  a close-up frame measures them several times finer than a fixed camera a metre away (dynamic_pick_place
+  seeds 0-9: median place error 7.3 mm on demand without the close-ups, 5.55 mm with them, 5.45 mm with
+  every frame).
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from vlinbt.policy import kinematics as kin
+from vlinbt.sim.panda import STRUCTURAL_SELF_PAIRS
 
 __all__ = [
     "CAPSULES",
@@ -123,7 +124,7 @@ def _self_pairs() -> np.ndarray:
             near = abs(int(_FRAME[i]) - int(_FRAME[j])) <= 1
             if bi == bj or _PARENT.get(bj) == bi or _PARENT.get(bi) == bj or near:
                 continue
-            if {bi, bj} == {6, 8}:  # link7 / hand: IGNORED_SELF_PAIRS
+            if (bi, bj) in STRUCTURAL_SELF_PAIRS:  # link7 / hand: never a contact (vlinbt.sim.panda)
                 continue
             if {bi, bj} in _WRIST_PAIRS:  # decided by the wrist table (``wrist_maybe``)
                 continue

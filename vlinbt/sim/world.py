@@ -39,10 +39,13 @@ from vlinbt.sim.renderer import detach as detach_renderer
 from vlinbt.sim.renderer import resolve as resolve_renderer
 from vlinbt.sim.robots import Contact, Robots
 
+# Penetration from which an arm's contact counts as a collision: shallower, the meshes graze (a palm on the
+# handle it pulls).
+COLLISION_DEPTH_M = 0.001
 # Normal force from which two arms touching count as pressed together however shallow the contact: the
-# solver holds bodies driven into each other ~1e-5 m apart, so a depth rule misses them (two_goals seed 0
-# at main 808ccea: the left arm's panda_link6 on the right arm's panda_link5 at up to 621 N for 0.3 s, no
-# contact 1 mm deep; two arms swung into each other: 140-195 N at 1e-5 m).
+# solver holds bodies driven into each other ~1e-5 m apart, under COLLISION_DEPTH_M (two_goals seed 0: the
+# left arm's panda_link6 on the right arm's panda_link5 at up to 621 N for 0.3 s, no contact 1 mm deep;
+# two arms swung into each other: 140-195 N at 1e-5 m).
 ARM_PRESS_N = 1.0
 
 __all__ = [
@@ -315,7 +318,7 @@ class World:
             for cp in p.getContactPoints(bodyA=body, physicsClientId=self.client):
                 link, other, olink = cp[3], cp[2], cp[4]
                 # two arms pressed together, whatever the depth (GroundTruth.arm_presses), from one side
-                if cp[9] >= ARM_PRESS_N and arms.get(other, -1) > i and cp[8] > -0.001:
+                if cp[9] >= ARM_PRESS_N and arms.get(other, -1) > i and cp[8] > -COLLISION_DEPTH_M:
                     key = (a, link, self.arm_names[arms[other]], olink)
                     presses[key] = max(presses.get(key, 0.0), float(cp[9]))
                 if link in panda.FINGER_JOINTS or link == -1:
@@ -325,7 +328,7 @@ class World:
                 if other == body and abs(olink - link) <= 2:  # adjacent links (the Panda meshes graze at 6-8)
                     continue
                 # touching, not penetrating (two arms pressed together are counted above, for the report)
-                if cp[8] > -0.001:
+                if cp[8] > -COLLISION_DEPTH_M:
                     continue
                 if other in objects and link == panda.HAND_LINK:
                     continue
